@@ -4,7 +4,7 @@
     python train.py --algo sac --base ctc --out runs/sac_ctc_s0 --resume   # after a kill
 
 The agent adds α · a_RL to the base controller's command every ``agent_period`` control
-periods (``schonflies_env.residual``); ``--base none`` trains a torque agent instead.
+periods (``schonflies_env.envs.residual``); ``--base none`` trains a torque agent instead.
 Hyperparameters come from a YAML file in the style of rl-baselines3-zoo
 (``configs/residual.yml``: one section per algorithm with ``n_timesteps``, ``policy``,
 ``policy_kwargs``, ``learning_rate``, ..., ``env_kwargs``), command-line flags override
@@ -49,7 +49,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from baselines.agents import ALGOS, env_kwargs_from_config, make_env, score_policy, summary
 from baselines.suite import check_training_seed, validation_suite
 from schonflies_env import ENV_ID
-from schonflies_env.sb3_vec_env import SchonfliesSB3VecEnv
+from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
 
 BASES = ("anfitsm", "hsia", "jin", "smc", "ctc", "none")
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "configs" / "residual.yml"

@@ -31,10 +31,10 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 import schonflies_env  # noqa: F401  (registers the environment)
 from baselines.suite import SuiteEntry
 from schonflies_env import ENV_ID
-from schonflies_env import observation as O
-from schonflies_env.params import ERROR_BOUND as DEFAULT_ERROR_BOUND
-from schonflies_env.params import SimConfig
-from schonflies_env.trajectory import TrajectoryConfig
+from schonflies_env.robot.params import ERROR_BOUND as DEFAULT_ERROR_BOUND
+from schonflies_env.robot.params import SimConfig
+from schonflies_env.task import observation as O
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 
 class _PolicyWarmup:
@@ -89,7 +89,7 @@ def _signed_log(x: th.Tensor, scale: float) -> th.Tensor:
 
 
 class ResidualFeatures(BaseFeaturesExtractor):
-    """The agent's features of the observation (see :mod:`schonflies_env.observation`).
+    """The agent's features of the observation (see :mod:`schonflies_env.task.observation`).
 
     Tracking error and rate error, log-compressed (:data:`ERROR_SCALE`,
     :data:`RATE_ERROR_SCALE`) and linear (:data:`ERROR_BOUND`, :data:`RATE_SCALE`); the

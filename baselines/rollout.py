@@ -1,4 +1,5 @@
-"""Closed-loop runs of analytic controllers through :class:`schonflies_env.episode.EpisodeBatch`.
+"""Closed-loop runs of analytic controllers through
+:class:`schonflies_env.task.episode.EpisodeBatch`.
 
 One batch holds every (controller, scenario, seed) row of an experiment; each controller
 is called once per step on its own rows (its ``predict`` is vectorised over them), so a
@@ -18,10 +19,10 @@ from tqdm import tqdm
 
 from controllers.base import Controller
 from controllers.fdi import TDEResidual
-from schonflies_env.episode import EpisodeBatch
-from schonflies_env.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.scenario import Scenario
-from schonflies_env.trajectory import TrajectoryConfig
+from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.scenario import Scenario
+from schonflies_env.task.episode import EpisodeBatch
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 
 @dataclass(frozen=True)

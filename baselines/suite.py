@@ -1,6 +1,6 @@
 """Seeded scenario suites for residual RL: training, validation and the held-out test suite.
 
-Every random scenario of the project is :func:`schonflies_env.scenario.random_scenario`
+Every random scenario of the project is :func:`schonflies_env.sim.scenario.random_scenario`
 drawn from a NumPy generator; a generator is fixed by its integer seed.  The three uses
 draw from three disjoint ranges of generator seeds:
 
@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from schonflies_env.scenario import Scenario, named_scenario, random_scenario
+from schonflies_env.sim.scenario import Scenario, named_scenario, random_scenario
 
 TRAIN_SEED_END = 100_000
 """Training generator seeds are ``[0, TRAIN_SEED_END)`` (chosen: far more than any run

@@ -2,7 +2,7 @@
 
     python -m baselines.tuning [--out results/tuning] [--docs docs/controllers.md]
 
-Procedure (the same for every controller, :class:`schonflies_env.params.TuningParams`):
+Procedure (the same for every controller, :class:`schonflies_env.robot.params.TuningParams`):
 
 1. each controller's *free* gains — those the paper does not give — span a grid
    (:data:`GRIDS`): ANFITSM's adaptation gain γ and anti-windup cap ρ_max, Jin's constant
@@ -18,7 +18,7 @@ Procedure (the same for every controller, :class:`schonflies_env.params.TuningPa
 Every point is also run on the faulty paper scenario — never used for the choice — to
 give the sensitivity table: how the comparison under Eq. 44 moves with the gains.
 The chosen gains are stored by hand in the Controllers section of
-:mod:`schonflies_env.params` (with this table as provenance); this command reports
+:mod:`schonflies_env.robot.params` (with this table as provenance); this command reports
 whether params.py holds them.
 """
 
@@ -36,20 +36,18 @@ import numpy as np
 
 from baselines.rollout import Row, rollout
 from controllers import CONTROLLER_NAMES, LABELS, make_controller
-from schonflies_env.metrics import effort_measures
-from schonflies_env.params import (
+from controllers.params import (
     CTCParams,
     FDIParams,
     JinParams,
-    RobotParams,
-    SimConfig,
     SMCParams,
     TDEControlParams,
     TuningParams,
-    provenance_table,
 )
-from schonflies_env.scenario import Scenario, named_scenario
-from schonflies_env.trajectory import TrajectoryConfig
+from schonflies_env.robot.params import RobotParams, SimConfig, provenance_table
+from schonflies_env.sim.scenario import Scenario, named_scenario
+from schonflies_env.task.metrics import effort_measures
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 
 def _grid(**axes: list) -> list[dict]:

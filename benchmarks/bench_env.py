@@ -29,10 +29,10 @@ import numpy as np
 
 import schonflies_env  # noqa: F401  (registers the environment)
 from schonflies_env import ENV_ID
-from schonflies_env.dynamics import gravity_vector
-from schonflies_env.episode import OUT_PERIODS, EpisodeBatch
-from schonflies_env.params import SimConfig
-from schonflies_env.scenario import named_scenario
+from schonflies_env.robot.dynamics import gravity_vector
+from schonflies_env.robot.params import SimConfig
+from schonflies_env.sim.scenario import named_scenario
+from schonflies_env.task.episode import OUT_PERIODS, EpisodeBatch
 
 L = SimConfig().sample_time
 
@@ -164,7 +164,7 @@ def bench_ppo(total: int, n_steps: int) -> dict[str, float]:
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from schonflies_env.sb3_vec_env import SchonfliesSB3VecEnv
+    from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
 
     out = {}
     out["Pendulum-v1"] = ppo_rate(lambda: make_vec_env("Pendulum-v1", n_envs=8, seed=0),
@@ -213,13 +213,13 @@ def memory_run(kind: str, total: int, acts: np.ndarray, samples: int = 10) -> li
 
 def profile_period() -> dict[str, float]:
     """Where a control period's time goes, in µs per robot, from compiled loops over the
-    plant's block kernels (schonflies_env._kernels): one task-space forward-dynamics
+    plant's block kernels (schonflies_env.robot.kernels): one task-space forward-dynamics
     evaluation for a block of 1 and of K.BLOCK robots (SIMD across the block), the plant's
     control period (RK4 = 4 evaluations + measurement + fault) for 1 and 1024 robots, and
     the episode kernel's period (+ error, reward, observation)."""
     from numba import njit
 
-    from schonflies_env import _kernels as K
+    from schonflies_env.robot import kernels as K
 
     @njit(cache=False)
     def accel_loop(ws, nb, n):

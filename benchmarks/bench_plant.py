@@ -19,12 +19,12 @@ import numpy as np
 from numba import njit
 from scipy.integrate import solve_ivp
 
-from schonflies_env import _kernels as K
-from schonflies_env import dynamics as dyn
-from schonflies_env import kinematics as kin
-from schonflies_env.params import HOME_POSE, RobotParams, SimConfig
-from schonflies_env.scenario import named_scenario
-from schonflies_env.simulator import Plant
+from schonflies_env.robot import dynamics as dyn
+from schonflies_env.robot import kernels as K
+from schonflies_env.robot import kinematics as kin
+from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
+from schonflies_env.sim.plant import Plant
+from schonflies_env.sim.scenario import named_scenario
 
 
 def best_rate(fn: Callable[[], int], repeats: int = 3) -> float:

@@ -13,11 +13,11 @@ import itertools
 
 import numpy as np
 
-from schonflies_env import dynamics as dyn
-from schonflies_env import kinematics as kin
-from schonflies_env.params import HOME_POSE, WORKSPACE, RobotParams
-from schonflies_env.scenario import Scenario
-from schonflies_env.simulator import Plant
+from schonflies_env.robot import dynamics as dyn
+from schonflies_env.robot import kinematics as kin
+from schonflies_env.robot.params import HOME_POSE, WORKSPACE, RobotParams
+from schonflies_env.sim.plant import Plant
+from schonflies_env.sim.scenario import Scenario
 
 
 def poses() -> np.ndarray:
@@ -63,7 +63,7 @@ def main() -> None:
     thdd = (kin.joint_velocity(robot, s + h * Xd, Xd)
             - kin.joint_velocity(robot, s - h * Xd, Xd)) / (2 * h)
     expected = -np.einsum("nij,nj->ni", kin.jacobian(robot, s), thdd)
-    got = kin.jdot_thetadot(robot, s, Xd)
+    got = dyn.jdot_thetadot(robot, s, Xd)
     rows.append(("Jdot thetadot vs finite differences (relative)",
                  (np.abs(got - expected).max(1) / np.abs(expected).max(1)).max(), 1e-6))
 

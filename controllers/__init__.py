@@ -7,7 +7,7 @@
 Names: ``"anfitsm"`` (ANFITSM-TDE, Eqs. 29, 33-35), ``"hsia"`` (TDC with ρ = 0),
 ``"jin"`` (TDC with constant ρ), ``"smc"`` (boundary-layer SMC on the nominal model),
 ``"ctc"`` (computed torque on the nominal model).  Every gain lives in the
-"Controllers" section of :mod:`schonflies_env.params`; ``**overrides`` replace fields of
+"Controllers" section of :mod:`schonflies_env.robot.params`; ``**overrides`` replace fields of
 the controller's parameter dataclass (e.g. ``make_controller("ctc", omega_n=40)``,
 ``make_controller("jin", rho=20)``) or pass the constructor options ``signs``
 (TDE laws) and ``initial_pose`` (model-based laws).
@@ -20,16 +20,10 @@ from typing import Any
 
 from controllers.base import Controller, NominalModel
 from controllers.ctc import CTC
+from controllers.params import CTCParams, JinParams, SMCParams, TDEControlParams
 from controllers.smc import SMC
 from controllers.tdc import TDEController, hsia_params, jin_params
-from schonflies_env.params import (
-    CTCParams,
-    JinParams,
-    RobotParams,
-    SimConfig,
-    SMCParams,
-    TDEControlParams,
-)
+from schonflies_env.robot.params import RobotParams, SimConfig
 
 CONTROLLER_NAMES = ("anfitsm", "hsia", "jin", "smc", "ctc")
 

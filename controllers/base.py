@@ -4,7 +4,7 @@
                                    deterministic=True)
 
 * ``observation``: one observation (OBS_DIM,) or a batch (N, OBS_DIM), laid out as in
-  :mod:`schonflies_env.observation` — measured Θ, Θ̇, the reference, time and the
+  :mod:`schonflies_env.task.observation` — measured Θ, Θ̇, the reference, time and the
   previous saturated torque.  Nothing privileged: no true parameters, no fault.
 * ``action``: normalised torque τ / τ_max in [-1, 1]^4, the environment's action space.
 * ``state``: the controller's memory, one row per environment (previous Θ̇ for the
@@ -23,10 +23,10 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from schonflies_env import _kernels as K
-from schonflies_env.dynamics import joint_model_rows
-from schonflies_env.observation import OBS_DIM, as_obs_batch
-from schonflies_env.params import HOME_POSE, RobotParams, SimConfig
+from schonflies_env.robot import kernels as K
+from schonflies_env.robot.dynamics import joint_model_rows
+from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
+from schonflies_env.task.observation import OBS_DIM, as_obs_batch
 
 
 class Controller(ABC):
@@ -96,7 +96,7 @@ class NominalModel:
     """The controllers' model of the robot: M, C Θ̇, G at measured joints (Eq. 16).
 
     A thin, allocation-light wrapper of the compiled kernel behind
-    :func:`schonflies_env.dynamics.joint_space_model` (the same code as the plant, with
+    :func:`schonflies_env.robot.dynamics.joint_space_model` (the same code as the plant, with
     the *nominal* parameters).  Forward kinematics is warm-started from a pose guess the
     caller keeps in its memory; a row whose Newton iteration fails is retried once from
     ``HOME_POSE`` and, failing that, reported in ``ok`` (the caller decides what to do).

@@ -13,8 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.base import Controller, NominalModel
-from schonflies_env import observation as O
-from schonflies_env.params import HOME_POSE, CTCParams, RobotParams, SimConfig
+from controllers.params import CTCParams
+from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
+from schonflies_env.task import observation as O
 
 _POSE = slice(0, 4)
 
@@ -59,7 +60,7 @@ class ModelBasedController(Controller):
 
 
 class CTC(ModelBasedController):
-    """Computed-torque control with gains from :class:`~schonflies_env.params.CTCParams`."""
+    """Computed-torque control with gains from :class:`~schonflies_env.robot.params.CTCParams`."""
 
     def __init__(
         self,

@@ -29,8 +29,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from controllers.base import NominalModel
-from schonflies_env import observation as O
-from schonflies_env.params import HOME_POSE, FDIParams, RobotParams, SimConfig
+from controllers.params import FDIParams
+from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
+from schonflies_env.task import observation as O
 
 # Memory columns: previous measured Θ, Θ̇, pose estimate, filtered residual, started flag.
 _TH = slice(0, 4)

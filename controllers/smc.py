@@ -17,12 +17,13 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.ctc import ModelBasedController
-from schonflies_env import observation as O
-from schonflies_env.params import RobotParams, SimConfig, SMCParams
+from controllers.params import SMCParams
+from schonflies_env.robot.params import RobotParams, SimConfig
+from schonflies_env.task import observation as O
 
 
 class SMC(ModelBasedController):
-    """Boundary-layer SMC with gains from :class:`~schonflies_env.params.SMCParams`."""
+    """Boundary-layer SMC with gains from :class:`~schonflies_env.robot.params.SMCParams`."""
 
     def __init__(
         self,

@@ -32,8 +32,9 @@ import dataclasses
 import numpy as np
 
 from controllers.base import Controller
-from schonflies_env import observation as O
-from schonflies_env.params import RobotParams, SimConfig, TDEControlParams
+from controllers.params import TDEControlParams
+from schonflies_env.robot.params import RobotParams, SimConfig
+from schonflies_env.task import observation as O
 
 # Columns of the memory: previous measured Θ̇, ∫e, ρ, "has a previous sample" flag.
 _THD = slice(0, 4)
@@ -50,7 +51,7 @@ def sig(x: np.ndarray, a: float) -> np.ndarray:
 class TDEController(Controller):
     """ANFITSM-TDE (γ > 0), Jin's TDC (γ = 0, ρ0 > 0) or Hsia's TDC (γ = 0, ρ0 = 0).
 
-    :param params: gains (Table II defaults, see :class:`~schonflies_env.params.TDEControlParams`).
+    :param params: gains (Table II defaults, see :class:`~controllers.params.TDEControlParams`).
     :param signs: ``"fixed"`` (default, paper-notes.md slip 2) or ``"printed"`` (Eq. 35 as
         printed; diverges).
     """

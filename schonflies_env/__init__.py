@@ -10,17 +10,17 @@ often it is imported or reloaded), with a native vector environment, so that
 
 from gymnasium.envs.registration import register, registry
 
-from schonflies_env import _threading  # noqa: F401  (before any numba kernel is threaded)
-from schonflies_env.params import RobotParams, SimConfig
-from schonflies_env.scenario import Scenario
+from schonflies_env.robot import numba_threads  # noqa: F401  (before any numba kernel is threaded)
+from schonflies_env.robot.params import RobotParams, SimConfig
+from schonflies_env.sim.scenario import Scenario
 
 ENV_ID = "SchonfliesFTC-v0"
 
 if ENV_ID not in registry:
     register(
         id=ENV_ID,
-        entry_point="schonflies_env.env:SchonfliesFTCEnv",
-        vector_entry_point="schonflies_env.vector_env:SchonfliesFTCVectorEnv",
+        entry_point="schonflies_env.envs.env:SchonfliesFTCEnv",
+        vector_entry_point="schonflies_env.envs.vector_env:SchonfliesFTCVectorEnv",
     )
 
 __all__ = ["ENV_ID", "RobotParams", "Scenario", "SimConfig"]

@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from schonflies_env.params import HOME_POSE, WORKSPACE, RobotParams
+from schonflies_env.robot.params import HOME_POSE, WORKSPACE, RobotParams
 
 
 def workspace_grid(n: int = 4) -> np.ndarray:

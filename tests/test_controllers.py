@@ -12,14 +12,15 @@ import pytest
 import schonflies_env  # noqa: F401  (registers the environment)
 from baselines.rollout import Row, rollout
 from controllers import CONTROLLER_NAMES, make_controller
+from controllers.params import TDEControlParams
 from controllers.tdc import TDEController, sig
-from schonflies_env import observation as O
-from schonflies_env.dynamics import forward_dynamics
-from schonflies_env.episode import EpisodeBatch
-from schonflies_env.faults import paper_faults
-from schonflies_env.params import ParameterError, SimConfig, TDEControlParams
-from schonflies_env.scenario import named_scenario
-from schonflies_env.trajectory import TrajectoryConfig
+from schonflies_env.robot.dynamics import forward_dynamics
+from schonflies_env.robot.params import ParameterError, SimConfig
+from schonflies_env.sim.faults import paper_faults
+from schonflies_env.sim.scenario import named_scenario
+from schonflies_env.task import observation as O
+from schonflies_env.task.episode import EpisodeBatch
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 SHORT = TrajectoryConfig(motion_time=1.0, dwell_start=0.1, dwell_end=0.1)
 """A 1.2 s version of the reference (same path, faster): enough for the physics tested."""

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from conftest import d_dtheta
 
-from schonflies_env import dynamics as dyn
-from schonflies_env import kinematics as kin
-from schonflies_env.errors import ParameterError
-from schonflies_env.params import HOME_POSE, RobotParams
+from schonflies_env.robot import dynamics as dyn
+from schonflies_env.robot import kinematics as kin
+from schonflies_env.robot.errors import ParameterError
+from schonflies_env.robot.params import HOME_POSE, RobotParams
 
 
 def potential_of_joints(robot, sample):
@@ -82,7 +82,7 @@ def test_forward_dynamics_task_and_joint_accelerations_agree(robot, poses):
     tau = rng.normal(size=poses.shape)
     Xdd, thdd = dyn.forward_dynamics(robot, poses, Xd, tau)
     J = kin.jacobian(robot, poses)
-    rebuilt = np.einsum("nij,nj->ni", J, thdd) + kin.jdot_thetadot(robot, poses, Xd)
+    rebuilt = np.einsum("nij,nj->ni", J, thdd) + dyn.jdot_thetadot(robot, poses, Xd)
     assert np.allclose(rebuilt, Xdd, rtol=1e-9, atol=1e-9)
 
 

@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from schonflies_env import dynamics as dyn
-from schonflies_env import kinematics as kin
-from schonflies_env.params import RobotParams
+from schonflies_env.robot import dynamics as dyn
+from schonflies_env.robot import kinematics as kin
+from schonflies_env.robot.params import RobotParams
 
 ALPHA = np.deg2rad([0.0, 90.0, 180.0, 270.0])
 S_SIDE = np.array([1.0, -1.0, -1.0, 1.0])

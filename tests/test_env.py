@@ -15,11 +15,11 @@ from gymnasium.envs.registration import registry
 import schonflies_env
 from controllers.base import Controller
 from schonflies_env import ENV_ID
-from schonflies_env import observation as O
-from schonflies_env.env import SchonfliesFTCEnv
-from schonflies_env.errors import ScenarioError
-from schonflies_env.scenario import Scenario, named_scenario
-from schonflies_env.trajectory import TrajectoryConfig
+from schonflies_env.envs.env import SchonfliesFTCEnv
+from schonflies_env.robot.errors import ScenarioError
+from schonflies_env.sim.scenario import Scenario, named_scenario
+from schonflies_env.task import observation as O
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)  # 2,000 steps
 L = 2e-4
@@ -72,8 +72,8 @@ def run(env: gym.Env, policy, seed: int | None = 0, options=None, max_steps: int
 
 def test_registered_once_with_vector_entry_point():
     spec = registry[ENV_ID]
-    assert spec.entry_point == "schonflies_env.env:SchonfliesFTCEnv"
-    assert spec.vector_entry_point == "schonflies_env.vector_env:SchonfliesFTCVectorEnv"
+    assert spec.entry_point == "schonflies_env.envs.env:SchonfliesFTCEnv"
+    assert spec.vector_entry_point == "schonflies_env.envs.vector_env:SchonfliesFTCVectorEnv"
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # re-registration would warn ("Overriding environment")
         importlib.reload(schonflies_env)
@@ -360,7 +360,7 @@ def test_evaluate_policy_scores_controllers_with_minus_itae(name):
     from stable_baselines3.common.evaluation import evaluate_policy
 
     from controllers import make_controller
-    from schonflies_env.sb3_vec_env import SchonfliesSB3VecEnv
+    from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
 
     obs, rew, infos, term = run(make(scenario="paper_nofault"), make_controller(name), seed=0)
     e = obs[1:, O.THETA] - obs[1:, O.THETA_D]

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from schonflies_env.episode import EpisodeBatch
-from schonflies_env.scenario import named_scenario
-from schonflies_env.trajectory import TrajectoryConfig
+from schonflies_env.sim.scenario import named_scenario
+from schonflies_env.task.episode import EpisodeBatch
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 SHORT = TrajectoryConfig(motion_time=0.2, dwell_start=0.01, dwell_end=0.01)
 

@@ -8,16 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from schonflies_env.errors import ScenarioError
-from schonflies_env.faults import FAULT_KINDS, Fault, delivered_torque, paper_faults
-from schonflies_env.params import HOME_POSE, PAPER_FAULT_ONSET, PAPER_FAULT_RATE, RobotParams
-from schonflies_env.scenario import (
+from schonflies_env.robot.errors import ScenarioError
+from schonflies_env.robot.params import HOME_POSE, PAPER_FAULT_ONSET, PAPER_FAULT_RATE, RobotParams
+from schonflies_env.sim.faults import FAULT_KINDS, Fault, delivered_torque, paper_faults
+from schonflies_env.sim.plant import Plant
+from schonflies_env.sim.scenario import (
     Scenario,
     named_scenario,
     random_scenario,
     resolve_scenario,
 )
-from schonflies_env.simulator import Plant
 
 TH = np.array([0.3, -0.2, 0.5, 0.1])
 THD = np.array([0.7, -1.1, 0.4, -0.9])

@@ -11,10 +11,10 @@ import pytest
 from baselines.rollout import Row, rollout
 from controllers import make_controller
 from controllers.fdi import TDEResidual, alarms, calibrate_thresholds, fdi_metrics
-from schonflies_env.faults import Fault
-from schonflies_env.params import FDIParams, TuningParams
-from schonflies_env.scenario import named_scenario
-from schonflies_env.trajectory import TrajectoryConfig
+from controllers.params import FDIParams, TuningParams
+from schonflies_env.sim.faults import Fault
+from schonflies_env.sim.scenario import named_scenario
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 SHORT = TrajectoryConfig(motion_time=1.0, dwell_start=0.1, dwell_end=0.1)
 ONSET = 0.6  # s: mid-motion of SHORT

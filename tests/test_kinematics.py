@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 from conftest import d_dtheta
 
-from schonflies_env import kinematics as kin
-from schonflies_env.errors import (
+from schonflies_env.robot import dynamics as dyn
+from schonflies_env.robot import kinematics as kin
+from schonflies_env.robot.errors import (
     ForwardKinematicsError,
     SingularPoseError,
     UnreachablePoseError,
 )
-from schonflies_env.params import COND_LIMIT_WORKSPACE, HOME_POSE, RobotParams
+from schonflies_env.robot.params import COND_LIMIT_WORKSPACE, HOME_POSE, RobotParams
 
 
 def test_ik_satisfies_every_loop_closure(robot, poses):
@@ -65,7 +66,7 @@ def test_jdot_thetadot_matches_finite_differences(robot, poses):
     thd_m = kin.joint_velocity(robot, sample - h * Xd, Xd)
     thdd = (thd_p - thd_m) / (2 * h)
     expected = -np.einsum("nij,nj->ni", kin.jacobian(robot, sample), thdd)
-    got = kin.jdot_thetadot(robot, sample, Xd)
+    got = dyn.jdot_thetadot(robot, sample, Xd)
     rel = np.abs(got - expected).max(axis=1) / np.abs(expected).max(axis=1)
     assert rel.max() <= 1e-6
 
@@ -94,7 +95,7 @@ def test_symmetric_pose_is_singular_and_says_so(robot, z):
     assert np.linalg.matrix_rank(jx, tol=1e-9) == 3
     with pytest.raises(SingularPoseError, match="singular"):
         kin.jacobian(robot, pose)
-    from schonflies_env import dynamics as dyn
+    from schonflies_env.robot import dynamics as dyn
 
     with pytest.raises(SingularPoseError):
         dyn.mass_matrix(robot, pose)

@@ -9,10 +9,10 @@ import pytest
 
 from baselines.rollout import Row, rollout
 from controllers import make_controller
-from schonflies_env.faults import paper_faults
-from schonflies_env.metrics import criteria_table, effort_measures, error_criteria
-from schonflies_env.scenario import named_scenario
-from schonflies_env.trajectory import TrajectoryConfig
+from schonflies_env.sim.faults import paper_faults
+from schonflies_env.sim.scenario import named_scenario
+from schonflies_env.task.metrics import criteria_table, effort_measures, error_criteria
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 SHORT = TrajectoryConfig(motion_time=1.0, dwell_start=0.1, dwell_end=0.1)
 

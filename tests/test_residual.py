@@ -9,13 +9,13 @@ import pytest
 from controllers import make_controller
 from controllers.base import Controller
 from schonflies_env import ENV_ID
-from schonflies_env import observation as O
-from schonflies_env.residual import (
+from schonflies_env.envs.residual import (
     DEFAULT_AGENT_PERIOD,
     DEFAULT_RESIDUAL_SCALE,
     DEFAULT_RESIDUAL_SCALE_TDE,
 )
-from schonflies_env.trajectory import TrajectoryConfig
+from schonflies_env.task import observation as O
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)  # 2,000 periods
 K_END = 2000

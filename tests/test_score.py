@@ -22,7 +22,7 @@ from baselines.suite import (
     training_scenarios,
     validation_suite,
 )
-from schonflies_env.sb3_vec_env import SchonfliesSB3VecEnv
+from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = {"motion_time": 0.3, "dwell_start": 0.05, "dwell_end": 0.05}

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from schonflies_env import _kernels as K
-from schonflies_env import dynamics as dyn
-from schonflies_env.errors import SingularPoseError, UnreachablePoseError
-from schonflies_env.faults import Fault
-from schonflies_env.params import HOME_POSE, RobotParams, SimConfig
-from schonflies_env.scenario import Scenario, named_scenario
-from schonflies_env.simulator import Plant
+from schonflies_env.robot import dynamics as dyn
+from schonflies_env.robot import kernels as K
+from schonflies_env.robot.errors import SingularPoseError, UnreachablePoseError
+from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
+from schonflies_env.sim.faults import Fault
+from schonflies_env.sim.plant import Plant
+from schonflies_env.sim.scenario import Scenario, named_scenario
 
 
 def test_energy_is_conserved_without_torque_and_gravity():
@@ -170,7 +170,7 @@ def test_falling_out_of_reach_is_reported_not_nan():
 
 
 def test_a_failing_robot_does_not_touch_its_neighbours():
-    """Robots share compiled blocks (schonflies_env._kernels.BLOCK columns): one that falls
+    """Robots share compiled blocks (schonflies_env.robot.kernels.BLOCK columns): one that falls
     out of reach must leave every other robot exactly as it would be alone, including the
     robot in the same column of the next block."""
     robot = RobotParams()

@@ -9,10 +9,10 @@ import pytest
 from scipy.interpolate import PPoly
 
 from schonflies_env import RobotParams
-from schonflies_env import kinematics as kin
-from schonflies_env.errors import ParameterError
-from schonflies_env.params import COND_LIMIT_WORKSPACE
-from schonflies_env.trajectory import (
+from schonflies_env.robot import kinematics as kin
+from schonflies_env.robot.errors import ParameterError
+from schonflies_env.robot.params import COND_LIMIT_WORKSPACE
+from schonflies_env.task.trajectory import (
     DEGREE,
     TrajectoryConfig,
     config_peaks,
@@ -228,7 +228,7 @@ def test_config_validation_and_duration():
 
 
 def test_non_dominated_matches_brute_force():
-    from schonflies_env.pareto import non_dominated
+    from baselines.pareto import non_dominated
 
     rng = np.random.default_rng(0)
     F = rng.random((300, 2))
@@ -241,7 +241,7 @@ def test_non_dominated_matches_brute_force():
 
 
 def test_pareto_front_tiny_budget_is_consistent():
-    from schonflies_env.pareto import _scipy_front, non_dominated, objectives, pareto_front
+    from baselines.pareto import _scipy_front, non_dominated, objectives, pareto_front
 
     pytest.importorskip("pymoo")
     res = pareto_front(CFG, "pymoo", pop_size=12, n_gen=4, seed=0, progress=False)

@@ -10,10 +10,10 @@ from gymnasium.vector import AutoresetMode
 
 from controllers.base import Controller
 from schonflies_env import ENV_ID
-from schonflies_env import observation as O
-from schonflies_env.sb3_vec_env import SchonfliesSB3VecEnv
-from schonflies_env.trajectory import TrajectoryConfig
-from schonflies_env.vector_env import SchonfliesFTCVectorEnv
+from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
+from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
+from schonflies_env.task import observation as O
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 SHORT = TrajectoryConfig(motion_time=0.15, dwell_start=0.02, dwell_end=0.03)  # 1,000 periods
 TOL = 1e-12
@@ -154,7 +154,7 @@ def test_vector_bad_input():
         venv.reset(seed=[1, 2, 3])
     with pytest.raises(ValueError, match="one scenario per"):
         venv.reset(options={"scenario": ["paper"]})
-    from schonflies_env.errors import ScenarioError
+    from schonflies_env.robot.errors import ScenarioError
 
     with pytest.raises(ScenarioError):
         gym.make_vec(ENV_ID, num_envs=2, scenario=["paper", "papr"])
@@ -255,8 +255,8 @@ def test_sb3_trains_and_evaluates_on_the_adapter(algo, one_torch_thread):
 
 def test_threaded_serial_and_auto_kernels_are_bit_identical(monkeypatch):
     """The batch may switch kernels mid-episode (parallel=None): results cannot depend on it."""
-    from schonflies_env import episode as E
-    from schonflies_env.scenario import random_scenario
+    from schonflies_env.sim.scenario import random_scenario
+    from schonflies_env.task import episode as E
 
     rng = np.random.default_rng(0)
     scs = [random_scenario(rng) for _ in range(64)]

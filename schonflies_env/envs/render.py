@@ -6,8 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from schonflies_env.kinematics import arm_points
-from schonflies_env.params import RobotParams
+from schonflies_env.robot.kinematics import arm_points
+from schonflies_env.robot.params import RobotParams
 
 ARM_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
@@ -87,8 +87,8 @@ def robot_figure(params: RobotParams, pose: np.ndarray, path: str | None = None,
 def _main() -> None:
     import argparse
 
-    from schonflies_env.params import HOME_POSE
-    from schonflies_env.trajectory import TrajectoryConfig, task_reference
+    from schonflies_env.robot.params import HOME_POSE
+    from schonflies_env.task.trajectory import TrajectoryConfig, task_reference
 
     ap = argparse.ArgumentParser(description="Draw the robot at its home pose with the "
                                  "default reference path.")

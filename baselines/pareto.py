@@ -3,8 +3,9 @@
     minimise  f1 = a_max(k1, k2),  f2 = j_max(k1, k2)   over 0 < k1, k2 < 1          (Eq. 25)
 
 for the *physical* path r(t) = [w s_u, h s_v] of the environment's default trajectory
-(:class:`~schonflies_env.trajectory.TrajectoryConfig`: w, h, T and the via points).  The peaks
-are exact (polynomial roots on every knot span, :func:`~schonflies_env.trajectory.peak_acc_jerk`).
+(:class:`~schonflies_env.task.trajectory.TrajectoryConfig`: w, h, T and the via points).  The peaks
+are exact (polynomial roots on every knot span,
+:func:`~schonflies_env.task.trajectory.peak_acc_jerk`).
 
 Optimiser: pymoo's NSGA-II (``pip install schonflies-ftc[pareto]``); without pymoo, a scipy
 fallback (Chebyshev scalarisation, bounded Nelder-Mead from the best point of a grid, for a sweep
@@ -16,7 +17,7 @@ by at least (1 - eps).
 
 Usage::
 
-    python -m schonflies_env.pareto --out results/trajectory
+    python -m baselines.pareto --out results/trajectory
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from schonflies_env.trajectory import (
+from schonflies_env.task.trajectory import (
     PAPER_K1,
     PAPER_K2,
     TrajectoryConfig,
@@ -375,8 +376,8 @@ def plot_joint_reference(params, config: TrajectoryConfig, path: Path) -> float:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from schonflies_env import kinematics as kin
-    from schonflies_env.trajectory import joint_reference, task_reference
+    from schonflies_env.robot import kinematics as kin
+    from schonflies_env.task.trajectory import joint_reference, task_reference
 
     t = np.linspace(0.0, config.duration, 1401)
     th, thd, thdd = joint_reference(params, config, t)

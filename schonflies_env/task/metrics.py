@@ -5,7 +5,7 @@ Eq. 45 (with |e|² read as the squared Euclidean norm):
     ITAE = ∫ t |e(t)|₁ dt,   ITASE = ∫ t |e(t)|₂² dt,   IASE = ∫ |e(t)|₂² dt.
 
 The integrals are right-endpoint sums over the samples t_k = k L, k = 1..K, exactly as
-:class:`schonflies_env.episode.EpisodeBatch` accumulates them (ITAE += t_k |e_k|₁ L, ...),
+:class:`schonflies_env.task.episode.EpisodeBatch` accumulates them (ITAE += t_k |e_k|₁ L, ...),
 so the numbers here agree with the environment's.  Per coordinate, the criterion of
 coordinate i uses |e_i| (ITAE) or e_i² (ITASE, IASE); the joint-space totals are the sums
 over the four joints (= the environment's).  In task space, x, y, z are in metres and ψ in

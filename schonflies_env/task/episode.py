@@ -2,11 +2,11 @@
 
 :class:`EpisodeBatch` is the single code path behind the Gymnasium environment (N = 1),
 the native vector environments (N > 1), the residual-RL core
-(:mod:`schonflies_env.residual`) and the experiment rollouts.  One control period of one
+(:mod:`schonflies_env.envs.residual`) and the experiment rollouts.  One control period of one
 episode:
 
 1. action a in [-1, 1]^4 (clipped) -> command τ = τ_max a; the plant saturates,
-   applies the fault and integrates one control period L (:mod:`schonflies_env._kernels`);
+   applies the fault and integrates one control period L (:mod:`schonflies_env.robot.kernels`);
 2. the true joint error e_k = Θ(t_k) - Θ_d(t_k) at the end of the period gives the
    per-step contributions to Eq. 45 on the sample grid (right-endpoint rule):
    ITAE += t_k |e_k|_1 L,  ITASE += t_k |e_k|_2^2 L,  IASE += |e_k|_2^2 L;
@@ -20,13 +20,13 @@ episode:
    bound, at full torque, to the end.
 
 One call of :meth:`EpisodeBatch.step` may hold the action over ``periods`` control
-periods (the agent period of a torque-commanding agent, :mod:`schonflies_env.residual`);
+periods (the agent period of a torque-commanding agent, :mod:`schonflies_env.envs.residual`);
 the reward is then the sum over the periods and an episode that ends inside stops there.
 With ``skip_ended=True`` episodes that have already ended are left untouched (reward 0),
 which is how the residual core runs a batch whose episodes end at different periods.
 
 The measurement noise is drawn from the plant's per-robot stream
-(:class:`~schonflies_env.simulator.Plant`, blocks of ``NOISE_BLOCK`` samples) and consumed
+(:class:`~schonflies_env.sim.plant.Plant`, blocks of ``NOISE_BLOCK`` samples) and consumed
 inside the compiled step, one sample per control period, so a noisy episode costs no
 Python work per step and its noise sequence is the plant's, whatever ``periods`` is.
 """
@@ -41,12 +41,12 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from schonflies_env import _kernels as K
-from schonflies_env import observation as O
-from schonflies_env.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.scenario import Scenario
-from schonflies_env.simulator import NOISE_BLOCK, Plant
-from schonflies_env.trajectory import TrajectoryConfig, reference_table
+from schonflies_env.robot import kernels as K
+from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.plant import NOISE_BLOCK, Plant
+from schonflies_env.sim.scenario import Scenario
+from schonflies_env.task import observation as O
+from schonflies_env.task.trajectory import TrajectoryConfig, reference_table
 
 LOST = -1  # status of an episode whose tracking error left the bound
 
@@ -165,7 +165,7 @@ def _block(n0, nb, P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, O
            CFG, periods, ws, TC, T, NOISE, A2, PST, RSUM, DONE):
     """Up to ``periods`` control periods of episodes n0 .. n0+nb-1 under their held actions.
 
-    The plant steps the block together (:func:`~schonflies_env._kernels.control_step_block`);
+    The plant steps the block together (:func:`~schonflies_env.robot.kernels.control_step_block`);
     an episode that ends inside the block's periods stops there (ws[15] marks who steps).
     Episodes that have already ended are skipped (skip_ended) with reward 0.
     """

@@ -3,9 +3,9 @@
 ``gym.make_vec("SchonfliesFTC-v0", num_envs=N)`` returns a :class:`SchonfliesFTCVectorEnv`
 (registered as the spec's ``vector_entry_point``).  It steps N sub-environments with one
 call of the same compiled kernel as the single environment
-(:class:`~schonflies_env.episode.EpisodeBatch`; from 64 sub-environments on it uses the
+(:class:`~schonflies_env.task.episode.EpisodeBatch`; from 64 sub-environments on it uses the
 threaded or the serial kernel, whichever is faster at the moment) and
-the same residual core (:class:`~schonflies_env.residual.AgentBatch`), so sub-environment
+the same residual core (:class:`~schonflies_env.envs.residual.AgentBatch`), so sub-environment
 i with seed s_i reproduces ``gym.make("SchonfliesFTC-v0")`` reset with seed s_i,
 episode after episode (``tests/test_vector_env.py``).
 
@@ -21,7 +21,7 @@ ITASE, IASE, lost) in ``info["final_info"]`` (masks ``info["_final_obs"]``,
 ``info["final_info"]["_ITAE"]``, ...), the reset info (``scenario``) in ``info``, exactly
 the layout of Gymnasium's ``SyncVectorEnv(..., autoreset_mode=SAME_STEP)``.  The reward,
 terminated and truncated of that step are the ended episode's.  Same-step is also what
-SB3 expects, so :mod:`schonflies_env.sb3_vec_env` adds nothing but the format.
+SB3 expects, so :mod:`schonflies_env.envs.sb3` adds nothing but the format.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from schonflies_env.env import (
+from schonflies_env.envs.env import (
     ScenarioSpec,
     attach_core,
     check_render_mode,
@@ -45,10 +45,10 @@ from schonflies_env.env import (
     parse_reset_options,
     render_frame,
 )
-from schonflies_env.episode import OUT_INFO
-from schonflies_env.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.residual import BaseSpec
-from schonflies_env.trajectory import TrajectoryConfig
+from schonflies_env.envs.residual import BaseSpec
+from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.task.episode import OUT_INFO
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 STEP_INFO_KEYS = ("torque", "fault_torque", "fault_active", "task_error")
 END_INFO_KEYS = ("ITAE", "ITASE", "IASE", "lost")
@@ -72,7 +72,7 @@ def _specs(spec: ScenarioSpec | Sequence[ScenarioSpec], n: int) -> list[Scenario
 class SchonfliesFTCVectorEnv(VectorEnv):
     """N sub-environments of SchonfliesFTC-v0 stepped by one compiled kernel.
 
-    Arguments are those of :class:`~schonflies_env.env.SchonfliesFTCEnv`, plus
+    Arguments are those of :class:`~schonflies_env.envs.env.SchonfliesFTCEnv`, plus
     ``num_envs`` and ``parallel`` (True/False: threaded/serial kernel; None: the faster
     of the two from 64 sub-environments on, see :class:`EpisodeBatch`);
     ``scenario`` may be a list of N specs.  Spaces: ``single_action_space`` Box(-1, 1, (4,)),

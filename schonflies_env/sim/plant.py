@@ -13,12 +13,12 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from schonflies_env import _kernels as K
-from schonflies_env.errors import SingularPoseError, UnreachablePoseError
-from schonflies_env.faults import fault_table
-from schonflies_env.kinematics import as_batch, check_regular
-from schonflies_env.params import RobotParams, SimConfig
-from schonflies_env.scenario import Scenario
+from schonflies_env.robot import kernels as K
+from schonflies_env.robot.errors import SingularPoseError, UnreachablePoseError
+from schonflies_env.robot.kinematics import as_batch, check_regular
+from schonflies_env.robot.params import RobotParams, SimConfig
+from schonflies_env.sim.faults import fault_table
+from schonflies_env.sim.scenario import Scenario
 
 NOISE_BLOCK = 2048  # control steps of noise drawn at once
 

@@ -29,9 +29,10 @@ from functools import lru_cache
 import numpy as np
 from scipy.interpolate import BSpline, PPoly, make_interp_spline
 
-from schonflies_env import kinematics as kin
-from schonflies_env.errors import ParameterError
-from schonflies_env.params import _p
+from schonflies_env.robot import dynamics as dyn
+from schonflies_env.robot import kinematics as kin
+from schonflies_env.robot.errors import ParameterError
+from schonflies_env.robot.params import param
 
 DEGREE = 5
 """q of Eq. 17: quintic B-splines, C^4 overall (Section 5)."""
@@ -54,47 +55,49 @@ class TrajectoryConfig:
     to ``psi_end`` with the horizontal law s_u (Schönflies motion: it turns during the transfer).
     """
 
-    motion_time: float = _p(
+    motion_time: float = param(
         3.0,
         "chosen: T = 3.0 s so that with 0.25 s dwells the episode lasts 3.5 s and the paper's "
         "fault at T_f = 1.5 s (Section 7) hits mid-motion (tau = 0.42)",
         "s",
     )
-    dwell_start: float = _p(
+    dwell_start: float = param(
         0.25, "chosen: 0.25 s at rest at P1 before the motion (settling, FDI threshold)", "s"
     )
-    dwell_end: float = _p(0.25, "chosen: 0.25 s at rest at P5 after the motion", "s")
-    width: float = _p(
+    dwell_end: float = param(0.25, "chosen: 0.25 s at rest at P5 after the motion", "s")
+    width: float = param(
         0.25,
         "chosen: w of Eq. 23; x spans [-0.125, 0.125] m, inside |x| <= 0.15 m (geometry.md)",
         "m",
     )
-    height: float = _p(
+    height: float = param(
         0.05,
         "chosen: h of Eq. 23 (apex lift at P3); z spans [0.73, 0.78] m, inside 0.7-0.8 m "
         "(geometry.md)",
         "m",
     )
-    x0: float = _p(-0.125, "chosen: pick point P1, base X (centres the transfer on x = 0)", "m")
-    y0: float = _p(0.0, "chosen: pick point P1, base Y (plane of the transfer)", "m")
-    z0: float = _p(0.78, "chosen: pick point P1, base Z (down); the place point P5 is level", "m")
-    psi_start: float = _p(
+    x0: float = param(-0.125, "chosen: pick point P1, base X (centres the transfer on x = 0)", "m")
+    y0: float = param(0.0, "chosen: pick point P1, base Y (plane of the transfer)", "m")
+    z0: float = param(0.78, "chosen: pick point P1, base Z (down); the place point P5 is level",
+                      "m")
+    psi_start: float = param(
         0.75,
         "chosen: psi at P1; tilted, non-singular side (geometry.md: psi = 0 is singular)",
         "rad",
     )
-    psi_end: float = _p(
+    psi_end: float = param(
         1.05, "chosen: psi at P5; a 0.3 rad (17 deg) turn centred on HOME_POSE's 0.9 rad", "rad"
     )
-    k1: float = _p(PAPER_K1, "Table II: k1 = t8/t9 (Eq. 20)", "")
-    k2: float = _p(PAPER_K2, "Table II (printed 'k1' twice; the second is k2 = t7/t8, Eq. 20)", "")
-    via_u: tuple = _p(
+    k1: float = param(PAPER_K1, "Table II: k1 = t8/t9 (Eq. 20)", "")
+    k2: float = param(PAPER_K2,
+                      "Table II (printed 'k1' twice; the second is k2 = t7/t8, Eq. 20)", "")
+    via_u: tuple = param(
         (0.0, 0.02, 0.5, 0.98, 1.0),
         "chosen (Fig. 3 is not in the text): normalised u of P1..P5 of a door-shaped path; "
         "P2/P4 5 mm across from pick/place: near-vertical lift-off and set-down",
         "",
     )
-    via_v: tuple = _p(
+    via_v: tuple = param(
         (0.0, 0.2, 1.0, 0.2, 0.0),
         "chosen: normalised v of P1..P5; P3 is the apex (0 <= v <= h along the path). Of the "
         "door-shaped sets tried, one for which Table II's (k1, k2) lies on the Eq. 25 front "
@@ -347,13 +350,13 @@ def joint_reference(
     Theta_d = IK(X) (Eq. 3), Theta_dot_d = J^-1 Xd (Eq. 7), Theta_ddot_d = J^-1 (Xdd - Jdot
     Theta_dot_d) (derivative of Eq. 7) -- exact, no finite differences.
 
-    :param params: a :class:`~schonflies_env.params.RobotParams`.
+    :param params: a :class:`~schonflies_env.robot.params.RobotParams`.
     :raises UnreachablePoseError: if the path leaves the workspace.
     """
     X, Xd, Xdd = task_reference(config, t)
     theta = kin.inverse_kinematics(params, X)
     theta_dot = kin.joint_velocity(params, X, Xd)
-    jdtd = kin.jdot_thetadot(params, X, Xd)
+    jdtd = dyn.jdot_thetadot(params, X, Xd)
     theta_ddot = kin.joint_velocity(params, X, Xdd - jdtd)
     return theta, theta_dot, theta_ddot
 

@@ -11,7 +11,7 @@ them.  With ``base=None`` the agent commands the torque directly (a_j = a_RL, he
 k periods: a frame-skipping torque agent).
 
 :class:`AgentBatch` is the one implementation, batched over an
-:class:`~schonflies_env.episode.EpisodeBatch`: the single environment runs it with
+:class:`~schonflies_env.task.episode.EpisodeBatch`: the single environment runs it with
 N = 1, the native vector environments with N sub-environments.  One agent step of the
 batch is an inner loop of k control periods:
 
@@ -39,11 +39,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from controllers.base import Controller
-from schonflies_env import observation as O
-from schonflies_env.episode import FL_TERM, FL_TRUNC, EpisodeBatch
-from schonflies_env.params import RobotParams, SimConfig
-from schonflies_env.scenario import Scenario
-from schonflies_env.simulator import NOISE_BLOCK
+from schonflies_env.robot.params import RobotParams, SimConfig
+from schonflies_env.sim.plant import NOISE_BLOCK
+from schonflies_env.sim.scenario import Scenario
+from schonflies_env.task import observation as O
+from schonflies_env.task.episode import FL_TERM, FL_TRUNC, EpisodeBatch
 
 DEFAULT_AGENT_PERIOD = 10
 """chosen: k = 10 control periods, k L = 2 ms (500 Hz) at L = 0.2 ms, for an agent on a

@@ -6,8 +6,9 @@ written once, as scalar functions inlined into every caller (``arm_ik``, ``arm_r
 ``control_step_block``) runs a *block* of robots in structure-of-arrays layout, with
 branch-free loops over the block's columns that compile to SIMD; one robot is a block of
 one, so the single environment and a batch run the same code.  The public, batched,
-checked API is in :mod:`schonflies_env.kinematics` and :mod:`schonflies_env.dynamics`, the
-plant in :mod:`schonflies_env.simulator`.
+checked API is in :mod:`schonflies_env.robot.kinematics` and
+:mod:`schonflies_env.robot.dynamics`, the
+plant in :mod:`schonflies_env.sim.plant`.
 
 Layout (docs/model.md, ../shared/design/geometry.md).  Base frame with Z pointing down.
 Arm i sits at alpha_i = (i-1) 90 deg, r_i = (cos a_i, sin a_i, 0), A_i = l1 r_i.
@@ -34,7 +35,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from schonflies_env.params import (
+from schonflies_env.robot.params import (
     P_GA,
     P_GME,
     P_IA,
@@ -58,7 +59,7 @@ ARM_S = np.array([0.0, 1.0, 0.0, -1.0])  # sin(alpha_i)
 PLAT_S = np.array([1.0, -1.0, -1.0, 1.0])  # s_i: side of the platform's y axis
 PLAT_T = np.array([0.0, 1.0, 0.0, -1.0])  # t_i: shift along Y of arms 2 and 4
 
-# Fault kinds (schonflies_env.faults keeps the names).
+# Fault kinds (schonflies_env.sim.faults keeps the names).
 F_NONE, F_BIAS, F_LOE, F_STUCK, F_DRIFT, F_INTERMITTENT, F_PAPER = range(7)
 # Columns of a fault row: kind, onset, magnitude, rate, period, duty.
 FK_KIND, FK_ONSET, FK_MAG, FK_RATE, FK_PERIOD, FK_DUTY = range(6)

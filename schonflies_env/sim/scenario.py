@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from schonflies_env.errors import ScenarioError
-from schonflies_env.faults import FAULT_KINDS, Fault, paper_faults
-from schonflies_env.params import RobotParams
+from schonflies_env.robot.errors import ScenarioError
+from schonflies_env.robot.params import RobotParams
+from schonflies_env.sim.faults import FAULT_KINDS, Fault, paper_faults
 
 PAPER_UNCERTAINTY = {"mass_scale": 1.05, "payload": 0.1}
 """chosen: the paper has uncertainty (CTC "is unable to deal with uncertainties") but gives

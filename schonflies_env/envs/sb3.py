@@ -1,13 +1,13 @@
 """SB3's ``VecEnv`` over the native batch: SchonfliesFTC-v0 for stable-baselines3 without
 one Python environment per sub-environment.
 
-    from schonflies_env.sb3_vec_env import SchonfliesSB3VecEnv
+    from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
     venv = VecMonitor(SchonfliesSB3VecEnv(num_envs=8, scenario="random", base="anfitsm"))
     PPO("MlpPolicy", venv).learn(100_000)
 
-It drives a :class:`~schonflies_env.vector_env.SchonfliesFTCVectorEnv` (same-step
+It drives a :class:`~schonflies_env.envs.vector_env.SchonfliesFTCVectorEnv` (same-step
 autoreset, the one physics code path) and only changes the format to SB3's: ``step_wait``
 returns ``(obs, rewards, dones, infos)`` with ``infos`` a list of N dicts; a sub-environment
 that ended has its terminal observation in ``infos[i]["terminal_observation"]`` and its
@@ -19,7 +19,7 @@ Episode returns and lengths for SB3's logger: wrap it in ``VecMonitor``.
 
 ``seed``/``set_options`` apply at the next ``reset`` (SB3's contract).  ``get_attr`` /
 ``set_attr`` know the per-sub-environment attributes ``scenario`` (current
-:class:`~schonflies_env.scenario.Scenario`, read-only), ``scenario_spec`` (what the next
+:class:`~schonflies_env.sim.scenario.Scenario`, read-only), ``scenario_spec`` (what the next
 episodes draw from; settable per index), ``np_random`` and ``np_random_seed``; any other
 attribute is the shared vector environment's (the same value for every index; setting it
 needs all indices).  ``env_method("render")`` renders the given sub-environments; other
@@ -37,8 +37,8 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from schonflies_env.env import check_scenario_spec, render_frame
-from schonflies_env.vector_env import END_INFO_KEYS, STEP_INFO_KEYS, SchonfliesFTCVectorEnv
+from schonflies_env.envs.env import check_scenario_spec, render_frame
+from schonflies_env.envs.vector_env import END_INFO_KEYS, STEP_INFO_KEYS, SchonfliesFTCVectorEnv
 
 PER_ENV_ATTRS = ("scenario", "scenario_spec", "np_random", "np_random_seed")
 

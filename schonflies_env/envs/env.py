@@ -9,13 +9,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from schonflies_env import observation as O
-from schonflies_env.episode import OUT_INFO, EpisodeBatch
-from schonflies_env.errors import ScenarioError
-from schonflies_env.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.residual import AgentBatch, BaseSpec, resolve_base
-from schonflies_env.scenario import Scenario, random_scenario, resolve_scenario
-from schonflies_env.trajectory import TrajectoryConfig
+from schonflies_env.envs.residual import AgentBatch, BaseSpec, resolve_base
+from schonflies_env.robot.errors import ScenarioError
+from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.scenario import Scenario, random_scenario, resolve_scenario
+from schonflies_env.task import observation as O
+from schonflies_env.task.episode import OUT_INFO, EpisodeBatch
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 ScenarioSpec = str | Path | dict | Scenario
 
@@ -195,7 +195,7 @@ class SchonfliesFTCEnv(gym.Env):
 
     a_j = base(obs_j) + α · clip(a_RL, −1, 1) on every control period j; the base runs at
     L with its own memory, the agent's a_RL is held over k periods (one env step).  With
-    a_RL = 0 the episode is exactly the base controller's.  See schonflies_env.residual.
+    a_RL = 0 the episode is exactly the base controller's.  See schonflies_env.envs.residual.
 
     ## Version History
 
@@ -289,7 +289,7 @@ def render_frame(env: Any, i: int) -> np.ndarray:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from schonflies_env.drawing import draw_robot
+    from schonflies_env.envs.render import draw_robot
 
     b = env._batch
     if getattr(env, "_fig", None) is None:

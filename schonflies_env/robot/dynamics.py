@@ -13,15 +13,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from schonflies_env import _kernels as K
-from schonflies_env.kinematics import (
+from schonflies_env.robot import kernels as K
+from schonflies_env.robot.kinematics import (
     _raise_for,
     as_batch,
     check_regular,
     inverse_kinematics,
     joint_velocity,
 )
-from schonflies_env.params import RobotParams
+from schonflies_env.robot.params import RobotParams
 
 
 def joint_model_rows(p: np.ndarray, th: np.ndarray, thd: np.ndarray, X: np.ndarray,
@@ -82,6 +82,17 @@ def joint_space_model(
     ``jdot_thetadot``, ``pose``, ``status``.
     """
     return _joint_model(params, theta, theta_dot, guess, solve_fk=True)
+
+
+def jdot_thetadot(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray) -> np.ndarray:
+    """J̇ Θ̇, the velocity-product part of 𝒳̈ = J Θ̈ + J̇ Θ̇, from the second derivative of Eq. 3."""
+    check_regular(params, pose)
+    X, lead = as_batch(pose, 4, "pose")
+    Xd, _ = as_batch(pose_dot, 4, "pose_dot")
+    th = inverse_kinematics(params, X)
+    thd = joint_velocity(params, X, Xd)
+    out = _joint_model(params, th, thd, X)
+    return out["jdot_thetadot"].reshape(*lead, 4)
 
 
 def _at_pose(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray | None = None):
@@ -151,7 +162,7 @@ def forward_dynamics(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(𝒳̈, Θ̈) for the torque tau, solved in task space (the plant's own code path).
 
-    Uses Lambda 𝒳̈ = ... with one Cholesky (see :mod:`schonflies_env._kernels`), then
+    Uses Lambda 𝒳̈ = ... with one Cholesky (see :mod:`schonflies_env.robot.kernels`), then
     Θ̈ = J_theta^-1 (J_X 𝒳̈ - q).  Independent of :func:`inverse_dynamics`, which goes
     through J and M in joint space: the tests check one against the other.
     """

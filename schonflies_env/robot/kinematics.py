@@ -1,21 +1,21 @@
 """Kinematics of the Schönflies manipulator (Section 3, Eqs. 1-7), batched and checked.
 
-Every function takes a :class:`~schonflies_env.params.RobotParams` and arrays whose last
+Every function takes a :class:`~schonflies_env.robot.params.RobotParams` and arrays whose last
 axis is the quantity (pose 𝒳 = [x, y, z, psi], joints Θ = [theta_1..theta_4]); any
-leading axes are a batch.  The arithmetic lives in :mod:`schonflies_env._kernels`.
+leading axes are a batch.  The arithmetic lives in :mod:`schonflies_env.robot.kernels`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from schonflies_env import _kernels as K
-from schonflies_env.errors import (
+from schonflies_env.robot import kernels as K
+from schonflies_env.robot.errors import (
     ForwardKinematicsError,
     SingularPoseError,
     UnreachablePoseError,
 )
-from schonflies_env.params import COND_LIMIT_SINGULAR, HOME_POSE, RobotParams
+from schonflies_env.robot.params import COND_LIMIT_SINGULAR, HOME_POSE, RobotParams
 
 
 def as_batch(a: np.ndarray | list | tuple, width: int, name: str) -> tuple[np.ndarray, tuple]:
@@ -152,19 +152,6 @@ def joint_velocity(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray) 
     A, b, lead = _arm_rows(params, pose)
     Xd, _ = as_batch(pose_dot, 4, "pose_dot")
     return (np.einsum("nij,nj->ni", A, Xd) / b).reshape(*lead, 4)
-
-
-def jdot_thetadot(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray) -> np.ndarray:
-    """J̇ Θ̇, the velocity-product part of 𝒳̈ = J Θ̈ + J̇ Θ̇, from the second derivative of Eq. 3."""
-    check_regular(params, pose)
-    X, lead = as_batch(pose, 4, "pose")
-    Xd, _ = as_batch(pose_dot, 4, "pose_dot")
-    from schonflies_env.dynamics import _joint_model
-
-    th = inverse_kinematics(params, X)
-    thd = joint_velocity(params, X, Xd)
-    out = _joint_model(params, th, thd, X)
-    return out["jdot_thetadot"].reshape(*lead, 4)
 
 
 def task_velocity(params: RobotParams, pose: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:

@@ -28,9 +28,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from schonflies_env import _kernels as K
-from schonflies_env.errors import ScenarioError
-from schonflies_env.params import PAPER_FAULT_ONSET, PAPER_FAULT_RATE
+from schonflies_env.robot import kernels as K
+from schonflies_env.robot.errors import ScenarioError
+from schonflies_env.robot.params import PAPER_FAULT_ONSET, PAPER_FAULT_RATE
 
 FAULT_KINDS: dict[str, int] = {
     "bias": K.F_BIAS,

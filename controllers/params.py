@@ -1,0 +1,193 @@
+"""The gains of every analytic controller and of the fault detector, each with its
+provenance ("Table II", "chosen: ... because ...", "tuned: ..."), and the one fair-tuning
+procedure's settings.  The robot's and the simulation's numbers are in
+:mod:`schonflies_env.robot.params`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from schonflies_env.robot.errors import ParameterError
+from schonflies_env.robot.params import param
+
+
+def _check_positive(obj: object, names: tuple[str, ...], allow_zero: tuple[str, ...] = ()) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        if not ok or v < 0.0 or (v == 0.0 and name not in allow_zero):
+            raise ParameterError(
+                f"{type(obj).__name__}.{name} must be a finite number "
+                f"{'>= 0' if name in allow_zero else '> 0'}, got {v!r}"
+            )
+
+
+@dataclass(frozen=True)
+class TDEControlParams:
+    """ANFITSM-TDE (Eqs. 29, 33-35) and its special cases Hsia (rho = 0) and Jin (rho const).
+
+    gamma > 0: adaptive rho by Eq. 33 (ANFITSM); gamma = 0: rho stays at rho0 (Jin if
+    rho0 > 0, Hsia if rho0 = 0).
+    """
+
+    m_bar: float = param(0.003, "Table II: M~ = 0.003 I (printed 'M', paper-notes.md slip 7)",
+                      "kg m^2")
+    mu: float = param(10.0, "Table II: mu of Eq. 29", "1/s")
+    c1: float = param(7.0, "Table II: c1 of Eq. 29", "")
+    c2: float = param(6.0, "Table II: c2 of Eq. 29", "")
+    r1: float = param(9.0, "Table II: r1 (odd), 1 < r1/r2 < 2", "")
+    r2: float = param(7.0, "Table II: r2 (odd)", "")
+    phi: float = param(1.5, "Table II: exponent phi of Eq. 29 (> r1/r2: nonsingular)", "")
+    vartheta: float = param(8e5, "Table II: normaliser vartheta of Eq. 33 (printed phi_i there)",
+                            "")
+    gamma: float = param(
+        1e6,
+        "tuned: adaptation gain of Eq. 33 (not in the paper) by the fair-tuning procedure "
+        "(python -m baselines.tuning; docs/controllers.md); 1e4-1e6 give the same result "
+        "to 3 digits because rho sits at its cap",
+        "",
+    )
+    rho0: float = param(0.0, "chosen: rho(0) = 0, the adaptation starts from nothing", "1/s")
+    rho_max: float = param(
+        5.0,
+        "tuned: anti-windup cap on rho (Eq. 33 has none, paper-notes.md slip 8), by the "
+        "fair-tuning procedure (docs/controllers.md); rho > ~20 1/s excites the TDE loop "
+        "(time constant ~L lambda(M)/M~ ~ 30 ms) and the torque oscillates",
+        "1/s",
+    )
+    leak: float = param(
+        0.0,
+        "chosen: no leakage; rho is frozen (not leaked) while its actuator saturates",
+        "1/s",
+    )
+    freeze: bool = param(
+        True,
+        "chosen: anti-windup by conditional integration: rho_ii does not grow while "
+        "actuator i saturated in the previous period (False: Eq. 33 as printed)",
+        "",
+    )
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("m_bar", "mu", "c1", "c2", "r1", "r2", "phi", "vartheta"),
+                        allow_zero=("c1", "c2", "mu"))
+        _check_positive(self, ("gamma", "rho0", "leak"), allow_zero=("gamma", "rho0", "leak"))
+        if not (isinstance(self.rho_max, (int, float)) and self.rho_max > 0.0):
+            raise ParameterError(f"rho_max must be > 0 (inf: no cap), got {self.rho_max!r}")
+        if not 1.0 < self.r1 / self.r2 < 2.0:
+            raise ParameterError(f"Eq. 29 needs 1 < r1/r2 < 2, got {self.r1}/{self.r2}")
+        if not self.phi > self.r1 / self.r2:
+            raise ParameterError(f"Eq. 29 needs phi > r1/r2 (nonsingular), got {self.phi}")
+        if self.rho0 > self.rho_max:
+            raise ParameterError(f"rho0 = {self.rho0} exceeds rho_max = {self.rho_max}")
+
+
+@dataclass(frozen=True)
+class JinParams:
+    """The constant rho of Jin's TDC (Eq. 35 with rho = rho I, paper Section 6.1)."""
+
+    rho: float = param(5.0, "tuned: fair-tuning procedure (python -m baselines.tuning; "
+                    "docs/controllers.md)", "1/s")
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("rho",), allow_zero=("rho",))
+
+
+@dataclass(frozen=True)
+class SMCParams:
+    """Conventional SMC with a boundary layer on the nominal model (Slotine-Li form).
+
+    s = e_dot + lam e;  tau = M^(Th_dd_d - lam e_dot) + C^ Th_dot + G^ - k sat(s / boundary).
+    """
+
+    lam: float = param(20.0, "tuned: fair-tuning procedure (python -m baselines.tuning; "
+                    "docs/controllers.md)", "1/s")
+    k: float = param(30.0, "tuned: fair-tuning procedure (grid top: k = tau_max)", "N m")
+    boundary: float = param(
+        2.0,
+        "tuned: fair-tuning procedure; boundary-layer width on s, k/boundary is the gain "
+        "inside the layer",
+        "rad/s",
+    )
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("lam", "k", "boundary"), allow_zero=("k",))
+
+
+@dataclass(frozen=True)
+class CTCParams:
+    """Computed-torque control on the nominal model: Kp = wn^2, Kd = 2 zeta wn."""
+
+    omega_n: float = param(20.0, "tuned: fair-tuning procedure (python -m baselines.tuning; "
+                        "docs/controllers.md)", "rad/s")
+    zeta: float = param(1.0, "chosen: critical damping of the nominal error dynamics", "")
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("omega_n", "zeta"))
+
+
+@dataclass(frozen=True)
+class FDIParams:
+    """TDE residual (Eq. 42) filtering and threshold calibration (Eq. 43)."""
+
+    filter_time: float = param(
+        5e-3,
+        "chosen: first-order low-pass on the residual, T = 5 ms: the backward-difference "
+        "acceleration amplifies rate noise by ~lambda(M)/L; 5 ms keeps the delay to a few ms",
+        "s",
+    )
+    margin: float = param(
+        1.5,
+        "chosen: threshold = 1.5 x the largest filtered fault-free residual "
+        "(paper-notes.md feasibility study)",
+        "",
+    )
+    floor: float = param(
+        0.2,
+        "chosen: smallest threshold, so a noiseless exact model still has a dead band",
+        "N m",
+    )
+    warmup: float = param(
+        0.02,
+        "chosen: residual ignored for the first 20 ms (filter start-up and the TDE's "
+        "initial gravity transient); faults before that cannot be told from the start",
+        "s",
+    )
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("filter_time", "margin", "floor", "warmup"),
+                        allow_zero=("filter_time", "floor", "warmup"))
+
+
+@dataclass(frozen=True)
+class TuningParams:
+    """The one fair-tuning procedure applied to every controller (docs/controllers.md).
+
+    Each controller's free gains (those the paper does not give) are swept on a grid on
+    the fault-free paper plant with sensor noise; the chosen point minimises ITAE
+    (Eq. 45) among the points that (a) are never lost, (b) never touch the torque limit
+    and (c) keep the mean step-to-step torque change of every actuator within
+    ``chatter_budget``.  The gains so chosen are stored in this section.
+    """
+
+    noise_theta: float = param(
+        1e-5,
+        "chosen: encoder-level angle noise, half the top of the random-scenario range "
+        "(schonflies_env.sim.scenario.RANDOM_RANGES); without noise no gain limit exists",
+        "rad",
+    )
+    noise_theta_dot: float = param(
+        1e-3, "chosen: rate noise, half the top of the random-scenario range", "rad/s"
+    )
+    seed: int = param(1, "chosen: noise seed of the tuning runs (deterministic)", "")
+    chatter_budget: float = param(
+        0.03,
+        "chosen: mean abs(tau_k - tau_(k-1)) <= 0.1 % of tau_max (0.03 N m) per control period "
+        "on every actuator, i.e. TV <= 525 N m over the 3.5 s episode: a torque ripple a "
+        "current loop resolves, set before comparing controllers",
+        "N m",
+    )
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("noise_theta", "noise_theta_dot", "chatter_budget"),
+                        allow_zero=("noise_theta", "noise_theta_dot"))

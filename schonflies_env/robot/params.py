@@ -1,0 +1,184 @@
+"""Every number of the model in one place, each with its provenance.
+
+The robot (Table I of the paper) is a frozen :class:`RobotParams`.  The plant and the
+controllers' *nominal* model are two instances of the same type, so model mismatch
+(the uncertainty sigma of Eq. 26) is simply two different values (see
+:meth:`RobotParams.perturbed`).  Values the paper does not give are marked
+``chosen: ... because ...``.  :func:`provenance_table` renders all of them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from schonflies_env.robot.errors import ParameterError
+
+# Layout of the flat float64 array handed to the compiled kernels (see RobotParams.as_array).
+P_L1, P_L2, P_L3, P_L4, P_L5, P_IA, P_ME, P_IEYY, P_GA, P_GME = range(10)
+N_PARAMS = 10
+
+
+def param(default: float, provenance: str, unit: str = "") -> float:
+    return field(default=default, metadata={"provenance": provenance, "unit": unit})
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Geometry and inertia of the modified Veloce (Table I; layout from docs/model.md).
+
+    The lower links are point masses split half at the elbow and half at the platform
+    (Section 4); the upper arm is a uniform rod (Eqs. 10 and 12).
+    """
+
+    l1: float = param(0.2, "Table I: base radius, O to A_i", "m")
+    l2: float = param(0.3, "Table I: upper arm A_i B_i", "m")
+    l3: float = param(0.8, "Table I: lower (SS)^2 parallelogram B_i C_i", "m")
+    l4: float = param(0.11, "Table I: platform half-length along x'", "m")
+    l5: float = param(0.11, "Table I: platform shift of arms 2/4 along Y", "m")
+    m_u: float = param(0.4, "Table I: upper arm mass", "kg")
+    m_l: float = param(0.2, "Table I: lower link mass (lumped half at each end)", "kg")
+    m_p: float = param(0.1, "Table I: moving platform mass", "kg")
+    i_pyy: float = param(1.56e-3, "Table I: platform inertia about its y axis", "kg m^2")
+    payload: float = param(
+        0.0, "chosen: 0 for the nominal robot; a scenario adds a payload to the plant", "kg"
+    )
+    g: float = param(9.81, "standard gravity, along +Z (Z points down, geometry.md)", "m/s^2")
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ParameterError(f"RobotParams.{f.name} must be a finite number, got {v!r}")
+        for name in ("l1", "l2", "l3", "l4", "l5", "m_u", "m_l", "m_p", "i_pyy"):
+            if getattr(self, name) <= 0.0:
+                raise ParameterError(f"RobotParams.{name} must be > 0, got {getattr(self, name)}")
+        if self.payload < 0.0:
+            raise ParameterError(f"RobotParams.payload must be >= 0, got {self.payload}")
+        if self.g < 0.0:
+            raise ParameterError(f"RobotParams.g must be >= 0, got {self.g}")
+
+    # Derived quantities (Eqs. 10, 12, 13).
+    @property
+    def m_e(self) -> float:
+        """Lumped end-effector mass m_e = m_p + 2 m_L (+ payload), Eq. 10."""
+        return self.m_p + self.payload + 2.0 * self.m_l
+
+    @property
+    def i_eyy(self) -> float:
+        """End-effector inertia about y, I_eyy = I_pyy + 2 m_L l4^2, Eq. 10."""
+        return self.i_pyy + 2.0 * self.m_l * self.l4**2
+
+    @property
+    def i_a(self) -> float:
+        """Scalar arm inertia, I_a = (m_U/3 + m_L/2) l2^2 (Eq. 12)."""
+        return (self.m_u / 3.0 + 0.5 * self.m_l) * self.l2**2
+
+    @property
+    def g_a(self) -> float:
+        """Gravity coefficient of an arm, 1/2 (m_U + m_L) g l2 (Eqs. 9, 13)."""
+        return 0.5 * (self.m_u + self.m_l) * self.g * self.l2
+
+    def as_array(self) -> np.ndarray:
+        """Flat float64 array for the compiled kernels (layout P_* above)."""
+        p = np.empty(N_PARAMS)
+        p[P_L1], p[P_L2], p[P_L3], p[P_L4], p[P_L5] = self.l1, self.l2, self.l3, self.l4, self.l5
+        p[P_IA], p[P_ME], p[P_IEYY] = self.i_a, self.m_e, self.i_eyy
+        p[P_GA], p[P_GME] = self.g_a, self.m_e * self.g
+        return p
+
+    def perturbed(self, mass_scale: float = 1.0, payload: float = 0.0) -> RobotParams:
+        """The plant as it really is: every mass scaled, plus a payload on the platform.
+
+        This is the uncertainty sigma of Eq. 26, expressed as plant-vs-nominal mismatch.
+        """
+        if not (math.isfinite(mass_scale) and mass_scale > 0.0):
+            raise ParameterError(f"mass_scale must be a finite number > 0, got {mass_scale}")
+        return dataclasses.replace(
+            self,
+            m_u=self.m_u * mass_scale,
+            m_l=self.m_l * mass_scale,
+            m_p=self.m_p * mass_scale,
+            i_pyy=self.i_pyy * mass_scale,
+            payload=self.payload + payload,
+        )
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Sampling, integration and actuator limits of the simulated plant."""
+
+    sample_time: float = param(
+        2e-4,
+        "chosen: L = 0.2 ms because Table II's M~ = 0.003 I gives a TDE loop time constant "
+        "~L*lambda_max(M)/M~; at 1 ms the estimator-based laws chatter (paper-notes.md)",
+        "s",
+    )
+    substeps: int = param(
+        1,
+        "chosen: one RK4 step per control period (h = L = 0.2 ms): the task-space state "
+        "with closed-form IK is smooth, h = 0.2 ms agrees with 20 substeps to ~3e-14 rad "
+        "over 1 s (measured; tests/test_simulator.py asserts <= 1e-9 rad), where a "
+        "joint-space engine needs 0.1 ms",
+        "",
+    )
+    tau_max: float = param(
+        30.0,
+        "chosen: 30 N m, above the ~23 N m peak that Eq. 44 demands on actuator 2 so the "
+        "paper's fault is compensable (paper-notes.md), with 30 % margin",
+        "N m",
+    )
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.sample_time) and self.sample_time > 0.0):
+            raise ParameterError(f"sample_time must be > 0, got {self.sample_time}")
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ParameterError(f"substeps must be an integer >= 1, got {self.substeps}")
+        if not (math.isfinite(self.tau_max) and self.tau_max > 0.0):
+            raise ParameterError(f"tau_max must be > 0, got {self.tau_max}")
+
+    @property
+    def h(self) -> float:
+        """Integration step L / substeps."""
+        return self.sample_time / self.substeps
+
+
+PAPER_FAULT_ONSET = 1.5  # s, Section 7 ("T_f = 1.5 s")
+PAPER_FAULT_RATE = 10.0
+"""chosen: delta = 10 1/s (Eq. 27 leaves delta open): the fault ramps in over ~0.3 s."""
+
+ERROR_BOUND = 0.2
+"""chosen: |e|_inf = 0.2 rad (11.5 deg) ends an episode as "lost": at the elbow (l2 = 0.3 m)
+that is 6 cm, more than the whole 5 cm lift of the pick-and-place path, so the robot no longer
+does the task.  Fixed from that argument, not from any controller's result (CTC reaches
+the bound 1.73 s into the paper scenario, but its error keeps growing: it is lost at any bound
+up to 1 rad, docs/controllers.md)."""
+
+# Singularity guards.
+COND_LIMIT_WORKSPACE = 20.0
+"""cond(J_X diag(1,1,1,1/l4)) bound for every shipped pose and trajectory (geometry.md)."""
+COND_LIMIT_SINGULAR = 1e8
+"""chosen: above this the pose is treated as singular and a SingularPoseError is raised."""
+
+WORKSPACE = {"x": (-0.15, 0.15), "y": (-0.05, 0.05), "z": (0.70, 0.80), "psi": (0.7, 1.2)}
+"""chosen: the default workspace [m, m, m, rad], on the tilted side where
+cond(J_X diag(1,1,1,1/l4)) <= 19 (geometry.md; tests/test_kinematics.py checks <= 20)."""
+
+HOME_POSE = np.array([0.0, 0.0, 0.75, 0.9])
+"""chosen: x = y = 0, z = 0.75 m, psi = 0.9 rad; on the tilted, well-conditioned side
+(geometry.md: the symmetric pose psi = 0 is singular)."""
+
+
+def provenance_table(*objs: object) -> str:
+    """A Markdown table of every field of the given parameter dataclasses."""
+    rows = ["| parameter | value | unit | provenance |", "|---|---|---|---|"]
+    for obj in objs:
+        for f in fields(obj):  # type: ignore[arg-type]
+            rows.append(
+                f"| {type(obj).__name__}.{f.name} | {getattr(obj, f.name)!r} | "
+                f"{f.metadata.get('unit', '')} | {f.metadata.get('provenance', '')} |"
+            )
+    return "\n".join(rows)
