@@ -30,9 +30,10 @@ import numpy as np
 
 from baselines import plots
 from baselines.rollout import RolloutLog, Row, rollout
-from controllers import CONTROLLER_NAMES, LABELS, make_controller
+from controllers import registry
 from controllers.fdi import TDEResidual, alarms, calibrate_thresholds, fdi_metrics
 from controllers.params import FDIParams, TDEControlParams, TuningParams
+from controllers.registry import make_controller
 from schonflies_env.robot.params import PAPER_FAULT_ONSET, PAPER_FAULT_RATE, SimConfig
 from schonflies_env.sim.faults import Fault
 from schonflies_env.sim.scenario import Scenario, named_scenario
@@ -61,8 +62,9 @@ def single_actuator_scenario(i: int, tp: TuningParams, seed: int = TEST_SEED) ->
     return _noisy(sc, seed, tp)
 
 
-def experiment_rows(tp: TuningParams, names: tuple[str, ...] = CONTROLLER_NAMES) -> list[Row]:
+def experiment_rows(tp: TuningParams, names: tuple[str, ...] | None = None) -> list[Row]:
     """Every episode of the comparison (see the module docstring)."""
+    names = registry.names() if names is None else names
     paper, nofault = named_scenario("paper"), named_scenario("paper_nofault")
     rows = []
     for name in names:
@@ -166,8 +168,8 @@ def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...])
     ranks = {c: _rank(results, three, "paper", c) for c in CRITS}
     best_all = all(r[0] == "anfitsm" for r in ranks.values())
     lost = {n: results[n]["paper"]["lost_at"] for n in three}
-    desc = "; ".join(f"{c}: " + " < ".join(LABELS[n] for n in ranks[c]) for c in CRITS)
-    lost_txt = ", ".join(f"{LABELS[n]} lost at {v:.2f} s" for n, v in lost.items() if v)
+    desc = "; ".join(f"{c}: " + " < ".join(registry.label(n) for n in ranks[c]) for c in CRITS)
+    lost_txt = ", ".join(f"{registry.label(n)} lost at {v:.2f} s" for n, v in lost.items() if v)
     out.append({
         "claim": "ANFITSM-TDE has the smallest ITAE, ITASE and IASE under the fault (Fig. 12)",
         "measured": desc + (f" ({lost_txt}; a lost run ranks last)" if lost_txt else ""),
@@ -190,7 +192,7 @@ def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...])
             "claim": "the largest difference is on IASE (Fig. 12)",
             "measured": "ratio best completed baseline / ANFITSM-TDE: " + ", ".join(
                 f"{c} {g:.3g}" for c, g in gaps.items()) + f" (baselines: "
-                f"{', '.join(LABELS[n] for n in done)})",
+                f"{', '.join(registry.label(n) for n in done)})",
             "verdict": "reproduced" if largest == "IASE" else "not reproduced",
         })
     else:
@@ -266,7 +268,7 @@ def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...])
         out.append({
             "claim": "CTC performs poorly even before the fault (Section 7, Fig. 9)",
             "measured": "fault-free ITAE: " + ", ".join(
-                f"{LABELS[n]} {crit(n, 'paper_nofault', 'ITAE'):.3g}" for n in three),
+                f"{registry.label(n)} {crit(n, 'paper_nofault', 'ITAE'):.3g}" for n in three),
             "verdict": "reproduced" if r[-1] == "ctc" else "not reproduced",
         })
     # 6. extra: the TDE family and the fault-free case (the paper shows neither).
@@ -276,7 +278,8 @@ def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...])
             "claim": "(not in the paper) ANFITSM-TDE vs its special cases Hsia (ρ = 0) and "
                      "Jin (ρ constant)",
             "measured": "; ".join(
-                f"{s} ITAE: " + ", ".join(f"{LABELS[n]} {crit(n, s, 'ITAE'):.4g}" for n in tde)
+                f"{s} ITAE: "
+                + ", ".join(f"{registry.label(n)} {crit(n, s, 'ITAE'):.4g}" for n in tde)
                 for s in ("paper", "paper_nofault")),
             "verdict": "information",
         })
@@ -317,7 +320,7 @@ def markdown(results: dict, fdi: dict, verdict_list: list[dict], names: tuple[st
             r = results[n][scen]
             j, ts, e = r["criteria"]["joint"], r["criteria"]["task"], r["effort"]
             lines.append(
-                f"| {LABELS[n]} | {_f(j['ITAE']['total'])} | {_f(j['ITASE']['total'])} | "
+                f"| {registry.label(n)} | {_f(j['ITAE']['total'])} | {_f(j['ITASE']['total'])} | "
                 f"{_f(j['IASE']['total'])} | {_f(ts['ITAE']['position'])} | "
                 f"{_f(ts['ITASE']['position'])} | {_f(ts['IASE']['position'])} | "
                 f"{_f(ts['ITAE']['psi'])} | {_f(max(e['rms']))} | {_f(max(e['peak']))} | "
@@ -328,7 +331,7 @@ def markdown(results: dict, fdi: dict, verdict_list: list[dict], names: tuple[st
     for n in names:
         j = results[n]["paper"]["criteria"]["joint"]
         cells = [" / ".join(_f(j[c][f"theta{k}"]) for c in CRITS) for k in range(1, 5)]
-        lines.append(f"| {LABELS[n]} | " + " | ".join(cells) + " |")
+        lines.append(f"| {registry.label(n)} | " + " | ".join(cells) + " |")
     lines += ["", "## Fault detection (TDE residual, Eq. 42)", "",
               "Thresholds per actuator [N m]; delays per actuator [ms] from T_f; false-alarm "
               "rate = fraction of fault-free samples with an alarm.", "",
@@ -343,7 +346,7 @@ def markdown(results: dict, fdi: dict, verdict_list: list[dict], names: tuple[st
             d = ", ".join("–" if math.isnan(x) else f"{1e3 * x:.1f}"
                           for x in m["detection_delay"])
             lines.append(
-                f"| {LABELS[n]} | {run} | {', '.join(f'{z:.2f}' for z in f[zk])} | {d} | "
+                f"| {registry.label(n)} | {run} | {', '.join(f'{z:.2f}' for z in f[zk])} | {d} | "
                 f"{m['missed']} | {m['false_alarm_rate']:.3g} | {m['isolated']} | "
                 f"{_f(m['isolation_accuracy'])} |")
     iso = fdi.get("isolation_single_actuator")
@@ -367,7 +370,7 @@ def figures(log: RolloutLog, names: tuple[str, ...], fdi: dict, out: Path) -> li
     out.mkdir(parents=True, exist_ok=True)
     t, ref = log.t, log.reference
     tf = PAPER_FAULT_ONSET
-    labels = dict(LABELS)
+    labels = {n: registry.label(n) for n in registry.names()}
     paths = []
     ip = {n: _row(log, n, "paper") for n in names}
     inf = {n: _row(log, n, "paper_nofault") for n in names}
@@ -441,9 +444,10 @@ def results_crit(log: RolloutLog, i: int, c: str) -> float:
     return float(log.criteria[i, CRITS.index(c)])
 
 
-def run(out: Path, names: tuple[str, ...] = CONTROLLER_NAMES, progress: bool = True) -> dict:
+def run(out: Path, names: tuple[str, ...] | None = None, progress: bool = True) -> dict:
     """The whole comparison; returns the JSON-able summary (also written to ``out``)."""
     t0 = time.perf_counter()
+    names = registry.names() if names is None else tuple(names)
     tp, fp, sim = TuningParams(), FDIParams(), SimConfig()
     ctrls = {n: make_controller(n, sim=sim) for n in names}
     rows = experiment_rows(tp, names)

@@ -14,15 +14,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-COLORS = {
-    "anfitsm": "tab:red",
-    "hsia": "tab:orange",
-    "jin": "tab:purple",
-    "smc": "tab:blue",
-    "ctc": "tab:green",
-    "desired": "black",
-}
-STYLES = {"jin": (0, (4, 2))}  # Jin's TDC is drawn dashed: it can coincide with ANFITSM-TDE
+from controllers import registry  # noqa: E402
+
+DESIRED = "black"
+
+
+def color(name: str) -> str:
+    """A controller's colour (its registry entry); grey for anything else."""
+    return registry.spec(name).color if name in registry.names() else "tab:gray"
+
+
+def style(name: str):
+    """A controller's line style (Jin's TDC dashed: it can coincide with ANFITSM-TDE)."""
+    return registry.spec(name).line_style if name in registry.names() else "-"
 JOINT_LABELS = [r"$\theta_1$", r"$\theta_2$", r"$\theta_3$", r"$\theta_4$"]
 TASK_LABELS = ["x [m]", "y [m]", "z [m]", r"$\psi$ [rad]"]
 
@@ -62,12 +66,12 @@ def signals(
     for i, ax in enumerate(axes.ravel()):
         if desired is not None:
             tt, yy = _decimate(t, desired[:, i], step)
-            ax.plot(tt, yy, color=COLORS["desired"], lw=2.2, ls="--", label="desired")
+            ax.plot(tt, yy, color=DESIRED, lw=2.2, ls="--", label="desired")
         for name, y in curves.items():
             tt, yy = _decimate(t, y[:, i], step)
             if log_abs:
                 yy = np.abs(yy)
-            ax.plot(tt, yy, color=COLORS.get(name), lw=0.9, ls=STYLES.get(name, "-"),
+            ax.plot(tt, yy, color=color(name), lw=0.9, ls=style(name),
                     label=labels[name])
         for h in hlines:
             ax.axhline(h, color="k", lw=0.8, ls="-.")
@@ -91,11 +95,11 @@ def path_3d(path: Path, desired: np.ndarray, poses: Mapping[str, np.ndarray],
             label="desired")
     for name, X in poses.items():
         ok = np.isfinite(X[:, 0])
-        ax.plot(X[ok, 0], X[ok, 1], X[ok, 2], color=COLORS.get(name), lw=1.0,
-                ls=STYLES.get(name, "-"), label=labels[name])
+        ax.plot(X[ok, 0], X[ok, 1], X[ok, 2], color=color(name), lw=1.0,
+                ls=style(name), label=labels[name])
         if not ok.all() and ok.any():
             j = np.flatnonzero(ok)[-1]
-            ax.scatter(X[j, 0], X[j, 1], X[j, 2], color=COLORS.get(name), marker="x", s=60)
+            ax.scatter(X[j, 0], X[j, 1], X[j, 2], color=color(name), marker="x", s=60)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m] (down)")
@@ -170,7 +174,7 @@ def criteria_bars(path: Path, values: Mapping[str, Mapping[str, Sequence[float]]
         for k, name in enumerate(names):
             v = np.asarray(values[c][name], dtype=float)
             bars = ax.bar(x + (k - (len(names) - 1) / 2) * width, v, width,
-                          color=COLORS.get(name), label=labels[name])
+                          color=color(name), label=labels[name])
             for b, is_lost in zip(bars, lost[name], strict=True):
                 if is_lost:
                     b.set_hatch("//")

@@ -33,9 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.agents import ALGOS, EpisodeResult, make_env, score_policy
+from baselines.rl.agents import ALGOS, EpisodeResult, make_env, score_policy
 from baselines.suite import HELDOUT_SEED0, SuiteEntry, heldout_suite
-from controllers import CONTROLLER_NAMES, LABELS, make_controller
+from controllers import registry
+from controllers.registry import make_controller
 
 SHARED_KEYS = ("trajectory", "error_bound", "nominal", "sim")
 """Environment arguments an agent and the analytic controllers must share to be compared."""
@@ -70,7 +71,7 @@ def load_agent(run_dir: Path, which: str = "final") -> Policy:
         raise ValueError(f"{run_dir} has no {fname}")
     model = ALGOS[meta["algo"]].load(zp, device="cpu")
     base = meta["base"]
-    blabel = LABELS.get(base, "torque")
+    blabel = registry.label(base) if base in registry.names() else "torque"
     algo = meta["algo"].upper()
     tag = "" if which == "final" else " (best val.)"
     seg = meta.get("segments", [])
@@ -82,7 +83,7 @@ def load_agent(run_dir: Path, which: str = "final") -> Policy:
 
 def controller_policy(name: str, env_kwargs: dict[str, Any]) -> Policy:
     kw = {k: v for k, v in env_kwargs.items() if k in SHARED_KEYS}
-    return Policy(name, LABELS[name], "controller", name, make_controller(name), "none", kw)
+    return Policy(name, registry.label(name), "controller", name, make_controller(name), "none", kw)
 
 
 def _shared(policies: Sequence[Policy]) -> dict[str, Any]:
@@ -335,7 +336,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="train.py run directories")
     ap.add_argument("--which", nargs="+", choices=("final", "best"), default=["final"],
                     help="which saved model of each run (best: best on validation)")
-    ap.add_argument("--controllers", nargs="*", choices=CONTROLLER_NAMES, default=None,
+    ap.add_argument("--controllers", nargs="*", choices=registry.names(), default=None,
                     help="analytic controllers (default: the agents' bases, else all)")
     ap.add_argument("--n-scenarios", type=int, default=20)
     ap.add_argument("--no-paper", action="store_true", help="leave the paper scenario out")
@@ -348,8 +349,8 @@ def main(argv: list[str] | None = None) -> int:
     shared = _shared(agents)
     names = args.controllers
     if names is None:
-        names = list(dict.fromkeys(a.base for a in agents if a.base in CONTROLLER_NAMES)) \
-            or list(CONTROLLER_NAMES)
+        names = list(dict.fromkeys(a.base for a in agents if a.base in registry.names())) \
+            or list(registry.names())
     ctrls = [controller_policy(n, shared) for n in names]
     policies: list[Policy] = []
     for c in ctrls:  # each base followed by its agents

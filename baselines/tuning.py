@@ -2,11 +2,12 @@
 
     python -m baselines.tuning [--out results/tuning] [--docs docs/controllers.md]
 
-Procedure (the same for every controller, :class:`schonflies_env.robot.params.TuningParams`):
+Procedure (the same for every controller, :class:`controllers.params.TuningParams`):
 
 1. each controller's *free* gains — those the paper does not give — span a grid
-   (:data:`GRIDS`): ANFITSM's adaptation gain γ and anti-windup cap ρ_max, Jin's constant
-   ρ, SMC's λ, k and boundary layer, CTC's ω_n (Hsia's TDC has none: Table II fixes it);
+   (each controller's ``tuning`` in :mod:`controllers.registry`): ANFITSM's adaptation
+   gain γ and anti-windup cap ρ_max, Jin's constant ρ, SMC's λ, k and boundary layer,
+   CTC's ω_n (Hsia's TDC has none: Table II fixes it);
 2. every grid point runs the fault-free paper plant (mass +5 %, 0.1 kg payload) with
    encoder-level sensor noise, same torque limit, same reference;
 3. a point is *admissible* if the robot is never lost, no actuator ever reaches the torque
@@ -26,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import itertools
 import json
 import math
 import time
@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from baselines.rollout import Row, rollout
-from controllers import CONTROLLER_NAMES, LABELS, make_controller
+from controllers import registry
 from controllers.params import (
     CTCParams,
     FDIParams,
@@ -44,27 +44,11 @@ from controllers.params import (
     TDEControlParams,
     TuningParams,
 )
+from controllers.registry import make_controller
 from schonflies_env.robot.params import RobotParams, SimConfig, provenance_table
 from schonflies_env.sim.scenario import Scenario, named_scenario
 from schonflies_env.task.metrics import effort_measures
 from schonflies_env.task.trajectory import TrajectoryConfig
-
-
-def _grid(**axes: list) -> list[dict]:
-    keys = list(axes)
-    return [dict(zip(keys, v, strict=True)) for v in itertools.product(*axes.values())]
-
-
-GRIDS: dict[str, list[dict]] = {
-    "anfitsm": _grid(gamma=[1e4, 1e5, 1e6], rho_max=[2.5, 5.0, 10.0, 20.0, 40.0, math.inf]),
-    "hsia": [{}],
-    "jin": _grid(rho=[1.25, 2.5, 5.0, 10.0, 20.0, 40.0]),
-    "smc": _grid(lam=[5.0, 10.0, 20.0, 40.0], k=[3.0, 10.0, 20.0, 30.0],
-                 boundary=[0.05, 0.2, 0.5, 2.0]),
-    "ctc": _grid(omega_n=[5.0, 7.1, 10.0, 14.1, 20.0, 28.3, 40.0, 56.6, 80.0]),
-}
-"""chosen: log-spaced grids (factor 2, or sqrt 2 for the single CTC gain) that bracket the
-stable range of each gain on this plant; rho_max = inf is Eq. 33 without a cap."""
 
 
 def tuning_scenario(tp: TuningParams | None = None) -> Scenario:
@@ -88,7 +72,7 @@ def sweep(
     progress: bool = True,
 ) -> list[dict]:
     """Run every grid point on the tuning scenario and on the paper scenario (one batch)."""
-    grids = GRIDS if grids is None else grids
+    grids = {n: registry.spec(n).grid() for n in registry.names()} if grids is None else grids
     tp = tp or TuningParams()
     sim = sim or SimConfig()
     ctrls, rows, meta = {}, [], []
@@ -143,18 +127,6 @@ def select(results: list[dict], tp: TuningParams | None = None) -> dict[str, dic
     return chosen
 
 
-def stored_gains() -> dict[str, dict]:
-    """The gains params.py holds now, in the grids' terms."""
-    t, j, s, c = TDEControlParams(), JinParams(), SMCParams(), CTCParams()
-    return {
-        "anfitsm": {"gamma": t.gamma, "rho_max": t.rho_max},
-        "hsia": {},
-        "jin": {"rho": j.rho},
-        "smc": {"lam": s.lam, "k": s.k, "boundary": s.boundary},
-        "ctc": {"omega_n": c.omega_n},
-    }
-
-
 def _fmt(x: float | None) -> str:
     if x is None:
         return "–"
@@ -185,7 +157,8 @@ def sensitivity_markdown(results: list[dict], chosen: dict[str, dict], tp: Tunin
             g = f"**{g}**"
         ok = "✓" if admissible(tu, tp) else "✗"
         lines.append(
-            f"| {LABELS[r['controller']]} | {g} | {ok} | {_fmt(tu['ITAE'])} | {_fmt(tu['IASE'])} "
+            f"| {registry.label(r['controller'])} | {g} | {ok} | {_fmt(tu['ITAE'])} "
+            f"| {_fmt(tu['IASE'])} "
             f"| {_fmt(tu['mean_dtau'])} | {_fmt(pa['ITAE'])} | {_fmt(pa['ITASE'])} "
             f"| {_fmt(pa['IASE'])} | {_fmt(pa['mean_dtau'])} | {_fmt(pa['time_at_limit'])} "
             f"| {_fmt(pa['lost_at'])} |"
@@ -220,14 +193,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("results/tuning"))
     ap.add_argument("--docs", type=Path, default=None,
                     help="write the sensitivity table into this Markdown file's generated block")
-    ap.add_argument("--controllers", nargs="*", default=list(CONTROLLER_NAMES))
+    ap.add_argument("--controllers", nargs="*", default=list(registry.names()))
     args = ap.parse_args(argv)
-    unknown = set(args.controllers) - set(CONTROLLER_NAMES)
+    unknown = set(args.controllers) - set(registry.names())
     if unknown:
         ap.error(f"unknown controllers {sorted(unknown)}")
     tp = TuningParams()
     t0 = time.perf_counter()
-    results = sweep({k: GRIDS[k] for k in args.controllers}, tp=tp)
+    results = sweep({k: registry.spec(k).grid() for k in args.controllers}, tp=tp)
     chosen = select(results, tp)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "tuning.json").write_text(json.dumps(
@@ -236,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "sensitivity.md").write_text(table + "\n")
     if args.docs is not None:
         write_docs(args.docs, table)
-    stored = stored_gains()
+    stored = {n: registry.spec(n).stored() for n in args.controllers}
     print(f"tuning sweep: {len(results)} gain sets in {time.perf_counter() - t0:.1f} s")
     for name, c in chosen.items():
         flag = "" if c["admissible"] else "  (NO admissible point: least chattering shown)"

@@ -23,10 +23,14 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from controllers.params import RESIDUAL_SCALE_TORQUE
 from schonflies_env.robot import kernels as K
 from schonflies_env.robot.dynamics import joint_model_rows
 from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
+from schonflies_env.task import observation as O
 from schonflies_env.task.observation import OBS_DIM, as_obs_batch
+
+POSE = slice(0, 4)  # memory of a ModelBasedController: the pose estimate
 
 
 class Controller(ABC):
@@ -38,6 +42,8 @@ class Controller(ABC):
 
     #: columns of the memory array (subclasses set it)
     state_dim: int = 0
+    #: α of a residual-RL agent on this base (the env's default ``residual_scale``)
+    default_residual_scale: float = RESIDUAL_SCALE_TORQUE
 
     def __init__(self, nominal: RobotParams | None = None, sim: SimConfig | None = None) -> None:
         self.nominal = nominal or RobotParams()
@@ -130,4 +136,44 @@ class NominalModel:
         return M, cqd, G, ~bad
 
 
-__all__ = ["Controller", "NominalModel", "OBS_DIM"]
+class ModelBasedController(Controller):
+    """Shared memory handling of the controllers that evaluate the nominal model.
+
+    Memory: the pose estimate 𝒳̂ (warm start of forward kinematics).  A row whose model
+    evaluation fails (pose unreachable/singular for the nominal model) holds its previous
+    command τ_{t-L}.
+    """
+
+    state_dim = 4
+
+    def __init__(
+        self,
+        nominal: RobotParams | None = None,
+        sim: SimConfig | None = None,
+        initial_pose: np.ndarray | None = None,
+    ) -> None:
+        super().__init__(nominal, sim)
+        pose = HOME_POSE if initial_pose is None else np.asarray(initial_pose, dtype=np.float64)
+        if pose.shape != (4,) or not np.isfinite(pose).all():
+            raise ValueError(f"initial_pose must be 4 finite numbers, got {initial_pose!r}")
+        self.initial_pose = pose.copy()
+        self.model = NominalModel(self.nominal)
+
+    def initial_state(self, n: int) -> np.ndarray:
+        return np.tile(self.initial_pose, (n, 1))
+
+    def _model(self, obs: np.ndarray, state: np.ndarray):
+        pose = np.ascontiguousarray(state[:, POSE])
+        M, cqd, G, ok = self.model.evaluate(obs[:, O.THETA], obs[:, O.THETA_DOT], pose)
+        state[:, POSE] = pose
+        return M, cqd, G, ok
+
+    @staticmethod
+    def _hold_failed(tau: np.ndarray, obs: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        if not ok.all():
+            tau[~ok] = obs[~ok, O.TAU_PREV]
+        return tau
+
+
+
+__all__ = ["Controller", "ModelBasedController", "NominalModel", "OBS_DIM"]

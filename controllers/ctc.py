@@ -10,57 +10,20 @@ It has no estimate of the fault or of the model error: that is the baseline's po
 
 from __future__ import annotations
 
+import dataclasses
+from typing import Any
+
 import numpy as np
 
-from controllers.base import Controller, NominalModel
+from controllers.base import ModelBasedController
 from controllers.params import CTCParams
-from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
+from controllers.registry import ControllerSpec, register, split_overrides
+from schonflies_env.robot.params import RobotParams, SimConfig
 from schonflies_env.task import observation as O
-
-_POSE = slice(0, 4)
-
-
-class ModelBasedController(Controller):
-    """Shared memory handling of the controllers that evaluate the nominal model.
-
-    Memory: the pose estimate 𝒳̂ (warm start of forward kinematics).  A row whose model
-    evaluation fails (pose unreachable/singular for the nominal model) holds its previous
-    command τ_{t-L}.
-    """
-
-    state_dim = 4
-
-    def __init__(
-        self,
-        nominal: RobotParams | None = None,
-        sim: SimConfig | None = None,
-        initial_pose: np.ndarray | None = None,
-    ) -> None:
-        super().__init__(nominal, sim)
-        pose = HOME_POSE if initial_pose is None else np.asarray(initial_pose, dtype=np.float64)
-        if pose.shape != (4,) or not np.isfinite(pose).all():
-            raise ValueError(f"initial_pose must be 4 finite numbers, got {initial_pose!r}")
-        self.initial_pose = pose.copy()
-        self.model = NominalModel(self.nominal)
-
-    def initial_state(self, n: int) -> np.ndarray:
-        return np.tile(self.initial_pose, (n, 1))
-
-    def _model(self, obs: np.ndarray, state: np.ndarray):
-        pose = np.ascontiguousarray(state[:, _POSE])
-        M, cqd, G, ok = self.model.evaluate(obs[:, O.THETA], obs[:, O.THETA_DOT], pose)
-        state[:, _POSE] = pose
-        return M, cqd, G, ok
-
-    @staticmethod
-    def _hold_failed(tau: np.ndarray, obs: np.ndarray, ok: np.ndarray) -> np.ndarray:
-        if not ok.all():
-            tau[~ok] = obs[~ok, O.TAU_PREV]
-        return tau
 
 
 class CTC(ModelBasedController):
-    """Computed-torque control with gains from :class:`~schonflies_env.robot.params.CTCParams`."""
+    """Computed-torque control with gains from :class:`~controllers.params.CTCParams`."""
 
     def __init__(
         self,
@@ -86,3 +49,17 @@ class CTC(ModelBasedController):
 
 
 __all__ = ["CTC", "ModelBasedController"]
+
+
+def build(nominal: RobotParams | None = None, sim: SimConfig | None = None,
+          **overrides: Any) -> CTC:
+    """CTC with the shipped gains; overrides: CTCParams fields and ``initial_pose``."""
+    f, kw = split_overrides(CTCParams, overrides, ("initial_pose",))
+    return CTC(nominal, sim, dataclasses.replace(CTCParams(), **f), **kw)
+
+
+register(ControllerSpec(
+    name="ctc", label="CTC", build=build, color="tab:green",
+    tuning={"omega_n": [5.0, 7.1, 10.0, 14.1, 20.0, 28.3, 40.0, 56.6, 80.0]},
+    stored=lambda: {"omega_n": CTCParams().omega_n}))
+

@@ -191,3 +191,20 @@ class TuningParams:
     def __post_init__(self) -> None:
         _check_positive(self, ("noise_theta", "noise_theta_dot", "chatter_budget"),
                         allow_zero=("noise_theta", "noise_theta_dot"))
+
+
+# Residual RL: the default scale of a residual on each kind of base.
+RESIDUAL_SCALE_TORQUE = 0.3
+"""chosen: α = 0.3 on a torque-level base, i.e. a residual of at most ±9 N m at τ_max = 30
+N m.  It covers the largest additive fault of the random taxonomy (bias/intermittent up to
+8 N m, schonflies_env.sim.scenario.RANDOM_RANGES) so a residual alone can cancel what its
+base misses, and is ~10x the arms' gravity torque (g_a ≈ 0.9 N m), while 70 % of the
+torque range stays with the base, which keeps the authority for the reference's
+feed-forward and the paper's Eq. 44 fault (~23 N m peak, docs/paper.md)."""
+
+RESIDUAL_SCALE_TDE = 0.001
+"""chosen (measured, docs/rl.md): α = 0.001 (±0.03 N m) on a time-delay base (ANFITSM-TDE,
+Hsia's and Jin's TDC).  Their estimate Ĥ = τ_{t-L} - M̃ Θ̈_{t-L} (Eq. 34) is built from the
+applied command, so a residual r acts as the acceleration r / M̃ = 333 rad/s² per N m
+(M̃ = 0.003 kg m², Table II); with α = 0.3 a small random residual lost 16 of 16 episodes
+within 0.1 s."""

@@ -14,16 +14,20 @@ M̂, Ĉ Θ̇, Ĝ come from the plant's own dynamics code with the nominal parame
 
 from __future__ import annotations
 
+import dataclasses
+from typing import Any
+
 import numpy as np
 
-from controllers.ctc import ModelBasedController
+from controllers.base import ModelBasedController
 from controllers.params import SMCParams
+from controllers.registry import ControllerSpec, register, split_overrides
 from schonflies_env.robot.params import RobotParams, SimConfig
 from schonflies_env.task import observation as O
 
 
 class SMC(ModelBasedController):
-    """Boundary-layer SMC with gains from :class:`~schonflies_env.robot.params.SMCParams`."""
+    """Boundary-layer SMC with gains from :class:`~controllers.params.SMCParams`."""
 
     def __init__(
         self,
@@ -50,3 +54,23 @@ class SMC(ModelBasedController):
 
 
 __all__ = ["SMC"]
+
+
+def build(nominal: RobotParams | None = None, sim: SimConfig | None = None,
+          **overrides: Any) -> SMC:
+    """SMC with the shipped gains; overrides: SMCParams fields and ``initial_pose``."""
+    f, kw = split_overrides(SMCParams, overrides, ("initial_pose",))
+    return SMC(nominal, sim, dataclasses.replace(SMCParams(), **f), **kw)
+
+
+def _stored() -> dict[str, float]:
+    s = SMCParams()
+    return {"lam": s.lam, "k": s.k, "boundary": s.boundary}
+
+
+register(ControllerSpec(
+    name="smc", label="SMC", build=build, color="tab:blue",
+    tuning={"lam": [5.0, 10.0, 20.0, 40.0], "k": [3.0, 10.0, 20.0, 30.0],
+            "boundary": [0.05, 0.2, 0.5, 2.0]},
+    stored=_stored))
+

@@ -28,11 +28,14 @@ show that it diverges (tests/test_controllers.py).
 from __future__ import annotations
 
 import dataclasses
+import math
+from typing import Any
 
 import numpy as np
 
 from controllers.base import Controller
-from controllers.params import TDEControlParams
+from controllers.params import RESIDUAL_SCALE_TDE, JinParams, TDEControlParams
+from controllers.registry import ControllerSpec, register, split_overrides
 from schonflies_env.robot.params import RobotParams, SimConfig
 from schonflies_env.task import observation as O
 
@@ -57,6 +60,7 @@ class TDEController(Controller):
     """
 
     state_dim = 13
+    default_residual_scale = RESIDUAL_SCALE_TDE
 
     def __init__(
         self,
@@ -134,3 +138,48 @@ def jin_params(rho: float, base: TDEControlParams | None = None) -> TDEControlPa
 
 
 __all__ = ["TDEController", "hsia_params", "jin_params", "sig"]
+
+
+def build_anfitsm(nominal: RobotParams | None = None, sim: SimConfig | None = None,
+                  **overrides: Any) -> TDEController:
+    """ANFITSM-TDE; overrides: TDEControlParams fields and ``signs``."""
+    f, kw = split_overrides(TDEControlParams, overrides, ("signs",))
+    return TDEController(nominal, sim, dataclasses.replace(TDEControlParams(), **f), **kw)
+
+
+def build_hsia(nominal: RobotParams | None = None, sim: SimConfig | None = None,
+               **overrides: Any) -> TDEController:
+    """Hsia's TDC (ρ = 0); overrides: TDEControlParams fields and ``signs``."""
+    f, kw = split_overrides(TDEControlParams, overrides, ("signs",))
+    p = hsia_params(dataclasses.replace(TDEControlParams(), **f))
+    return TDEController(nominal, sim, p, **kw)
+
+
+def build_jin(nominal: RobotParams | None = None, sim: SimConfig | None = None,
+              **overrides: Any) -> TDEController:
+    """Jin's TDC (constant ρ); overrides: ``rho``, TDEControlParams fields but γ and ρ0,
+    and ``signs``."""
+    ov = dict(overrides)
+    rho = ov.pop("rho", JinParams().rho)
+    JinParams(rho=rho)  # validates rho
+    fixed = {"gamma", "rho0"} & set(ov)
+    if fixed:
+        raise ValueError(f"Jin's TDC has a constant rho (gamma = 0, rho0 = rho): cannot "
+                         f"override {sorted(fixed)}")
+    f, kw = split_overrides(TDEControlParams, ov, ("signs",))
+    base = dataclasses.replace(TDEControlParams(), **f)
+    return TDEController(nominal, sim, jin_params(rho, base), **kw)
+
+
+register(ControllerSpec(
+    name="anfitsm", label="ANFITSM-TDE", build=build_anfitsm, color="tab:red",
+    tuning={"gamma": [1e4, 1e5, 1e6], "rho_max": [2.5, 5.0, 10.0, 20.0, 40.0, math.inf]},
+    stored=lambda: {"gamma": TDEControlParams().gamma, "rho_max": TDEControlParams().rho_max}))
+register(ControllerSpec(
+    name="hsia", label="Hsia TDC", build=build_hsia, color="tab:orange"))
+register(ControllerSpec(
+    name="jin", label="Jin TDC", build=build_jin, color="tab:purple",
+    tuning={"rho": [1.25, 2.5, 5.0, 10.0, 20.0, 40.0]},
+    stored=lambda: {"rho": JinParams().rho},
+    line_style=(0, (4, 2))))
+

@@ -11,8 +11,9 @@ import pytest
 
 import schonflies_env  # noqa: F401  (registers the environment)
 from baselines.rollout import Row, rollout
-from controllers import CONTROLLER_NAMES, make_controller
+from controllers import make_controller
 from controllers.params import TDEControlParams
+from controllers.registry import names
 from controllers.tdc import TDEController, sig
 from schonflies_env.robot.dynamics import forward_dynamics
 from schonflies_env.robot.params import ParameterError, SimConfig
@@ -22,6 +23,7 @@ from schonflies_env.task import observation as O
 from schonflies_env.task.episode import EpisodeBatch
 from schonflies_env.task.trajectory import TrajectoryConfig
 
+CONTROLLER_NAMES = names()
 SHORT = TrajectoryConfig(motion_time=1.0, dwell_start=0.1, dwell_end=0.1)
 """A 1.2 s version of the reference (same path, faster): enough for the physics tested."""
 TDE_FAMILY = ("anfitsm", "hsia", "jin")

@@ -8,11 +8,10 @@ import pytest
 
 from controllers import make_controller
 from controllers.base import Controller
+from controllers.params import RESIDUAL_SCALE_TDE, RESIDUAL_SCALE_TORQUE
 from schonflies_env import ENV_ID
 from schonflies_env.envs.residual import (
     DEFAULT_AGENT_PERIOD,
-    DEFAULT_RESIDUAL_SCALE,
-    DEFAULT_RESIDUAL_SCALE_TDE,
 )
 from schonflies_env.task import observation as O
 from schonflies_env.task.trajectory import TrajectoryConfig
@@ -171,10 +170,10 @@ def test_torque_agent_holds_its_action_over_k_periods():
 def test_defaults_and_bad_arguments():
     env = gym.make(ENV_ID, trajectory=SHORT, base="ctc").unwrapped
     assert env.agent_period == DEFAULT_AGENT_PERIOD == 10
-    assert env.residual_scale == DEFAULT_RESIDUAL_SCALE == 0.3
+    assert env.residual_scale == RESIDUAL_SCALE_TORQUE == 0.3
     for tde in ("anfitsm", "hsia", "jin"):  # a TDE base turns r into r / M~ (docs/rl.md)
         assert gym.make(ENV_ID, trajectory=SHORT, base=tde).unwrapped.residual_scale == \
-            DEFAULT_RESIDUAL_SCALE_TDE == 0.001
+            RESIDUAL_SCALE_TDE == 0.001
     assert env.dt == pytest.approx(10 * L)
     assert env.observation_space.shape == (29,)
     plain = gym.make(ENV_ID, trajectory=SHORT).unwrapped

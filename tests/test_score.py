@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from baselines import score as S
-from baselines.agents import env_kwargs_from_config
+from baselines.rl.agents import env_kwargs_from_config
 from baselines.suite import (
     HELDOUT_SEED0,
     TRAIN_SEED_END,

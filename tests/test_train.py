@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from baselines.agents import ALGOS, make_env
+from baselines.rl.agents import ALGOS, make_env
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN = ROOT / "train.py"

@@ -4,8 +4,8 @@ The torque command of control period j is
 
     a_j = base(obs_j) + α · clip(a_RL, -1, 1)        (normalised by τ_max, then saturated)
 
-where the base controller (one of :mod:`controllers`, or any
-:class:`~controllers.base.Controller`) runs at the control sample time L on every period,
+where the base controller (a registered controller's name, or any
+:class:`BasePolicy`) runs at the control sample time L on every period,
 and the agent's residual a_RL is chosen every ``agent_period`` = k periods and held over
 them.  With ``base=None`` the agent commands the torque directly (a_j = a_RL, held over
 k periods: a frame-skipping torque agent).
@@ -33,12 +33,13 @@ is about to command (obs[25:29]); without a base only the observation (25,).
 
 from __future__ import annotations
 
+import importlib
 import math
 from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from controllers.base import Controller
 from schonflies_env.robot.params import RobotParams, SimConfig
 from schonflies_env.sim.plant import NOISE_BLOCK
 from schonflies_env.sim.scenario import Scenario
@@ -55,42 +56,49 @@ instead of 17,500, a credit-assignment horizon an off-the-shelf agent can learn 
 the network is evaluated at 500 Hz, a realistic rate for a learned outer loop on a
 robot controller.  Without a base the default stays k = 1 (the agent is the controller)."""
 
-DEFAULT_RESIDUAL_SCALE = 0.3
-"""chosen: α = 0.3, i.e. a residual of at most ±9 N m at τ_max = 30 N m.  It covers the
-largest additive fault of the random taxonomy (bias/intermittent up to 8 N m,
-scenario.RANDOM_RANGES) so a residual alone can cancel what its base misses, and is ~10x
-the arms' gravity torque (g_a ≈ 0.9 N m), while 70 % of the torque range stays with the
-base, which keeps the authority for the reference's feed-forward and the paper's Eq. 44
-fault (~23 N m peak, paper-notes.md)."""
+@runtime_checkable
+class BasePolicy(Protocol):
+    """What the residual core needs of a base controller (every ``controllers.Controller``
+    is one): SB3's ``predict`` on a batch with its memory, fresh memory for n episodes,
+    and the default scale α of a residual on it."""
 
-DEFAULT_RESIDUAL_SCALE_TDE = 0.001
-"""chosen (measured, docs/rl.md): α = 0.001 (±0.03 N m) on a time-delay base (ANFITSM-TDE,
-Hsia's and Jin's TDC).  Their estimate Ĥ = τ_{t-L} - M̃ Θ̈_{t-L} (Eq. 34) is built from the
-applied command, so a residual r acts as the acceleration r / M̃ = 333 rad/s² per N m
-(M̃ = 0.003 kg m², Table II); with α = 0.3 a small random residual lost 16 of 16 episodes
-within 0.1 s."""
+    default_residual_scale: float
 
-BaseSpec = str | Controller | None
+    def initial_state(self, n: int) -> np.ndarray: ...
+
+    def predict(self, observation: np.ndarray, state: np.ndarray | None = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]: ...
 
 
-def resolve_base(base: BaseSpec, nominal: RobotParams, sim: SimConfig) -> Controller | None:
-    """A base controller from a name of :data:`controllers.CONTROLLER_NAMES`, ``"none"``
-    / None (no base), or a :class:`~controllers.base.Controller` (used as is)."""
+BaseSpec = str | BasePolicy | None
+
+BASE_FACTORY = "controllers.registry:make_controller"
+"""Where base names are built, ``"module:function"`` with ``function(name, nominal=...,
+sim=...)``, loaded when a name is first resolved (as Gymnasium loads entry points): the
+env layer never imports the controllers."""
+
+
+def _factory():
+    module, attr = BASE_FACTORY.split(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def resolve_base(base: BaseSpec, nominal: RobotParams, sim: SimConfig) -> BasePolicy | None:
+    """A base controller from a registered name (:func:`controllers.registry.names`),
+    ``"none"`` / None (no base), or a :class:`BasePolicy` (used as is)."""
     if base is None or (isinstance(base, str) and base == "none"):
         return None
-    if isinstance(base, Controller):
-        return base
     if isinstance(base, str):
-        from controllers import CONTROLLER_NAMES, make_controller
-
-        if base not in CONTROLLER_NAMES:
-            raise ValueError(
-                f"unknown base controller {base!r}; known: none, {', '.join(CONTROLLER_NAMES)}"
-                " or a controllers.base.Controller instance"
-            )
-        return make_controller(base, nominal=nominal, sim=sim)
-    raise TypeError(f"base must be a controller name, 'none' or a Controller, got "
-                    f"{type(base).__name__}")
+        try:
+            return _factory()(base, nominal=nominal, sim=sim)
+        except ValueError as err:
+            raise ValueError(f"unknown base controller {base!r} ({err}); or 'none', or a "
+                             "controller instance") from None
+    if isinstance(base, BasePolicy):
+        return base
+    raise TypeError(f"base must be a controller name, 'none' or a controller with predict, "
+                    f"initial_state and default_residual_scale, got {type(base).__name__}")
 
 
 def _check_period(agent_period: int | None, has_base: bool) -> int:
@@ -103,19 +111,10 @@ def _check_period(agent_period: int | None, has_base: bool) -> int:
     return int(agent_period)
 
 
-def default_residual_scale(base: Controller) -> float:
-    """α for a base: :data:`DEFAULT_RESIDUAL_SCALE_TDE` on a time-delay controller,
-    :data:`DEFAULT_RESIDUAL_SCALE` otherwise."""
-    from controllers.tdc import TDEController
-
-    return DEFAULT_RESIDUAL_SCALE_TDE if isinstance(base, TDEController) else \
-        DEFAULT_RESIDUAL_SCALE
-
-
-def _check_scale(residual_scale: float | None, base: Controller | None) -> float:
+def _check_scale(residual_scale: float | None, base: BasePolicy | None) -> float:
     has_base = base is not None
     if residual_scale is None:
-        return default_residual_scale(base) if base is not None else 1.0
+        return float(base.default_residual_scale) if base is not None else 1.0
     if not has_base:
         raise ValueError("residual_scale needs a base controller (base='none' commands the "
                          "torque directly)")
@@ -144,12 +143,12 @@ class AgentBatch:
     def __init__(
         self,
         batch: EpisodeBatch,
-        base: Controller | None = None,
+        base: BasePolicy | None = None,
         agent_period: int | None = None,
         residual_scale: float | None = None,
     ) -> None:
-        if base is not None and not isinstance(base, Controller):
-            raise TypeError(f"base must be a Controller or None, got {type(base).__name__}")
+        if base is not None and not isinstance(base, BasePolicy):
+            raise TypeError(f"base must be a BasePolicy or None, got {type(base).__name__}")
         self.batch = batch
         self.base = base
         self.n = batch.n
@@ -234,5 +233,4 @@ class AgentBatch:
         self.obs[:, O.OBS_DIM:] = self.base_action
 
 
-__all__ = ["DEFAULT_AGENT_PERIOD", "DEFAULT_RESIDUAL_SCALE", "DEFAULT_RESIDUAL_SCALE_TDE",
-           "AgentBatch", "default_residual_scale", "resolve_base"]
+__all__ = ["BASE_FACTORY", "DEFAULT_AGENT_PERIOD", "AgentBatch", "BasePolicy", "resolve_base"]

@@ -1,0 +1,434 @@
+"""Train a residual RL agent on SchonfliesFTC-v0 with Stable-Baselines3 (CPU).
+
+    python train.py --algo sac --base ctc --timesteps 200000 --seed 0 --out runs/sac_ctc_s0
+    python train.py --algo sac --base ctc --out runs/sac_ctc_s0 --resume   # after a kill
+
+The agent adds α · a_RL to the base controller's command every ``agent_period`` control
+periods (``schonflies_env.envs.residual``); ``--base none`` trains a torque agent instead.
+Hyperparameters come from a YAML file in the style of rl-baselines3-zoo
+(``baselines/rl/configs/residual.yml``: one section per algorithm with ``n_timesteps``, ``policy``,
+``policy_kwargs``, ``learning_rate``, ..., ``env_kwargs``), command-line flags override
+a few of them.
+
+Training uses random scenarios (faults of the taxonomy, uncertainty, noise) drawn by the
+environment from its seeded ``np_random``; evaluation during training runs the
+validation scenarios of :mod:`baselines.suite` (never the held-out test suite) and logs
+their mean ITAE.  Written to ``--out``:
+
+* ``model.zip`` — the final agent; ``best_model.zip`` — the best on validation
+  (lowest mean ITAE with the termination charge, the untrained agent = its base included);
+* ``run.json`` — algo, base, seed, timesteps, hyperparameters, env kwargs, git commit,
+  wall and CPU time of every segment (a resumed run appends one);
+* ``evaluations.csv`` — the validation curve; ``logs/progress.csv`` — SB3's logger;
+* ``checkpoints/`` — model + replay buffer every ``checkpoint_freq`` steps, what
+  ``--resume`` restarts from (the newest checkpoint whose files load).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+import yaml
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+
+from baselines.rl.agents import ALGOS, env_kwargs_from_config, make_env, score_policy, summary
+from baselines.suite import check_training_seed, validation_suite
+from controllers import registry
+from schonflies_env import ENV_ID
+from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
+
+DEFAULT_CONFIG = Path(__file__).resolve().parent / "configs" / "residual.yml"
+CODE_PATHS = ("train.py", "configs", "baselines", "schonflies_env", "controllers")
+
+# Keys of a config section that are not SB3 constructor arguments.
+_RUN_KEYS = ("n_timesteps", "policy", "n_envs", "env_kwargs", "eval_freq", "eval_scenarios",
+             "checkpoint_freq", "residual_init", "per_base")
+_ACTIVATIONS = {"relu": th.nn.ReLU, "tanh": th.nn.Tanh, "elu": th.nn.ELU,
+                "leaky_relu": th.nn.LeakyReLU}
+
+
+# --------------------------------------------------------------------------------------
+# configuration
+# --------------------------------------------------------------------------------------
+def load_config(path: str | Path, algo: str, base: str | None = None) -> dict[str, Any]:
+    """The ``algo`` section of a YAML config (rl-baselines3-zoo layout), with the
+    section's ``per_base[base]`` entries merged over it (mappings such as ``env_kwargs``
+    and ``policy_kwargs`` key by key).
+
+    :raises ValueError: missing file or section, or a section without n_timesteps/policy.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"config file {p} does not exist")
+    with p.open() as fh:
+        doc = yaml.safe_load(fh)
+    if not isinstance(doc, dict) or algo not in doc:
+        raise ValueError(f"{p} has no section {algo!r} (sections: "
+                         f"{sorted(doc) if isinstance(doc, dict) else []})")
+    sec = dict(doc[algo])
+    for key in ("n_timesteps", "policy"):
+        if key not in sec:
+            raise ValueError(f"{p}: section {algo!r} needs {key!r}")
+    over = (sec.pop("per_base", None) or {}).get(base, {}) if base is not None else {}
+    for key, val in over.items():
+        if isinstance(val, dict) and isinstance(sec.get(key), dict):
+            sec[key] = {**sec[key], **val}  # env_kwargs, policy_kwargs: key by key
+        else:
+            sec[key] = val
+    return sec
+
+
+def _import(spec: str) -> Any:
+    """``"package.module:Name"`` -> the object."""
+    mod, _, name = spec.partition(":")
+    if not name:
+        raise ValueError(f"expected 'module:Name', got {spec!r}")
+    module = __import__(mod, fromlist=[name])
+    return getattr(module, name)
+
+
+def policy_kwargs_from_config(pk: dict[str, Any] | None) -> dict[str, Any]:
+    """YAML policy_kwargs -> SB3 policy_kwargs (class paths and activation names resolved)."""
+    out = dict(pk or {})
+    if "features_extractor_class" in out and isinstance(out["features_extractor_class"], str):
+        out["features_extractor_class"] = _import(out["features_extractor_class"])
+    act = out.get("activation_fn")
+    if isinstance(act, str):
+        if act.lower() not in _ACTIVATIONS:
+            raise ValueError(f"unknown activation_fn {act!r}; known: {sorted(_ACTIVATIONS)}")
+        out["activation_fn"] = _ACTIVATIONS[act.lower()]
+    return out
+
+
+def _parse_overrides(items: list[str]) -> dict[str, Any]:
+    out = {}
+    for item in items:
+        key, sep, val = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--env-kwargs expects key=value, got {item!r}")
+        out[key] = yaml.safe_load(val)
+    return out
+
+
+def git_commit() -> dict[str, Any]:
+    """HEAD of the repository holding this file, and whether the code a run depends on
+    (tracked files, and untracked files of the code directories) differs from it."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
+                              text=True, check=True).stdout.strip()
+        tracked = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                                 cwd=here, capture_output=True, text=True, check=True).stdout
+        code = subprocess.run(["git", "status", "--porcelain", "--", *CODE_PATHS], cwd=here,
+                              capture_output=True, text=True, check=True).stdout
+        return {"commit": head, "dirty": bool(tracked.strip() or code.strip())}
+    except (OSError, subprocess.CalledProcessError):
+        return {"commit": None, "dirty": None}
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, type):
+        return f"{obj.__module__}:{obj.__qualname__}"
+    if isinstance(obj, (str, int, float, bool)) or obj is None:
+        return obj
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return repr(obj)
+
+
+# --------------------------------------------------------------------------------------
+# environments and model
+# --------------------------------------------------------------------------------------
+def make_train_env(base: str, env_kwargs: dict[str, Any], n_envs: int, seed: int) -> VecEnv:
+    """n_envs training environments; sub-environment i is seeded with seed + i at its
+    first reset and continues its stream after (baselines/suite.py: disjoint seeds)."""
+    kw = env_kwargs_from_config(env_kwargs)
+    venv = VecMonitor(SchonfliesSB3VecEnv(num_envs=n_envs, base=base, **kw))
+    venv.seed(seed)
+    return venv
+
+
+def residual_init(model: BaseAlgorithm, algo: str, log_std: float | None) -> None:
+    """Make the untrained agent's deterministic action exactly zero, so that it equals
+    its base controller: the actor's last layer is zeroed (weights and bias).  For SAC
+    the state-dependent log σ layer is zeroed too, with bias ``log_std`` (the initial
+    exploration noise, before tanh); PPO's σ is set by ``policy_kwargs.log_std_init``."""
+    with th.no_grad():
+        if algo == "sac":
+            actor = model.actor
+            actor.mu.weight.zero_()
+            actor.mu.bias.zero_()
+            if log_std is not None:
+                actor.log_std.weight.zero_()
+                actor.log_std.bias.fill_(float(log_std))
+        elif algo == "td3":
+            last = [m for m in model.actor.mu if isinstance(m, th.nn.Linear)][-1]
+            last.weight.zero_()
+            last.bias.zero_()
+            model.actor_target.load_state_dict(model.actor.state_dict())
+        elif algo == "ppo":
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
+
+
+def build_model(algo: str, sec: dict[str, Any], env: VecEnv, seed: int,
+                log_dir: Path) -> BaseAlgorithm:
+    hp = {k: v for k, v in sec.items() if k not in _RUN_KEYS}
+    hp["policy_kwargs"] = policy_kwargs_from_config(hp.get("policy_kwargs"))
+    if algo == "td3" and "action_noise_std" in hp:
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        std = float(hp.pop("action_noise_std"))
+        hp["action_noise"] = NormalActionNoise(np.zeros(4), std * np.ones(4))
+    model = ALGOS[algo](sec["policy"], env, seed=seed, device="cpu", verbose=0, **hp)
+    model.set_logger(configure(str(log_dir / "logs"), ["csv"]))
+    ri = sec.get("residual_init", {}) or {}
+    if ri.get("zero_action", True):
+        residual_init(model, algo, ri.get("log_std"))
+    return model
+
+
+# --------------------------------------------------------------------------------------
+# callbacks
+# --------------------------------------------------------------------------------------
+class ITAEEvalCallback(BaseCallback):
+    """Every ``eval_freq`` timesteps (and before training): the deterministic policy on
+    the validation scenarios, one episode each; logs ``eval/mean_itae`` (finished
+    episodes), ``eval/mean_itae_charged`` (all, with the termination charge),
+    ``eval/n_lost``, appends a row to ``evaluations.csv`` and keeps ``best_model.zip``
+    (lowest charged mean)."""
+
+    def __init__(self, eval_env: Any, entries: list, eval_freq: int, out: Path,
+                 reward_scale: float = 1.0, verbose: int = 1) -> None:
+        super().__init__(verbose)
+        self.eval_env = eval_env
+        self.reward_scale = float(reward_scale)
+        self.entries = entries
+        self.eval_freq = int(eval_freq)
+        self.out = out
+        self.csv = out / "evaluations.csv"
+        self.best = np.inf
+        self.last_eval = -1
+        if self.csv.is_file():  # resumed run: keep the history and the best so far
+            with self.csv.open() as fh:
+                for row in csv.DictReader(fh):
+                    self.best = min(self.best, float(row["mean_itae_charged"]))
+                    self.last_eval = max(self.last_eval, int(row["timesteps"]))
+
+    def _evaluate(self) -> None:
+        t0 = time.perf_counter()
+        res = score_policy(self.model, self.eval_env, self.entries, self.reward_scale)
+        s = summary(res)
+        for k, v in s.items():
+            self.logger.record(f"eval/{k}", v)
+        new = not self.csv.is_file()
+        with self.csv.open("a", newline="") as fh:
+            w = csv.writer(fh)
+            if new:
+                w.writerow(["timesteps", "mean_itae_charged", "mean_itae_finished", "n_lost",
+                            "n", "per_scenario_itae_charged"])
+            w.writerow([self.num_timesteps, s["mean_itae_charged"], s["mean_itae_finished"],
+                        s["n_lost"], s["n"], " ".join(f"{r.itae_charged:.6g}" for r in res)])
+        if s["mean_itae_charged"] < self.best:
+            self.best = s["mean_itae_charged"]
+            self.model.save(self.out / "best_model.zip")
+        self.last_eval = self.num_timesteps
+        if self.verbose:
+            print(f"[eval] t={self.num_timesteps} mean ITAE (charged) "
+                  f"{s['mean_itae_charged']:.4g}, lost {s['n_lost']}/{s['n']} "
+                  f"({time.perf_counter() - t0:.1f} s)", flush=True)
+
+    def _on_training_start(self) -> None:
+        if self.last_eval < 0:
+            self._evaluate()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self.last_eval >= self.eval_freq:
+            self._evaluate()
+        return True
+
+
+CKPT_RE = re.compile(r"model_(\d+)_steps\.zip$")
+
+
+def checkpoints(ckpt_dir: Path) -> list[tuple[int, Path, Path | None]]:
+    """(steps, model zip, replay buffer or None), newest first."""
+    if not ckpt_dir.is_dir():
+        return []
+    out = []
+    for p in ckpt_dir.iterdir():
+        m = CKPT_RE.search(p.name)
+        if m:
+            steps = int(m.group(1))
+            buf = ckpt_dir / f"model_replay_buffer_{steps}_steps.pkl"
+            out.append((steps, p, buf if buf.is_file() else None))
+    return sorted(out, key=lambda t: -t[0])
+
+
+def load_checkpoint(algo: str, ckpt_dir: Path, env: VecEnv) -> BaseAlgorithm:
+    """The newest checkpoint whose model (and, off-policy, replay buffer) load; a file
+    cut short by a kill is skipped in favour of the one before."""
+    errors = []
+    off_policy = algo in ("sac", "td3")
+    for steps, zp, buf in checkpoints(ckpt_dir):
+        if off_policy and buf is None:
+            errors.append(f"{zp.name}: no replay buffer")
+            continue
+        try:
+            model = ALGOS[algo].load(zp, env=env, device="cpu")
+            if off_policy:
+                model.load_replay_buffer(buf)
+        except Exception as exc:  # a truncated zip or pickle: try the previous one
+            errors.append(f"{zp.name}: {type(exc).__name__}: {exc}")
+            continue
+        if model.num_timesteps != steps:
+            errors.append(f"{zp.name}: holds {model.num_timesteps} timesteps")
+            continue
+        return model
+    raise RuntimeError(f"--resume: no loadable checkpoint in {ckpt_dir}"
+                       + (": " + "; ".join(errors) if errors else ""))
+
+
+# --------------------------------------------------------------------------------------
+# main
+# --------------------------------------------------------------------------------------
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--algo", choices=sorted(ALGOS), default="sac")
+    ap.add_argument("--base", choices=(*registry.names(), "none"), default="anfitsm")
+    ap.add_argument("--timesteps", type=int, default=None,
+                    help="total agent steps (default: n_timesteps of the config)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=None,
+                    help="run directory (default runs/{algo}_{base}_s{seed})")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue from the newest checkpoint in --out")
+    ap.add_argument("--config", type=Path, default=DEFAULT_CONFIG)
+    ap.add_argument("--n-envs", type=int, default=None)
+    ap.add_argument("--eval-freq", type=int, default=None, help="agent steps between evals")
+    ap.add_argument("--eval-scenarios", type=int, default=None)
+    ap.add_argument("--checkpoint-freq", type=int, default=None)
+    ap.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="override env_kwargs of the config (values parsed as YAML)")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    if args.out is None:
+        args.out = Path("runs") / f"{args.algo}_{args.base}_s{args.seed}"
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    out: Path = args.out
+    th.set_num_threads(args.threads)
+    meta_path = out / "run.json"
+    if args.resume:
+        if not meta_path.is_file():
+            raise SystemExit(f"--resume: {out} holds no run (no run.json)")
+        meta = json.loads(meta_path.read_text())
+        if meta["algo"] != args.algo or meta["base"] != args.base:
+            raise SystemExit(f"--resume: {out} is a {meta['algo']}/{meta['base']} run, not "
+                             f"{args.algo}/{args.base}")
+        sec = meta["config"]
+        seed = meta["seed"]
+        total = int(args.timesteps) if args.timesteps is not None else meta["timesteps"]
+    else:
+        if meta_path.is_file():
+            raise SystemExit(f"{out} already holds a run: use --resume or another --out")
+        sec = load_config(args.config, args.algo, args.base)
+        sec["env_kwargs"] = {**(sec.get("env_kwargs") or {}), **_parse_overrides(args.env_kwargs)}
+        for key, val in (("n_envs", args.n_envs), ("eval_freq", args.eval_freq),
+                         ("eval_scenarios", args.eval_scenarios),
+                         ("checkpoint_freq", args.checkpoint_freq)):
+            if val is not None:
+                sec[key] = val
+        seed = args.seed
+        total = int(args.timesteps if args.timesteps is not None else float(sec["n_timesteps"]))
+        meta = {
+            "algo": args.algo, "base": args.base, "seed": seed, "timesteps": total,
+            "env_id": ENV_ID, "env_kwargs": sec.get("env_kwargs", {}), "config": sec,
+            "config_file": str(args.config), "git": git_commit(),
+            "versions": {"python": platform.python_version(), "torch": th.__version__,
+                         "numpy": np.__version__,
+                         "stable_baselines3": __import__("stable_baselines3").__version__},
+            "torch_threads": args.threads, "segments": [],
+        }
+    if total < 1:
+        raise SystemExit(f"--timesteps must be >= 1, got {total}")
+    env_kwargs = dict(sec.get("env_kwargs") or {})
+    scenario = env_kwargs.setdefault("scenario", "random")
+    if scenario != "random":
+        raise SystemExit(f"training uses scenario='random' only (held-out suite disjointness, "
+                         f"baselines/suite.py), got {scenario!r}")
+    n_envs = int(sec.get("n_envs", 1))
+    check_training_seed(seed, n_envs)
+    out.mkdir(parents=True, exist_ok=True)
+
+    env = make_train_env(args.base, env_kwargs, n_envs, seed)
+    eval_env = make_env(args.base, env_kwargs)
+    ckpt_dir = out / "checkpoints"
+    if args.resume:
+        model = load_checkpoint(args.algo, ckpt_dir, env)
+        model.set_logger(configure(str(out / "logs"), ["csv"]))
+        env.seed(seed)  # the scenario stream restarts; networks and buffer carry over
+        print(f"resumed {out} at {model.num_timesteps} timesteps"
+              + (f" (replay buffer {model.replay_buffer.size()} transitions)"
+                 if hasattr(model, "replay_buffer") else ""), flush=True)
+    else:
+        model = build_model(args.algo, sec, env, seed, out)
+    start_steps = int(model.num_timesteps)
+    meta["timesteps"] = total
+    meta_path.write_text(json.dumps(_jsonable(meta), indent=2) + "\n")
+    if start_steps >= total:
+        print(f"{out}: already at {start_steps} >= {total} timesteps")
+        model.save(out / "model.zip")
+        return 0
+
+    ckpt_freq = int(sec.get("checkpoint_freq", 10_000))
+    callbacks = [
+        CheckpointCallback(save_freq=max(ckpt_freq // n_envs, 1), save_path=str(ckpt_dir),
+                           name_prefix="model", save_replay_buffer=True,
+                           save_vecnormalize=True),
+        ITAEEvalCallback(eval_env, validation_suite(int(sec.get("eval_scenarios", 4))),
+                         int(sec.get("eval_freq", 10_000)), out,
+                         float(env_kwargs.get("reward_scale", 1.0))),
+    ]
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    model.learn(total_timesteps=total - start_steps, callback=CallbackList(callbacks),
+                reset_num_timesteps=False, progress_bar=not args.no_progress)
+    model.save(out / "model.zip")
+    meta["segments"].append({"start": start_steps, "end": int(model.num_timesteps),
+                             "wall_s": round(time.perf_counter() - wall0, 2),
+                             "cpu_s": round(time.process_time() - cpu0, 2),
+                             "host": platform.node(), "pid": os.getpid()})
+    meta["timesteps_done"] = int(model.num_timesteps)
+    meta_path.write_text(json.dumps(_jsonable(meta), indent=2) + "\n")
+    env.close()
+    eval_env.close()
+    print(f"saved {out / 'model.zip'} at {model.num_timesteps} timesteps", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""One entry per controller: how to build it, its label and colour, its tuning space and
+its tuning space.  Adding a controller is its module plus one
+:func:`register` call (in :mod:`controllers`, or in the user's own code before use).
+
+    from controllers.registry import ControllerSpec, register
+    register(ControllerSpec(name="pd", label="PD", build=build_pd, color="tab:brown",
+                            tuning={"kp": [10.0, 20.0]}, stored=lambda: {"kp": 20.0}))
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from controllers.base import Controller
+from schonflies_env.robot.params import RobotParams, SimConfig
+
+Builder = Callable[..., Controller]
+"""``build(nominal, sim, **overrides) -> Controller``."""
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """What the project knows of one controller.
+
+    :param name: registry key (``make_controller(name)``, ``--base name``).
+    :param label: name in tables and figures.
+    :param build: ``build(nominal, sim, **overrides)``; unknown overrides raise ValueError.
+    :param color: matplotlib colour in every figure.
+    :param tuning: the fair-tuning grid, one list of values per free gain (empty: nothing
+        to tune, e.g. Hsia's TDC whose gains Table II fixes).
+    :param stored: the gains the project ships, in the tuning grid's terms.
+    :param line_style: matplotlib line style (dashed where curves may coincide).
+    """
+
+    name: str
+    label: str
+    build: Builder
+    color: str = "tab:gray"
+    tuning: Mapping[str, Sequence[float]] = field(default_factory=dict)
+    stored: Callable[[], dict[str, float]] = dict
+    line_style: Any = "-"
+
+    def grid(self) -> list[dict[str, float]]:
+        """Every point of the tuning grid (one empty point when nothing is tuned)."""
+        keys = list(self.tuning)
+        return [dict(zip(keys, v, strict=True))
+                for v in itertools.product(*(self.tuning[k] for k in keys))]
+
+
+_REGISTRY: dict[str, ControllerSpec] = {}
+
+
+def register(spec: ControllerSpec, replace: bool = False) -> ControllerSpec:
+    """Add a controller.  :raises ValueError: the name is taken (unless ``replace``) or
+    is ``"none"`` (the residual env's word for no base)."""
+    if not isinstance(spec, ControllerSpec):
+        raise TypeError(f"register() takes a ControllerSpec, got {type(spec).__name__}")
+    if spec.name == "none" or not spec.name.isidentifier():
+        raise ValueError(f"a controller name must be an identifier other than 'none', "
+                         f"got {spec.name!r}")
+    if spec.name in _REGISTRY and not replace:
+        raise ValueError(f"controller {spec.name!r} is registered already")
+    _REGISTRY[spec.name] = spec
+    return spec
+
+
+def unregister(name: str) -> None:
+    """Remove a controller (tests and user extensions)."""
+    _REGISTRY.pop(name, None)
+
+
+def names() -> tuple[str, ...]:
+    """The registered controllers, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def spec(name: str) -> ControllerSpec:
+    """:raises ValueError: unknown name (the message lists the known ones)."""
+    try:
+        return _REGISTRY[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown controller {name!r}; known: {', '.join(_REGISTRY)}") from None
+
+
+def label(name: str) -> str:
+    """The name of a registered controller in tables and figures."""
+    return spec(name).label
+
+
+def make_controller(name: str, nominal: RobotParams | None = None, sim: SimConfig | None = None,
+                    **overrides: Any) -> Controller:
+    """A registered controller with the project's gains, overridable by keyword.
+
+    :raises ValueError: unknown name or unknown override.
+    """
+    return spec(name).build(nominal, sim, **overrides)
+
+
+def split_overrides(cls: type, overrides: Mapping[str, Any],
+                    extra: tuple[str, ...] = ()) -> tuple[dict, dict]:
+    """(fields of the dataclass ``cls``, constructor options in ``extra``) of ``overrides``.
+
+    :raises ValueError: an override that is neither.
+    """
+    known = {f.name for f in dataclasses.fields(cls)}
+    fields_, kwargs = {}, {}
+    for k, v in overrides.items():
+        if k in known:
+            fields_[k] = v
+        elif k in extra:
+            kwargs[k] = v
+        else:
+            raise ValueError(f"unknown override {k!r} for this controller; known: "
+                             f"{', '.join(sorted(known | set(extra)))}")
+    return fields_, kwargs
+
+
+__all__ = ["ControllerSpec", "make_controller",
+           "label", "names", "register", "spec", "split_overrides", "unregister"]
