@@ -26,7 +26,7 @@ SHORT_TRAJECTORY = {"motion_time": 0.3, "dwell_start": 0.05, "dwell_end": 0.05}
 
 def tiny_config(path: Path) -> Path:
     """The default config's SAC section on a short reference with a small network."""
-    doc = yaml.safe_load((ROOT / "configs" / "residual.yml").read_text())
+    doc = yaml.safe_load((ROOT / "baselines" / "rl" / "configs" / "residual.yml").read_text())
     sec = doc["sac"]
     sec.update(n_envs=1, learning_starts=100, batch_size=64, buffer_size=10_000,
                eval_freq=1_000, eval_scenarios=1, checkpoint_freq=250)
@@ -143,7 +143,7 @@ def test_bad_input_is_refused(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("algo", ["td3", "ppo"])
 def test_other_algorithms_run(tmp_path: Path, algo: str) -> None:
-    doc = yaml.safe_load((ROOT / "configs" / "residual.yml").read_text())
+    doc = yaml.safe_load((ROOT / "baselines" / "rl" / "configs" / "residual.yml").read_text())
     sec = doc[algo]
     sec.update(n_envs=2, eval_freq=10_000, eval_scenarios=1, checkpoint_freq=10_000)
     if algo == "ppo":
