@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from schonflies_env.robot.params import (
     P_GA,
@@ -269,6 +269,11 @@ BLOCK = 64
 """Robots per block (the scratch fits the L1/L2 cache)."""
 
 
+# Slots of a block's scratch tuple (new_block): one name per array, used by every kernel.
+(BW_P, BW_S, BW_TAU, BW_FE, BW_S0, BW_KS, BW_ACC, BW_TMP, BW_XDD, BW_A, BW_QI, BW_Y, BW_ST,
+ BW_STATUS, BW_MEAS, BW_ACTIVE, BW_ORIG, BW_CPS, BW_SPS) = range(19)
+
+
 @njit(**_kw)
 def new_block(nb):
     """Scratch of a block of ``nb`` robots (a tuple of arrays; one per thread)."""
@@ -406,12 +411,14 @@ def accel_block(Pb, S, TAU, FE, XDD, A, QI, Y, ST, CPS, SPS, nb):
 
 @njit(**_kw_inline)
 def rk4_block(ws, h, nsub, nb):
-    """nsub RK4 steps of size h of the block's state ws[1] under the held torque ws[2].
+    """nsub RK4 steps of size h of the block's state ws[BW_S] under the held torque ws[BW_TAU].
 
-    ws[13] (STATUS) gets each column's first failure; failed columns keep their state.
+    ws[BW_STATUS] (STATUS) gets each column's first failure; failed columns keep their state.
     """
-    Pb, S, TAU, FE, S0, KS, ACC, TMP, XDD, A, QI, Y, ST, STATUS = ws[:14]
-    ORIG, CPS, SPS = ws[16], ws[17], ws[18]
+    Pb, S, TAU, FE, S0, KS = ws[BW_P], ws[BW_S], ws[BW_TAU], ws[BW_FE], ws[BW_S0], ws[BW_KS]
+    ACC, TMP, XDD, A, QI, Y = ws[BW_ACC], ws[BW_TMP], ws[BW_XDD], ws[BW_A], ws[BW_QI], ws[BW_Y]
+    ST, STATUS = ws[BW_ST], ws[BW_STATUS]
+    ORIG, CPS, SPS = ws[BW_ORIG], ws[BW_CPS], ws[BW_SPS]
     for j in range(nb):
         STATUS[j] = OK
     for r in range(8):
@@ -453,10 +460,10 @@ def rk4_block(ws, h, nsub, nb):
 
 @njit(**_kw_inline)
 def measure_block(ws, nb):
-    """Measured-free [theta, thetadot] of the block's state into ws[14]; failures into
-    ws[13] (if the step itself succeeded)."""
-    Pb, S = ws[0], ws[1]
-    STATUS, MEAS, CPS, SPS = ws[13], ws[14], ws[17], ws[18]
+    """Measured-free [theta, thetadot] of the block's state into ws[BW_MEAS]; failures into
+    ws[BW_STATUS] (if the step itself succeeded)."""
+    Pb, S = ws[BW_P], ws[BW_S]
+    STATUS, MEAS, CPS, SPS = ws[BW_STATUS], ws[BW_MEAS], ws[BW_CPS], ws[BW_SPS]
     for j in range(nb):
         CPS[j] = math.cos(S[3, j])
         SPS[j] = math.sin(S[3, j])
@@ -471,7 +478,7 @@ def measure_block(ws, nb):
 @njit(**_kw_inline)
 def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS, TOUT, STATUS,
                        n0, nb, ws):
-    """One control period of robots n0 .. n0+nb-1 whose ws[15] (ACTIVE) is set.
+    """One control period of robots n0 .. n0+nb-1 whose ws[BW_ACTIVE] (ACTIVE) is set.
 
     Per robot: saturate the command TCMD[n] (|tau_i| <= tau_max), evaluate its fault at the
     sampling instant t[n] from the true state JS[n] (held over the period, docs/model.md),
@@ -480,8 +487,8 @@ def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS
     STATUS[n]: OK or why the step failed (then S[n] and JS[n] are unchanged).
     Inactive columns are integrated from a copy of column 0's data and never written back.
     """
-    Pb, Sb, TAU, FE = ws[0], ws[1], ws[2], ws[3]
-    ACTIVE = ws[15]
+    Pb, Sb, TAU, FE = ws[BW_P], ws[BW_S], ws[BW_TAU], ws[BW_FE]
+    ACTIVE = ws[BW_ACTIVE]
     src = n0
     for j in range(nb):
         n = n0 + j
@@ -507,7 +514,7 @@ def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS
             TAU[i, j] = TOUT[n, 4 + i]
     rk4_block(ws, h, nsub, nb)
     measure_block(ws, nb)
-    ST, MB = ws[13], ws[14]
+    ST, MB = ws[BW_STATUS], ws[BW_MEAS]
     for j in range(nb):
         if not ACTIVE[j]:
             continue
@@ -519,35 +526,6 @@ def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS
             S[n, r] = Sb[r, j]
             JS[n, r] = MB[r, j]
             MEAS[n, r] = MB[r, j] + NOISE[n, r]
-
-
-@njit(**_kw)
-def control_step_batch(P, S, JS, TAU, T, F, FEXT, tau_max, h, nsub, NOISE, MEAS, TOUT, STATUS):
-    """control_step_block over a batch, block by block (serial)."""
-    n_env = S.shape[0]
-    ws = new_block(min(BLOCK, n_env))
-    for n0 in range(0, n_env, BLOCK):
-        nb = min(BLOCK, n_env - n0)
-        ws[15][:nb] = True
-        control_step_block(P, S, JS, TAU, T, F, FEXT, tau_max, h, nsub, NOISE, MEAS, TOUT, STATUS,
-                           n0, nb, ws)
-
-
-@njit(parallel=True, **_kw)
-def control_step_batch_parallel(P, S, JS, TAU, T, F, FEXT, tau_max, h, nsub, NOISE, MEAS, TOUT,
-                                STATUS, n_chunks):
-    """control_step_block over a batch, in n_chunks contiguous chunks (one per thread)."""
-    n_env = S.shape[0]
-    n_chunks = max(1, min(n_chunks, n_env))
-    for c in prange(n_chunks):
-        lo = c * n_env // n_chunks
-        hi = (c + 1) * n_env // n_chunks
-        ws = new_block(BLOCK)
-        for n0 in range(lo, hi, BLOCK):
-            nb = min(BLOCK, hi - n0)
-            ws[15][:nb] = True
-            control_step_block(P, S, JS, TAU, T, F, FEXT, tau_max, h, nsub, NOISE, MEAS, TOUT,
-                               STATUS, n0, nb, ws)
 
 
 @njit(**_kw)
@@ -719,9 +697,9 @@ def task_accel_batch(p, X, XD, TAU, FEXT, XDD, TH, THD, STATUS):
     theta, thetadot into TH, THD; STATUS per row."""
     n_env = X.shape[0]
     ws = new_block(min(BLOCK, max(n_env, 1)))
-    Pb, Sb, TAU_b, FE = ws[0], ws[1], ws[2], ws[3]
-    XDDb, A, QI, Y, ST = ws[8], ws[9], ws[10], ws[11], ws[12]
-    CPS, SPS = ws[17], ws[18]
+    Pb, Sb, TAU_b, FE = ws[BW_P], ws[BW_S], ws[BW_TAU], ws[BW_FE]
+    XDDb, A, QI, Y, ST = ws[BW_XDD], ws[BW_A], ws[BW_QI], ws[BW_Y], ws[BW_ST]
+    CPS, SPS = ws[BW_CPS], ws[BW_SPS]
     for n0 in range(0, n_env, BLOCK):
         nb = min(BLOCK, n_env - n0)
         for j in range(nb):

@@ -4,6 +4,13 @@ One control period: saturate the command (|τ_i| <= τ_max), apply the fault (Eq
 44), integrate the task-space state [𝒳, 𝒳̇] with ``substeps`` RK4 steps, measure
 [Θ, Θ̇] (closed-form IK and J^-1 = J_theta^-1 J_X, no forward kinematics) and add the
 scenario's sensor noise.  The same compiled step serves one environment and a batch.
+
+One stepping path: :meth:`Plant.step` and the episode kernel
+(:mod:`schonflies_env.task.episode`) both call :func:`plant_period` on the plant's own
+arrays, and both take the measurement noise from the plant's per-robot streams with
+:func:`take_noise` (blocks of ``NOISE_BLOCK`` draws, refilled by
+:meth:`Plant.refill_noise`), so ``meas``, ``status`` and the noise sequence are the same
+whichever drives the plant.
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ from collections.abc import Sequence
 
 import numba
 import numpy as np
+from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
 from schonflies_env.robot.errors import SingularPoseError, UnreachablePoseError
@@ -21,6 +29,73 @@ from schonflies_env.sim.faults import fault_table
 from schonflies_env.sim.scenario import Scenario
 
 NOISE_BLOCK = 2048  # control steps of noise drawn at once
+MEAS_DIM = 8  # [Θ, Θ̇]
+
+_kw = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+
+@njit(inline="always", **_kw)
+def take_noise(n, NBLK, NPOS, NOISY, NOISE):
+    """Robot n's next noise sample into NOISE[n] (zero for a noiseless robot).  The caller
+    guarantees NPOS[n] < NOISE_BLOCK (:meth:`Plant.refill_noise`)."""
+    if NOISY[n]:
+        for r in range(MEAS_DIM):
+            NOISE[n, r] = NBLK[n, NPOS[n], r]
+        NPOS[n] += 1
+    else:
+        for r in range(MEAS_DIM):
+            NOISE[n, r] = 0.0
+
+
+@njit(inline="always", **_kw)
+def plant_period(P, S, JS, TCMD, T, F, FEXT, tau_max, h, nsub, NOISE, MEAS, TOUT, STATUS, n0,
+                 nb, ws):
+    """One control period of robots n0 .. n0+nb-1 whose ws[BW_ACTIVE] is set (see
+    :func:`~schonflies_env.robot.kernels.control_step_block`)."""
+    K.control_step_block(P, S, JS, TCMD, T, F, FEXT, tau_max, h, nsub, NOISE, MEAS, TOUT, STATUS,
+                         n0, nb, ws)
+
+
+@njit(inline="always", **_kw)
+def _plant_rows(lo, hi, P, S, JS, TAU, KIDX, L, F, FEXT, NBLK, NPOS, NOISY, tau_max, h, nsub,
+                MEAS, TOUT, STATUS, T, NOISE, ws):
+    for n0 in range(lo, hi, K.BLOCK):
+        nb = min(K.BLOCK, hi - n0)
+        for j in range(nb):
+            n = n0 + j
+            ws[K.BW_ACTIVE][j] = True
+            T[n] = KIDX[n] * L
+            take_noise(n, NBLK, NPOS, NOISY, NOISE)
+        plant_period(P, S, JS, TAU, T, F, FEXT, tau_max, h, nsub, NOISE, MEAS, TOUT, STATUS, n0,
+                     nb, ws)
+        for j in range(nb):
+            KIDX[n0 + j] += 1
+
+
+@njit(**_kw)
+def plant_step_batch(P, S, JS, TAU, KIDX, L, F, FEXT, NBLK, NPOS, NOISY, tau_max, h, nsub, MEAS,
+                     TOUT, STATUS):
+    """One control period of every robot (serial, block by block)."""
+    n_env = S.shape[0]
+    T, NOISE = np.empty(n_env), np.empty((n_env, MEAS_DIM))
+    ws = K.new_block(min(K.BLOCK, n_env))
+    _plant_rows(0, n_env, P, S, JS, TAU, KIDX, L, F, FEXT, NBLK, NPOS, NOISY, tau_max, h, nsub,
+                MEAS, TOUT, STATUS, T, NOISE, ws)
+
+
+@njit(parallel=True, **_kw)
+def plant_step_batch_parallel(P, S, JS, TAU, KIDX, L, F, FEXT, NBLK, NPOS, NOISY, tau_max, h,
+                              nsub, MEAS, TOUT, STATUS, n_chunks):
+    """plant_step_batch in n_chunks contiguous chunks (one per thread)."""
+    n_env = S.shape[0]
+    n_chunks = max(1, min(n_chunks, n_env))
+    T, NOISE = np.empty(n_env), np.empty((n_env, MEAS_DIM))
+    for c in prange(n_chunks):
+        lo = c * n_env // n_chunks
+        hi = (c + 1) * n_env // n_chunks
+        ws = K.new_block(K.BLOCK)
+        _plant_rows(lo, hi, P, S, JS, TAU, KIDX, L, F, FEXT, NBLK, NPOS, NOISY, tau_max, h, nsub,
+                    MEAS, TOUT, STATUS, T, NOISE, ws)
 
 
 class Plant:
@@ -31,6 +106,12 @@ class Plant:
     :param config: sampling, integration and saturation.
     :param seeds: seeds of the noise streams (default: each scenario's seed, else 0).
     :param parallel: use the threaded kernel (worth it from a few hundred robots).
+    :param meas_out: (N, >= 8) C-contiguous array whose first 8 columns receive the
+        measurement (default: the plant's own); the episode batch passes its observation
+        buffer, so ``meas`` is the observation's first 8 columns, never a stale copy.
+
+    Noise streams (public, shared with the episode kernel): ``noise_blocks`` (N,
+    NOISE_BLOCK, 8) drawn samples, ``noise_pos`` (N,) the next unread one, ``noisy`` (N,).
     """
 
     def __init__(
@@ -40,6 +121,7 @@ class Plant:
         config: SimConfig | None = None,
         seeds: Sequence[int | None] | None = None,
         parallel: bool | None = None,
+        meas_out: np.ndarray | None = None,
     ) -> None:
         self.nominal = nominal
         self.config = config or SimConfig()
@@ -49,12 +131,15 @@ class Plant:
         self.parallel = self.n >= 64 if parallel is None else parallel
         self.state = np.zeros((self.n, 8))
         self.step_count = np.zeros(self.n, dtype=np.int64)
-        self.meas = np.zeros((self.n, 8))
+        if meas_out is None:
+            meas_out = np.zeros((self.n, MEAS_DIM))
+        if meas_out.ndim != 2 or meas_out.shape[0] != self.n or meas_out.shape[1] < MEAS_DIM \
+                or not meas_out.flags.c_contiguous or meas_out.dtype != np.float64:
+            raise ValueError(f"meas_out must be a C-contiguous float64 ({self.n}, >= 8) array")
+        self.meas_out = meas_out
         self.true = np.zeros((self.n, 8))  # true [Θ, Θ̇] at the current instant
         self.torque = np.zeros((self.n, 8))  # [saturated command, delivered]
         self.status = np.zeros(self.n, dtype=np.int64)
-        self._noise = np.zeros((self.n, 8))
-        self._zero_noise = np.zeros((self.n, 8))
         self.scenarios: list[Scenario] = [None] * self.n  # type: ignore[list-item]
         self.params = np.zeros((self.n, len(nominal.as_array())))
         self.faults = np.zeros((self.n, 4, K.N_FAULT_COLS))
@@ -62,10 +147,9 @@ class Plant:
         self.noise_std = np.zeros((self.n, 8))
         self._rngs: list[np.random.Generator | None] = [None] * self.n
         self._seeds = [0] * self.n
-        self._blocks = np.zeros((self.n, NOISE_BLOCK, 8))
-        self._block_pos = np.full(self.n, NOISE_BLOCK)
-        self._noisy = np.zeros(self.n, dtype=bool)
-        self._all = np.arange(self.n)
+        self.noise_blocks = np.zeros((self.n, NOISE_BLOCK, MEAS_DIM))
+        self.noise_pos = np.full(self.n, NOISE_BLOCK)
+        self.noisy = np.zeros(self.n, dtype=bool)
         for i, sc in enumerate(scenarios):
             seed = None if seeds is None else seeds[i]
             self.set_scenario(i, sc, seed)
@@ -87,9 +171,8 @@ class Plant:
         s = scenario.seed if seed is None else seed
         self._seeds[i] = 0 if s is None else int(s)
         self._rngs[i] = np.random.default_rng(self._seeds[i]) if scenario.has_noise else None
-        self._block_pos[i] = NOISE_BLOCK
-        self._noisy[i] = scenario.has_noise
-        self.any_noise = bool(self._noisy.any())
+        self.noise_pos[i] = NOISE_BLOCK
+        self.noisy[i] = scenario.has_noise
 
     # State -------------------------------------------------------------------------
     def reset(self, pose: np.ndarray, pose_dot: np.ndarray | None = None,
@@ -119,25 +202,33 @@ class Plant:
         self.step_count[idx] = 0
         self.torque[idx] = 0.0
         self.status[idx] = K.OK
-        for i in idx:  # every episode of robot i replays its noise stream from its seed
-            self._block_pos[i] = NOISE_BLOCK
-            if self._noisy[i]:
+        for j, i in enumerate(idx):  # every episode replays its noise stream from its seed
+            self.noise_pos[i] = NOISE_BLOCK
+            if self.noisy[i]:
                 self._rngs[i] = np.random.default_rng(self._seeds[i])
-        self._draw_noise(idx)
-        meas = meas + self._noise[idx]
-        self.meas[idx] = meas
+                self.refill_noise(1, [i])
+                meas[j] += self.noise_blocks[i, 0]
+                self.noise_pos[i] = 1
+        self.meas_out[idx, :MEAS_DIM] = meas
         return meas
 
-    def _draw_noise(self, idx: np.ndarray) -> None:
-        """Next noise sample of robots ``idx`` (blocks of NOISE_BLOCK draws per robot)."""
-        idx = idx[self._noisy[idx]]
-        if idx.size == 0:
-            return
-        for i in idx[self._block_pos[idx] >= NOISE_BLOCK]:
-            self._blocks[i] = self._rngs[i].standard_normal((NOISE_BLOCK, 8)) * self.noise_std[i]
-            self._block_pos[i] = 0
-        self._noise[idx] = self._blocks[idx, self._block_pos[idx]]
-        self._block_pos[idx] += 1
+    def refill_noise(self, periods: int, index: Sequence[int] | np.ndarray | None = None) -> None:
+        """Give every noisy stream (of ``index``, default all) at least ``periods`` unread
+        samples: keep the unread ones and append the stream's next draws.  numpy's
+        Generator draws the same sequence whatever the chunking, so the stream is the same
+        however often this is called."""
+        if not 1 <= periods <= NOISE_BLOCK:
+            raise ValueError(f"periods must lie in [1, {NOISE_BLOCK}], got {periods}")
+        pos = self.noise_pos
+        idx = np.arange(self.n) if index is None else np.asarray(index, dtype=np.int64)
+        for i in idx[self.noisy[idx] & (pos[idx] + periods > NOISE_BLOCK)]:
+            r = NOISE_BLOCK - int(pos[i])
+            blk = self.noise_blocks[i]
+            if r > 0:
+                blk[:r] = blk[NOISE_BLOCK - r:].copy()
+            blk[r:] = self._rngs[i].standard_normal((NOISE_BLOCK - r, MEAS_DIM)) * \
+                self.noise_std[i]
+            pos[i] = 0
 
     def step(self, tau: np.ndarray) -> np.ndarray:
         """Advance every robot by one control period under the torque command ``tau``.
@@ -153,19 +244,22 @@ class Plant:
             raise ValueError(f"torque must have shape ({self.n}, 4), got {tau.shape}")
         if not np.isfinite(tau).all():
             raise ValueError(f"torque must be finite, got {tau}")
-        noise = self._zero_noise
-        if self.any_noise:
-            self._draw_noise(self._all)
-            noise = self._noise
+        self.refill_noise(1)
         cfg = self.config
-        args = (self.params, self.state, self.true, tau, self.time, self.faults, self.wrench,
-                cfg.tau_max, cfg.h, cfg.substeps, noise, self.meas, self.torque, self.status)
+        args = (self.params, self.state, self.true, np.ascontiguousarray(tau), self.step_count,
+                cfg.sample_time, self.faults, self.wrench, self.noise_blocks, self.noise_pos,
+                self.noisy, cfg.tau_max, cfg.h, cfg.substeps, self.meas_out, self.torque,
+                self.status)
         if self.parallel:
-            K.control_step_batch_parallel(*args, numba.get_num_threads())
+            plant_step_batch_parallel(*args, numba.get_num_threads())
         else:
-            K.control_step_batch(*args)
-        self.step_count += 1
+            plant_step_batch(*args)
         return self.meas
+
+    @property
+    def meas(self) -> np.ndarray:
+        """(N, 8) measured [Θ, Θ̇] at the current instant (with noise)."""
+        return self.meas_out[:, :MEAS_DIM]
 
     @property
     def time(self) -> np.ndarray:

@@ -43,7 +43,7 @@ from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.sim.plant import NOISE_BLOCK, Plant
+from schonflies_env.sim.plant import NOISE_BLOCK, Plant, plant_period, take_noise
 from schonflies_env.sim.scenario import Scenario
 from schonflies_env.task import observation as O
 from schonflies_env.task.trajectory import TrajectoryConfig, reference_table
@@ -53,15 +53,24 @@ LOST = -1  # status of an episode whose tracking error left the bound
 _kw = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 
-# Columns of the packed per-episode float outputs OUT.
+# Columns of the packed per-episode float outputs OUT (start columns for the kernels).
 OUT_REWARD, OUT_ITAE, OUT_ITASE, OUT_IASE = 0, 1, 2, 3
-OUT_TASK = slice(4, 8)  # 𝒳 - 𝒳_d at the current instant
-OUT_TORQUE = slice(8, 12)  # saturated command τ of the last period [N m]
-OUT_FAULT = slice(12, 16)  # Φ = commanded - delivered torque of the last period [N m]
-OUT_ACTIVE = slice(16, 20)  # 1 where actuator i's fault had begun (t >= onset)
+OUT_TASK0 = 4  # 𝒳 - 𝒳_d at the current instant (4)
+OUT_TORQUE0 = 8  # saturated command τ of the last period [N m] (4)
+OUT_FAULT0 = 12  # Φ = commanded - delivered torque of the last period [N m] (4)
+OUT_ACTIVE0 = 16  # 1 where actuator i's fault had begun (t >= onset) (4)
 OUT_PERIODS = 20  # control periods stepped by the last call
 OUT_DIM = 21
-OUT_INFO = slice(4, 20)  # what the environments copy into ``info`` each step
+OUT_TASK = slice(OUT_TASK0, OUT_TASK0 + 4)
+OUT_TORQUE = slice(OUT_TORQUE0, OUT_TORQUE0 + 4)
+OUT_FAULT = slice(OUT_FAULT0, OUT_FAULT0 + 4)
+OUT_ACTIVE = slice(OUT_ACTIVE0, OUT_ACTIVE0 + 4)
+OUT_INFO = slice(OUT_TASK0, OUT_ACTIVE0 + 4)  # what the environments copy into ``info``
+
+# Columns of the per-sample reference table REF: [Θ_d, Θ̇_d, Θ̈_d] in the observation's
+# order (12 columns), then the task-space reference 𝒳_d (4).
+REF_OBS = slice(0, 12)
+REF_X0 = 12
 
 # Columns of the scalar configuration CFG.
 CFG_TAU_MAX, CFG_H, CFG_NSUB, CFG_L, CFG_K_END, CFG_ERR_BOUND, CFG_SCALE, CFG_EFFORT = range(8)
@@ -96,13 +105,7 @@ def _pre(n, ACT, KIDX, NBLK, NPOS, NOISY, CFG, TC, T, NOISE, A2):
         TC[n, i] = tau_max * a
     A2[n] = a2
     T[n] = KIDX[n] * CFG[CFG_L]
-    if NOISY[n]:
-        for r in range(8):
-            NOISE[n, r] = NBLK[n, NPOS[n], r]
-        NPOS[n] += 1
-    else:
-        for r in range(8):
-            NOISE[n, r] = 0.0
+    take_noise(n, NBLK, NPOS, NOISY, NOISE)
 
 
 @njit(inline="always", **_kw)
@@ -128,11 +131,11 @@ def _post(n, st, S, JS, KIDX, F, TOUT, OBS, OUT, FLAGS, REF, CFG, T, A2):
         e2 += e * e
         einf = max(einf, ae)
     for j in range(4):
-        OUT[n, 4 + j] = S[n, j] - REF[k, 12 + j]
-        OUT[n, 8 + j] = TOUT[n, j]
-        OUT[n, 12 + j] = TOUT[n, j] - TOUT[n, 4 + j]
+        OUT[n, OUT_TASK0 + j] = S[n, j] - REF[k, REF_X0 + j]
+        OUT[n, OUT_TORQUE0 + j] = TOUT[n, j]
+        OUT[n, OUT_FAULT0 + j] = TOUT[n, j] - TOUT[n, 4 + j]
         fk = F[n, j, K.FK_KIND]
-        OUT[n, 16 + j] = 1.0 if (fk != K.F_NONE and t0 >= F[n, j, K.FK_ONSET]) else 0.0
+        OUT[n, OUT_ACTIVE0 + j] = 1.0 if (fk != K.F_NONE and t0 >= F[n, j, K.FK_ONSET]) else 0.0
     lost = st != K.OK or not (einf <= err_bound)
     if lost:
         # Charge this step and every remaining one at the bound (or worse, if worse).
@@ -153,10 +156,10 @@ def _post(n, st, S, JS, KIDX, F, TOUT, OBS, OUT, FLAGS, REF, CFG, T, A2):
     FLAGS[n, FL_TERM] = 1 if lost else 0
     FLAGS[n, FL_TRUNC] = 1 if ((not lost) and k >= k_end) else 0
     for j in range(12):
-        OBS[n, 8 + j] = REF[k, j]
-    OBS[n, 20] = t
+        OBS[n, O.REF0 + j] = REF[k, j]
+    OBS[n, O.TIME] = t
     for j in range(4):
-        OBS[n, 21 + j] = TOUT[n, j]
+        OBS[n, O.TAU_PREV0 + j] = TOUT[n, j]
     return r
 
 
@@ -166,10 +169,10 @@ def _block(n0, nb, P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, O
     """Up to ``periods`` control periods of episodes n0 .. n0+nb-1 under their held actions.
 
     The plant steps the block together (:func:`~schonflies_env.robot.kernels.control_step_block`);
-    an episode that ends inside the block's periods stops there (ws[15] marks who steps).
+    an episode that ends inside the block's periods stops there (ws[K.BW_ACTIVE] marks who steps).
     Episodes that have already ended are skipped (skip_ended) with reward 0.
     """
-    ACTIVE = ws[15]
+    ACTIVE = ws[K.BW_ACTIVE]
     for j in range(nb):
         n = n0 + j
         ACTIVE[j] = FLAGS[n, FL_TERM] == 0 and FLAGS[n, FL_TRUNC] == 0
@@ -183,8 +186,8 @@ def _block(n0, nb, P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, O
                 _pre(n0 + j, ACT, KIDX, NBLK, NPOS, NOISY, CFG, TC, T, NOISE, A2)
         if not stepping:
             break
-        K.control_step_block(P, S, JS, TC, T, F, FEXT, CFG[CFG_TAU_MAX], CFG[CFG_H],
-                             int(CFG[CFG_NSUB]), NOISE, OBS, TOUT, PST, n0, nb, ws)
+        plant_period(P, S, JS, TC, T, F, FEXT, CFG[CFG_TAU_MAX], CFG[CFG_H], int(CFG[CFG_NSUB]),
+                     NOISE, OBS, TOUT, PST, n0, nb, ws)
         for j in range(nb):
             if ACTIVE[j]:
                 n = n0 + j
@@ -218,21 +221,21 @@ def _validate(ACT, FLAGS, NPOS, NOISY, periods, skip_ended, block):
 
 @njit(**_kw)
 def _scratch(n_env):
-    """Per-call scratch: command, time, noise, effort, plant status, reward sum, periods."""
+    """Per-call scratch: command, time, noise, effort, reward sum, periods."""
     return (np.empty((n_env, 4)), np.empty(n_env), np.empty((n_env, 8)), np.empty(n_env),
-            np.zeros(n_env, dtype=np.int64), np.empty(n_env), np.empty(n_env, dtype=np.int64))
+            np.empty(n_env), np.empty(n_env, dtype=np.int64))
 
 
 @njit(**_kw)
-def episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, FLAGS,
-                       REF, CFG, periods, skip_ended):
+def episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, OUT,
+                       FLAGS, REF, CFG, periods, skip_ended):
     """``periods`` control periods of every episode (serial, block by block).  Returns
     RC_OK, or a code from :func:`_validate` before anything changed."""
     bad = _validate(ACT, FLAGS, NPOS, NOISY, periods, skip_ended, NBLK.shape[1])
     if bad:
         return bad
     n_env = S.shape[0]
-    TC, T, NOISE, A2, PST, RSUM, DONE = _scratch(n_env)
+    TC, T, NOISE, A2, RSUM, DONE = _scratch(n_env)
     ws = K.new_block(min(K.BLOCK, n_env))
     for n0 in range(0, n_env, K.BLOCK):
         nb = min(K.BLOCK, n_env - n0)
@@ -242,15 +245,15 @@ def episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OB
 
 
 @njit(parallel=True, **_kw)
-def episode_step_batch_parallel(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT,
-                                FLAGS, REF, CFG, periods, skip_ended, n_chunks):
+def episode_step_batch_parallel(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS,
+                                OUT, FLAGS, REF, CFG, periods, skip_ended, n_chunks):
     """episode_step_batch over threads, one contiguous chunk of episodes each."""
     bad = _validate(ACT, FLAGS, NPOS, NOISY, periods, skip_ended, NBLK.shape[1])
     if bad:
         return bad
     n_env = S.shape[0]
     n_chunks = max(1, min(n_chunks, n_env))
-    TC, T, NOISE, A2, PST, RSUM, DONE = _scratch(n_env)
+    TC, T, NOISE, A2, RSUM, DONE = _scratch(n_env)
     for c in prange(n_chunks):
         lo = c * n_env // n_chunks
         hi = (c + 1) * n_env // n_chunks
@@ -308,7 +311,10 @@ class EpisodeBatch:
         self.error_bound = float(error_bound)
         self.reward_scale = float(reward_scale)
         self.effort_weight = float(effort_weight)
-        self.plant = Plant(self.nominal, list(scenarios), self.sim, parallel=parallel)
+        n = len(scenarios)
+        self.obs = np.zeros((n, O.OBS_DIM))  # the plant measures into its first 8 columns
+        self.plant = Plant(self.nominal, list(scenarios), self.sim, parallel=parallel,
+                           meas_out=self.obs)
         self.n = self.plant.n
         ref = reference_table(self.nominal, self.trajectory, self.sim.sample_time)
         self.reference = ref
@@ -316,9 +322,7 @@ class EpisodeBatch:
         self.ref = np.ascontiguousarray(np.concatenate(
             [ref["theta_d"], ref["theta_dot_d"], ref["theta_ddot_d"], ref["X"]], axis=1))
         self.k_end = len(ref["t"]) - 1
-        n = self.n
         self.k = self.plant.step_count  # shared: the plant's clock is the episode's
-        self.obs = np.zeros((n, O.OBS_DIM))
         self.out = np.zeros((n, OUT_DIM))
         self.flags = np.zeros((n, 3), dtype=np.int64)
         self.flags[:, FL_TRUNC] = 1  # not started: reset() first
@@ -335,8 +339,8 @@ class EpisodeBatch:
         p = self.plant
         # Every array the kernel touches, bound once (the hot path builds no tuple).
         self._args = (p.params, p.state, p.true, self.action, self.k, p.faults, p.wrench,
-                      p._blocks, p._block_pos, p._noisy, p.torque, self.obs, self.out,
-                      self.flags, self.ref, self.cfg)
+                      p.noise_blocks, p.noise_pos, p.noisy, p.torque, p.status, self.obs,
+                      self.out, self.flags, self.ref, self.cfg)
         self._threads = numba.get_num_threads()
         self._auto = parallel is None and self.n >= AUTO_MIN_EPISODES
         self._parallel = bool(parallel)  # auto starts serial
@@ -428,13 +432,11 @@ class EpisodeBatch:
                 raise ValueError("one seed per reset episode")
             for j, i in enumerate(idx):
                 self.plant.set_scenario(int(i), self.plant.scenarios[i], seeds[j])
-        meas = self.plant.reset(self.ref[0, 12:16], None, idx)
+        self.plant.reset(self.ref[0, REF_X0:REF_X0 + 4], None, idx)  # measures into obs
         self.out[idx] = 0.0
         self.flags[idx] = 0
         obs = self.obs
-        obs[idx, O.THETA] = meas[:, :4]
-        obs[idx, O.THETA_DOT] = meas[:, 4:]
-        obs[idx, 8:20] = self.ref[0, :12]
+        obs[idx, O.REFERENCE] = self.ref[0, REF_OBS]
         obs[idx, O.TIME] = 0.0
         obs[idx, O.TAU_PREV] = 0.0
         return obs[idx].copy()
@@ -513,27 +515,10 @@ class EpisodeBatch:
 
     def _fail(self, bad: int, periods: int, skip_ended: bool) -> None:
         if bad == RC_REFILL:
-            self._refill_noise(periods)
+            self.plant.refill_noise(periods)
             return self.step(None, periods, skip_ended)
         if bad == RC_NONFINITE:
             raise ValueError(f"action must be finite, got {self.action.tolist()}")
         if bad == RC_ENDED:
             raise RuntimeError("step() on an episode that has ended: call reset() first")
         raise RuntimeError(f"episode kernel failed with code {bad}")  # pragma: no cover
-
-    def _refill_noise(self, periods: int) -> None:
-        """Give every noisy stream at least ``periods`` samples: keep the unread ones and
-        append the stream's next draws.  numpy's Generator draws the same sequence whatever
-        the chunking, so this equals the plant's block-by-block stream."""
-        if not 1 <= periods <= NOISE_BLOCK:
-            raise ValueError(f"periods must lie in [1, {NOISE_BLOCK}], got {periods}")
-        p = self.plant
-        pos = p._block_pos
-        for i in np.flatnonzero(p._noisy & (pos + periods > NOISE_BLOCK)):
-            r = NOISE_BLOCK - int(pos[i])
-            blk = p._blocks[i]
-            if r > 0:
-                blk[:r] = blk[NOISE_BLOCK - r:].copy()
-            blk[r:] = p._rngs[i].standard_normal((NOISE_BLOCK - r, 8)) * p.noise_std[i]
-            pos[i] = 0
-

@@ -9,24 +9,21 @@ from __future__ import annotations
 
 import numpy as np
 
-THETA = slice(0, 4)  # measured Θ [rad]
-THETA_DOT = slice(4, 8)  # measured Θ̇ [rad/s]
-THETA_D = slice(8, 12)  # reference Θ_d [rad]
-THETA_DOT_D = slice(12, 16)  # reference Θ̇_d [rad/s]
-THETA_DDOT_D = slice(16, 20)  # reference Θ̈_d [rad/s^2]
+# Start columns (integers, for the compiled kernels) and the slices derived from them.
+THETA0 = 0  # measured Θ [rad]; the plant writes [Θ, Θ̇] (8 columns) here
+THETA_DOT0 = 4  # measured Θ̇ [rad/s]
+REF0 = 8  # reference [Θ_d, Θ̇_d, Θ̈_d] (12 columns, the episode's reference table order)
 TIME = 20  # t [s]
-TAU_PREV = slice(21, 25)  # previous saturated command τ_{t-L} [N m]
+TAU_PREV0 = 21  # previous saturated command τ_{t-L} [N m]
 OBS_DIM = 25
 
-NAMES = (
-    [f"theta_{i}" for i in range(1, 5)]
-    + [f"theta_dot_{i}" for i in range(1, 5)]
-    + [f"theta_d_{i}" for i in range(1, 5)]
-    + [f"theta_dot_d_{i}" for i in range(1, 5)]
-    + [f"theta_ddot_d_{i}" for i in range(1, 5)]
-    + ["time"]
-    + [f"tau_prev_{i}" for i in range(1, 5)]
-)
+THETA = slice(THETA0, THETA0 + 4)
+THETA_DOT = slice(THETA_DOT0, THETA_DOT0 + 4)
+THETA_D = slice(REF0, REF0 + 4)  # reference Θ_d [rad]
+THETA_DOT_D = slice(REF0 + 4, REF0 + 8)  # reference Θ̇_d [rad/s]
+THETA_DDOT_D = slice(REF0 + 8, REF0 + 12)  # reference Θ̈_d [rad/s^2]
+REFERENCE = slice(REF0, REF0 + 12)
+TAU_PREV = slice(TAU_PREV0, TAU_PREV0 + 4)
 
 
 def as_obs_batch(obs: np.ndarray) -> np.ndarray:
