@@ -794,7 +794,9 @@ def box_plot(records: Iterable[EpisodeRecord], path: str | Path,
     ax.set_ylim(floor, y_lost * 3)
     ax.set_xticks(positions, [p for p, _, _ in data], rotation=30, ha="right")
     ax.set_ylabel("ITAE* (finished runs)")
-    ax.set_title(f"{track} track: ITAE* per policy; lost runs above the dashed line")
+    ax.set_title(f"ITAE* per policy, {track} track", fontsize=10)
+    ax.text(0.01, y_lost, "lost", transform=ax.get_yaxis_transform(), va="center",
+            color="tab:red", fontsize=8)
     ax.grid(axis="y", alpha=0.3, which="both")
     fig.tight_layout()
     path = Path(path)
