@@ -82,11 +82,15 @@ class EpisodeRecord:
 
 @dataclass(frozen=True)
 class Interval:
-    """A point estimate with a two-sided confidence interval; ``None`` where undefined.
+    """A point estimate with a two-sided confidence interval.
+
+    A ``None`` bound is no finite bound on that side (too few observations for one, or a
+    censored order statistic); a ``None`` estimate is undefined or infinite (e.g. a median
+    time to loss beyond the episode).
 
     :param estimate: point estimate on the full sample.
-    :param low: lower confidence bound.
-    :param high: upper confidence bound.
+    :param low: lower confidence bound (``None``: unbounded below).
+    :param high: upper confidence bound (``None``: unbounded above).
     :param method: how the bounds were obtained (e.g. ``"percentile"``, ``"wilson"``).
     """
 
@@ -96,11 +100,12 @@ class Interval:
     method: str
 
     def contains(self, value: float) -> bool:
-        """Whether ``value`` lies in [low, high] (``False`` if a bound is undefined).
+        """Whether ``value`` lies in [low, high], a ``None`` bound being unbounded.
 
         :param value: the value to test.
         """
-        return self.low is not None and self.high is not None and self.low <= value <= self.high
+        return ((self.low is None or self.low <= value)
+                and (self.high is None or value <= self.high))
 
 
 @dataclass(frozen=True)
@@ -297,7 +302,8 @@ def mean_ci(x: Sequence[float] | np.ndarray, *, n_resamples: int = 9999,
     corrections are well defined and make it second-order accurate; on right-skewed data
     like ITAE* (lognormal-like, with heavy lost-run charges) the percentile interval of the
     mean undercovers markedly (0.875 against BCa's 0.915 for lognormal sigma = 1, n = 40,
-    in a 200-run check).  Falls back to the percentile interval where BCa is undefined.
+    in a 200-run check; BCa still undercovers slightly, about 0.915 also at sigma = 0.5).
+    Falls back to the percentile interval where BCa is undefined.
 
     :param x: the sample.
     :param n_resamples: bootstrap resamples.
