@@ -270,7 +270,17 @@ def _bootstrap(data: tuple[np.ndarray, ...], statistic: Callable[..., np.ndarray
                                   bootstrap_result=res, **common)
             low, high = res.confidence_interval
             method = "percentile (BCa undefined)"
-    return Interval(estimate, _finite(low), _finite(high), method)
+    return Interval(estimate, _snap(_finite(low), estimate), _snap(_finite(high), estimate),
+                    method)
+
+
+def _snap(bound: float | None, estimate: float | None) -> float | None:
+    """A bound within rounding (1e-12 relative) of the estimate is the estimate: the
+    percentile's interpolation between resampled statistics equal to it can be an ulp off."""
+    if bound is not None and estimate is not None and math.isclose(bound, estimate,
+                                                                   rel_tol=1e-12, abs_tol=0.0):
+        return estimate
+    return bound
 
 
 def median_ci(x: Sequence[float] | np.ndarray, *, n_resamples: int = 9999,
