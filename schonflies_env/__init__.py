@@ -24,4 +24,4 @@ if ENV_ID not in registry:
     )
 
 __all__ = ["ENV_ID", "RobotParams", "Scenario", "SimConfig"]
-__version__ = "0.1.0"
+__version__ = "0.2.0"
