@@ -15,11 +15,11 @@ import numpy as np
 
 from schonflies_env.robot import kernels as K
 from schonflies_env.robot.kinematics import (
-    _raise_for,
     as_batch,
     check_regular,
     inverse_kinematics,
     joint_velocity,
+    raise_for_status,
 )
 from schonflies_env.robot.params import RobotParams
 
@@ -63,7 +63,7 @@ def _joint_model(
     p = params if isinstance(params, np.ndarray) else params.as_array()
     out = joint_model_rows(p, th, thd, X, solve_fk)
     if raise_errors:
-        _raise_for(out["status"], X, "joint_space_model")
+        raise_for_status(out["status"], X, "joint_space_model")
     for k, v in out.items():
         out[k] = v.reshape(*lead, *v.shape[1:])
     return out
@@ -176,7 +176,7 @@ def forward_dynamics(
     thd = np.empty((n, 4))
     status = np.empty(n, dtype=np.int64)
     K.task_accel_batch(params.as_array(), X, Xd, T, W, Xdd, th, thd, status)
-    _raise_for(status, X, "forward_dynamics")
+    raise_for_status(status, X, "forward_dynamics")
     out = _joint_model(params, th, thd, X)
     thdd = np.linalg.solve(out["J"], (Xdd - out["jdot_thetadot"])[:, :, None])[:, :, 0]
     return Xdd.reshape(*lead, 4), thdd.reshape(*lead, 4)

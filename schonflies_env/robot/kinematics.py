@@ -30,7 +30,7 @@ def as_batch(a: np.ndarray | list | tuple, width: int, name: str) -> tuple[np.nd
     return np.ascontiguousarray(arr.reshape(-1, width)).copy(), lead
 
 
-def _raise_for(status: np.ndarray, X: np.ndarray, what: str) -> None:
+def raise_for_status(status: np.ndarray, X: np.ndarray, what: str) -> None:
     bad = np.flatnonzero(status)
     if bad.size == 0:
         return
@@ -54,7 +54,7 @@ def inverse_kinematics(params: RobotParams, pose: np.ndarray) -> np.ndarray:
     th = np.empty_like(X)
     status = np.empty(X.shape[0], dtype=np.int64)
     K.ik_batch(params.as_array(), X, th, status)
-    _raise_for(status, X, "inverse_kinematics")
+    raise_for_status(status, X, "inverse_kinematics")
     return th.reshape(*lead, 4)
 
 
@@ -82,7 +82,7 @@ def forward_kinematics(
     status = np.empty(th.shape[0], dtype=np.int64)
     iters = np.empty(th.shape[0], dtype=np.int64)
     K.fk_batch(params.as_array(), th, X, tol, max_iter, status, iters)
-    _raise_for(status, th, "forward_kinematics")
+    raise_for_status(status, th, "forward_kinematics")
     return X.reshape(*lead, 4)
 
 
@@ -92,11 +92,11 @@ def _arm_rows(params: RobotParams, pose: np.ndarray) -> tuple[np.ndarray, np.nda
     status = np.empty(X.shape[0], dtype=np.int64)
     p = params.as_array()
     K.ik_batch(p, X, th, status)
-    _raise_for(status, X, "jacobians")
+    raise_for_status(status, X, "jacobians")
     A = np.empty((X.shape[0], 4, 4))
     b = np.empty((X.shape[0], 4))
     K.arm_terms_batch(p, X, th, A, b, status)
-    _raise_for(status, X, "jacobians")
+    raise_for_status(status, X, "jacobians")
     return A, b, lead
 
 
