@@ -36,6 +36,8 @@ import numpy as np
 from numba import njit
 
 from schonflies_env.robot.params import (
+    FK_MAX_ITER,
+    FK_TOL,
     P_GA,
     P_GME,
     P_IA,
@@ -606,7 +608,7 @@ def joint_model(p, th, thd, X, M, cqd, G, J, Jdqd):
     M = I_a + J^T M_e J, C thetadot = J^T M_e Jdot thetadot, G = G_a + J^T G_p,
     J = J_X^-1 J_theta and Jdot thetadot.  Returns a status code.
     """
-    st, _ = fk_newton(p, th, X, 1e-15, 30)
+    st, _ = fk_newton(p, th, X, FK_TOL, FK_MAX_ITER)
     if st != OK:
         return st
     return joint_model_at(p, X, th, thd, M, cqd, G, J, Jdqd)

@@ -15,7 +15,13 @@ from schonflies_env.robot.errors import (
     SingularPoseError,
     UnreachablePoseError,
 )
-from schonflies_env.robot.params import COND_LIMIT_SINGULAR, HOME_POSE, RobotParams
+from schonflies_env.robot.params import (
+    COND_LIMIT_SINGULAR,
+    FK_MAX_ITER,
+    FK_TOL,
+    HOME_POSE,
+    RobotParams,
+)
 
 
 def as_batch(a: np.ndarray | list | tuple, width: int, name: str) -> tuple[np.ndarray, tuple]:
@@ -62,8 +68,8 @@ def forward_kinematics(
     params: RobotParams,
     theta: np.ndarray,
     guess: np.ndarray | None = None,
-    tol: float = 1e-15,
-    max_iter: int = 30,
+    tol: float = FK_TOL,
+    max_iter: int = FK_MAX_ITER,
 ) -> np.ndarray:
     """FK by Newton's method on the constraints of Eq. 3, warm-started at ``guess``.
 

@@ -157,6 +157,15 @@ does the task.  Fixed from that argument, not from any controller's result (CTC 
 the bound 1.73 s into the paper scenario, but its error keeps growing: it is lost at any bound
 up to 1 rad, docs/controllers.md)."""
 
+# Forward kinematics (Newton on the four loop constraints, docs/model.md).
+FK_TOL = 1e-15
+"""chosen: converged when max_i |f_i| / l3^2 <= 1e-15, a few ulps of the constraint
+|C_i - B_i|^2 = l3^2: the controllers' model then matches the plant to round-off."""
+FK_MAX_ITER = 30
+"""chosen: Newton iterations before NOT_CONVERGED; from a warm start (the previous control
+period's pose, 1e-4 off) it converges in 2-3, from HOME_POSE anywhere in WORKSPACE in <= 5
+(2,000 random poses), so 30 leaves a wide margin."""
+
 # Singularity guards.
 COND_LIMIT_WORKSPACE = 20.0
 """cond(J_X diag(1,1,1,1/l4)) bound for every shipped pose and trajectory (geometry.md)."""
