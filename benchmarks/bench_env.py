@@ -350,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.skip_profile:
         try:
             prof = profile_period()
-        except Exception as exc:  # the lead's kernel signatures may have moved on
+        except Exception as exc:  # private kernels: their signatures may change
             print(f"profile unavailable: {type(exc).__name__}: {exc}\n")
         else:
             print("## Profile of one control period (compiled loops, one thread)\n")

@@ -154,7 +154,7 @@ def main() -> None:
     print("|---|---:|---|")
     for name, r, unit in rows:
         print(f"| {name} | {r:,.1f} | {unit} |")
-    print("\nTarget (issue 2): single-robot control steps >= 20,000/s.")
+    print("\nTarget: single-robot control steps >= 20,000/s.")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ The residual of Eq. 42 on the *nominal* model, at the previous sample,
     R_{t-L} = (M̂ Θ̈ + Ĉ Θ̇ + Ĝ - τ)_{t-L},   Θ̈_{t-L} ≈ (Θ̇_t - Θ̇_{t-L}) / L,
 
 with the measured Θ, Θ̇ and the previous saturated command τ_{t-L}.  The plant obeys
-M Θ̈ + C Θ̇ + G + Φ + σ = τ (Eq. 26), so R = -(Φ + σ) (the paper prints +, paper-notes.md
+M Θ̈ + C Θ̇ + G + Φ + σ = τ (Eq. 26), so R = -(Φ + σ) (the paper prints +, docs/paper.md
 slip 6): actuator i's residual carries its own fault Φ_i directly, plus the model error
 σ_i, and that is what isolates the fault.  The backward difference amplifies rate noise
 by ~λ(M)/L (≈ 2500 at L = 0.2 ms), so the residual is low-pass filtered (first order,

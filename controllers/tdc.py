@@ -1,7 +1,7 @@
 """Time-delay control with a sliding manifold: ANFITSM-TDE and its special cases (Section 6.1).
 
 With e = Θ - Θ_d (measured), the sliding variable of Eq. 29 with sign-preserving powers
-sig(e)^a = |e|^a sign(e) (paper-notes.md, slip 3):
+sig(e)^a = |e|^a sign(e) (docs/paper.md, slip 3):
 
     S = ė + 2μ e + μ² ∫e dt + c1 sig(e)^(r1/r2) + c2 sig(e)^φ                    (Eq. 29)
 
@@ -10,7 +10,7 @@ the time-delay estimate of the lumped dynamics H of Eq. 28 (Eq. 34):
     Ĥ = τ_{t-L} - M̃ Θ̈_{t-L},   Θ̈_{t-L} ≈ (Θ̇_t - Θ̇_{t-L}) / L
 
 (τ_{t-L} is the previous *saturated* command, from the observation) and the control law of
-Eq. 35 with the feedback signs that make Ṡ = -ρ S + M̃⁻¹ ε hold (paper-notes.md, slip 2):
+Eq. 35 with the feedback signs that make Ṡ = -ρ S + M̃⁻¹ ε hold (docs/paper.md, slip 2):
 
     τ = Ĥ + M̃ [Θ̈_d - 2μ ė - μ² e - (r1/r2) c1 |e|^((r1-r2)/r2) ė - c2 φ |e|^(φ-1) ė - ρ S]
 
@@ -43,7 +43,7 @@ _STARTED = 12
 
 
 def sig(x: np.ndarray, a: float) -> np.ndarray:
-    """Sign-preserving power sig(x)^a = |x|^a sign(x) (paper-notes.md, slip 3)."""
+    """Sign-preserving power sig(x)^a = |x|^a sign(x) (docs/paper.md, slip 3)."""
     return np.sign(x) * np.abs(x) ** a
 
 
@@ -51,7 +51,7 @@ class TDEController(Controller):
     """ANFITSM-TDE (γ > 0), Jin's TDC (γ = 0, ρ0 > 0) or Hsia's TDC (γ = 0, ρ0 = 0).
 
     :param params: gains (Table II defaults, see :class:`~schonflies_env.params.TDEControlParams`).
-    :param signs: ``"fixed"`` (default, paper-notes.md slip 2) or ``"printed"`` (Eq. 35 as
+    :param signs: ``"fixed"`` (default, docs/paper.md slip 2) or ``"printed"`` (Eq. 35 as
         printed; diverges).
     """
 

@@ -9,7 +9,7 @@ one, so the single environment and a batch run the same code.  The public, batch
 checked API is in :mod:`schonflies_env.kinematics` and :mod:`schonflies_env.dynamics`, the
 plant in :mod:`schonflies_env.simulator`.
 
-Layout (docs/model.md, ../shared/design/geometry.md).  Base frame with Z pointing down.
+Layout (docs/geometry.md).  Base frame with Z pointing down.
 Arm i sits at alpha_i = (i-1) 90 deg, r_i = (cos a_i, sin a_i, 0), A_i = l1 r_i.
 Upper arm u_i = cos(theta_i) r_i + sin(theta_i) Z, elbow B_i = A_i + l2 u_i.
 Platform attachment C_i = P + s_i l4 x'(psi) + t_i l5 Y with x'(psi) = (cos psi, 0, -sin psi),

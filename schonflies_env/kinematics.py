@@ -111,7 +111,7 @@ def jacobians(params: RobotParams, pose: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def conditioning(params: RobotParams, pose: np.ndarray) -> np.ndarray:
-    """cond_2(J_X diag(1, 1, 1, 1/l4)): the singularity measure of geometry.md.
+    """cond_2(J_X diag(1, 1, 1, 1/l4)): the singularity measure of docs/geometry.md §Singularity.
 
     The scaling makes the psi column a length like the others.  inf at a singular pose.
     """

@@ -46,7 +46,7 @@ class RobotParams:
     payload: float = _p(
         0.0, "chosen: 0 for the nominal robot; a scenario adds a payload to the plant", "kg"
     )
-    g: float = _p(9.81, "standard gravity, along +Z (Z points down, geometry.md)", "m/s^2")
+    g: float = _p(9.81, "standard gravity along +Z (Z down, docs/geometry.md §Frames)", "m/s^2")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -114,7 +114,7 @@ class SimConfig:
     sample_time: float = _p(
         2e-4,
         "chosen: L = 0.2 ms because Table II's M~ = 0.003 I gives a TDE loop time constant "
-        "~L*lambda_max(M)/M~; at 1 ms the estimator-based laws chatter (paper-notes.md)",
+        "~L*lambda_max(M)/M~; at 1 ms the estimator-based laws chatter (docs/paper.md §TDE lag)",
         "s",
     )
     substeps: int = _p(
@@ -128,7 +128,7 @@ class SimConfig:
     tau_max: float = _p(
         30.0,
         "chosen: 30 N m, above the ~23 N m peak that Eq. 44 demands on actuator 2 so the "
-        "paper's fault is compensable (paper-notes.md), with 30 % margin",
+        "paper's fault is compensable (docs/paper.md §Torque limit), with 30 % margin",
         "N m",
     )
 
@@ -159,17 +159,18 @@ up to 1 rad, docs/controllers.md)."""
 
 # Singularity guards.
 COND_LIMIT_WORKSPACE = 20.0
-"""cond(J_X diag(1,1,1,1/l4)) bound for every shipped pose and trajectory (geometry.md)."""
+"""cond(J_X diag(1,1,1,1/l4)) bound for every shipped pose and trajectory
+(docs/geometry.md §Workspace)."""
 COND_LIMIT_SINGULAR = 1e8
 """chosen: above this the pose is treated as singular and a SingularPoseError is raised."""
 
 WORKSPACE = {"x": (-0.15, 0.15), "y": (-0.05, 0.05), "z": (0.70, 0.80), "psi": (0.7, 1.2)}
 """chosen: the default workspace [m, m, m, rad], on the tilted side where
-cond(J_X diag(1,1,1,1/l4)) <= 19 (geometry.md; tests/test_kinematics.py checks <= 20)."""
+cond(J_X diag(1,1,1,1/l4)) <= 19 (docs/geometry.md §Workspace; test_kinematics.py checks <= 20)."""
 
 HOME_POSE = np.array([0.0, 0.0, 0.75, 0.9])
 """chosen: x = y = 0, z = 0.75 m, psi = 0.9 rad; on the tilted, well-conditioned side
-(geometry.md: the symmetric pose psi = 0 is singular)."""
+(docs/geometry.md §Singularity: the symmetric pose psi = 0 is singular)."""
 
 
 def provenance_table(*objs: object) -> str:
@@ -185,8 +186,8 @@ def provenance_table(*objs: object) -> str:
 
 
 # =====================================================================================
-# Controllers (issue 4: controllers/, docs/controllers.md).  Appended section: the gains
-# of every analytic controller and of the fault detector, each with its provenance.
+# Controllers (controllers/, docs/controllers.md): the gains of every analytic controller
+# and of the fault detector, each with its provenance.
 # =====================================================================================
 
 
@@ -209,7 +210,7 @@ class TDEControlParams:
     rho0 > 0, Hsia if rho0 = 0).
     """
 
-    m_bar: float = _p(0.003, "Table II: M~ = 0.003 I (printed 'M', paper-notes.md slip 7)",
+    m_bar: float = _p(0.003, "Table II: M~ = 0.003 I (printed 'M', docs/paper.md slip 7)",
                       "kg m^2")
     mu: float = _p(10.0, "Table II: mu of Eq. 29", "1/s")
     c1: float = _p(7.0, "Table II: c1 of Eq. 29", "")
@@ -228,7 +229,7 @@ class TDEControlParams:
     rho0: float = _p(0.0, "chosen: rho(0) = 0, the adaptation starts from nothing", "1/s")
     rho_max: float = _p(
         5.0,
-        "tuned: anti-windup cap on rho (Eq. 33 has none, paper-notes.md slip 8), by the "
+        "tuned: anti-windup cap on rho (Eq. 33 has none, docs/paper.md slip 8), by the "
         "fair-tuning procedure (docs/controllers.md); rho > ~20 1/s excites the TDE loop "
         "(time constant ~L lambda(M)/M~ ~ 30 ms) and the torque oscillates",
         "1/s",
@@ -316,7 +317,7 @@ class FDIParams:
     margin: float = _p(
         1.5,
         "chosen: threshold = 1.5 x the largest filtered fault-free residual "
-        "(paper-notes.md feasibility study)",
+        "(docs/paper.md §FDI thresholds)",
         "",
     )
     floor: float = _p(

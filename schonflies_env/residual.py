@@ -61,7 +61,7 @@ largest additive fault of the random taxonomy (bias/intermittent up to 8 N m,
 scenario.RANDOM_RANGES) so a residual alone can cancel what its base misses, and is ~10x
 the arms' gravity torque (g_a ≈ 0.9 N m), while 70 % of the torque range stays with the
 base, which keeps the authority for the reference's feed-forward and the paper's Eq. 44
-fault (~23 N m peak, paper-notes.md)."""
+fault (~23 N m peak, docs/paper.md §Torque limit)."""
 
 DEFAULT_RESIDUAL_SCALE_TDE = 0.001
 """chosen (measured, docs/rl.md): α = 0.001 (±0.03 N m) on a time-delay base (ANFITSM-TDE,

@@ -17,7 +17,7 @@ With degree q = 5 and f = 5 via points there are m = 2(q+1)+f = 17 knots and n =
 control points, fixed by 5 interpolation conditions plus zero velocity, acceleration and jerk at
 both ends (6 conditions): 11 equations, 11 unknowns (docs/trajectory.md).
 
-The base frame's Z axis points *down* (geometry.md), so the local frame's "up" axis v is -Z.
+The base frame's Z axis points *down* (docs/geometry.md §Frames): the local "up" axis v is -Z.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ DEGREE = 5
 PAPER_K1 = 0.31
 """Table II, first row ("k1 = 0.31")."""
 PAPER_K2 = 0.12
-"""Table II, second row: printed "k1 = 0.12", read as k2 (paper-notes.md, slip 7)."""
+"""Table II, second row: printed "k1 = 0.12", read as k2 (docs/paper.md, slip 7)."""
 
 _ZERO_END = [(1, [0.0, 0.0]), (2, [0.0, 0.0]), (3, [0.0, 0.0])]
 
@@ -66,13 +66,14 @@ class TrajectoryConfig:
     dwell_end: float = _p(0.25, "chosen: 0.25 s at rest at P5 after the motion", "s")
     width: float = _p(
         0.25,
-        "chosen: w of Eq. 23; x spans [-0.125, 0.125] m, inside |x| <= 0.15 m (geometry.md)",
+        "chosen: w of Eq. 23; x spans [-0.125, 0.125] m, inside |x| <= 0.15 m "
+        "(docs/geometry.md §Workspace)",
         "m",
     )
     height: float = _p(
         0.05,
         "chosen: h of Eq. 23 (apex lift at P3); z spans [0.73, 0.78] m, inside 0.7-0.8 m "
-        "(geometry.md)",
+        "(docs/geometry.md §Workspace)",
         "m",
     )
     x0: float = _p(-0.125, "chosen: pick point P1, base X (centres the transfer on x = 0)", "m")
@@ -80,7 +81,8 @@ class TrajectoryConfig:
     z0: float = _p(0.78, "chosen: pick point P1, base Z (down); the place point P5 is level", "m")
     psi_start: float = _p(
         0.75,
-        "chosen: psi at P1; tilted, non-singular side (geometry.md: psi = 0 is singular)",
+        "chosen: psi at P1; tilted, non-singular side "
+        "(docs/geometry.md §Singularity: psi = 0 is singular)",
         "rad",
     )
     psi_end: float = _p(

@@ -174,7 +174,7 @@ def _in_bound_policies():
 
 
 def test_early_termination_never_beats_finishing():
-    """Acceptance 3: every policy that loses the robot returns less than the worst policy
+    """Every policy that loses the robot returns less than the worst policy
     that finishes, and a loss costs at least the rest of the episode at the bound."""
     bound = 0.2
     lost, kept = {}, {}
@@ -195,8 +195,9 @@ def test_early_termination_never_beats_finishing():
 
 @pytest.mark.parametrize("k_switch", [200, 1000, 1700])
 def test_loss_costs_more_than_any_continuation(k_switch):
-    """The guarantee behind acceptance 3: from the same history, driving the robot out at
-    step k returns less than continuing in bounds, with a good or a bound-hugging policy."""
+    """What test_early_termination_never_beats_finishing rests on: from the same history,
+    driving the robot out at step k returns less than continuing in bounds, with a good or a
+    bound-hugging policy."""
     pd, hug = PD(), PD(offset=0.15)
     push = PD(kp=-400.0, kd=0.0)  # positive feedback: leaves the bound within ~40 ms
 
@@ -353,7 +354,7 @@ def test_render_rgb_array():
 
 @pytest.mark.parametrize("name", ["anfitsm", "smc", "ctc"])
 def test_evaluate_policy_scores_controllers_with_minus_itae(name):
-    """Acceptance 2: SB3's evaluate_policy takes an analytic controller as is, and its return
+    """SB3's evaluate_policy takes an analytic controller as is, and its return
     equals -ITAE recomputed from an independently logged run (noise-free: obs = truth).
     Through gym.make (SB3 wraps it in a DummyVecEnv, whose reward buffer is float32) to
     float32 precision; through the native SB3 adapter (float64) to 1e-12."""

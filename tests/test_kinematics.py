@@ -88,7 +88,8 @@ def test_workspace_is_well_conditioned(robot, poses):
 
 @pytest.mark.parametrize("z", [0.7, 0.75, 0.8])
 def test_symmetric_pose_is_singular_and_says_so(robot, z):
-    """At x = y = psi = 0 J_X has rank 3 (geometry.md): a named error, never NaN."""
+    """At x = y = psi = 0 J_X has rank 3 (docs/geometry.md §Singularity): a named error,
+    never NaN."""
     pose = np.array([0.0, 0.0, z, 0.0])
     jx, _ = kin.jacobians(robot, pose)
     assert np.linalg.matrix_rank(jx, tol=1e-9) == 3

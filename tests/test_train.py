@@ -42,7 +42,7 @@ def run(args: list[str], **kw) -> subprocess.CompletedProcess:
 
 
 def test_default_command_writes_a_loadable_model(tmp_path: Path) -> None:
-    """Acceptance 4: the issue's command, on the default config, with a test-sized budget."""
+    """docs/rl.md's example command, on the default config, with a test-sized budget."""
     out = tmp_path / "run"
     p = run(["--algo", "sac", "--base", "anfitsm", "--timesteps", "2000", "--seed", "0",
              "--out", str(out), "--no-progress"])

@@ -55,7 +55,7 @@ SCENARIOS = ["random", "paper", "nominal"]
 @pytest.mark.parametrize("kw", [{}, {"parallel": True},
                                 {"base": PD(kp=100.0), "agent_period": 3, "residual_scale": 1.0}])
 def test_batched_equals_single_with_autoreset(kw):
-    """Acceptance 6.1: sub-environment i with seed 11 + i is gym.make's env reset with that
+    """Sub-environment i with seed 11 + i is gym.make's env reset with that
     seed, reset again (unseeded) at each end, over several episodes, <= 1e-12."""
     n, seed = 3, 11
     steps = 900 if kw.get("agent_period") else (1100 if kw.get("parallel") else 2500)
@@ -228,7 +228,7 @@ def one_torch_thread():
 
 @pytest.mark.parametrize("algo", ["PPO", "SAC"])
 def test_sb3_trains_and_evaluates_on_the_adapter(algo, one_torch_thread):
-    """Acceptance 6.2: PPO and SAC train a few hundred steps through the adapter (residual
+    """PPO and SAC train a few hundred steps through the adapter (residual
     mode, 2 ms agent), and evaluate_policy scores the model and an analytic controller."""
     import stable_baselines3 as sb3
     from stable_baselines3.common.evaluation import evaluate_policy
