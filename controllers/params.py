@@ -31,7 +31,7 @@ class TDEControlParams:
     rho0 > 0, Hsia if rho0 = 0).
     """
 
-    m_bar: float = param(0.003, "Table II: M~ = 0.003 I (printed 'M', paper-notes.md slip 7)",
+    m_bar: float = param(0.003, "Table II: M~ = 0.003 I (printed 'M', docs/paper.md slip 7)",
                       "kg m^2")
     mu: float = param(10.0, "Table II: mu of Eq. 29", "1/s")
     c1: float = param(7.0, "Table II: c1 of Eq. 29", "")
@@ -51,7 +51,7 @@ class TDEControlParams:
     rho0: float = param(0.0, "chosen: rho(0) = 0, the adaptation starts from nothing", "1/s")
     rho_max: float = param(
         5.0,
-        "tuned: anti-windup cap on rho (Eq. 33 has none, paper-notes.md slip 8), by the "
+        "tuned: anti-windup cap on rho (Eq. 33 has none, docs/paper.md slip 8), by the "
         "fair-tuning procedure (docs/controllers.md); rho > ~20 1/s excites the TDE loop "
         "(time constant ~L lambda(M)/M~ ~ 30 ms) and the torque oscillates",
         "1/s",
@@ -139,7 +139,7 @@ class FDIParams:
     margin: float = param(
         1.5,
         "chosen: threshold = 1.5 x the largest filtered fault-free residual "
-        "(paper-notes.md feasibility study)",
+        "(docs/paper.md §FDI thresholds)",
         "",
     )
     floor: float = param(

@@ -46,7 +46,7 @@ class RobotParams:
     payload: float = param(
         0.0, "chosen: 0 for the nominal robot; a scenario adds a payload to the plant", "kg"
     )
-    g: float = param(9.81, "standard gravity, along +Z (Z points down, geometry.md)", "m/s^2")
+    g: float = param(9.81, "standard gravity along +Z (Z down, docs/geometry.md §Frames)", "m/s^2")
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -114,7 +114,7 @@ class SimConfig:
     sample_time: float = param(
         2e-4,
         "chosen: L = 0.2 ms because Table II's M~ = 0.003 I gives a TDE loop time constant "
-        "~L*lambda_max(M)/M~; at 1 ms the estimator-based laws chatter (paper-notes.md)",
+        "~L*lambda_max(M)/M~; at 1 ms the estimator-based laws chatter (docs/paper.md §TDE lag)",
         "s",
     )
     substeps: int = param(
@@ -128,7 +128,7 @@ class SimConfig:
     tau_max: float = param(
         30.0,
         "chosen: 30 N m, above the ~23 N m peak that Eq. 44 demands on actuator 2 so the "
-        "paper's fault is compensable (paper-notes.md), with 30 % margin",
+        "paper's fault is compensable (docs/paper.md §Torque limit), with 30 % margin",
         "N m",
     )
 
@@ -168,17 +168,18 @@ period's pose, 1e-4 off) it converges in 2-3, from HOME_POSE anywhere in WORKSPA
 
 # Singularity guards.
 COND_LIMIT_WORKSPACE = 20.0
-"""cond(J_X diag(1,1,1,1/l4)) bound for every shipped pose and trajectory (geometry.md)."""
+"""cond(J_X diag(1,1,1,1/l4)) bound for every shipped pose and trajectory
+(docs/geometry.md §Workspace)."""
 COND_LIMIT_SINGULAR = 1e8
 """chosen: above this the pose is treated as singular and a SingularPoseError is raised."""
 
 WORKSPACE = {"x": (-0.15, 0.15), "y": (-0.05, 0.05), "z": (0.70, 0.80), "psi": (0.7, 1.2)}
 """chosen: the default workspace [m, m, m, rad], on the tilted side where
-cond(J_X diag(1,1,1,1/l4)) <= 19 (geometry.md; tests/test_kinematics.py checks <= 20)."""
+cond(J_X diag(1,1,1,1/l4)) <= 19 (docs/geometry.md §Workspace; test_kinematics.py checks <= 20)."""
 
 HOME_POSE = np.array([0.0, 0.0, 0.75, 0.9])
 """chosen: x = y = 0, z = 0.75 m, psi = 0.9 rad; on the tilted, well-conditioned side
-(geometry.md: the symmetric pose psi = 0 is singular)."""
+(docs/geometry.md §Singularity: the symmetric pose psi = 0 is singular)."""
 
 
 def provenance_table(*objs: object) -> str:
