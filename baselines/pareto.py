@@ -63,7 +63,7 @@ def objectives(k: np.ndarray, config: TrajectoryConfig = DEFAULT_CONFIG) -> np.n
         out[i] = peak_acc_jerk(
             float(k1), float(k2), config.width, config.height, config.motion_time,
             config.via_u, config.via_v,
-        )  # fmt: skip
+        )
     return out
 
 
@@ -218,7 +218,7 @@ def _scipy_front(config, n_weights, progress, grid=21):
 
         start = G[np.argmin([cheb(k) for k in G[:: max(1, len(G) // 100)]]) * max(1, len(G) // 100)]
         r = minimize(cheb, start, method="Nelder-Mead", bounds=[K_BOUNDS, K_BOUNDS],
-                     options=dict(xatol=1e-6, fatol=1e-9, maxiter=400))  # fmt: skip
+                     options=dict(xatol=1e-6, fatol=1e-9, maxiter=400))
         n_eval += r.nfev
         X.append(r.x[None, :])
         F.append(objectives(r.x, config))
@@ -293,7 +293,7 @@ def plot_pareto(res: ParetoResult, path: Path, cloud: np.ndarray | None = None) 
     c = res.F[res.compromise]
     kc = res.X[res.compromise]
     ax.plot(*c, "s", ms=9, mfc="none", mew=2, color="C2",
-            label=f"compromise k=({kc[0]:.3f}, {kc[1]:.3f})")  # fmt: skip
+            label=f"compromise k=({kc[0]:.3f}, {kc[1]:.3f})")
     ax.plot(*res.paper_F, "*", ms=14, color="C3", label="paper (0.31, 0.12), Table II")
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -358,7 +358,7 @@ def plot_path(config: TrajectoryConfig, ks: dict, path: Path) -> None:
         d = profile_derivatives(tau, 0, k1, k2, config.via_u, config.via_v)[0]
         ax.plot(config.width * d[:, 0], config.height * d[:, 1], color=f"C{j}", label=label)
     ax.plot(config.width * np.array(config.via_u), config.height * np.array(config.via_v),
-            "ko", ms=5, label="via points P1..P5")  # fmt: skip
+            "ko", ms=5, label="via points P1..P5")
     ax.set_xlabel("u (m), along base +X")
     ax.set_ylabel("v (m), up = base -Z")
     ax.set_aspect("equal")
@@ -386,7 +386,7 @@ def plot_joint_reference(params, config: TrajectoryConfig, path: Path) -> float:
     fig, axes = plt.subplots(4, 1, figsize=(7, 8), sharex=True)
     for ax, y, lab in zip(axes[:3], (th, thd, thdd),
                           (r"$\Theta_d$ (rad)", r"$\dot\Theta_d$ (rad/s)",
-                           r"$\ddot\Theta_d$ (rad/s$^2$)"), strict=True):  # fmt: skip
+                           r"$\ddot\Theta_d$ (rad/s$^2$)"), strict=True):
         for i in range(4):
             ax.plot(t, y[:, i], label=rf"$\theta_{i + 1}$")
         ax.set_ylabel(lab)
@@ -410,15 +410,27 @@ def _fmt(x: float | None, n: int = 4) -> str:
 
 
 def write_tables(res: ParetoResult, config: TrajectoryConfig, out: Path, extra: dict) -> dict:
-    with open(out / "pareto.csv", "w", newline="") as fh:
+    """pareto.csv (the front), pareto.json (the summary) and pareto.md; returns the summary."""
+    write_front_csv(res, out / "pareto.csv")
+    summary = summary_dict(res, config, extra)
+    (out / "pareto.json").write_text(json.dumps(summary, indent=2))
+    (out / "pareto.md").write_text("\n".join(markdown_lines(res, config, extra)) + "\n")
+    return summary
+
+
+def write_front_csv(res: ParetoResult, path: Path) -> None:
+    with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["k1", "k2", "a_max_m_s2", "j_max_m_s3", "compromise"])
         for i, (x, f) in enumerate(zip(res.X, res.F, strict=True)):
             w.writerow([f"{x[0]:.6f}", f"{x[1]:.6f}", f"{f[0]:.6g}", f"{f[1]:.6g}",
-                        int(i == res.compromise)])  # fmt: skip
+                        int(i == res.compromise)])
+
+
+def summary_dict(res: ParetoResult, config: TrajectoryConfig, extra: dict) -> dict:
     loc = res.paper_location()
     kc, Fc = res.X[res.compromise], res.F[res.compromise]
-    summary = dict(
+    return dict(
         config={f.name: getattr(config, f.name) for f in dataclasses.fields(config)},
         backend=res.backend,
         evaluations=res.evaluations,
@@ -429,10 +441,19 @@ def write_tables(res: ParetoResult, config: TrajectoryConfig, out: Path, extra: 
         compromise=dict(k=kc.tolist(), F=Fc.tolist(), **_path_stats(config, *kc)),
         paper=dict(
             k=list(res.paper_k), F=res.paper_F.tolist(), **_path_stats(config, *res.paper_k), **loc
-        ),  # fmt: skip
+        ),
         **extra,
     )
-    (out / "pareto.json").write_text(json.dumps(summary, indent=2))
+
+
+def _point_row(name: str, k: tuple, F: np.ndarray, config: TrajectoryConfig, fmt: str) -> str:
+    st = _path_stats(config, *k)
+    return (f"| {name} | {k[0]:{fmt}} | {k[1]:{fmt}} | {F[0]:.4g} | {F[1]:.4g} | "
+            f"{st['v_max_over_h']:.3f} | {st['u_monotone']} |")
+
+
+def markdown_lines(res: ParetoResult, config: TrajectoryConfig, extra: dict) -> list[str]:
+    loc = res.paper_location()
     lines = [
         "# Pareto front of Eq. 25 for the default path",
         "",
@@ -445,18 +466,9 @@ def write_tables(res: ParetoResult, config: TrajectoryConfig, out: Path, extra: 
         "|---|---|---|---|---|---|---|",
     ]
     rows = [("min a_max end", 0), ("compromise (nearest ideal, normalised)", res.compromise),
-            ("min j_max end", len(res.F) - 1)]  # fmt: skip
-    for name, i in rows:
-        st = _path_stats(config, *res.X[i])
-        lines.append(
-            f"| {name} | {res.X[i, 0]:.4f} | {res.X[i, 1]:.4f} | {res.F[i, 0]:.4g} | "
-            f"{res.F[i, 1]:.4g} | {st['v_max_over_h']:.3f} | {st['u_monotone']} |"
-        )
-    st = _path_stats(config, *res.paper_k)
-    lines.append(
-        f"| paper, Table II | {res.paper_k[0]} | {res.paper_k[1]} | {res.paper_F[0]:.4g} | "
-        f"{res.paper_F[1]:.4g} | {st['v_max_over_h']:.3f} | {st['u_monotone']} |"
-    )
+            ("min j_max end", len(res.F) - 1)]
+    lines += [_point_row(name, tuple(res.X[i]), res.F[i], config, ".4f") for name, i in rows]
+    lines.append(_point_row("paper, Table II", tuple(res.paper_k), res.paper_F, config, ""))
     lines += [
         "",
         "## Where the paper's (0.31, 0.12) lies",
@@ -489,8 +501,7 @@ def write_tables(res: ParetoResult, config: TrajectoryConfig, out: Path, extra: 
     if "timings" in extra:
         lines += ["", "## Timings", ""]
         lines += [f"- {k}: {v:.1f} s" for k, v in extra["timings"].items()]
-    (out / "pareto.md").write_text("\n".join(lines) + "\n")
-    return summary
+    return lines
 
 
 SENSITIVITY_VIA = (
@@ -539,7 +550,7 @@ def main(argv: list[str] | None = None) -> int:
         G = np.array([(a, b) for a in g for b in g])
         cloud = np.vstack([objectives(G[i : i + 64], config)
                            for i in tqdm(range(0, len(G), 64), desc="grid of (k1, k2)",
-                                         disable=not progress)])  # fmt: skip
+                                         disable=not progress)])
         extra = (G, cloud)
         timings["grid"] = time.perf_counter() - t0
     res = pareto_front(config, args.backend, args.pop, args.gen, args.seed, progress, extra)
@@ -553,11 +564,11 @@ def main(argv: list[str] | None = None) -> int:
             g = np.linspace(*K_BOUNDS, 21)
             G = np.array([(a, b) for a in g for b in g])
             r = pareto_front(cfg, args.backend, 40, 40, args.seed, False,
-                             (G, objectives(G, cfg)))  # fmt: skip
+                             (G, objectives(G, cfg)))
             loc = r.paper_location()
             sensitivity.append(dict(via_u=vu, via_v=vv, k=r.X[r.compromise].tolist(),
                                     F=r.F[r.compromise].tolist(), paper_F=r.paper_F.tolist(),
-                                    eps=loc["eps"], where=loc["where"]))  # fmt: skip
+                                    eps=loc["eps"], where=loc["where"]))
         timings["via-point sensitivity"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -571,7 +582,7 @@ def main(argv: list[str] | None = None) -> int:
     timings["total"] = time.perf_counter() - t_all
     summary = write_tables(res, config, args.out, dict(
         sensitivity=sensitivity, timings=timings, default_cond_max=cond_max,
-        front_points_from_grid=res.from_extra))  # fmt: skip
+        front_points_from_grid=res.from_extra))
     loc = summary["paper"]
     print(
         f"front: {len(res.F)} points; compromise k = ({kc[0]:.4f}, {kc[1]:.4f}) "
@@ -584,7 +595,7 @@ def main(argv: list[str] | None = None) -> int:
         f"(both peaks reducible by {100 * loc['both_reducible_by']:.1f} %)"
     )
     print(f"wrote {args.out}/pareto.png, profiles.png, path.png, joint_reference.png, "
-          f"pareto.md, pareto.csv, pareto.json in {timings['total']:.1f} s")  # fmt: skip
+          f"pareto.md, pareto.csv, pareto.json in {timings['total']:.1f} s")
     return 0
 
 
