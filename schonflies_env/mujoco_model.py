@@ -19,8 +19,11 @@ the base frame of docs/model.md: Z down, gravity +g Z)
   (a ball joint).  Its mass is the project's lumping *exactly*: m_L/2 at B_i and m_L/2
   at C_i, i.e. mass m_L at the midpoint with inertia (m_L/2)(l3/2)^2 x 2 = m_L l3^2/4
   about every axis through the midpoint perpendicular to the link and **zero** about the
-  link (two point masses).  MuJoCo needs a positive inertia: the axial and every other
-  component get ``EPS_INERTIA`` = 1e-12 kg m^2, 5e-11 of the arm inertia I_a.
+  link (two point masses).  MuJoCo needs a positive inertia: the axial component of the
+  link and of the upper-arm rod (whose hinge is perpendicular to it, so it never enters)
+  is ``EPS_INERTIA`` = 1e-12 kg m^2.  The acceleration error it causes is proportional
+  to it (measured over the workspace: 8e-9 relative at 1e-8, 8e-13 at 1e-12, the
+  rounding floor ~1e-14 at 1e-14).
   U instead of S at the elbow removes the link's idle spin, so the model has exactly
   16 dofs - 12 constraint rows = 4 degrees of freedom.
 
@@ -80,12 +83,13 @@ def _fmt(v) -> str:
     return " ".join(repr(float(x)) for x in np.ravel(v))
 
 
-def _rod_inertia(mass: float, length: float, axis: np.ndarray) -> np.ndarray:
-    """fullinertia (xx yy zz xy xz yz) about the centre of a thin rod (or two half point
-    masses at its ends: factor 1/12 vs 1/4 is the caller's) along ``axis``."""
-    a = axis / np.linalg.norm(axis)
-    i = mass * length**2 * (np.eye(3) - np.outer(a, a)) + EPS_INERTIA * np.eye(3)
-    return np.array([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])
+def _rod_inertial(mass: float, centre: np.ndarray, transverse: float,
+                  axis: np.ndarray) -> str:
+    """An <inertial> whose principal z axis is ``axis``: ``transverse`` about the two
+    perpendicular axes through ``centre``, EPS_INERTIA about ``axis`` itself (a thin rod,
+    or two point masses at its ends)."""
+    return (f'<inertial pos="{_fmt(centre)}" mass="{mass!r}" zaxis="{_fmt(axis)}" '
+            f'diaginertia="{transverse!r} {transverse!r} {EPS_INERTIA!r}"/>')
 
 
 def _geometry(params: RobotParams, pose: np.ndarray) -> dict[str, np.ndarray]:
@@ -127,20 +131,20 @@ def mjcf(params: RobotParams, dt: float = 1e-4, integrator: str = "RK4") -> str:
     for i in range(4):
         w = g["C"][i] - g["B"][i]
         a1, a2, _ = _link_axes(w)
-        arm_in = _rod_inertia(params.m_u / 12.0, params.l2, g["u"][i])
-        link_in = _rod_inertia(params.m_l / 4.0, params.l3, w)
+        arm_in = _rod_inertial(params.m_u, params.l2 / 2 * g["u"][i],
+                               params.m_u * params.l2**2 / 12.0, g["u"][i])
+        link_in = _rod_inertial(params.m_l, w / 2, params.m_l * params.l3**2 / 4.0, w)
         arms.append(f"""
     <body name="arm{i + 1}" pos="{_fmt(g['A'][i])}">
       <joint name="theta{i + 1}" type="hinge" axis="{_fmt(g['n'][i])}"
              ref="{float(g['theta'][i])!r}"/>
-      <inertial pos="{_fmt(params.l2 / 2 * g['u'][i])}" mass="{params.m_u!r}"
-                fullinertia="{_fmt(arm_in)}"/>
+      {arm_in}
       <geom type="capsule" fromto="0 0 0 {_fmt(params.l2 * g['u'][i])}" size="0.012"
             rgba="0.2 0.4 0.8 1"/>
       <body name="link{i + 1}" pos="{_fmt(g['B'][i] - g['A'][i])}">
         <joint name="elbow{i + 1}a" type="hinge" axis="{_fmt(a1)}"/>
         <joint name="elbow{i + 1}b" type="hinge" axis="{_fmt(a2)}"/>
-        <inertial pos="{_fmt(w / 2)}" mass="{params.m_l!r}" fullinertia="{_fmt(link_in)}"/>
+        {link_in}
         <geom type="capsule" fromto="0 0 0 {_fmt(w)}" size="0.006" rgba="0.8 0.5 0.2 1"/>
         <site name="c{i + 1}" pos="{_fmt(w)}" size="0.01"/>
       </body>
