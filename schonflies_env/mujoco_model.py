@@ -334,10 +334,17 @@ def task_state(model, data) -> np.ndarray:
 
 
 def simulate(params: RobotParams, pose, pose_dot, tau, seconds: float, dt: float = 1e-4,
-             integrator: str = "RK4", every: int | None = None):
-    """Open-loop MuJoCo run under constant ``tau``; returns (times, [𝒳, 𝒳̇] rows),
-    sampled every ``every`` steps (default: only the start and the end)."""
+             integrator: str = "RK4", every: int | None = None, method: str = "mujoco"):
+    """Open-loop run under constant ``tau``; returns (times, [𝒳, 𝒳̇] rows), sampled every
+    ``every`` steps (default: only the start and the end).
+
+    ``method="mujoco"``: ``mj_step`` with MuJoCo's ``integrator`` (its soft constraints).
+    ``method="kkt"``: classic RK4 on (qpos, qvel) with the rigid :func:`kkt_qacc` (every
+    joint is a hinge or a slide, so qpos integrates like qvel); ``integrator`` unused.
+    """
     mujoco = _mujoco()
+    if method not in ("kkt", "mujoco"):
+        raise ValueError(f"method must be 'kkt' or 'mujoco', got {method!r}")
     model = build_model(params, dt, integrator)
     data = mujoco.MjData(model)
     data.ctrl[:] = np.asarray(tau, float)
@@ -345,10 +352,37 @@ def simulate(params: RobotParams, pose, pose_dot, tau, seconds: float, dt: float
     n = int(round(seconds / dt))
     every = every or n
     ts, rows = [0.0], [task_state(model, data)]
+
+    def acc(q, v):
+        data.qpos[:] = q
+        data.qvel[:] = v
+        mujoco.mj_forward(model, data)
+        return kkt_qacc(model, data)
+
+    def rk4(k):
+        q, v = data.qpos.copy(), data.qvel.copy()
+        h = dt
+        for _ in range(k):
+            a1 = acc(q, v)
+            q2, v2 = q + h / 2 * v, v + h / 2 * a1
+            a2 = acc(q2, v2)
+            q3, v3 = q + h / 2 * v2, v + h / 2 * a2
+            a3 = acc(q3, v3)
+            q4, v4 = q + h * v3, v + h * a3
+            a4 = acc(q4, v4)
+            q = q + h / 6 * (v + 2 * v2 + 2 * v3 + v4)
+            v = v + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        data.qpos[:] = q
+        data.qvel[:] = v
+        mujoco.mj_forward(model, data)
+
     done = 0
     while done < n:
         k = min(every, n - done)
-        mujoco.mj_step(model, data, k)
+        if method == "mujoco":
+            mujoco.mj_step(model, data, k)
+        else:
+            rk4(k)
         done += k
         ts.append(done * dt)
         rows.append(task_state(model, data))

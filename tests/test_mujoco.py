@@ -1,0 +1,165 @@
+"""The plant against an independent MuJoCo model of the same mechanism.
+
+schonflies_env/mujoco_model.py builds the MJCF from RobotParams (same point-mass lumping,
+loops closed by connect equalities).  Two MuJoCo paths are compared with the project:
+
+* the rigid constraint solve from MuJoCo's own M, bias forces, constraint Jacobian and
+  Jdot qvel ("kkt"): must agree with ``forward_dynamics`` to rounding (asserted <= 1e-6
+  relative as the issue asks; measured ~8e-13, proportional to the 1e-12 kg m^2 axial
+  inertia MuJoCo needs on the point-mass links);
+* MuJoCo's own soft-constraint solver and ``mj_step`` with its RK4 ("mujoco").
+
+Measured (2 cores, mujoco 4.0.1): acceleration max relative error 2.5e-13 on these 12
+cases, 8e-13 on 20 others (kkt); 0.8e-3-1e-3 for MuJoCo's own qacc (the regulariser at
+solimp 0.9999).  1 s open loop
+from HOME_POSE under G + a small constant torque, MuJoCo RK4 at dt = 1e-4 vs the Plant:
+2.1e-9 (m, rad) and 1.0e-8 (m/s, rad/s); 3.3e-8 / 8.2e-9 / 2.1e-9 / 5.2e-10 at
+dt = 4, 2, 1, 0.5e-4, i.e. O(dt^2): it is MuJoCo's constraint compliance (the reference
+time constant is tied to 2 dt), not integration error (RK4 is O(dt^4) and the Plant's own
+step error is ~3e-14 rad, tests/test_simulator.py).  The rigid kkt path integrated with
+RK4 at the same dt closes that gap to 7e-15 (m, rad) and 4e-14 (m/s, rad/s) over 1 s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import workspace_samples
+
+from schonflies_env.dynamics import forward_dynamics, gravity_vector
+from schonflies_env.kinematics import conditioning
+from schonflies_env.params import HOME_POSE, RobotParams
+from schonflies_env.scenario import named_scenario
+from schonflies_env.simulator import Plant
+
+mujoco = pytest.importorskip("mujoco")
+mm = pytest.importorskip("schonflies_env.mujoco_model")
+
+DTAU = np.array([0.05, -0.03, 0.04, -0.02])  # N m on top of gravity compensation
+
+
+def _cases(n: int = 12, seed: int = 3):
+    rng = np.random.default_rng(seed)
+    poses = workspace_samples(n, seed=seed)
+    vels = rng.uniform(-1.0, 1.0, (n, 4)) * [0.5, 0.5, 0.5, 2.0]
+    return poses, vels, rng
+
+
+@pytest.fixture(scope="module")
+def model_data(robot):
+    m = mm.build_model(robot)
+    return m, mujoco.MjData(m)
+
+
+def test_model_structure(model_data, robot):
+    m, _ = model_data
+    assert (m.nv, m.nu, m.neq) == (16, 4, 4)  # 4 platform + 4 shoulders + 4 x 2 elbows
+    total = robot.m_p + robot.payload + 4 * (robot.m_u + robot.m_l)
+    assert np.isclose(m.body_mass.sum(), total, rtol=1e-14)
+    assert np.allclose(m.opt.gravity, [0.0, 0.0, robot.g])  # Z down: gravity along +Z
+
+
+def test_state_closes_the_loops(model_data, robot):
+    m, d = model_data
+    poses, vels, _ = _cases()
+    for X, Xd in zip(poses, vels, strict=True):
+        mm.set_state(m, d, X, Xd, robot)
+        assert mm.loop_residual(m, d) < 1e-12
+        J = mm._loop_jacobians(m, d)
+        assert np.abs(J @ d.qvel).max() < 1e-12
+        assert np.allclose(mm.task_state(m, d), np.r_[X, Xd], rtol=0, atol=1e-15)
+
+
+def test_accelerations_agree(model_data, robot):
+    """(a) forward_dynamics vs MuJoCo's rigid-constraint acceleration, tilted workspace."""
+    m, d = model_data
+    poses, vels, rng = _cases()
+    assert conditioning(robot, poses).max() < 20.0  # regular poses only
+    worst = 0.0
+    for X, Xd in zip(poses, vels, strict=True):
+        tau = gravity_vector(robot, X) + rng.uniform(-2.0, 2.0, 4)
+        ref = forward_dynamics(robot, X, Xd, tau)[0]
+        got = mm.task_acceleration(robot, X, Xd, tau, model=m, data=d)
+        worst = max(worst, np.abs(got - ref).max() / np.abs(ref).max())
+    assert worst <= 1e-6, worst  # measured ~8e-13
+
+
+def test_perturbed_robot_agrees(robot):
+    """Mass mismatch and a payload change the masses the same way in both models."""
+    p = robot.perturbed(mass_scale=1.05, payload=0.1)
+    X, Xd = HOME_POSE + [0.05, -0.02, 0.01, 0.1], np.array([0.2, -0.1, 0.1, 0.5])
+    tau = gravity_vector(p, X) + DTAU
+    ref = forward_dynamics(p, X, Xd, tau)[0]
+    got = mm.task_acceleration(p, X, Xd, tau)
+    assert np.abs(got - ref).max() / np.abs(ref).max() <= 1e-6
+
+
+def test_native_solver_is_soft(model_data, robot):
+    """MuJoCo's own qacc differs only by its constraint softness: ~1e-3 relative at the
+    hardest settings (solimp 0.9999), not more."""
+    m, d = model_data
+    poses, vels, rng = _cases(6)
+    worst = 0.0
+    for X, Xd in zip(poses, vels, strict=True):
+        tau = gravity_vector(robot, X) + rng.uniform(-2.0, 2.0, 4)
+        ref = forward_dynamics(robot, X, Xd, tau)[0]
+        got = mm.task_acceleration(robot, X, Xd, tau, method="mujoco", model=m, data=d)
+        worst = max(worst, np.abs(got - ref).max() / np.abs(ref).max())
+    assert 1e-6 < worst < 5e-3, worst
+
+
+def _plant_run(robot, tau, seconds: float, every: int = 5000) -> np.ndarray:
+    pl = Plant(robot, [named_scenario("nominal")])
+    pl.reset(HOME_POSE)
+    n = int(round(seconds / pl.config.sample_time))
+    rows = [pl.state[0].copy()]
+    for k in range(n):
+        pl.step(tau[None])
+        if (k + 1) % every == 0:
+            rows.append(pl.state[0].copy())
+    assert (pl.status == 0).all()
+    return np.array(rows)
+
+
+def test_open_loop_1s_mujoco_rk4(robot):
+    """(b) 1 s from HOME_POSE under G + DTAU: Plant vs mj_step (RK4, dt = 1e-4).
+
+    The gap is MuJoCo's constraint compliance, O(dt^2) (its reference time constant is
+    2 dt): measured 2.1e-9 / 1.0e-8 at dt = 1e-4 and 4x that at 2e-4 (checked here),
+    where RK4's own error would shrink 16x.  Tolerances: 5x the measured gap."""
+    tau = gravity_vector(robot, HOME_POSE) + DTAU
+    plant = _plant_run(robot, tau, 1.0)[-1]
+    assert np.abs(plant[:4] - HOME_POSE).max() > 0.1  # it really moves (psi by ~0.27)
+    assert conditioning(robot, plant[:4]) < 20.0
+    gaps = {}
+    for dt in (1e-4, 2e-4):
+        _, rows = mm.simulate(robot, HOME_POSE, np.zeros(4), tau, 1.0, dt)
+        gaps[dt] = (np.abs(rows[-1, :4] - plant[:4]).max(),
+                    np.abs(rows[-1, 4:] - plant[4:]).max())
+    pos, vel = gaps[1e-4]
+    assert pos <= 1e-8 and vel <= 5e-8, gaps
+    assert 3.0 < gaps[2e-4][0] / pos < 5.5, gaps  # O(dt^2): compliance, not RK4
+
+
+def test_open_loop_rigid_kkt_rk4(robot):
+    """The same run integrated with RK4 (h = 1e-4) on MuJoCo's rigid KKT accelerations:
+    only integration and rounding remain (both RK4, O(h^4); the Plant's own step error
+    is ~3e-14 rad).  0.3 s to keep the test short; measured 7e-15 / 4e-14 over 1 s."""
+    tau = gravity_vector(robot, HOME_POSE) + DTAU
+    plant = _plant_run(robot, tau, 0.3, every=1500)[-1]
+    _, rows = mm.simulate(robot, HOME_POSE, np.zeros(4), tau, 0.3, 1e-4, method="kkt")
+    assert np.abs(rows[-1, :4] - plant[:4]).max() <= 1e-10
+    assert np.abs(rows[-1, 4:] - plant[4:]).max() <= 1e-9
+
+
+def test_realtime_factor(robot):
+    rtf = mm.realtime_factor(robot, seconds=0.05)
+    assert np.isfinite(rtf) and rtf > 0.0
+
+
+def test_missing_mujoco_names_the_extra(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(ImportError, match=r'pip install -e "\.\[mujoco\]"'):
+        mm.build_model(RobotParams())
