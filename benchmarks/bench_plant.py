@@ -1,21 +1,31 @@
 """Speed of the plant: model evaluations and control steps per second, single and batched.
 
-    python benchmarks/bench_plant.py [--quick]
+    python benchmarks/bench_plant.py [--quick]      # --quick: a few seconds (CI)
 
-Prints a Markdown table.  Every number is a best-of-3 wall-clock rate on this machine,
-and the last rows compare, in the same run, with a baseline a user would write without
-the compiled kernels: scipy's ``solve_ivp`` (RK45) over the public batched API.
+Prints a Markdown table.  Every number is a best-of-3 wall-clock rate on this machine
+(best of 2 with --quick), and the last rows compare, in the same run, with a baseline a
+user would write without the compiled kernels: scipy's ``solve_ivp`` (RK45) over the
+public batched API.  Every rate is also given as a ratio to yardsticks measured in the
+same run (benchmarks/_yardsticks.py): control steps as simulated s / wall s over
+MuJoCo's real-time factor on the same mechanism (RK4, dt = 1e-4), evaluations over
+MuJoCo's ``mj_forward`` rate, control steps over Pendulum-v1's ``env.step`` rate.
 """
 
 from __future__ import annotations
 
 import argparse
 import platform
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
+
+# Measure the checkout this file is in (not another install of the package).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numba
 import numpy as np
+from _yardsticks import Yardsticks  # benchmarks/ is sys.path[0]
 from numba import njit
 from scipy.integrate import solve_ivp
 
@@ -26,11 +36,13 @@ from schonflies_env.params import HOME_POSE, RobotParams, SimConfig
 from schonflies_env.scenario import named_scenario
 from schonflies_env.simulator import Plant
 
+REPEATS = 3
 
-def best_rate(fn: Callable[[], int], repeats: int = 3) -> float:
+
+def best_rate(fn: Callable[[], int], repeats: int | None = None) -> float:
     """Best of ``repeats`` runs of fn (which returns how many items it did), items/s."""
     best = 0.0
-    for _ in range(repeats):
+    for _ in range(repeats or REPEATS):
         t0 = time.perf_counter()
         n = fn()
         best = max(best, n / (time.perf_counter() - t0))
@@ -56,11 +68,16 @@ def _eval_block(p: np.ndarray, pose: np.ndarray, tau: np.ndarray, nb: int):
     return ws
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    global REPEATS
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer steps (a smoke run)")
-    args = ap.parse_args()
-    scale = 0.1 if args.quick else 1.0
+    ap.add_argument("--quick", action="store_true",
+                    help="a few seconds: fewer steps, best of 2 (CI smoke run)")
+    args = ap.parse_args(argv)
+    scale = 0.02 if args.quick else 1.0
+    if args.quick:
+        REPEATS = 2
+    t_start = time.perf_counter()
 
     robot = RobotParams()
     sim = SimConfig()
@@ -112,13 +129,11 @@ def main() -> None:
 
     rate_single = best_rate(single)
     rows.append(("Plant.step, single robot", rate_single, "control steps/s"))
-    rows.append(("  = simulated seconds per wall second", rate_single * sim.sample_time,
-                 "sim s / s"))
     for parallel in (False, True):
         pb = Plant(robot, [sc] * N, parallel=parallel)
         pb.reset(X)
         taub = tau.copy()
-        n_b = max(5, int(200 * scale))
+        n_b = max(3, int(200 * scale))
 
         def batch(pb=pb, taub=taub, n_b=n_b) -> int:
             for _ in range(n_b):
@@ -128,10 +143,9 @@ def main() -> None:
         r = best_rate(batch)
         label = f"Plant.step, batch N={N}, {'threads=' + str(numba.get_num_threads()) if parallel else 'serial'}"  # noqa: E501
         rows.append((label, r, "control steps/s"))
-        rows.append(("  = simulated seconds per wall second", r * sim.sample_time, "sim s / s"))
 
     # Baseline: solve_ivp over the public API, one robot, one control period per call.
-    n_base = int(200 * scale) + 20
+    n_base = int(200 * scale) + (5 if args.quick else 20)
 
     def baseline() -> int:
         s = np.r_[HOME_POSE, np.zeros(4)]
@@ -147,14 +161,27 @@ def main() -> None:
                  "control steps/s"))
     rows.append(("  ratio compiled Plant.step / baseline", rate_single / rate_base, "x"))
 
+    yard = Yardsticks(quick=args.quick)
+    L = sim.sample_time
     print(f"# bench_plant — {platform.processor() or platform.machine()}, "
-          f"{numba.get_num_threads()} numba threads, L = {sim.sample_time * 1e3:g} ms, "
+          f"{numba.get_num_threads()} numba threads, L = {L * 1e3:g} ms, "
           f"substeps = {sim.substeps}; warm-up (compile or cache load) {warm:.1f} s\n")
-    print("| what | rate | unit |")
-    print("|---|---:|---|")
+    print(yard.header() + "\n")
+    print("| what | rate | unit | simulated s / wall s | vs MuJoCo | vs Pendulum-v1 |")
+    print("|---|---:|---|---:|---:|---:|")
     for name, r, unit in rows:
-        print(f"| {name} | {r:,.1f} | {unit} |")
-    print("\nTarget (issue 2): single-robot control steps >= 20,000/s.")
+        if unit == "control steps/s":
+            cols = (f"{r * L:,.1f}", yard.vs_mujoco_sim(r * L), yard.vs_pendulum(r))
+        elif unit == "evals/s":
+            cols = ("", yard.vs_mujoco_evals(r) + " mj_forward", "")
+        else:
+            cols = ("", "", "")
+        print(f"| {name} | {r:,.1f} | {unit} | {' | '.join(cols)} |")
+    print("\nvs MuJoCo: control steps/s x L over MuJoCo's simulated s / wall s (RK4, "
+          "dt = 1e-4, same mechanism), or evaluations over mj_forward/s; vs Pendulum-v1: "
+          "control steps/s over its env.step/s.")
+    print("Target (issue 2): single-robot control steps >= 20,000/s.  "
+          f"Total {time.perf_counter() - t_start:.1f} s.")
 
 
 if __name__ == "__main__":
