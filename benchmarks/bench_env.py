@@ -1,15 +1,20 @@
 """Speed of SchonfliesFTC-v0: single env, native batch, PPO next to Pendulum-v1, memory.
 
     nice -n 10 python benchmarks/bench_env.py            # full run (~5 min + the paper run)
-    python benchmarks/bench_env.py --quick               # smoke run (~1 min)
+    python benchmarks/bench_env.py --quick               # a few seconds (CI): short runs,
+                                                         # no profile/paper/PPO/memory
     python benchmarks/bench_env.py --skip-paper --skip-ppo --skip-memory
 
 Prints Markdown tables.  Rates are best-of-3 wall-clock on this machine (it is shared:
 the load average is printed with the results).  Every control step replays a recorded
 ANFITSM-TDE episode on the paper scenario, so the plant does exactly the work of a real
 closed loop (17,500 periods, fault from 1.5 s) while the policy costs nothing; the batch
-tiles that action sequence over its N sub-environments.  Ratios (PPO here vs PPO on
-Pendulum-v1, the plant vs the whole environment) are measured in the same run.
+tiles that action sequence over its N sub-environments (--quick records only the first
+QUICK_STEPS periods).  Ratios (PPO here vs PPO on Pendulum-v1, the plant vs the whole
+environment) are measured in the same run, and so are the yardsticks of
+benchmarks/_yardsticks.py: every rate is also printed as simulated s / wall s (control
+steps/s x L) over MuJoCo's real-time factor on the same mechanism (RK4, dt = 1e-4), and
+as control steps/s over gymnasium Pendulum-v1's env.step/s.
 """
 
 from __future__ import annotations
@@ -22,10 +27,15 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
+
+# Measure the checkout this file is in (not another install of the package).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import gymnasium as gym
 import numba
 import numpy as np
+from _yardsticks import Yardsticks  # benchmarks/ is sys.path[0]
 
 import schonflies_env  # noqa: F401  (registers the environment)
 from schonflies_env import ENV_ID
@@ -33,12 +43,30 @@ from schonflies_env.dynamics import gravity_vector
 from schonflies_env.episode import OUT_PERIODS, EpisodeBatch
 from schonflies_env.params import SimConfig
 from schonflies_env.scenario import named_scenario
+from schonflies_env.simulator import NOISE_BLOCK
 
 L = SimConfig().sample_time
+QUICK_STEPS = 1500
+
+
+def run_to_end(b: EpisodeBatch) -> int:
+    """Step every episode of ``b`` to its end under the held ``b.action``, in chunks of
+    at most NOISE_BLOCK periods (the most EpisodeBatch.step takes in one call).
+    Returns the periods robot 0 stepped (OUT_PERIODS counts those of the last call)."""
+    left, done = b.k_end, 0
+    while left > 0:
+        k = min(NOISE_BLOCK, left)
+        b.step(None, k)
+        done += int(b.out[0, OUT_PERIODS])
+        left -= k
+    return done
 
 
 def best_of(fn: Callable[[], tuple[int, float]], repeats: int = 3) -> float:
-    """Best rate of ``repeats`` runs of fn, which returns (items, seconds)."""
+    """Best rate of ``repeats`` runs of fn, which returns (items, seconds).  A single run
+    (--quick) is preceded by an untimed one, so that no compile or cache load is timed."""
+    if repeats == 1:
+        fn()
     return max(n / dt for n, dt in (fn() for _ in range(repeats)))
 
 
@@ -47,8 +75,9 @@ def rss_mb() -> float:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def record_actions(scenario: str = "paper") -> np.ndarray:
-    """The normalised actions of one ANFITSM-TDE episode (float32, as a policy gives them)."""
+def record_actions(scenario: str = "paper", max_steps: int | None = None) -> np.ndarray:
+    """The normalised actions of one ANFITSM-TDE episode (float32, as a policy gives them),
+    or of its first ``max_steps`` control periods."""
     from controllers import make_controller
 
     env = gym.make(ENV_ID, scenario=scenario)
@@ -60,7 +89,7 @@ def record_actions(scenario: str = "paper") -> np.ndarray:
         a = a.astype(np.float32)
         acts.append(a)
         obs, _, term, trunc, _ = env.step(a)
-        if term or trunc:
+        if term or trunc or len(acts) == max_steps:
             return np.array(acts)
 
 
@@ -103,9 +132,9 @@ def bench_single(acts: np.ndarray, repeats: int) -> dict[str, float]:
         bk.reset()
         bk.action[:] = g
         t0 = time.perf_counter()
-        bk.step(None, bk.k_end)
+        done = run_to_end(bk)
         dt = time.perf_counter() - t0
-        assert bk.out[0, OUT_PERIODS] == bk.k_end
+        assert done == bk.k_end, (done, bk.k_end)
         return bk.k_end, dt
 
     return {"gym.make": best_of(run(env), repeats), "unwrapped": best_of(run(raw), repeats),
@@ -275,7 +304,7 @@ def profile_period() -> dict[str, float]:
     def episode_kernel():
         b.reset()
         t0 = time.perf_counter()
-        b.step(None, b.k_end)
+        run_to_end(b)
         return b.k_end, time.perf_counter() - t0
 
     out["episode period (plant + reward + obs)"] = 1e6 / best_of(episode_kernel)
@@ -305,7 +334,9 @@ def paper_time() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+    ap.add_argument("--quick", action="store_true",
+                    help="a few seconds (CI smoke run): short runs, best of 1, and no "
+                         "profile, paper, PPO or memory part")
     ap.add_argument("--skip-paper", action="store_true")
     ap.add_argument("--skip-ppo", action="store_true")
     ap.add_argument("--skip-memory", action="store_true")
@@ -313,38 +344,48 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     q = args.quick
     repeats = 1 if q else 3
+    if q:
+        args.skip_paper = args.skip_ppo = args.skip_memory = args.skip_profile = True
     print(f"# bench_env — {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, numba {numba.__version__} "
           f"({numba.config.THREADING_LAYER} layer, {numba.get_num_threads()} threads), "
           f"load average at start {os.getloadavg()[0]:.2f}\n")
     t0 = time.perf_counter()
-    acts = record_actions()
+    acts = record_actions(max_steps=QUICK_STEPS if q else None)
     print(f"recorded one ANFITSM-TDE episode on 'paper': {len(acts)} control steps "
+          f"{'(--quick: its start) ' if q else ''}"
           f"({time.perf_counter() - t0:.1f} s, compile included)\n")
+    yard = Yardsticks(quick=q)
+    print(yard.header() + "\n")
 
     s = bench_single(acts, repeats)
     print("## Single environment (control steps/s, L = 0.2 ms)\n")
-    print("| path | steps/s | simulated s / wall s |")
-    print("|---|---:|---:|")
+    print("| path | steps/s | simulated s / wall s | vs MuJoCo | vs Pendulum-v1 |")
+    print("|---|---:|---:|---:|---:|")
     for k, v in s.items():
-        print(f"| {k} | {v:,.0f} | {v * L:.1f} |")
+        print(f"| {k} | {v:,.0f} | {v * L:.1f} | {yard.vs_mujoco_sim(v * L)} | "
+              f"{yard.vs_pendulum(v)} |")
     print()
 
     print("## Batch (native vector env, same-step autoreset; threaded = numba prange over "
           "2 chunks; k = control periods per step, a torque agent holding its action)\n")
-    print("| N | k | kernel | vector env steps/s | simulated s / wall s | "
-          "EpisodeBatch steps/s |")
-    print("|---:|---:|:---:|---:|---:|---:|")
-    for n, par, k in ((1, None, 1), (64, False, 1), (64, True, 1), (64, None, 1),
-                      (1024, False, 1), (1024, True, 1), (1024, None, 1), (1024, True, 10),
-                      (1024, None, 10)):
-        steps = {1: 5000, 64: 2000, 1024: 300}[n] // (5 if q else 1) // k
+    print("| N | k | kernel | vector env steps/s | simulated s / wall s | vs MuJoCo | "
+          "vs Pendulum-v1 | EpisodeBatch steps/s |")
+    print("|---:|---:|:---:|---:|---:|---:|---:|---:|")
+    configs = ((1, None, 1), (64, False, 1), (64, True, 1), (64, None, 1),
+               (1024, False, 1), (1024, True, 1), (1024, None, 1), (1024, True, 10),
+               (1024, None, 10))
+    if q:
+        configs = ((1, None, 1), (64, None, 1), (1024, None, 1), (1024, None, 10))
+    for n, par, k in configs:
+        steps = {1: 5000, 64: 2000, 1024: 300}[n] // (10 if q else 1) // k
         r = bench_batch(n, acts, steps, repeats, par, k)
         mode = "threaded" if r["threaded"] else "serial"
         if par is None and n >= 64:
             mode = f"auto (-> {mode})"
-        print(f"| {n} | {k} | {mode} | {r['vector env']:,.0f} | "
-              f"{r['vector env'] * L:.1f} | {r['EpisodeBatch']:,.0f} |")
+        v = r["vector env"]
+        print(f"| {n} | {k} | {mode} | {v:,.0f} | {v * L:.1f} | {yard.vs_mujoco_sim(v * L)} "
+              f"| {yard.vs_pendulum(v)} | {r['EpisodeBatch']:,.0f} |")
     print()
 
     if not args.skip_profile:
