@@ -202,6 +202,11 @@ def platform_dofs(model) -> np.ndarray:
     return np.array([_addr(model, n)[1] for n in PLATFORM_JOINTS])
 
 
+def shoulder_dofs(model) -> np.ndarray:
+    """dof indices of the actuated joints theta_1..theta_4."""
+    return np.array([_addr(model, f"theta{i + 1}")[1] for i in range(4)])
+
+
 def _loop_jacobians(model, data, dot: bool = False) -> np.ndarray:
     """(12, nv) Jacobian of the four connect residuals C_link - C_platform (or its time
     derivative with ``dot``), from mj_jac / mj_jacDot at the link's end site."""
