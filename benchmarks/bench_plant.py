@@ -173,7 +173,8 @@ def main(argv: list[str] | None = None) -> None:
         if unit == "control steps/s":
             cols = (f"{r * L:,.1f}", yard.vs_mujoco_sim(r * L), yard.vs_pendulum(r))
         elif unit == "evals/s":
-            cols = ("", yard.vs_mujoco_evals(r) + " mj_forward", "")
+            unit_mj = " mj_forward" if yard.mujoco_forward else ""
+            cols = ("", yard.vs_mujoco_evals(r) + unit_mj, "")
         else:
             cols = ("", "", "")
         print(f"| {name} | {r:,.1f} | {unit} | {' | '.join(cols)} |")
