@@ -5,22 +5,19 @@ procedure's settings.  The robot's and the simulation's numbers are in
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ParameterError
 from schonflies_env.robot.params import param
 
 
 def _check_positive(obj: object, names: tuple[str, ...], allow_zero: tuple[str, ...] = ()) -> None:
+    """Each field a real finite number > 0 (>= 0 for ``allow_zero``), stored as a float."""
     for name in names:
-        v = getattr(obj, name)
-        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-        if not ok or v < 0.0 or (v == 0.0 and name not in allow_zero):
-            raise ParameterError(
-                f"{type(obj).__name__}.{name} must be a finite number "
-                f"{'>= 0' if name in allow_zero else '> 0'}, got {v!r}"
-            )
+        v = V.real(getattr(obj, name), f"{type(obj).__name__}.{name}", lo=0.0,
+                   lo_open=name not in allow_zero)
+        object.__setattr__(obj, name, v)
 
 
 @dataclass(frozen=True)
@@ -72,8 +69,9 @@ class TDEControlParams:
         _check_positive(self, ("m_bar", "mu", "c1", "c2", "r1", "r2", "phi", "vartheta"),
                         allow_zero=("c1", "c2", "mu"))
         _check_positive(self, ("gamma", "rho0", "leak"), allow_zero=("gamma", "rho0", "leak"))
-        if not (isinstance(self.rho_max, (int, float)) and self.rho_max > 0.0):
-            raise ParameterError(f"rho_max must be > 0 (inf: no cap), got {self.rho_max!r}")
+        object.__setattr__(self, "rho_max", V.real(self.rho_max, "TDEControlParams.rho_max",
+                                                   lo=0.0, lo_open=True, allow_inf=True))
+        object.__setattr__(self, "freeze", V.flag(self.freeze, "TDEControlParams.freeze"))
         if not 1.0 < self.r1 / self.r2 < 2.0:
             raise ParameterError(f"Eq. 29 needs 1 < r1/r2 < 2, got {self.r1}/{self.r2}")
         if not self.phi > self.r1 / self.r2:
@@ -191,6 +189,8 @@ class TuningParams:
     def __post_init__(self) -> None:
         _check_positive(self, ("noise_theta", "noise_theta_dot", "chatter_budget"),
                         allow_zero=("noise_theta", "noise_theta_dot"))
+        object.__setattr__(self, "seed", V.seed(self.seed, "TuningParams.seed",
+                                                ParameterError))
 
 
 # Residual RL: the default scale of a residual on each kind of base.

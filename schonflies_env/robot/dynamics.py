@@ -6,7 +6,9 @@
 The paper prints G = -(G_a + J^T G_p); that sign is wrong (G must be dU/dΘ, see
 docs/model.md and tests/test_dynamics.py).  Functions take the pose 𝒳 (the plant's
 state is in task space) or, through :func:`joint_space_model`, measured joints Θ with a
-warm start for forward kinematics (what a controller has).
+warm start for forward kinematics (what a controller has).  Array arguments broadcast
+over their leading (batch) axes or are refused with a ``ValueError`` before any compiled
+kernel runs (:func:`schonflies_env.robot.validation.batch`).
 """
 
 from __future__ import annotations
@@ -14,14 +16,15 @@ from __future__ import annotations
 import numpy as np
 
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot import validation as V
 from schonflies_env.robot.kinematics import (
     _raise_for,
-    as_batch,
+    check_params,
     check_regular,
     inverse_kinematics,
     joint_velocity,
 )
-from schonflies_env.robot.params import RobotParams
+from schonflies_env.robot.params import N_PARAMS, RobotParams
 
 
 def joint_model_rows(p: np.ndarray, th: np.ndarray, thd: np.ndarray, X: np.ndarray,
@@ -57,15 +60,20 @@ def _joint_model(
     solve_fk: bool = False,
     raise_errors: bool = True,
 ) -> dict[str, np.ndarray]:
-    th, lead = as_batch(theta, 4, "theta")
-    thd, _ = as_batch(theta_dot, 4, "theta_dot")
-    X = np.ascontiguousarray(np.broadcast_to(np.asarray(pose, float), th.shape)).copy()
-    p = params if isinstance(params, np.ndarray) else params.as_array()
+    (th, thd, X), lead = V.batch([(theta, 4, "theta"), (theta_dot, 4, "theta_dot"),
+                                  (pose, 4, "guess" if solve_fk else "pose")])
+    if isinstance(params, np.ndarray):
+        p = V.real_array(params, "params")
+        if p.shape != (N_PARAMS,):
+            raise ValueError(f"params must be a flat parameter array, got {p.shape}")
+    else:
+        check_params(params)
+        p = params.as_array()
     out = joint_model_rows(p, th, thd, X, solve_fk)
     if raise_errors:
         _raise_for(out["status"], X, "joint_space_model")
     for k, v in out.items():
-        out[k] = v.reshape(*lead, *v.shape[1:])
+        out[k] = v.reshape(lead + v.shape[1:])
     return out
 
 
@@ -86,39 +94,41 @@ def joint_space_model(
 
 def jdot_thetadot(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray) -> np.ndarray:
     """J̇ Θ̇, the velocity-product part of 𝒳̈ = J Θ̈ + J̇ Θ̇, from the second derivative of Eq. 3."""
-    check_regular(params, pose)
-    X, lead = as_batch(pose, 4, "pose")
-    Xd, _ = as_batch(pose_dot, 4, "pose_dot")
+    (X, Xd), lead = V.batch([(pose, 4, "pose"), (pose_dot, 4, "pose_dot")])
+    check_regular(params, X)
     th = inverse_kinematics(params, X)
     thd = joint_velocity(params, X, Xd)
     out = _joint_model(params, th, thd, X)
     return out["jdot_thetadot"].reshape(*lead, 4)
 
 
-def _at_pose(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray | None = None):
-    check_regular(params, pose)
-    X, lead = as_batch(pose, 4, "pose")
-    Xd = np.zeros_like(X) if pose_dot is None else as_batch(pose_dot, 4, "pose_dot")[0]
+def _at_pose(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray | None = None,
+             *extra: tuple[object, int, str]):
+    """The joint model at the poses (and rates), with ``extra`` arrays broadcast along:
+    returns (model, leading shape, extra arrays as (N, width))."""
+    items = [(pose, 4, "pose"), (np.zeros(4) if pose_dot is None else pose_dot, 4, "pose_dot")]
+    (X, Xd, *rest), lead = V.batch(items + list(extra))
+    check_regular(params, X)
     th = inverse_kinematics(params, X)
     thd = joint_velocity(params, X, Xd)
-    return _joint_model(params, th, thd, X), lead
+    return _joint_model(params, th, thd, X), lead, rest
 
 
 def mass_matrix(params: RobotParams, pose: np.ndarray) -> np.ndarray:
     """M = I_a + J^T M_e J (Eq. 16) at the pose 𝒳."""
-    out, lead = _at_pose(params, pose)
+    out, lead, _ = _at_pose(params, pose)
     return out["M"].reshape(*lead, 4, 4)
 
 
 def coriolis_vector(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray) -> np.ndarray:
     """C Θ̇ = J^T M_e J̇ Θ̇ (Eq. 16)."""
-    out, lead = _at_pose(params, pose, pose_dot)
+    out, lead, _ = _at_pose(params, pose, pose_dot)
     return out["coriolis"].reshape(*lead, 4)
 
 
 def gravity_vector(params: RobotParams, pose: np.ndarray) -> np.ndarray:
     """G = +(G_a + J^T G_p) = dU/dΘ (Eq. 16 with its sign fixed)."""
-    out, lead = _at_pose(params, pose)
+    out, lead, _ = _at_pose(params, pose)
     return out["gravity"].reshape(*lead, 4)
 
 
@@ -129,8 +139,7 @@ def gravity_vector_as_printed(params: RobotParams, pose: np.ndarray) -> np.ndarr
 
 def external_torque(params: RobotParams, pose: np.ndarray, wrench: np.ndarray) -> np.ndarray:
     """F = -J^T F_ext (Eq. 16); F_ext = [F_x, F_y, F_z, M_y] on the platform, base frame."""
-    out, lead = _at_pose(params, pose)
-    W, _ = as_batch(wrench, 4, "wrench")
+    out, lead, (W,) = _at_pose(params, pose, None, (wrench, 4, "wrench"))
     return -np.einsum("nji,nj->ni", out["J"].reshape(-1, 4, 4), W).reshape(*lead, 4)
 
 
@@ -142,13 +151,16 @@ def inverse_dynamics(
     wrench: np.ndarray | None = None,
 ) -> np.ndarray:
     """tau = M Θ̈ + C Θ̇ + G + F (Eq. 16), evaluated in joint space."""
-    out, lead = _at_pose(params, pose, pose_dot)
-    thdd, _ = as_batch(theta_ddot, 4, "theta_ddot")
+    extra = [(theta_ddot, 4, "theta_ddot")]
+    if wrench is not None:
+        extra.append((wrench, 4, "wrench"))
+    out, lead, rest = _at_pose(params, pose, pose_dot, *extra)
+    thdd = rest[0]
     M = out["M"].reshape(-1, 4, 4)
     tau = np.einsum("nij,nj->ni", M, thdd) + out["coriolis"].reshape(-1, 4)
     tau += out["gravity"].reshape(-1, 4)
     if wrench is not None:
-        W, _ = as_batch(wrench, 4, "wrench")
+        W = rest[1]
         tau -= np.einsum("nji,nj->ni", out["J"].reshape(-1, 4, 4), W)
     return tau.reshape(*lead, 4)
 
@@ -166,10 +178,10 @@ def forward_dynamics(
     Θ̈ = J_theta^-1 (J_X 𝒳̈ - q).  Independent of :func:`inverse_dynamics`, which goes
     through J and M in joint space: the tests check one against the other.
     """
-    X, lead = as_batch(pose, 4, "pose")
-    Xd, _ = as_batch(pose_dot, 4, "pose_dot")
-    T, _ = as_batch(tau, 4, "tau")
-    W = np.zeros_like(X) if wrench is None else as_batch(wrench, 4, "wrench")[0]
+    check_params(params)
+    (X, Xd, T, W), lead = V.batch([(pose, 4, "pose"), (pose_dot, 4, "pose_dot"),
+                                   (tau, 4, "tau"),
+                                   (np.zeros(4) if wrench is None else wrench, 4, "wrench")])
     n = X.shape[0]
     Xdd = np.empty((n, 4))
     th = np.empty((n, 4))
@@ -184,8 +196,8 @@ def forward_dynamics(
 
 def kinetic_energy(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray) -> np.ndarray:
     """T = 1/2 I_a |Θ̇|^2 + 1/2 𝒳̇^T M_e 𝒳̇ (Eq. 10)."""
-    Xd, lead = as_batch(pose_dot, 4, "pose_dot")
-    thd = joint_velocity(params, pose, pose_dot).reshape(-1, 4)
+    (X, Xd), lead = V.batch([(pose, 4, "pose"), (pose_dot, 4, "pose_dot")])
+    thd = joint_velocity(params, X, Xd).reshape(-1, 4)
     me = np.array([params.m_e, params.m_e, params.m_e, params.i_eyy])
     t = 0.5 * params.i_a * np.sum(thd**2, axis=-1) + 0.5 * np.sum(me * Xd**2, axis=-1)
     return t.reshape(lead)
@@ -193,7 +205,9 @@ def kinetic_energy(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray) 
 
 def potential_energy(params: RobotParams, pose: np.ndarray) -> np.ndarray:
     """U = -1/2 (m_U + m_L) g l2 sum sin theta_i - m_e g z (Eq. 9; Z points down)."""
-    X, lead = as_batch(pose, 4, "pose")
+    check_params(params)
+    X, lead = V.batch([(pose, 4, "pose")])
+    X = X[0]
     th = inverse_kinematics(params, X)
     u = -params.g_a * np.sum(np.sin(th), axis=-1) - params.m_e * params.g * X[:, 2]
     return u.reshape(lead)

@@ -2,7 +2,11 @@
 
 Every function takes a :class:`~schonflies_env.robot.params.RobotParams` and arrays whose last
 axis is the quantity (pose 𝒳 = [x, y, z, psi], joints Θ = [theta_1..theta_4]); any
-leading axes are a batch.  The arithmetic lives in :mod:`schonflies_env.robot.kernels`.
+leading axes are a batch.  Several array arguments of one call broadcast over their
+leading axes (a (4,) velocity with (N, 4) poses is used for every pose) or are refused
+with a ``ValueError`` before any compiled kernel runs
+(:func:`schonflies_env.robot.validation.batch`).  The arithmetic lives in
+:mod:`schonflies_env.robot.kernels`.
 """
 
 from __future__ import annotations
@@ -10,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import (
     ForwardKinematicsError,
     SingularPoseError,
@@ -19,15 +24,15 @@ from schonflies_env.robot.params import COND_LIMIT_SINGULAR, HOME_POSE, RobotPar
 
 
 def as_batch(a: np.ndarray | list | tuple, width: int, name: str) -> tuple[np.ndarray, tuple]:
-    """Validate ``a`` (shape (..., width), finite) and return it as (N, width) float64
+    """Validate ``a`` (shape (..., width), real, finite) and return it as (N, width) float64
     (a C-contiguous copy) and the original leading shape."""
-    arr = np.asarray(a, dtype=np.float64)
-    if arr.ndim == 0 or arr.shape[-1] != width:
-        raise ValueError(f"{name} must have shape (..., {width}), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr}")
-    lead = arr.shape[:-1]
-    return np.ascontiguousarray(arr.reshape(-1, width)).copy(), lead
+    (arr,), lead = V.batch([(a, width, name)])
+    return arr, lead
+
+
+def check_params(params: object) -> None:
+    """Refuse anything but a :class:`RobotParams` (a TypeError)."""
+    V.instance(params, RobotParams, "params")
 
 
 def _raise_for(status: np.ndarray, X: np.ndarray, what: str) -> None:
@@ -50,6 +55,7 @@ def inverse_kinematics(params: RobotParams, pose: np.ndarray) -> np.ndarray:
 
     :raises UnreachablePoseError: when any arm cannot reach its attachment point.
     """
+    check_params(params)
     X, lead = as_batch(pose, 4, "pose")
     th = np.empty_like(X)
     status = np.empty(X.shape[0], dtype=np.int64)
@@ -74,11 +80,11 @@ def forward_kinematics(
     :raises ForwardKinematicsError: when Newton does not converge in ``max_iter``.
     :raises SingularPoseError: when the Newton matrix J_X is singular.
     """
-    th, lead = as_batch(theta, 4, "theta")
-    if guess is None:
-        X = np.tile(HOME_POSE, (th.shape[0], 1))
-    else:
-        X = np.ascontiguousarray(np.broadcast_to(np.asarray(guess, float), th.shape)).copy()
+    check_params(params)
+    V.real(tol, "tol", lo=0.0, lo_open=True, error=ValueError)
+    max_iter = V.integer(max_iter, "max_iter", lo=1, hi=10_000, error=ValueError)
+    (th, X), lead = V.batch([(theta, 4, "theta"),
+                             (HOME_POSE if guess is None else guess, 4, "guess")])
     status = np.empty(th.shape[0], dtype=np.int64)
     iters = np.empty(th.shape[0], dtype=np.int64)
     K.fk_batch(params.as_array(), th, X, tol, max_iter, status, iters)
@@ -87,6 +93,7 @@ def forward_kinematics(
 
 
 def _arm_rows(params: RobotParams, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
+    check_params(params)
     X, lead = as_batch(pose, 4, "pose")
     th = np.empty_like(X)
     status = np.empty(X.shape[0], dtype=np.int64)
@@ -149,15 +156,16 @@ def jacobian(params: RobotParams, pose: np.ndarray) -> np.ndarray:
 
 def joint_velocity(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray) -> np.ndarray:
     """Θ̇ = J^-1 𝒳̇ = J_theta^-1 J_X 𝒳̇ (J_theta is diagonal: no inverse needed)."""
-    A, b, lead = _arm_rows(params, pose)
-    Xd, _ = as_batch(pose_dot, 4, "pose_dot")
+    (X, Xd), lead = V.batch([(pose, 4, "pose"), (pose_dot, 4, "pose_dot")])
+    A, b, _ = _arm_rows(params, X)
     return (np.einsum("nij,nj->ni", A, Xd) / b).reshape(*lead, 4)
 
 
 def task_velocity(params: RobotParams, pose: np.ndarray, theta_dot: np.ndarray) -> np.ndarray:
     """𝒳̇ = J Θ̇ (Eq. 7)."""
-    J = jacobian(params, pose)
-    return np.einsum("...ij,...j->...i", J, np.asarray(theta_dot, float))
+    (X, thd), lead = V.batch([(pose, 4, "pose"), (theta_dot, 4, "theta_dot")])
+    J = jacobian(params, X)
+    return np.einsum("nij,nj->ni", J, thd).reshape(*lead, 4)
 
 
 def arm_points(params: RobotParams, pose: np.ndarray) -> dict[str, np.ndarray]:
@@ -167,6 +175,7 @@ def arm_points(params: RobotParams, pose: np.ndarray) -> dict[str, np.ndarray]:
     Geometry of docs/model.md: A_i = l1 r_i, B_i = A_i + l2 u_i(theta_i),
     C_i = P + s_i l4 x'(psi) + t_i l5 Y.  For drawing and for checks (|C_i - B_i| = l3).
     """
+    check_params(params)
     X, lead = as_batch(pose, 4, "pose")
     th = inverse_kinematics(params, X).reshape(-1, 4)
     r = np.stack([K.ARM_C, K.ARM_S, np.zeros(4)], axis=-1)  # (4, 3)

@@ -10,12 +10,12 @@ controllers' *nominal* model are two instances of the same type, so model mismat
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from schonflies_env.robot.errors import ParameterError
+from schonflies_env.robot import validation as V
+from schonflies_env.robot.errors import ParameterError  # noqa: F401  (re-exported)
 
 # Layout of the flat float64 array handed to the compiled kernels (see RobotParams.as_array).
 P_L1, P_L2, P_L3, P_L4, P_L5, P_IA, P_ME, P_IEYY, P_GA, P_GME = range(10)
@@ -23,6 +23,7 @@ N_PARAMS = 10
 
 
 def param(default: float, provenance: str, unit: str = "") -> float:
+    """A dataclass field with its provenance and unit (see :func:`provenance_table`)."""
     return field(default=default, metadata={"provenance": provenance, "unit": unit})
 
 
@@ -49,17 +50,12 @@ class RobotParams:
     g: float = param(9.81, "standard gravity, along +Z (Z points down, geometry.md)", "m/s^2")
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ParameterError(f"RobotParams.{f.name} must be a finite number, got {v!r}")
-        for name in ("l1", "l2", "l3", "l4", "l5", "m_u", "m_l", "m_p", "i_pyy"):
-            if getattr(self, name) <= 0.0:
-                raise ParameterError(f"RobotParams.{name} must be > 0, got {getattr(self, name)}")
-        if self.payload < 0.0:
-            raise ParameterError(f"RobotParams.payload must be >= 0, got {self.payload}")
-        if self.g < 0.0:
-            raise ParameterError(f"RobotParams.g must be >= 0, got {self.g}")
+        kinds = {"l1": "length", "l2": "length", "l3": "length", "l4": "length",
+                 "l5": "length", "m_u": "mass", "m_l": "mass", "m_p": "mass",
+                 "i_pyy": "inertia", "payload": "robot_payload", "g": "gravity"}
+        for name, bound in kinds.items():
+            object.__setattr__(self, name, V.bounded(getattr(self, name),
+                                                     f"RobotParams.{name}", bound))
 
     # Derived quantities (Eqs. 10, 12, 13).
     @property
@@ -95,8 +91,8 @@ class RobotParams:
 
         This is the uncertainty sigma of Eq. 26, expressed as plant-vs-nominal mismatch.
         """
-        if not (math.isfinite(mass_scale) and mass_scale > 0.0):
-            raise ParameterError(f"mass_scale must be a finite number > 0, got {mass_scale}")
+        mass_scale = V.bounded(mass_scale, "mass_scale", "mass_scale")
+        payload = V.bounded(payload, "payload", "payload")
         return dataclasses.replace(
             self,
             m_u=self.m_u * mass_scale,
@@ -133,12 +129,13 @@ class SimConfig:
     )
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.sample_time) and self.sample_time > 0.0):
-            raise ParameterError(f"sample_time must be > 0, got {self.sample_time}")
-        if int(self.substeps) != self.substeps or self.substeps < 1:
-            raise ParameterError(f"substeps must be an integer >= 1, got {self.substeps}")
-        if not (math.isfinite(self.tau_max) and self.tau_max > 0.0):
-            raise ParameterError(f"tau_max must be > 0, got {self.tau_max}")
+        object.__setattr__(self, "sample_time", V.bounded(self.sample_time,
+                                                          "SimConfig.sample_time",
+                                                          "sample_time"))
+        object.__setattr__(self, "substeps", V.integer(self.substeps, "SimConfig.substeps",
+                                                       lo=1, hi=V.MAX_SUBSTEPS))
+        object.__setattr__(self, "tau_max", V.bounded(self.tau_max, "SimConfig.tau_max",
+                                                      "tau_max"))
 
     @property
     def h(self) -> float:

@@ -31,6 +31,7 @@ from scipy.interpolate import BSpline, PPoly, make_interp_spline
 
 from schonflies_env.robot import dynamics as dyn
 from schonflies_env.robot import kinematics as kin
+from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ParameterError
 from schonflies_env.robot.params import param
 
@@ -41,6 +42,10 @@ PAPER_K1 = 0.31
 """Table II, first row ("k1 = 0.31")."""
 PAPER_K2 = 0.12
 """Table II, second row: printed "k1 = 0.12", read as k2 (paper-notes.md, slip 7)."""
+
+MAX_PHASE = 600.0
+"""chosen: motion and dwell times up to 10 min each (the reference table is sampled at L:
+longer is a unit slip that would fill memory)."""
 
 _ZERO_END = [(1, [0.0, 0.0]), (2, [0.0, 0.0]), (3, [0.0, 0.0])]
 
@@ -108,13 +113,19 @@ class TrajectoryConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            vals = v if isinstance(v, tuple) else (v,)
-            if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in vals):
-                raise ParameterError(f"TrajectoryConfig.{f.name} must be finite, got {v!r}")
-        if self.motion_time <= 0.0:
-            raise ParameterError(f"motion_time must be > 0, got {self.motion_time}")
-        if self.dwell_start < 0.0 or self.dwell_end < 0.0:
-            raise ParameterError("dwell_start and dwell_end must be >= 0")
+            name = f"TrajectoryConfig.{f.name}"
+            if f.name in ("via_u", "via_v"):
+                if not isinstance(v, (tuple, list)) or len(v) != 5:
+                    raise ParameterError(f"{name} must hold the f = 5 via points P1..P5, "
+                                         f"got {v!r}")
+                v = tuple(V.real(x, f"{name}[{i}]") for i, x in enumerate(v))
+            else:
+                v = V.real(v, name)
+            object.__setattr__(self, f.name, v)
+        V.real(self.motion_time, "TrajectoryConfig.motion_time", lo=0.0, lo_open=True,
+               hi=MAX_PHASE)
+        V.real(self.dwell_start, "TrajectoryConfig.dwell_start", lo=0.0, hi=MAX_PHASE)
+        V.real(self.dwell_end, "TrajectoryConfig.dwell_end", lo=0.0, hi=MAX_PHASE)
         for name in ("k1", "k2"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ParameterError(
