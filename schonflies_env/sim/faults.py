@@ -23,12 +23,12 @@ like the command, over the control period (zero-order hold).
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import PAPER_FAULT_ONSET, PAPER_FAULT_RATE
 
@@ -40,6 +40,17 @@ FAULT_KINDS: dict[str, int] = {
     "intermittent": K.F_INTERMITTENT,
     "paper": K.F_PAPER,
 }
+
+
+MAGNITUDE_BOUND: dict[str, str | None] = {
+    "bias": "torque_magnitude",
+    "loss_of_effectiveness": None,  # a fraction in [0, 1]
+    "stuck": "torque_magnitude",
+    "drift": "drift_magnitude",
+    "intermittent": "torque_magnitude",
+    "paper": "paper_magnitude",
+}
+"""The plausibility bound (schonflies_env.robot.validation.BOUNDS) of each kind's magnitude."""
 
 
 @dataclass(frozen=True)
@@ -55,24 +66,25 @@ class Fault:
     duty: float = 0.5
 
     def __post_init__(self) -> None:
-        if self.kind not in FAULT_KINDS:
+        err = ScenarioError
+        kind = V.text(self.kind, "fault kind", error=err)
+        if kind not in FAULT_KINDS:
             raise ScenarioError(
-                f"unknown fault type {self.kind!r}; known: {', '.join(sorted(FAULT_KINDS))}"
+                f"unknown fault type {kind!r:.60}; known: {', '.join(sorted(FAULT_KINDS))}"
             )
-        if isinstance(self.actuator, bool) or int(self.actuator) != self.actuator or not (
-            0 <= self.actuator <= 3
-        ):
-            raise ScenarioError(f"fault actuator must be 0, 1, 2 or 3, got {self.actuator!r}")
-        for name in ("onset", "magnitude", "rate", "period", "duty"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ScenarioError(f"fault {name} must be a finite number, got {v!r}")
-        if self.onset < 0.0 or self.rate < 0.0:
-            raise ScenarioError("fault onset and rate must be >= 0")
-        if self.kind == "loss_of_effectiveness" and not (0.0 <= self.magnitude <= 1.0):
-            raise ScenarioError(f"loss of effectiveness must be in [0, 1], got {self.magnitude}")
-        if self.kind == "intermittent" and not (self.period > 0.0 and 0.0 <= self.duty <= 1.0):
-            raise ScenarioError("intermittent fault needs period > 0 and 0 <= duty <= 1")
+        set_ = object.__setattr__
+        set_(self, "actuator", V.integer(self.actuator, "fault actuator", lo=0, hi=3, error=err))
+        set_(self, "onset", V.bounded(self.onset, "fault onset", "onset", err))
+        bound = MAGNITUDE_BOUND[kind]
+        if bound is None:
+            set_(self, "magnitude", V.real(self.magnitude, "fault magnitude (lost fraction)",
+                                           lo=0.0, hi=1.0, error=err))
+        else:
+            set_(self, "magnitude", V.bounded(self.magnitude, f"fault magnitude ({kind})",
+                                              bound, err))
+        set_(self, "rate", V.bounded(self.rate, "fault rate", "rate", err))
+        set_(self, "period", V.bounded(self.period, "fault period", "period", err))
+        set_(self, "duty", V.bounded(self.duty, "fault duty", "duty", err))
 
     def row(self) -> np.ndarray:
         """The kernel's row: kind, onset, magnitude, rate, period, duty."""
@@ -83,6 +95,26 @@ class Fault:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: object, where: str = "fault") -> Fault:
+        """A fault from a JSON object; every malformed input is a ScenarioError naming
+        ``where`` (e.g. ``faults[1]``) and the field."""
+        if not isinstance(d, dict):
+            raise ScenarioError(f"{where} must be an object with keys actuator, kind, ..., "
+                                f"got {type(d).__name__}")
+        known = [f.name for f in fields(cls)]
+        extra = [k for k in d if k not in known]
+        if extra:
+            raise ScenarioError(f"{where}: unknown keys {sorted(map(str, extra))}; "
+                                f"known: {known}")
+        missing = [k for k in ("actuator", "kind") if k not in d]
+        if missing:
+            raise ScenarioError(f"{where}: missing {missing}")
+        try:
+            return cls(**d)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
 
 
 def paper_faults(onset: float = PAPER_FAULT_ONSET, rate: float = PAPER_FAULT_RATE) -> tuple:

@@ -14,6 +14,7 @@ import numba
 import numpy as np
 
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import SingularPoseError, UnreachablePoseError
 from schonflies_env.robot.kinematics import as_batch, check_regular
 from schonflies_env.robot.params import RobotParams, SimConfig
@@ -41,6 +42,9 @@ class Plant:
         seeds: Sequence[int | None] | None = None,
         parallel: bool | None = None,
     ) -> None:
+        V.instance(nominal, RobotParams, "nominal")
+        V.instance(config, SimConfig, "config", optional=True)
+        V.optional_flag(parallel, "parallel", TypeError)
         self.nominal = nominal
         self.config = config or SimConfig()
         self.n = len(scenarios)

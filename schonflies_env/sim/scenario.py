@@ -13,15 +13,20 @@ generator (the environment passes its ``np_random``).
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import RobotParams
 from schonflies_env.sim.faults import FAULT_KINDS, Fault, paper_faults
+
+MAX_NAME = 200
+"""chosen: a scenario name is a label, at most 200 characters."""
+MAX_FILE_BYTES = 1_000_000
+"""chosen: a scenario file is a few hundred bytes; 1 MB is surely not one."""
 
 PAPER_UNCERTAINTY = {"mass_scale": 1.05, "payload": 0.1}
 """chosen: the paper has uncertainty (CTC "is unable to deal with uncertainties") but gives
@@ -53,26 +58,31 @@ class Scenario:
     meta: dict = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "faults", tuple(self.faults))
-        object.__setattr__(self, "wrench", tuple(float(v) for v in self.wrench))
-        if len(self.wrench) != 4 or not all(math.isfinite(v) for v in self.wrench):
-            raise ScenarioError(f"wrench must be 4 finite numbers, got {self.wrench}")
+        err, set_ = ScenarioError, object.__setattr__
+        set_(self, "name", V.text(self.name, "scenario name", MAX_NAME, err))
+        if not isinstance(self.faults, (tuple, list)):
+            raise ScenarioError(f"faults must be a list of Fault objects, got "
+                                f"{type(self.faults).__name__}")
+        set_(self, "faults", tuple(self.faults))
+        if len(self.faults) > 4:
+            raise ScenarioError(f"at most one fault per actuator (4), got {len(self.faults)}")
         for f in self.faults:
             if not isinstance(f, Fault):
                 raise ScenarioError(f"faults must be Fault objects, got {type(f).__name__}")
         acts = [f.actuator for f in self.faults]
         if len(set(acts)) != len(acts):
             raise ScenarioError(f"at most one fault per actuator, got actuators {acts}")
+        w = self.wrench
+        if isinstance(w, np.ndarray):
+            w = w.tolist()
+        if not isinstance(w, (tuple, list)) or len(w) != 4:
+            raise ScenarioError(f"wrench must be a list of 4 numbers [F_x, F_y, F_z, M_y], "
+                                f"got {w!r:.80}")
+        set_(self, "wrench", tuple(V.bounded(v, f"wrench[{i}]", "force" if i < 3 else "moment",
+                                             err) for i, v in enumerate(w)))
         for name in ("mass_scale", "payload", "noise_theta", "noise_theta_dot"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ScenarioError(f"{name} must be a finite number, got {v!r}")
-            if v < 0.0:
-                raise ScenarioError(f"{name} must be >= 0, got {v}")
-        if self.mass_scale <= 0.0:
-            raise ScenarioError(f"mass_scale must be > 0, got {self.mass_scale}")
-        if self.seed is not None and (isinstance(self.seed, bool) or int(self.seed) != self.seed):
-            raise ScenarioError(f"seed must be an integer or None, got {self.seed!r}")
+            set_(self, name, V.bounded(getattr(self, name), name, name, err))
+        set_(self, "seed", V.seed(self.seed, "scenario seed", err))
 
     def plant_params(self, nominal: RobotParams) -> RobotParams:
         """The true robot of this scenario."""
@@ -96,45 +106,70 @@ class Scenario:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> Scenario:
+    def from_dict(cls, d: object) -> Scenario:
+        """A scenario from a JSON object; every malformed input is a ScenarioError that
+        names the field and the rule."""
         if not isinstance(d, dict):
             raise ScenarioError(f"a scenario must be a JSON object, got {type(d).__name__}")
-        known = {"name", "faults", "mass_scale", "payload", "wrench", "noise_theta",
-                 "noise_theta_dot", "seed"}
-        extra = set(d) - known
+        known = ("name", "faults", "mass_scale", "payload", "wrench", "noise_theta",
+                 "noise_theta_dot", "seed")
+        extra = [k for k in d if k not in known]
         if extra:
-            raise ScenarioError(f"unknown scenario keys {sorted(extra)}; known: {sorted(known)}")
-        faults = []
-        for fd in d.get("faults", []):
-            if not isinstance(fd, dict):
-                raise ScenarioError(f"a fault must be an object, got {fd!r}")
-            try:
-                faults.append(Fault(**fd))
-            except TypeError as exc:
-                raise ScenarioError(f"bad fault {fd}: {exc}") from exc
+            raise ScenarioError(f"unknown scenario keys {sorted(map(str, extra))}; "
+                                f"known: {sorted(known)}")
+        fl = d.get("faults", [])
+        if not isinstance(fl, list):
+            raise ScenarioError(f"faults must be a list of fault objects, got "
+                                f"{type(fl).__name__}")
+        faults = tuple(Fault.from_dict(fd, f"faults[{i}]") for i, fd in enumerate(fl))
         kw = {k: v for k, v in d.items() if k != "faults"}
-        return cls(faults=tuple(faults), **kw)
+        return cls(faults=faults, **kw)
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
     @classmethod
-    def from_json(cls, text: str) -> Scenario:
+    def from_json(cls, text: str | bytes) -> Scenario:
+        """A scenario from JSON text (bytes are decoded as UTF-8)."""
+        if isinstance(text, (bytes, bytearray)):
+            try:
+                text = bytes(text).decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise ScenarioError(f"scenario is not valid UTF-8: {exc}") from None
+        if not isinstance(text, str):
+            raise ScenarioError(f"scenario JSON must be text, got {type(text).__name__}")
         try:
             d = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ScenarioError(f"scenario is not valid JSON: {exc}") from exc
+            raise ScenarioError(f"scenario is not valid JSON: {exc}") from None
+        except RecursionError:
+            raise ScenarioError("scenario JSON is nested too deeply") from None
+        except ValueError as exc:  # e.g. an integer literal beyond Python's digit limit
+            raise ScenarioError(f"scenario JSON holds an unreadable value: {exc}") from None
         return cls.from_dict(d)
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(self.to_json() + "\n")
+        Path(path).write_text(self.to_json() + "\n", encoding="utf-8")
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
-        p = Path(path)
-        if not p.is_file():
-            raise ScenarioError(f"scenario file {p} does not exist")
-        return cls.from_json(p.read_text())
+        """A scenario from a UTF-8 JSON file (at most MAX_FILE_BYTES)."""
+        shown = str(path) if len(str(path)) <= 120 else str(path)[:60] + "..." + str(path)[-40:]
+        try:
+            p = Path(path)
+            if p.stat().st_size > MAX_FILE_BYTES:
+                raise ScenarioError(f"scenario file {shown} is larger than "
+                                    f"{MAX_FILE_BYTES} bytes")
+            data = p.read_bytes()
+        except FileNotFoundError:
+            raise ScenarioError(f"scenario file {shown} does not exist") from None
+        except (OSError, ValueError) as exc:  # a directory, too long a name, a NUL byte
+            msg = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise ScenarioError(f"cannot read scenario file {shown}: {msg}") from None
+        try:
+            return cls.from_json(data)
+        except ScenarioError as exc:
+            raise ScenarioError(f"scenario file {shown}: {exc}") from None
 
 
 def named_scenario(name: str) -> Scenario:
@@ -146,25 +181,35 @@ def named_scenario(name: str) -> Scenario:
     if name == "nominal":
         return Scenario(name="nominal")
     raise ScenarioError(
-        f"unknown scenario {name!r}; named scenarios: paper, paper_nofault, nominal, random "
+        f"unknown scenario {name!r:.80}; named scenarios: paper, paper_nofault, nominal, random "
         "(random needs a generator: random_scenario), or a path to a JSON scenario file"
     )
 
 
-NAMED_SCENARIOS = ("paper", "paper_nofault", "nominal")
+NAMED_SCENARIOS = ("paper", "paper_nofault", "nominal", "random")
+"""The names a scenario spec may give ("random" draws from a generator)."""
+
+ScenarioSpec = str | Path | dict | Scenario
 
 
-def resolve_scenario(spec: str | Path | dict | Scenario) -> Scenario:
-    """A Scenario from a name, a JSON file path, a dict, or a Scenario."""
+def resolve_scenario(spec: ScenarioSpec, rng: np.random.Generator | None = None) -> Scenario:
+    """The one scenario resolution: a Scenario from a name (``"random"`` draws from
+    ``rng``, a fixed generator when None), a JSON file path, a dict, or a Scenario.
+
+    :raises ScenarioError: unknown name, missing or malformed file or dict, another type.
+    """
     if isinstance(spec, Scenario):
         return spec
     if isinstance(spec, dict):
         return Scenario.from_dict(spec)
+    if isinstance(spec, str) and spec == "random":
+        return random_scenario(np.random.default_rng(0) if rng is None else rng)
     if isinstance(spec, Path) or (isinstance(spec, str) and spec.endswith(".json")):
         return Scenario.load(spec)
     if isinstance(spec, str):
         return named_scenario(spec)
-    raise ScenarioError(f"cannot make a scenario from {type(spec).__name__}")
+    raise ScenarioError(f"a scenario is a name ({', '.join(NAMED_SCENARIOS)}), a JSON file "
+                        f"path, a dict or a Scenario, got {type(spec).__name__}")
 
 
 # Ranges of random scenarios (chosen: each with a reason, docs/model.md).
