@@ -130,7 +130,7 @@ def bench_batch(n: int, acts: np.ndarray, steps: int, repeats: int,
             venv.step(a)
         return n * k * len(tiled), time.perf_counter() - t0
 
-    b = venv.unwrapped._batch
+    b = venv.unwrapped.batch
 
     def via_batch():
         b.reset()

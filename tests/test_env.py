@@ -288,7 +288,7 @@ def test_bad_actions_raise_and_change_nothing():
                 np.array([0.0, np.nan, 0.0, 0.0]), np.array([np.inf, 0.0, 0.0, 0.0])):
         with pytest.raises(ValueError, match="action must"):
             env.step(bad)
-    assert env.unwrapped._batch.k[0] == 0
+    assert env.unwrapped.batch.k[0] == 0
     obs2, *_ = env.step(np.zeros(4))
     assert obs2[O.TIME] == pytest.approx(L)
 

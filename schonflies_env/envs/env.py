@@ -2,96 +2,18 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
-from gymnasium import spaces
+from gymnasium.utils import seeding
 
-from schonflies_env.envs.residual import AgentBatch, BaseSpec, resolve_base
-from schonflies_env.robot.errors import ScenarioError
+from schonflies_env.envs.core import EnvCore, check_render_mode
+from schonflies_env.envs.residual import BasePolicy, BaseSpec
+from schonflies_env.robot import validation as V
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.sim.scenario import Scenario, random_scenario, resolve_scenario
-from schonflies_env.task import observation as O
-from schonflies_env.task.episode import OUT_INFO, EpisodeBatch
+from schonflies_env.sim.scenario import Scenario, ScenarioSpec
+from schonflies_env.task.episode import EpisodeBatch
 from schonflies_env.task.trajectory import TrajectoryConfig
-
-ScenarioSpec = str | Path | dict | Scenario
-
-RESET_OPTIONS = ("scenario",)
-
-
-def make_scenario(spec: ScenarioSpec, rng: np.random.Generator) -> Scenario:
-    """A scenario from a name ("paper", "paper_nofault", "nominal", "random"), a JSON
-    file, a dict or a Scenario; "random" draws from ``rng``.
-
-    :raises ScenarioError: unknown name, missing or malformed file or dict.
-    """
-    if isinstance(spec, str) and spec == "random":
-        return random_scenario(rng)
-    if not isinstance(spec, (str, Path, dict, Scenario)):
-        raise ScenarioError(f"a scenario is a name, a JSON file path, a dict or a Scenario, "
-                            f"got {type(spec).__name__}")
-    return resolve_scenario(spec)
-
-
-def check_scenario_spec(spec: ScenarioSpec) -> None:
-    """Fail now (at ``make`` or ``reset``) on a bad scenario, not at the first step."""
-    make_scenario(spec, np.random.default_rng(0))
-
-
-def draw_episode(spec: ScenarioSpec, rng: np.random.Generator) -> tuple[Scenario, int]:
-    """The scenario of one episode and the seed of its noise stream, both from ``rng``
-    (the environment's ``np_random``): the scenario's own seed if it has one."""
-    sc = make_scenario(spec, rng)
-    return sc, (sc.seed if sc.seed is not None else int(rng.integers(2**63)))
-
-
-def parse_reset_options(options: dict[str, Any] | None) -> dict[str, Any]:
-    options = options or {}
-    if not isinstance(options, dict):
-        raise TypeError(f"options must be a dict, got {type(options).__name__}")
-    unknown = set(options) - set(RESET_OPTIONS)
-    if unknown:
-        raise ValueError(f"unknown reset options {sorted(unknown)}; known: {list(RESET_OPTIONS)}")
-    return options
-
-
-def check_render_mode(render_mode: str | None, metadata: dict) -> None:
-    if render_mode is not None and render_mode not in metadata["render_modes"]:
-        raise ValueError(f"render_mode must be None or one of {metadata['render_modes']}, "
-                         f"got {render_mode!r}")
-
-
-def attach_core(env: Any, scenarios: list[Scenario], nominal: RobotParams | None,
-                sim: SimConfig | None, trajectory: TrajectoryConfig | None, error_bound: float,
-                reward_scale: float, parallel: bool | None, effort_weight: float,
-                base: BaseSpec, agent_period: int | None,
-                residual_scale: float | None) -> AgentBatch:
-    """Build the episodes and the residual core that a single or vector env steps, and give
-    ``env`` the attributes both expose (sim, nominal, trajectory, base, agent_period,
-    residual_scale, ``_batch``, ``_core``)."""
-    batch = EpisodeBatch(scenarios, nominal, sim, trajectory, error_bound, reward_scale,
-                         parallel=parallel, effort_weight=effort_weight)
-    env.sim, env.nominal, env.trajectory = batch.sim, batch.nominal, batch.trajectory
-    env.base = resolve_base(base, batch.nominal, batch.sim)
-    core = AgentBatch(batch, env.base, agent_period, residual_scale)
-    env._core, env._batch = core, batch
-    env.agent_period, env.residual_scale = core.agent_period, core.residual_scale
-    return core
-
-
-def make_spaces(core: AgentBatch, sim: SimConfig) -> tuple[spaces.Box, spaces.Box]:
-    """(action space, observation space) of one environment."""
-    act = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
-    low = np.full(core.obs_dim, -np.inf)
-    high = np.full(core.obs_dim, np.inf)
-    low[O.TAU_PREV] = -sim.tau_max
-    high[O.TAU_PREV] = sim.tau_max
-    low[O.OBS_DIM:] = -1.0
-    high[O.OBS_DIM:] = 1.0
-    return act, spaces.Box(low, high, dtype=np.float64)
 
 
 class SchonfliesFTCEnv(gym.Env):
@@ -219,95 +141,107 @@ class SchonfliesFTCEnv(gym.Env):
         effort_weight: float = 0.0,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
+        if isinstance(scenario, (list, tuple)):
+            raise ValueError("scenario of the single env is one spec, not a list")
         self.render_mode = render_mode
-        check_scenario_spec(scenario)  # a bad name or file fails at make()
-        self._scenario_spec = scenario
-        first = make_scenario(scenario, np.random.default_rng(0))
-        attach_core(self, [first], nominal, sim, trajectory, error_bound, reward_scale, False,
-                    effort_weight, base, agent_period, residual_scale)
-        self.action_space, self.observation_space = make_spaces(self._core, self.sim)
-        self._act = self._core.action
+        self.core = EnvCore(1, scenario, error_bound, reward_scale, nominal, sim, trajectory,
+                            base, agent_period, residual_scale, effort_weight, False)
+        self.action_space = self.core.action_space
+        self.observation_space = self.core.observation_space
         self._done = True
-        self._fig = None
 
+    # Read-only views of the core -------------------------------------------------------
     @property
     def scenario(self) -> Scenario:
         """The scenario of the current episode."""
-        return self._batch.scenarios[0]
+        return self.core.scenarios[0]
+
+    @property
+    def scenario_spec(self) -> ScenarioSpec:
+        """What the next episodes draw from."""
+        return self.core.scenario_specs[0]
+
+    @property
+    def batch(self) -> EpisodeBatch:
+        """The episode batch (N = 1) behind this environment."""
+        return self.core.batch
+
+    @property
+    def sim(self) -> SimConfig:
+        return self.core.sim
+
+    @property
+    def nominal(self) -> RobotParams:
+        return self.core.nominal
+
+    @property
+    def trajectory(self) -> TrajectoryConfig:
+        return self.core.trajectory
+
+    @property
+    def base(self) -> BasePolicy | None:
+        return self.core.base
+
+    @property
+    def agent_period(self) -> int:
+        return self.core.agent_period
+
+    @property
+    def residual_scale(self) -> float:
+        return self.core.residual_scale
 
     @property
     def dt(self) -> float:
         """Simulated time of one step [s] (k L)."""
-        return self.agent_period * self.sim.sample_time
+        return self.core.dt
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        options = parse_reset_options(options)
-        if "scenario" in options:
-            check_scenario_spec(options["scenario"])
-            self._scenario_spec = options["scenario"]
-        sc, noise_seed = draw_episode(self._scenario_spec, self.np_random)
-        obs = self._core.reset(None, [sc], [noise_seed])[0]
+        """Start an episode.  Everything is checked before anything changes: a reset that
+        raises leaves the environment as it was (and able to reset)."""
+        seed = V.seed(seed)
+        core = self.core
+        opts = core.parse_reset_options(options, vector=False)
+        specs = opts.get("scenario")
+        spec = core.scenario_specs[0] if specs is None else specs[0]
+        if seed is not None:
+            rng, rng_seed = seeding.np_random(seed)
+        else:
+            rng = self.np_random
+            saved = rng.bit_generator.state
+        try:
+            scenarios, noise_seeds = core.draw([spec], [rng])
+        except BaseException:
+            if seed is None:
+                rng.bit_generator.state = saved
+            raise
+        if seed is not None:
+            self._np_random, self._np_random_seed = rng, rng_seed
+        obs = core.commit(None, scenarios, noise_seeds, specs)[0]
         self._done = False
-        return obs, {"scenario": sc.name}
+        return obs, {"scenario": scenarios[0].name}
 
     def step(self, action):
         if self._done:
             raise RuntimeError("step() after the episode ended: call reset() first")
-        if np.shape(action) != (4,):
-            raise ValueError(f"action must have shape (4,), got {np.shape(action)}")
-        core = self._core
-        self._act[0] = action
-        core.step()
-        b = self._batch
-        fl = b.flags[0]
-        terminated = fl[1] != 0
-        truncated = fl[2] != 0
-        row = b.out[0, OUT_INFO].copy()
-        info = {"torque": row[4:8], "fault_torque": row[8:12], "fault_active": row[12:16] != 0.0,
-                "task_error": row[:4]}
+        core = self.core
+        core.step(action, single=True)
+        terminated = bool(core.terminated[0])
+        truncated = bool(core.truncated[0])
+        info: dict[str, Any] = {k: v[0] for k, v in core.step_info().items()}
         if terminated or truncated:
             self._done = True
-            itae, itase, iase = b.criteria[0]
-            info.update(ITAE=float(itae), ITASE=float(itase), IASE=float(iase),
-                        lost=bool(terminated))
-        return core.obs[0].copy(), float(core.reward[0]), bool(terminated), bool(truncated), info
+            info.update(core.end_info(0))
+        return core.obs[0].copy(), float(core.reward[0]), terminated, truncated, info
 
     def render(self):
         """rgb_array: the robot at its true pose, the reference path and the reference's
         current point (matplotlib, offscreen Agg canvas), an (H, W, 3) uint8 array."""
         if self.render_mode != "rgb_array":
             return None
-        return render_frame(self, 0)
+        return self.core.render(0)
 
     def close(self) -> None:
-        self._fig = None
+        self.core.close()
 
 
-def render_frame(env: Any, i: int) -> np.ndarray:
-    """Draw episode i of ``env`` (its ``_batch``, ``nominal``; figure cached in ``_fig``)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from schonflies_env.envs.render import draw_robot
-
-    b = env._batch
-    if getattr(env, "_fig", None) is None:
-        fig = Figure(figsize=(4.8, 4.8), dpi=100)
-        FigureCanvasAgg(fig)
-        env._fig = fig
-    fig = env._fig
-    fig.clear()
-    ax = fig.add_subplot(projection="3d")
-    X_ref = b.reference["X"]
-    k = min(int(b.k[i]), b.k_end)
-    draw_robot(ax, env.nominal, b.plant.state[i, :4], reference_path=X_ref, labels=False)
-    ax.scatter(X_ref[k, 0], X_ref[k, 1], -X_ref[k, 2], color="purple", s=30, marker="x")
-    ax.view_init(elev=18, azim=-60)
-    ax.set_title(f"t = {k * env.sim.sample_time:.3f} s   scenario: {b.scenarios[i].name}",
-                 fontsize=9)
-    fig.canvas.draw()
-    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-
-
-__all__ = ["SchonfliesFTCEnv", "draw_episode", "make_scenario"]
+__all__ = ["SchonfliesFTCEnv"]

@@ -64,6 +64,31 @@ def draw_robot(
         pass
 
 
+def new_frame_figure() -> Any:
+    """An offscreen (Agg) matplotlib figure for :func:`render_frame`."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4.8, 4.8), dpi=100)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def render_frame(fig: Any, params: RobotParams, pose: np.ndarray, reference_path: np.ndarray,
+                 k: int, t: float, scenario_name: str) -> np.ndarray:
+    """The robot at its true ``pose``, the reference path and the reference's point k,
+    drawn on ``fig``: an (H, W, 3) uint8 array."""
+    fig.clear()
+    ax = fig.add_subplot(projection="3d")
+    draw_robot(ax, params, pose, reference_path=reference_path, labels=False)
+    X = reference_path
+    ax.scatter(X[k, 0], X[k, 1], -X[k, 2], color="purple", s=30, marker="x")
+    ax.view_init(elev=18, azim=-60)
+    ax.set_title(f"t = {t:.3f} s   scenario: {scenario_name}", fontsize=9)
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+
 def robot_figure(params: RobotParams, pose: np.ndarray, path: str | None = None,
                  reference_path: np.ndarray | None = None, title: str | None = None):
     """A stand-alone figure of the robot (saved to ``path`` when given)."""

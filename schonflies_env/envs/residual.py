@@ -34,12 +34,12 @@ is about to command (obs[25:29]); without a base only the observation (25,).
 from __future__ import annotations
 
 import importlib
-import math
 from collections.abc import Sequence
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from schonflies_env.robot import validation as V
 from schonflies_env.robot.params import RobotParams, SimConfig
 from schonflies_env.sim.plant import NOISE_BLOCK
 from schonflies_env.sim.scenario import Scenario
@@ -104,11 +104,7 @@ def resolve_base(base: BaseSpec, nominal: RobotParams, sim: SimConfig) -> BasePo
 def _check_period(agent_period: int | None, has_base: bool) -> int:
     if agent_period is None:
         return DEFAULT_AGENT_PERIOD if has_base else 1
-    if isinstance(agent_period, bool) or not isinstance(agent_period, (int, np.integer)):
-        raise TypeError(f"agent_period must be an integer, got {agent_period!r}")
-    if not 1 <= int(agent_period) <= NOISE_BLOCK:
-        raise ValueError(f"agent_period must lie in [1, {NOISE_BLOCK}], got {agent_period}")
-    return int(agent_period)
+    return V.integer(agent_period, "agent_period", lo=1, hi=NOISE_BLOCK, error=ValueError)
 
 
 def _check_scale(residual_scale: float | None, base: BasePolicy | None) -> float:
@@ -118,10 +114,7 @@ def _check_scale(residual_scale: float | None, base: BasePolicy | None) -> float
     if not has_base:
         raise ValueError("residual_scale needs a base controller (base='none' commands the "
                          "torque directly)")
-    if isinstance(residual_scale, bool) or not isinstance(residual_scale, (int, float)) or \
-            not math.isfinite(residual_scale) or residual_scale < 0.0:
-        raise ValueError(f"residual_scale must be a finite number >= 0, got {residual_scale!r}")
-    return float(residual_scale)
+    return V.real(residual_scale, "residual_scale", lo=0.0, error=ValueError)
 
 
 class AgentBatch:
@@ -156,9 +149,7 @@ class AgentBatch:
         self.residual_scale = _check_scale(residual_scale, base)
         if base is None:
             self.obs_dim = O.OBS_DIM
-            self.obs = batch.obs  # the batch's own buffers: nothing copied per step
-            self.reward = batch.out[:, 0]
-            self.action = batch.action
+            self._bind_views()
         else:
             self.obs_dim = O.OBS_DIM + 4
             self.obs = np.zeros((self.n, self.obs_dim))
@@ -167,7 +158,28 @@ class AgentBatch:
             self.base_state = base.initial_state(self.n)
             self.base_action = np.zeros((self.n, 4))
             self._res = np.zeros((self.n, 4))
-        self._ended = batch.flags[:, FL_TERM:FL_TRUNC + 1]
+            self._bind_views()
+
+    def _bind_views(self) -> None:
+        """The views into the batch's buffers (without a base the agent's obs, reward and
+        action are the batch's own: nothing copied per step)."""
+        b = self.batch
+        if self.base is None:
+            self.obs = b.obs
+            self.reward = b.reward
+            self.action = b.action
+        self._ended = b.flags[:, FL_TERM:FL_TRUNC + 1]
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for k in ("_ended",) + (("obs", "reward", "action") if self.base is None else ()):
+            state.pop(k)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickled: the views into the batch are views again (not frozen copies)."""
+        self.__dict__.update(state)
+        self._bind_views()
 
     @property
     def terminated(self) -> np.ndarray:

@@ -17,7 +17,9 @@ and every info carries ``"TimeLimit.truncated"`` (truncated and not terminated),
 of the other infos unless ``step_info=True`` (it costs a dict per sub-environment and step).
 Episode returns and lengths for SB3's logger: wrap it in ``VecMonitor``.
 
-``seed``/``set_options`` apply at the next ``reset`` (SB3's contract).  ``get_attr`` /
+``seed``/``set_options`` apply at the next ``reset`` (SB3's contract); both are checked
+when given, and a ``reset`` that raises forgets them, so the next ``reset`` works.  The
+constructor takes ``seed=`` too (the first reset's seeds).  ``get_attr`` /
 ``set_attr`` know the per-sub-environment attributes ``scenario`` (current
 :class:`~schonflies_env.sim.scenario.Scenario`, read-only), ``scenario_spec`` (what the next
 episodes draw from; settable per index), ``np_random`` and ``np_random_seed``; any other
@@ -37,8 +39,9 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from schonflies_env.envs.env import check_scenario_spec, render_frame
-from schonflies_env.envs.vector_env import END_INFO_KEYS, STEP_INFO_KEYS, SchonfliesFTCVectorEnv
+from schonflies_env.envs.core import END_INFO_KEYS, RESET_OPTIONS, STEP_INFO_KEYS, spec_list
+from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
+from schonflies_env.robot import validation as V
 
 PER_ENV_ATTRS = ("scenario", "scenario_spec", "np_random", "np_random_seed")
 
@@ -50,35 +53,72 @@ class SchonfliesSB3VecEnv(VecEnv):
     :param vec_env: an existing native vector environment to drive.
     :param step_info: put the per-step physics info into every sub-environment's info.
     :param kwargs: arguments of :class:`SchonfliesFTCVectorEnv` (scenario, base, ...).
+    :param seed: as :meth:`seed` (sub-environment i is seeded seed + i at the first reset).
     """
 
     def __init__(self, num_envs: int = 1, vec_env: SchonfliesFTCVectorEnv | None = None,
-                 step_info: bool = False, **kwargs: Any) -> None:
+                 step_info: bool = False, seed: int | None = None, **kwargs: Any) -> None:
         if vec_env is not None and kwargs:
             raise ValueError("pass either vec_env or the vector environment's arguments")
+        if vec_env is not None and not isinstance(vec_env, SchonfliesFTCVectorEnv):
+            raise TypeError(f"vec_env must be a SchonfliesFTCVectorEnv, got "
+                            f"{type(vec_env).__name__}")
+        step_info = V.flag(step_info, "step_info", ValueError)
+        seed = V.seed(seed)
         self.venv = vec_env if vec_env is not None else SchonfliesFTCVectorEnv(num_envs,
                                                                                **kwargs)
-        self.step_info = bool(step_info)
+        self.step_info = step_info
         self._actions: np.ndarray | None = None
         super().__init__(self.venv.num_envs, self.venv.single_observation_space,
                          self.venv.single_action_space)
+        if seed is not None:
+            self.seed(seed)
 
     # The SB3 contract ----------------------------------------------------------------
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """Seeds for the next reset: sub-environment i gets seed + i (checked now)."""
+        if seed is not None:
+            s = V.seed(seed)
+            assert s is not None
+            V.seed(s + self.num_envs - 1, f"seed + {self.num_envs - 1}")
+        return list(super().seed(seed))
+
+    def set_options(self, options: list[dict] | dict | None = None) -> None:
+        """Reset options for the next reset, one dict for all or a list of N (checked now:
+        only ``scenario``, a valid spec)."""
+        opts = [options or {}] * self.num_envs if not isinstance(options, list) else options
+        if len(opts) != self.num_envs:
+            raise ValueError(f"options must be a dict or a list of {self.num_envs} dicts, "
+                             f"got {len(opts)}")
+        for o in opts:
+            if not isinstance(o, dict):
+                raise TypeError(f"options must be dicts, got {type(o).__name__}")
+            bad = [k for k in o if k not in RESET_OPTIONS]
+            if bad:
+                raise ValueError(f"unknown reset options {sorted(map(str, bad))}; "
+                                 f"known: {list(RESET_OPTIONS)}")
+            if "scenario" in o:
+                spec_list(o["scenario"], 1)
+        super().set_options(options)
+
     def reset(self) -> np.ndarray:
         n = self.num_envs
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
         options: dict[str, Any] = {}
         specs = [o.get("scenario") for o in self._options]
-        bad = {k for o in self._options for k in o} - {"scenario"}
-        if bad:
-            raise ValueError(f"unknown reset options {sorted(bad)}; known: ['scenario']")
-        if any(s is not None for s in specs):
-            cur = self.venv._scenario_specs
-            options["scenario"] = [cur[i] if specs[i] is None else specs[i] for i in range(n)]
-        obs, info = self.venv.reset(seed=seeds, options=options)
+        try:
+            bad = {k for o in self._options for k in o} - set(RESET_OPTIONS)
+            if bad:
+                raise ValueError(f"unknown reset options {sorted(bad)}; known: ['scenario']")
+            if any(s is not None for s in specs):
+                cur = self.venv.scenario_specs
+                options["scenario"] = [cur[i] if specs[i] is None else specs[i]
+                                       for i in range(n)]
+            obs, info = self.venv.reset(seed=seeds, options=options)
+        finally:  # used or rejected, the seeds and options are spent
+            self._reset_seeds()
+            self._reset_options()
         self.reset_infos = [{"scenario": info["scenario"][i]} for i in range(n)]
-        self._reset_seeds()
-        self._reset_options()
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -118,7 +158,8 @@ class SchonfliesSB3VecEnv(VecEnv):
             sc = v.scenarios
             return [sc[i] for i in idx]
         if attr_name == "scenario_spec":
-            return [v._scenario_specs[i] for i in idx]
+            specs = v.scenario_specs
+            return [specs[i] for i in idx]
         if attr_name == "np_random":
             rngs = v.np_random
             return [rngs[i] for i in idx]
@@ -130,9 +171,7 @@ class SchonfliesSB3VecEnv(VecEnv):
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         idx = list(self._get_indices(indices))
         if attr_name == "scenario_spec":
-            check_scenario_spec(value)
-            for i in idx:
-                self.venv._scenario_specs[i] = value
+            self.venv.set_scenario_spec(value, idx)
             return
         if attr_name in PER_ENV_ATTRS:
             raise AttributeError(f"{attr_name!r} is read-only; set 'scenario_spec' for the "
@@ -146,7 +185,7 @@ class SchonfliesSB3VecEnv(VecEnv):
                    **method_kwargs) -> list[Any]:
         idx = list(self._get_indices(indices))
         if method_name == "render":
-            return [render_frame(self.venv, i) for i in idx]
+            return [self.venv.render_env(i) for i in idx]
         if method_name == "get_wrapper_attr":
             return self.get_attr(method_args[0], idx)
         method = getattr(self.venv, method_name)
@@ -162,7 +201,7 @@ class SchonfliesSB3VecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
             return [None for _ in range(self.num_envs)]
-        return [render_frame(self.venv, i) for i in range(self.num_envs)]
+        return [self.venv.render_env(i) for i in range(self.num_envs)]
 
 
 __all__ = ["SchonfliesSB3VecEnv"]

@@ -34,39 +34,18 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from schonflies_env.envs.env import (
-    ScenarioSpec,
-    attach_core,
+from schonflies_env.envs.core import (
+    END_INFO_KEYS,
+    STEP_INFO_KEYS,
+    EnvCore,
     check_render_mode,
-    check_scenario_spec,
-    draw_episode,
-    make_scenario,
-    make_spaces,
-    parse_reset_options,
-    render_frame,
+    vector_seeds,
 )
-from schonflies_env.envs.residual import BaseSpec
+from schonflies_env.envs.residual import BasePolicy, BaseSpec
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.task.episode import OUT_INFO
+from schonflies_env.sim.scenario import Scenario, ScenarioSpec
+from schonflies_env.task.episode import EpisodeBatch
 from schonflies_env.task.trajectory import TrajectoryConfig
-
-STEP_INFO_KEYS = ("torque", "fault_torque", "fault_active", "task_error")
-END_INFO_KEYS = ("ITAE", "ITASE", "IASE", "lost")
-
-
-def _specs(spec: ScenarioSpec | Sequence[ScenarioSpec], n: int) -> list[ScenarioSpec]:
-    if isinstance(spec, (list, tuple)):
-        if len(spec) != n:
-            raise ValueError(f"one scenario per sub-environment: got {len(spec)} for {n}")
-        specs = list(spec)
-    else:
-        specs = [spec] * n
-    checked: set[int] = set()
-    for s in specs:  # each distinct spec once (N copies of one spec are one check)
-        if id(s) not in checked:
-            check_scenario_spec(s)
-            checked.add(id(s))
-    return specs
 
 
 class SchonfliesFTCVectorEnv(VectorEnv):
@@ -98,27 +77,21 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         effort_weight: float = 0.0,
         parallel: bool | None = None,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
-                or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         check_render_mode(render_mode, self.metadata)
-        n = int(num_envs)
+        self.core = EnvCore(num_envs, scenario, error_bound, reward_scale, nominal, sim,
+                            trajectory, base, agent_period, residual_scale, effort_weight,
+                            parallel)
+        n = self.core.n
         self.num_envs = n
         self.render_mode = render_mode
-        self._scenario_specs = _specs(scenario, n)
-        rng0 = np.random.default_rng(0)
-        first = [make_scenario(s, rng0) for s in self._scenario_specs]
-        attach_core(self, first, nominal, sim, trajectory, error_bound, reward_scale, parallel,
-                    effort_weight, base, agent_period, residual_scale)
-        self.single_action_space, self.single_observation_space = make_spaces(self._core,
-                                                                              self.sim)
+        self.single_action_space = self.core.action_space
+        self.single_observation_space = self.core.observation_space
         self.action_space = batch_space(self.single_action_space, n)
         self.observation_space = batch_space(self.single_observation_space, n)
         self.metadata = dict(self.metadata)
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._rng_seeds: list[int | None] = [None] * n
         self._started = False
-        self._fig = None
         self._all_true = np.ones(n, dtype=bool)  # the masks of a step where nothing ended
         self._all_true.setflags(write=False)  # shared between steps: read-only
 
@@ -133,19 +106,59 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         return tuple(self._rng_seeds)
 
     @property
-    def scenarios(self) -> list:
+    def scenarios(self) -> list[Scenario]:
         """The scenario of every sub-environment's current episode."""
-        return list(self._batch.scenarios)
+        return self.core.scenarios
+
+    @property
+    def scenario_specs(self) -> tuple[ScenarioSpec, ...]:
+        """What each sub-environment's next episodes draw from."""
+        return self.core.scenario_specs
+
+    def set_scenario_spec(self, spec: ScenarioSpec, indices: Sequence[int] | None = None) -> None:
+        """Sub-environments ``indices`` (default all) draw from ``spec`` from their next
+        reset on; checked now (ScenarioError)."""
+        idx = range(self.num_envs) if indices is None else indices
+        self.core.set_scenario_spec(list(idx), spec)
+
+    @property
+    def batch(self) -> EpisodeBatch:
+        """The episode batch behind the sub-environments."""
+        return self.core.batch
+
+    @property
+    def sim(self) -> SimConfig:
+        return self.core.sim
+
+    @property
+    def nominal(self) -> RobotParams:
+        return self.core.nominal
+
+    @property
+    def trajectory(self) -> TrajectoryConfig:
+        return self.core.trajectory
+
+    @property
+    def base(self) -> BasePolicy | None:
+        return self.core.base
+
+    @property
+    def agent_period(self) -> int:
+        return self.core.agent_period
+
+    @property
+    def residual_scale(self) -> float:
+        return self.core.residual_scale
 
     @property
     def dt(self) -> float:
         """Simulated time of one step [s] (k L)."""
-        return self.agent_period * self.sim.sample_time
+        return self.core.dt
 
     def _rng(self, i: int) -> np.random.Generator:
         if self._rngs[i] is None:
             self._rngs[i], self._rng_seeds[i] = seeding.np_random(None)
-        return self._rngs[i]
+        return self._rngs[i]  # type: ignore[return-value]
 
     def reset(
         self,
@@ -153,55 +166,57 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         seed: int | Sequence[int | None] | None = None,
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset every sub-environment (or those of ``options["reset_mask"]``).
+        """Reset every sub-environment (or those of ``options["reset_mask"]``).  Everything
+        is checked before anything changes: a reset that raises leaves the environment as
+        it was (and able to reset).
 
         :param seed: None (keep each generator, unseeded on first use), an int s (sub-env
             i gets s + i) or a list of N ints/None.
         :param options: ``{"scenario": spec or list of N specs, "reset_mask": (N,) bool}``.
         """
         n = self.num_envs
-        options = dict(options or {})
-        mask = options.pop("reset_mask", None)
-        options = parse_reset_options(options)
-        if mask is None:
-            idx = np.arange(n)
-        else:
-            mask = np.asarray(mask)
-            if mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
-                raise ValueError(f"options['reset_mask'] must be a ({n},) bool array with at "
-                                 f"least one True, got {mask!r}")
-            idx = np.flatnonzero(mask)
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed must be an int or a list of {n} seeds, got {seed!r}")
-        if "scenario" in options:
-            new = _specs(options["scenario"], n)
-            for i in idx:
-                self._scenario_specs[i] = new[i]
-        for i in idx:
+        core = self.core
+        opts = core.parse_reset_options(options, vector=True)
+        seeds = vector_seeds(seed, n)
+        mask = opts["reset_mask"]
+        idx = np.arange(n) if mask is None else mask
+        specs = core.scenario_specs if "scenario" not in opts else opts["scenario"]
+        rngs: dict[int, tuple[np.random.Generator, int | None]] = {}
+        saved = {}
+        for i in map(int, idx):
             if seeds[i] is not None:
-                self._rngs[i], self._rng_seeds[i] = seeding.np_random(seeds[i])
-        obs = self._reset_rows(idx)
+                rngs[i] = seeding.np_random(seeds[i])
+            elif self._rngs[i] is not None:
+                rngs[i] = (self._rngs[i], self._rng_seeds[i])  # type: ignore[assignment]
+                saved[i] = self._rngs[i].bit_generator.state  # type: ignore[union-attr]
+            else:
+                rngs[i] = seeding.np_random(None)
+        try:
+            scenarios, noise_seeds = core.draw([specs[i] for i in idx],
+                                               [rngs[int(i)][0] for i in idx])
+        except BaseException:
+            for i, st in saved.items():
+                rngs[i][0].bit_generator.state = st
+            raise
+        for i, (rng, rs) in rngs.items():
+            self._rngs[i], self._rng_seeds[i] = rng, rs
+        obs = core.commit(None if mask is None else idx, scenarios, noise_seeds,
+                          [specs[i] for i in idx] if "scenario" in opts else None)
         if mask is None:
             self._started = True
-        info = self._reset_info(idx)
-        if mask is not None:
-            return self._core.obs.copy(), info
-        return obs, info
+            return obs, self._reset_info(idx)
+        return core.obs.copy(), self._reset_info(idx)
 
     def _reset_rows(self, idx: np.ndarray) -> np.ndarray:
-        drawn = [draw_episode(self._scenario_specs[i], self._rng(int(i))) for i in idx]
-        return self._core.reset(idx, [d[0] for d in drawn], [d[1] for d in drawn])
+        specs = self.core.scenario_specs
+        scenarios, seeds = self.core.draw([specs[i] for i in idx],
+                                          [self._rng(int(i)) for i in idx])
+        return self.core.commit(idx, scenarios, seeds)
 
     def _reset_info(self, idx: np.ndarray) -> dict[str, Any]:
         names = np.full(self.num_envs, None, dtype=object)
         mask = np.zeros(self.num_envs, dtype=bool)
-        sc = self._batch.scenarios
+        sc = self.core.scenarios
         for i in idx:
             names[i] = sc[i].name
         mask[idx] = True
@@ -211,15 +226,13 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         """One step of every sub-environment; ended ones restart in the same step."""
         if not self._started:
             raise RuntimeError("step() before reset(): call reset() first")
-        core, b = self._core, self._batch
+        core = self.core
         core.step(actions)
         obs = core.obs.copy()
         rew = core.reward.copy()
-        term = b.flags[:, 1] != 0
-        trunc = b.flags[:, 2] != 0
-        out = b.out[:, OUT_INFO].copy()
-        step_info = {"torque": out[:, 4:8], "fault_torque": out[:, 8:12],
-                     "fault_active": out[:, 12:16] != 0.0, "task_error": out[:, :4]}
+        term = core.terminated
+        trunc = core.truncated
+        step_info = core.step_info()
         done = term | trunc
         if not done.any():
             info: dict[str, Any] = dict(step_info)
@@ -230,22 +243,19 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         final_obs = np.full(self.num_envs, None, dtype=object)
         for i in idx:
             final_obs[i] = obs[i].copy()
-        crit = b.criteria
         final_info: dict[str, Any] = {}
         for k in STEP_INFO_KEYS:
             v = np.zeros_like(step_info[k])
             v[idx] = step_info[k][idx]
             final_info[k] = v
             final_info["_" + k] = done.copy()
-        for j, k in enumerate(("ITAE", "ITASE", "IASE")):
-            v = np.zeros(self.num_envs)
-            v[idx] = crit[idx, j]
+        ends = {int(i): core.end_info(int(i)) for i in idx}
+        for k in END_INFO_KEYS:
+            v = np.zeros(self.num_envs, dtype=bool if k == "lost" else np.float64)
+            for i, e in ends.items():
+                v[i] = e[k]
             final_info[k] = v
             final_info["_" + k] = done.copy()
-        lost = np.zeros(self.num_envs, dtype=bool)
-        lost[idx] = term[idx]
-        final_info["lost"] = lost
-        final_info["_lost"] = done.copy()
         new_obs = self._reset_rows(idx)
         obs[idx] = new_obs
         live = ~done
@@ -266,14 +276,14 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         """rgb_array: one frame per sub-environment (see SchonfliesFTCEnv.render)."""
         if self.render_mode != "rgb_array":
             return None
-        return tuple(render_frame(self, i) for i in range(self.num_envs))
+        return tuple(self.core.render(i) for i in range(self.num_envs))
 
     def render_env(self, index: int) -> np.ndarray:
         """The frame of sub-environment ``index``."""
-        return render_frame(self, int(index))
+        return self.core.render(int(index))
 
     def close_extras(self, **kwargs: Any) -> None:
-        self._fig = None
+        self.core.close()
 
 
-__all__ = ["SchonfliesFTCVectorEnv"]
+__all__ = ["END_INFO_KEYS", "STEP_INFO_KEYS", "SchonfliesFTCVectorEnv"]

@@ -310,11 +310,8 @@ class EpisodeBatch:
         self.effort_weight = float(effort_weight)
         self.plant = Plant(self.nominal, list(scenarios), self.sim, parallel=parallel)
         self.n = self.plant.n
-        ref = reference_table(self.nominal, self.trajectory, self.sim.sample_time)
-        self.reference = ref
-        # [Θ_d, Θ̇_d, Θ̈_d, 𝒳_d] per sample
-        self.ref = np.ascontiguousarray(np.concatenate(
-            [ref["theta_d"], ref["theta_dot_d"], ref["theta_ddot_d"], ref["X"]], axis=1))
+        self._bind_reference()
+        ref = self.reference
         self.k_end = len(ref["t"]) - 1
         n = self.n
         self.k = self.plant.step_count  # shared: the plant's clock is the episode's
@@ -332,11 +329,7 @@ class EpisodeBatch:
         self.cfg[CFG_ERR_BOUND] = self.error_bound
         self.cfg[CFG_SCALE] = self.reward_scale
         self.cfg[CFG_EFFORT] = self.effort_weight
-        p = self.plant
-        # Every array the kernel touches, bound once (the hot path builds no tuple).
-        self._args = (p.params, p.state, p.true, self.action, self.k, p.faults, p.wrench,
-                      p._blocks, p._block_pos, p._noisy, p.torque, self.obs, self.out,
-                      self.flags, self.ref, self.cfg)
+        self._bind_args()
         self._threads = numba.get_num_threads()
         self._auto = parallel is None and self.n >= AUTO_MIN_EPISODES
         self._parallel = bool(parallel)  # auto starts serial
@@ -346,6 +339,33 @@ class EpisodeBatch:
         self._probe_best = math.inf
         self._probe_every = AUTO_PROBE_EVERY
         self._next_probe = AUTO_PROBE_FIRST
+
+    def _bind_reference(self) -> None:
+        """The reference table (derived from nominal, trajectory and sample time)."""
+        ref = reference_table(self.nominal, self.trajectory, self.sim.sample_time)
+        self.reference = ref
+        # [Θ_d, Θ̇_d, Θ̈_d, 𝒳_d] per sample
+        self.ref = np.ascontiguousarray(np.concatenate(
+            [ref["theta_d"], ref["theta_dot_d"], ref["theta_ddot_d"], ref["X"]], axis=1))
+
+    def _bind_args(self) -> None:
+        p = self.plant
+        # Every array the kernel touches, bound once (the hot path builds no tuple).
+        self._args = (p.params, p.state, p.true, self.action, self.k, p.faults, p.wrench,
+                      p._blocks, p._block_pos, p._noisy, p.torque, self.obs, self.out,
+                      self.flags, self.ref, self.cfg)
+
+    def __getstate__(self) -> dict:
+        """Pickled without the derived reference table (MBs): rebuilt on unpickling."""
+        state = self.__dict__.copy()
+        for k in ("reference", "ref", "_args"):
+            state.pop(k)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_reference()
+        self._bind_args()
 
     # Views of the packed outputs.
     @property

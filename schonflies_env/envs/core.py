@@ -1,0 +1,320 @@
+"""The object both environments hold: episodes, residual core, spaces, scenarios, info.
+
+:class:`EnvCore` owns everything the single environment (N = 1) and the native vector
+environment (N sub-environments) share: it validates the constructor arguments, builds
+the :class:`~schonflies_env.task.episode.EpisodeBatch` and the residual
+:class:`~schonflies_env.envs.residual.AgentBatch`, the spaces, keeps each
+sub-environment's scenario spec, resolves and draws scenarios (through the one
+:func:`~schonflies_env.sim.scenario.resolve_scenario`), parses reset options, validates
+actions and builds the step info with named columns.  A reset is two phases: :meth:`draw`
+validates everything and changes nothing; :meth:`commit` applies it.
+
+Copies (pickle, cloudpickle, deepcopy) behave like the original: the views the residual
+core keeps into the batch are rebuilt on unpickling, and the reference table (derived from
+nominal, trajectory and sample time) is rebuilt rather than pickled.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from schonflies_env.envs.residual import AgentBatch, BasePolicy, BaseSpec, resolve_base
+from schonflies_env.robot import validation as V
+from schonflies_env.robot.errors import ScenarioError
+from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.faults import fault_table
+from schonflies_env.sim.scenario import Scenario, ScenarioSpec, resolve_scenario
+from schonflies_env.task import observation as O
+from schonflies_env.task.episode import EpisodeBatch
+from schonflies_env.task.trajectory import TrajectoryConfig
+
+RESET_OPTIONS = ("scenario",)
+STEP_INFO_KEYS = ("torque", "fault_torque", "fault_active", "task_error")
+END_INFO_KEYS = ("ITAE", "ITASE", "IASE", "lost")
+MAX_ENVS = 1_000_000
+"""chosen: more sub-environments than this is a slip (each holds a 130 kB noise block)."""
+MAX_ERROR_BOUND = np.pi
+"""chosen: a joint error bound beyond pi rad is no bound."""
+
+
+def check_render_mode(render_mode: object, metadata: dict) -> None:
+    """None or one of ``metadata["render_modes"]``."""
+    if render_mode is not None and (not isinstance(render_mode, str)
+                                    or render_mode not in metadata["render_modes"]):
+        raise ValueError(f"render_mode must be None or one of {metadata['render_modes']}, "
+                         f"got {render_mode!r}")
+
+
+def check_scenario_spec(spec: object) -> Scenario:
+    """Resolve ``spec`` with a fixed generator: a bad name, file or dict fails now."""
+    return resolve_scenario(spec, np.random.default_rng(0))  # type: ignore[arg-type]
+
+
+def spec_list(spec: object, n: int) -> list[ScenarioSpec]:
+    """N scenario specs from one spec or a list of N; each distinct one checked once."""
+    if isinstance(spec, (list, tuple)):
+        if len(spec) != n:
+            raise ValueError(f"one scenario per sub-environment: got {len(spec)} for {n}")
+        specs = list(spec)
+    else:
+        specs = [spec] * n
+    checked: set[int] = set()
+    for s in specs:
+        if id(s) not in checked:
+            check_scenario_spec(s)
+            checked.add(id(s))
+    return specs  # type: ignore[return-value]
+
+
+def check_plant_scenario(sc: Scenario, nominal: RobotParams) -> None:
+    """What the plant will do with ``sc`` (its true robot, its fault rows), done now so a
+    reset fails before anything changes."""
+    sc.plant_params(nominal)
+    fault_table(sc.faults)
+
+
+def vector_seeds(seed: object, n: int) -> list[int | None]:
+    """None, an int s (sub-environment i gets s + i) or a list of N ints/None."""
+    if seed is None:
+        return [None] * n
+    if V.is_real_scalar(seed) or isinstance(seed, (bool, np.bool_, str)):
+        s = V.seed(seed, "seed")
+        assert s is not None
+        V.seed(s + n - 1, f"seed + {n - 1} (the last sub-environment's)")
+        return [s + i for i in range(n)]
+    if not isinstance(seed, (list, tuple, np.ndarray)) or len(seed) != n:
+        raise ValueError(f"seed must be None, a non-negative integer or a list of {n} seeds, "
+                         f"got {seed!r:.80}")
+    return [V.seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+
+
+def make_spaces(obs_dim: int, sim: SimConfig) -> tuple[spaces.Box, spaces.Box]:
+    """(action space, observation space) of one environment."""
+    act = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
+    low = np.full(obs_dim, -np.inf)
+    high = np.full(obs_dim, np.inf)
+    low[O.TAU_PREV] = -sim.tau_max
+    high[O.TAU_PREV] = sim.tau_max
+    low[O.OBS_DIM:] = -1.0
+    high[O.OBS_DIM:] = 1.0
+    return act, spaces.Box(low, high, dtype=np.float64)
+
+
+class EnvCore:
+    """N episodes as the environments expose them (see the module docstring).
+
+    Arguments are those of :class:`~schonflies_env.envs.env.SchonfliesFTCEnv`, with
+    ``n`` episodes and ``parallel`` (None/True/False).  Bad arguments raise
+    ``ValueError`` (``ScenarioError``/``ParameterError`` are ValueErrors) or
+    ``TypeError`` for an object of the wrong type.
+    """
+
+    def __init__(
+        self,
+        n: int,
+        scenario: ScenarioSpec | Sequence[ScenarioSpec] = "paper",
+        error_bound: float = ERROR_BOUND,
+        reward_scale: float = 1.0,
+        nominal: RobotParams | None = None,
+        sim: SimConfig | None = None,
+        trajectory: TrajectoryConfig | None = None,
+        base: BaseSpec = "none",
+        agent_period: int | None = None,
+        residual_scale: float | None = None,
+        effort_weight: float = 0.0,
+        parallel: bool | None = None,
+    ) -> None:
+        n = V.integer(n, "num_envs", lo=1, hi=MAX_ENVS, error=ValueError)
+        error_bound = V.real(error_bound, "error_bound", lo=0.0, lo_open=True,
+                             hi=MAX_ERROR_BOUND, error=ValueError)
+        reward_scale = V.real(reward_scale, "reward_scale", lo=0.0, lo_open=True,
+                              error=ValueError)
+        effort_weight = V.real(effort_weight, "effort_weight", lo=0.0, error=ValueError)
+        parallel = V.optional_flag(parallel, "parallel", ValueError)
+        V.instance(nominal, RobotParams, "nominal", optional=True)
+        V.instance(sim, SimConfig, "sim", optional=True)
+        V.instance(trajectory, TrajectoryConfig, "trajectory", optional=True)
+        if not (base is None or isinstance(base, (str, BasePolicy))):
+            raise TypeError(f"base must be a controller name, 'none' or a controller with "
+                            f"predict, initial_state and default_residual_scale, got "
+                            f"{type(base).__name__}")
+        self._specs = spec_list(scenario, n)
+        rng0 = np.random.default_rng(0)
+        first = [resolve_scenario(s, rng0) for s in self._specs]
+        self.batch = EpisodeBatch(first, nominal, sim, trajectory, error_bound, reward_scale,
+                                  parallel=parallel, effort_weight=effort_weight)
+        self.base: BasePolicy | None = resolve_base(base, self.batch.nominal, self.batch.sim)
+        self.agents = AgentBatch(self.batch, self.base, agent_period, residual_scale)
+        self.action_space, self.observation_space = make_spaces(self.agents.obs_dim,
+                                                                self.batch.sim)
+        self._fig: Any = None
+
+    # Copies --------------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_fig"] = None  # a matplotlib figure: redrawn on demand
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
+    # What both environments expose ------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return self.batch.n
+
+    @property
+    def sim(self) -> SimConfig:
+        return self.batch.sim
+
+    @property
+    def nominal(self) -> RobotParams:
+        return self.batch.nominal
+
+    @property
+    def trajectory(self) -> TrajectoryConfig:
+        return self.batch.trajectory
+
+    @property
+    def agent_period(self) -> int:
+        return self.agents.agent_period
+
+    @property
+    def residual_scale(self) -> float:
+        return self.agents.residual_scale
+
+    @property
+    def dt(self) -> float:
+        """Simulated time of one step [s] (k L)."""
+        return self.agent_period * self.sim.sample_time
+
+    @property
+    def obs(self) -> np.ndarray:
+        """(N, obs_dim) agent observations (a live buffer: copy what you keep)."""
+        return self.agents.obs
+
+    @property
+    def reward(self) -> np.ndarray:
+        """(N,) rewards of the last step (a live buffer)."""
+        return self.agents.reward
+
+    @property
+    def terminated(self) -> np.ndarray:
+        return self.batch.terminated
+
+    @property
+    def truncated(self) -> np.ndarray:
+        return self.batch.truncated
+
+    @property
+    def scenarios(self) -> list[Scenario]:
+        """The scenario of every episode now running."""
+        return list(self.batch.scenarios)
+
+    @property
+    def scenario_specs(self) -> tuple[ScenarioSpec, ...]:
+        """What each episode's next reset draws from."""
+        return tuple(self._specs)
+
+    def set_scenario_spec(self, index: Sequence[int], spec: ScenarioSpec) -> None:
+        """Let episodes ``index`` draw from ``spec`` from their next reset on (checked now)."""
+        check_scenario_spec(spec)
+        for i in index:
+            self._specs[int(i)] = spec
+
+    # Reset ---------------------------------------------------------------------------
+    def parse_reset_options(self, options: object, vector: bool) -> dict[str, Any]:
+        """Validated reset options: ``scenario`` as N specs (each checked), and for the
+        vector env ``reset_mask`` as the indices to reset (else None)."""
+        if options is None:
+            options = {}
+        if not isinstance(options, dict):
+            raise TypeError(f"options must be a dict, got {type(options).__name__}")
+        known = RESET_OPTIONS + (("reset_mask",) if vector else ())
+        unknown = [k for k in options if k not in known]
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(map(str, unknown))}; "
+                             f"known: {list(known)}")
+        out: dict[str, Any] = {"reset_mask": None}
+        if "scenario" in options:
+            spec = options["scenario"]
+            if not vector and isinstance(spec, (list, tuple)):
+                raise ScenarioError("options['scenario'] of the single env is one spec")
+            out["scenario"] = spec_list(spec, self.n)
+        mask = options.get("reset_mask")
+        if mask is not None:
+            m = np.asarray(mask)
+            if m.shape != (self.n,) or m.dtype != np.bool_ or not m.any():
+                raise ValueError(f"options['reset_mask'] must be a ({self.n},) bool array "
+                                 f"with at least one True, got {mask!r}")
+            out["reset_mask"] = np.flatnonzero(m)
+        return out
+
+    def draw(self, specs: Sequence[ScenarioSpec],
+             rngs: Sequence[np.random.Generator]) -> tuple[list[Scenario], list[int]]:
+        """The scenarios of the coming episodes and the seeds of their noise streams, drawn
+        from ``rngs`` (the scenario's own seed if it has one), checked as the plant will
+        use them.  Changes nothing but the generators."""
+        scenarios, seeds = [], []
+        for spec, rng in zip(specs, rngs, strict=True):
+            sc = resolve_scenario(spec, rng)
+            check_plant_scenario(sc, self.nominal)
+            scenarios.append(sc)
+            seeds.append(sc.seed if sc.seed is not None else int(rng.integers(2**63)))
+        return scenarios, seeds
+
+    def commit(self, index: np.ndarray | None, scenarios: list[Scenario], seeds: list[int],
+               specs: Sequence[ScenarioSpec] | None = None) -> np.ndarray:
+        """Start the drawn episodes (all, or rows ``index``); ``specs`` (one per row)
+        become their specs for later resets.  Returns their observations."""
+        if specs is not None:
+            rows = range(self.n) if index is None else index
+            for i, s in zip(rows, specs, strict=True):
+                self._specs[int(i)] = s
+        return self.agents.reset(index, scenarios, seeds)
+
+    # Step ------------------------------------------------------------------------------
+    def step(self, action: object, single: bool = False) -> None:
+        """One agent step; ``action`` (4,) for the single env (``single``) or (N, 4): real
+        finite numbers (ValueError otherwise; nothing changes)."""
+        if single:
+            self.agents.action[0] = V.action(action, None)
+            self.agents.step()
+        else:
+            self.agents.step(V.action(action, self.n))
+
+    def step_info(self) -> dict[str, np.ndarray]:
+        """The per-step info of every row (copies): torque, fault_torque, fault_active,
+        task_error."""
+        b = self.batch
+        return {"torque": b.torque.copy(), "fault_torque": b.fault_torque.copy(),
+                "fault_active": b.fault_active, "task_error": b.task_error.copy()}
+
+    def end_info(self, i: int) -> dict[str, float | bool]:
+        """ITAE, ITASE, IASE (without the termination charge) and lost of row ``i``."""
+        itae, itase, iase = self.batch.criteria[i]
+        return {"ITAE": float(itae), "ITASE": float(itase), "IASE": float(iase),
+                "lost": bool(self.batch.terminated[i])}
+
+    # Rendering -------------------------------------------------------------------------
+    def render(self, i: int) -> np.ndarray:
+        """An (H, W, 3) uint8 frame of episode ``i`` (see render.render_frame)."""
+        from schonflies_env.envs.render import new_frame_figure, render_frame
+
+        if self._fig is None:
+            self._fig = new_frame_figure()
+        b = self.batch
+        k = min(int(b.k[i]), b.k_end)
+        return render_frame(self._fig, self.nominal, b.plant.state[i, :4], b.reference["X"], k,
+                            k * self.sim.sample_time, b.scenarios[i].name)
+
+    def close(self) -> None:
+        self._fig = None
+
+
+__all__ = ["END_INFO_KEYS", "RESET_OPTIONS", "STEP_INFO_KEYS", "EnvCore", "check_render_mode",
+           "check_scenario_spec", "make_spaces", "spec_list", "vector_seeds"]
