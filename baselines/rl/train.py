@@ -27,6 +27,7 @@ their mean ITAE.  Written to ``--out``:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import os
@@ -35,6 +36,7 @@ import re
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -311,6 +313,41 @@ def load_checkpoint(algo: str, ckpt_dir: Path, env: VecEnv) -> BaseAlgorithm:
 # --------------------------------------------------------------------------------------
 # main
 # --------------------------------------------------------------------------------------
+class UsageError(Exception):
+    """A user error (bad flag, file, config or env argument): one line, exit code 2."""
+
+
+USER_ERRORS = (ValueError, TypeError, OSError, KeyError, yaml.YAMLError)
+"""What the set-up phase (config, run directory, environments, checkpoint) raises for bad
+user input; turned into a :class:`UsageError`."""
+
+
+def _positive_flags(args: argparse.Namespace) -> None:
+    for flag, v in (("--timesteps", args.timesteps), ("--n-envs", args.n_envs),
+                    ("--eval-freq", args.eval_freq), ("--eval-scenarios", args.eval_scenarios),
+                    ("--checkpoint-freq", args.checkpoint_freq), ("--threads", args.threads)):
+        if v is not None and v < 1:
+            raise UsageError(f"{flag} must be >= 1, got {v}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be >= 0, got {args.seed}")
+
+
+def _read_run(meta_path: Path, out: Path) -> dict[str, Any]:
+    """The run.json of a run to resume, checked."""
+    if not meta_path.is_file():
+        raise UsageError(f"--resume: {out} holds no run (no run.json)")
+    try:
+        meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"--resume: {meta_path} is not a readable run file ({exc})") from None
+    need = {"algo": str, "base": str, "config": dict, "seed": int, "timesteps": int,
+            "segments": list}
+    if not isinstance(meta, dict) or any(not isinstance(meta.get(k), t) for k, t in need.items()):
+        raise UsageError(f"--resume: {meta_path} is not a run file of train.py (needs "
+                         f"{', '.join(need)})")
+    return meta
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -339,25 +376,53 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The CLI: a user error is one line on stderr and exit code 2."""
+    try:
+        return _main(argv)
+    except UsageError as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
+
+
+@contextlib.contextmanager
+def _setup(what: str) -> Iterator[None]:
+    """Turn the user errors of one set-up step into a UsageError naming the step."""
+    try:
+        yield
+    except UsageError:
+        raise
+    except USER_ERRORS as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise UsageError(f"{what}: {msg}") from None
+
+
+def _main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    _positive_flags(args)
     out: Path = args.out
     th.set_num_threads(args.threads)
     meta_path = out / "run.json"
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a directory")
     if args.resume:
-        if not meta_path.is_file():
-            raise SystemExit(f"--resume: {out} holds no run (no run.json)")
-        meta = json.loads(meta_path.read_text())
+        meta = _read_run(meta_path, out)
         if meta["algo"] != args.algo or meta["base"] != args.base:
-            raise SystemExit(f"--resume: {out} is a {meta['algo']}/{meta['base']} run, not "
+            raise UsageError(f"--resume: {out} is a {meta['algo']}/{meta['base']} run, not "
                              f"{args.algo}/{args.base}")
         sec = meta["config"]
         seed = meta["seed"]
         total = int(args.timesteps) if args.timesteps is not None else meta["timesteps"]
     else:
         if meta_path.is_file():
-            raise SystemExit(f"{out} already holds a run: use --resume or another --out")
-        sec = load_config(args.config, args.algo, args.base)
-        sec["env_kwargs"] = {**(sec.get("env_kwargs") or {}), **_parse_overrides(args.env_kwargs)}
+            raise UsageError(f"{out} already holds a run: use --resume or another --out")
+        with _setup(f"--config {args.config}"):
+            sec = load_config(args.config, args.algo, args.base)
+            env_kw = sec.get("env_kwargs") or {}
+            if not isinstance(env_kw, dict):
+                raise ValueError(f"env_kwargs must be a mapping, got {type(env_kw).__name__}")
+            float(sec["n_timesteps"])
+        with _setup("--env-kwargs"):
+            sec["env_kwargs"] = {**env_kw, **_parse_overrides(args.env_kwargs)}
         for key, val in (("n_envs", args.n_envs), ("eval_freq", args.eval_freq),
                          ("eval_scenarios", args.eval_scenarios),
                          ("checkpoint_freq", args.checkpoint_freq)):
@@ -375,21 +440,29 @@ def main(argv: list[str] | None = None) -> int:
             "torch_threads": args.threads, "segments": [],
         }
     if total < 1:
-        raise SystemExit(f"--timesteps must be >= 1, got {total}")
+        raise UsageError(f"--timesteps must be >= 1, got {total}")
     env_kwargs = dict(sec.get("env_kwargs") or {})
     scenario = env_kwargs.setdefault("scenario", "random")
     if scenario != "random":
-        raise SystemExit(f"training uses scenario='random' only (held-out suite disjointness, "
+        raise UsageError(f"training uses scenario='random' only (held-out suite disjointness, "
                          f"baselines/suite.py), got {scenario!r}")
-    n_envs = int(sec.get("n_envs", 1))
-    check_training_seed(seed, n_envs)
-    out.mkdir(parents=True, exist_ok=True)
+    with _setup("n_envs / --seed"):
+        n_envs = sec.get("n_envs", 1)
+        if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+            raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+        check_training_seed(seed, n_envs)
+    with _setup(f"--out {out}"):
+        out.mkdir(parents=True, exist_ok=True)
 
-    env = make_train_env(args.base, env_kwargs, n_envs, seed)
-    eval_env = make_env(args.base, env_kwargs)
+    with _setup("environment arguments (env_kwargs)"):
+        env = make_train_env(args.base, env_kwargs, n_envs, seed)
+        eval_env = make_env(args.base, env_kwargs)
     ckpt_dir = out / "checkpoints"
     if args.resume:
-        model = load_checkpoint(args.algo, ckpt_dir, env)
+        try:
+            model = load_checkpoint(args.algo, ckpt_dir, env)
+        except RuntimeError as exc:
+            raise UsageError(str(exc)) from None
         model.set_logger(configure(str(out / "logs"), ["csv"]))
         env.seed(seed)  # the scenario stream restarts; networks and buffer carry over
         print(f"resumed {out} at {model.num_timesteps} timesteps"
