@@ -184,6 +184,14 @@ def instance(v: object, cls: type, name: str, optional: bool = False) -> None:
                     f"got {type(v).__name__}")
 
 
+def _has_bool(seq: list | tuple) -> bool:
+    """Whether a (nested) list holds a bool, which numpy would silently make 0/1."""
+    for x in seq:
+        if isinstance(x, (bool, np.bool_)) or (isinstance(x, (list, tuple)) and _has_bool(x)):
+            return True
+    return False
+
+
 def real_array(a: object, name: str, error: type[Exception] = ValueError) -> np.ndarray:
     """``a`` as a float64 array, if it is real, numeric, finite and not ragged/masked.
 
@@ -201,6 +209,8 @@ def real_array(a: object, name: str, error: type[Exception] = ValueError) -> np.
         except (ValueError, TypeError) as exc:  # ragged nesting
             raise _error(error, f"{name} must be a rectangular array of numbers "
                                 f"({str(exc).splitlines()[0]})") from None
+        if arr.dtype.kind in "fiu" and isinstance(a, (list, tuple)) and _has_bool(a):
+            raise _error(error, f"{name} must be real numbers, got a bool among them")
         if arr.dtype.kind not in _REAL_KINDS:
             what = {"b": "bool", "c": "complex", "U": "string", "S": "bytes",
                     "O": "object (mixed or too-large values)"}.get(arr.dtype.kind,
