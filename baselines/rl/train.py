@@ -100,8 +100,11 @@ def _import(spec: str) -> Any:
     mod, _, name = spec.partition(":")
     if not name:
         raise ValueError(f"expected 'module:Name', got {spec!r}")
-    module = __import__(mod, fromlist=[name])
-    return getattr(module, name)
+    try:
+        module = __import__(mod, fromlist=[name])
+        return getattr(module, name)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"cannot import {spec!r}: {exc}") from None
 
 
 def policy_kwargs_from_config(pk: dict[str, Any] | None) -> dict[str, Any]:
@@ -469,7 +472,8 @@ def _main(argv: list[str] | None = None) -> int:
               + (f" (replay buffer {model.replay_buffer.size()} transitions)"
                  if hasattr(model, "replay_buffer") else ""), flush=True)
     else:
-        model = build_model(args.algo, sec, env, seed, out)
+        with _setup(f"--config {args.config} (hyperparameters)"):
+            model = build_model(args.algo, sec, env, seed, out)
     start_steps = int(model.num_timesteps)
     meta["timesteps"] = total
     meta_path.write_text(json.dumps(_jsonable(meta), indent=2) + "\n")
