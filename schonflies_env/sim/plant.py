@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import SingularPoseError, UnreachablePoseError
 from schonflies_env.robot.kinematics import as_batch, check_regular
 from schonflies_env.robot.params import RobotParams, SimConfig
@@ -123,6 +124,9 @@ class Plant:
         parallel: bool | None = None,
         meas_out: np.ndarray | None = None,
     ) -> None:
+        V.instance(nominal, RobotParams, "nominal")
+        V.instance(config, SimConfig, "config", optional=True)
+        V.optional_flag(parallel, "parallel", TypeError)
         self.nominal = nominal
         self.config = config or SimConfig()
         self.n = len(scenarios)

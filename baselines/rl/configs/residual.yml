@@ -28,7 +28,7 @@ ppo:  # the algorithm of the real runs (docs/rl.md: why PPO, not SAC/TD3)
     net_arch: [128, 128]
     log_std_init: -1.5  # sigma = 0.22 on a_RL: ±2 N m of noise on CTC
     ortho_init: false
-    features_extractor_class: baselines.agents:ResidualFeatures
+    features_extractor_class: baselines.rl.agents:ResidualFeatures
   residual_init:
     zero_action: true
   env_kwargs:
@@ -59,7 +59,7 @@ sac:
   ent_coef: 0.001
   policy_kwargs:
     net_arch: [128, 128]
-    features_extractor_class: baselines.agents:ResidualFeatures
+    features_extractor_class: baselines.rl.agents:ResidualFeatures
   residual_init:
     zero_action: true
     log_std: -1.5
@@ -91,7 +91,7 @@ td3:
   action_noise_std: 0.1
   policy_kwargs:
     net_arch: [128, 128]
-    features_extractor_class: baselines.agents:ResidualFeatures
+    features_extractor_class: baselines.rl.agents:ResidualFeatures
   residual_init:
     zero_action: true
   env_kwargs:
