@@ -4,7 +4,6 @@ base on identical episodes (an untrained, zero-residual agent scores exactly its
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 from pathlib import Path
 
@@ -12,6 +11,7 @@ import numpy as np
 import pytest
 
 from baselines import score as S
+from baselines.rl import train
 from baselines.rl.agents import env_kwargs_from_config
 from baselines.suite import (
     HELDOUT_SEED0,
@@ -77,18 +77,8 @@ def test_training_seed_ranges() -> None:
             check_training_seed(seed, n)
 
 
-def _load_train():
-    """train.py (a top-level script, not a package module)."""
-    spec = importlib.util.spec_from_file_location("train", ROOT / "train.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def _fake_run(tmp_path: Path, base: str) -> Path:
     """A train.py run directory holding an untrained agent (zero residual)."""
-    train = _load_train()
-
     out = tmp_path / f"sac_{base}"
     out.mkdir()
     sec = train.load_config(train.DEFAULT_CONFIG, "sac", base)
