@@ -1,0 +1,117 @@
+"""Adding a controller is its module plus one registry entry: a small PD controller,
+registered here, runs through make_controller, the residual env, the tuning sweep, the
+paper's tables and figures and ``train.py --base``."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+
+import schonflies_env  # noqa: F401  (registers the environment)
+from controllers import registry
+from controllers.base import Controller
+from controllers.registry import ControllerSpec, make_controller, register, split_overrides
+from schonflies_env import ENV_ID
+from schonflies_env.robot.params import RobotParams, SimConfig
+from schonflies_env.task import observation as O
+from schonflies_env.task.trajectory import TrajectoryConfig
+
+SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclasses.dataclass(frozen=True)
+class PDParams:
+    kp: float = 400.0
+    kd: float = 20.0
+
+
+class PD(Controller):
+    """Joint PD around the reference (no model, no feed-forward)."""
+
+    state_dim = 0
+
+    def __init__(self, nominal: RobotParams | None = None, sim: SimConfig | None = None,
+                 params: PDParams | None = None) -> None:
+        super().__init__(nominal, sim)
+        self.params = params or PDParams()
+
+    def initial_state(self, n: int) -> np.ndarray:
+        return np.zeros((n, 0))
+
+    def torque(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
+        e = obs[:, O.THETA] - obs[:, O.THETA_D]
+        ed = obs[:, O.THETA_DOT] - obs[:, O.THETA_DOT_D]
+        return -self.params.kp * e - self.params.kd * ed
+
+
+def build_pd(nominal: RobotParams | None = None, sim: SimConfig | None = None,
+             **overrides: Any) -> PD:
+    f, _ = split_overrides(PDParams, overrides)
+    return PD(nominal, sim, dataclasses.replace(PDParams(), **f))
+
+
+@pytest.fixture
+def pd():
+    spec = register(ControllerSpec(name="pd", label="PD", build=build_pd, color="tab:brown",
+                                   tuning={"kp": [200.0, 400.0], "kd": [20.0]},
+                                   stored=lambda: {"kp": 400.0, "kd": 20.0}))
+    yield spec
+    registry.unregister("pd")
+
+
+def test_make_controller_and_env_base(pd) -> None:
+    assert "pd" in registry.names() and registry.label("pd") == "PD"
+    ctrl = make_controller("pd", kp=300.0)
+    assert ctrl.params.kp == 300.0
+    with pytest.raises(ValueError, match="unknown override"):
+        make_controller("pd", gain=1.0)
+    env = gym.make(ENV_ID, base="pd", trajectory=SHORT)
+    obs, _ = env.reset(seed=0)
+    obs, r, term, trunc, info = env.step(np.zeros(4))
+    assert np.isfinite(r) and env.unwrapped.residual_scale == Controller.default_residual_scale
+
+
+def test_tuning_sweep_selects_a_registered_controller(pd) -> None:
+    from baselines import tuning
+
+    res = tuning.sweep({"pd": pd.grid()}, trajectory=SHORT, progress=False)
+    assert [r["gains"] for r in res] == pd.grid()
+    chosen = tuning.select(res)
+    assert chosen["pd"]["gains"] in pd.grid()
+    assert "PD" in tuning.sensitivity_markdown(res, chosen, tuning.TuningParams())
+
+
+def test_paper_tables_and_figures_include_it(pd, tmp_path: Path) -> None:
+    from baselines import paper
+
+    summary = paper.run(tmp_path, names=("anfitsm", "pd"), progress=False)
+    assert "pd" in summary["controllers"]
+    md = (tmp_path / "results.md").read_text()
+    assert "| PD |" in md
+    assert json.loads((tmp_path / "results.json").read_text())["controllers"]["pd"]
+
+
+def test_train_accepts_it_as_base(pd, tmp_path: Path) -> None:
+    from baselines.rl import train
+
+    doc = yaml.safe_load((ROOT / "baselines" / "rl" / "configs" / "residual.yml").read_text())
+    sec = doc["ppo"]
+    sec.update(n_envs=1, n_steps=64, batch_size=64, n_epochs=1, eval_freq=10_000,
+               eval_scenarios=1)
+    sec["policy_kwargs"]["net_arch"] = [8, 8]
+    sec["env_kwargs"]["trajectory"] = dataclasses.asdict(SHORT)
+    cfg = tmp_path / "c.yml"
+    cfg.write_text(yaml.safe_dump({"ppo": sec}))
+    out = tmp_path / "run"
+    rc = train.main(["--algo", "ppo", "--base", "pd", "--timesteps", "64", "--config", str(cfg),
+                     "--out", str(out), "--no-progress"])
+    assert rc == 0
+    assert json.loads((out / "run.json").read_text())["base"] == "pd"
