@@ -242,8 +242,8 @@ def test_named_scenarios_and_fault_ground_truth():
 
 
 def test_fault_ground_truth_of_a_bias_fault():
-    """A step bias b on actuator 2 from t = 0.1 s: Φ = commanded - delivered = -b exactly."""
-    sc = {"name": "bias2", "faults": [{"actuator": 2, "kind": "bias", "onset": 0.1,
+    """A step bias b on a3 (index 2) from t = 0.1 s: Φ = commanded - delivered = -b exactly."""
+    sc = {"name": "bias3", "faults": [{"actuator": 3, "kind": "bias", "onset": 0.1,
                                        "magnitude": 1.5, "rate": 0.0}]}
     obs, rew, infos, term = run(make(scenario=sc), PD())
     for k, info in enumerate(infos):
@@ -309,7 +309,7 @@ def test_bad_scenarios_fail_at_make_or_reset(tmp_path):
     bad_key = tmp_path / "key.json"
     bad_key.write_text(json.dumps({"name": "x", "mass_scael": 1.0}))
     bad_fault = tmp_path / "fault.json"
-    bad_fault.write_text(json.dumps({"faults": [{"actuator": 0, "kind": "gremlin"}]}))
+    bad_fault.write_text(json.dumps({"faults": [{"actuator": 1, "kind": "gremlin"}]}))
     cases = ["papr", tmp_path / "missing.json", bad_json, bad_key, bad_fault,
              {"noise_theta": -1.0}, 42]
     for spec in cases:

@@ -106,7 +106,11 @@ def test_unknown_fault_type_is_rejected():
 
 @pytest.mark.parametrize("text", ["{not json", "[1, 2]", '{"mass_scale": -1}',
                                   '{"faults": [{"actuator": 7, "kind": "bias"}]}',
-                                  '{"faults": [{"actuator": 0, "kind": "bias", "size": 1}]}',
+                                  '{"faults": [{"actuator": 1, "kind": "bias", "size": 1}]}',
+                                  '{"faults": [{"actuator": 0, "kind": "bias"}]}',
+                                  '{"faults": [{"actuator": 1, "kind": "bias", "period": 1}]}',
+                                  '{"faults": [{"actuator": 1, "actuator_index": 0, '
+                                  '"kind": "bias"}]}',
                                   '{"colour": "red"}', '{"noise_theta": "loud"}',
                                   '{"wrench": [1, 2]}'])
 def test_malformed_scenarios_are_rejected(text, tmp_path):
@@ -137,3 +141,38 @@ def test_a_bad_scenario_leaves_the_plant_unchanged():
     with pytest.raises(TypeError):
         plant.set_scenario(0, json.dumps({"faults": []}))  # type: ignore[arg-type]
     assert np.array_equal(plant.faults, before[0]) and np.array_equal(plant.params, before[1])
+
+
+def test_actuators_are_1_based_in_dicts_and_0_based_in_python():
+    """a1..a4 = "actuator": 1..4 in dicts/JSON; Fault.actuator is the array index 0..3; the
+    0-based index is accepted only under its own key."""
+    f = Fault.from_dict({"actuator": 1, "kind": "bias", "magnitude": 2.0})
+    assert f.actuator == 0 and f.label == "a1"
+    assert f.to_dict()["actuator"] == 1
+    assert Fault.from_dict({"actuator_index": 3, "kind": "drift"}) == Fault(3, "drift")
+    assert Fault.from_dict({"actuator": 4, "kind": "drift"}) == Fault(3, "drift")
+    with pytest.raises(ScenarioError, match="actuator_index"):
+        Fault.from_dict({"actuator": 0, "kind": "bias"})
+    with pytest.raises(ScenarioError, match="not both"):
+        Fault.from_dict({"actuator": 1, "actuator_index": 0, "kind": "bias"})
+    with pytest.raises(ScenarioError, match="actuator"):
+        Fault.from_dict({"actuator_index": 4, "kind": "bias"})
+    sc = Scenario(faults=(Fault(2, "stuck", magnitude=1.0),))
+    assert Scenario.from_json(sc.to_json()) == sc
+    assert json.loads(sc.to_json())["faults"][0]["actuator"] == 3
+
+
+@pytest.mark.parametrize("kind", sorted(FAULT_KINDS))
+def test_fault_dicts_hold_only_their_own_fields(kind):
+    from schonflies_env.sim.faults import FAULT_FIELDS
+
+    f = Fault(1, kind, onset=0.5, magnitude=0.5, rate=3.0, period=0.2, duty=0.3)
+    d = f.to_dict()
+    assert set(d) == {"actuator", "kind", *FAULT_FIELDS[kind]}
+    assert Fault.from_dict(d) == f
+    # unused parameters are the defaults, so equal faults are equal objects
+    assert f == Fault(1, kind, onset=0.5, magnitude=0.5, **{
+        k: v for k, v in {"rate": 3.0, "period": 0.2, "duty": 0.3}.items()
+        if k in FAULT_FIELDS[kind]})
+    assert "period" not in Fault(0, "bias").to_dict()
+    assert "rate" not in Fault(0, "drift").to_dict()

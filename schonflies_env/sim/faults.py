@@ -19,6 +19,16 @@ paper              τ_i - ν · magnitude · φ_i(Θ, Θ̇, τ)  (Eq. 44)  scale
 
 The fault is evaluated at each sampling instant from the state at that instant and held,
 like the command, over the control period (zero-order hold).
+
+Actuator numbering: wherever a person reads or writes a fault — scenario dicts and JSON,
+reset info, tables, docs — actuators are **a1..a4**, ``"actuator": 1..4`` (1-based).  In
+Python, :attr:`Fault.actuator` is the 0-based array index 0..3 (as every (4,) array of the
+kernels and the info); ``Fault.label`` gives "a1".."a4".  A dict may give the 0-based index
+instead under the explicit key ``"actuator_index"`` (never both).
+
+A fault's dict holds only the fields its kind uses (:data:`FAULT_FIELDS`): a bias has no
+period or duty, a drift no rate.  Fields a kind does not use are reset to their defaults
+in the object and refused in a dict.
 """
 
 from __future__ import annotations
@@ -52,10 +62,21 @@ MAGNITUDE_BOUND: dict[str, str | None] = {
 }
 """The plausibility bound (schonflies_env.robot.validation.BOUNDS) of each kind's magnitude."""
 
+FAULT_FIELDS: dict[str, tuple[str, ...]] = {
+    "bias": ("onset", "magnitude", "rate"),
+    "loss_of_effectiveness": ("onset", "magnitude", "rate"),
+    "stuck": ("onset", "magnitude", "rate"),
+    "drift": ("onset", "magnitude"),
+    "intermittent": ("onset", "magnitude", "period", "duty"),
+    "paper": ("onset", "magnitude", "rate"),
+}
+"""The parameters each kind uses in the kernel (``robot.kernels.fault_torque``)."""
+
 
 @dataclass(frozen=True)
 class Fault:
-    """One fault on one actuator (index 0..3)."""
+    """One fault on one actuator (``actuator``: the 0-based index 0..3; a1..a4 in dicts,
+    JSON and info, see the module docstring)."""
 
     actuator: int
     kind: str
@@ -85,6 +106,14 @@ class Fault:
         set_(self, "rate", V.bounded(self.rate, "fault rate", "rate", err))
         set_(self, "period", V.bounded(self.period, "fault period", "period", err))
         set_(self, "duty", V.bounded(self.duty, "fault duty", "duty", err))
+        for f in fields(self):  # a parameter the kind does not use: its default
+            if f.name not in ("actuator", "kind") and f.name not in FAULT_FIELDS[kind]:
+                set_(self, f.name, f.default)
+
+    @property
+    def label(self) -> str:
+        """The actuator as the docs and tables name it: "a1".."a4"."""
+        return f"a{self.actuator + 1}"
 
     def row(self) -> np.ndarray:
         """The kernel's row: kind, onset, magnitude, rate, period, duty."""
@@ -94,27 +123,50 @@ class Fault:
         )
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """Plain data: 1-based ``actuator`` (1..4), ``kind`` and only the kind's fields."""
+        d = asdict(self)
+        out: dict = {"actuator": self.actuator + 1, "kind": self.kind}
+        out.update((k, d[k]) for k in FAULT_FIELDS[self.kind])
+        return out
 
     @classmethod
     def from_dict(cls, d: object, where: str = "fault") -> Fault:
-        """A fault from a JSON object; every malformed input is a ScenarioError naming
-        ``where`` (e.g. ``faults[1]``) and the field."""
+        """A fault from a JSON object: ``actuator`` 1..4 (or the 0-based ``actuator_index``
+        0..3), ``kind`` and the kind's fields; every malformed input is a ScenarioError
+        naming ``where`` (e.g. ``faults[1]``) and the field."""
         if not isinstance(d, dict):
             raise ScenarioError(f"{where} must be an object with keys actuator, kind, ..., "
                                 f"got {type(d).__name__}")
-        known = [f.name for f in fields(cls)]
+        known = ["actuator", "actuator_index"] + [f.name for f in fields(cls)][1:]
         extra = [k for k in d if k not in known]
         if extra:
             raise ScenarioError(f"{where}: unknown keys {sorted(map(str, extra))}; "
                                 f"known: {known}")
-        missing = [k for k in ("actuator", "kind") if k not in d]
-        if missing:
-            raise ScenarioError(f"{where}: missing {missing}")
+        if "kind" not in d or ("actuator" not in d and "actuator_index" not in d):
+            raise ScenarioError(f"{where}: missing {'kind' if 'kind' in d else 'actuator'} "
+                                "(actuator: 1..4 as a1..a4)")
+        if "actuator" in d and "actuator_index" in d:
+            raise ScenarioError(f"{where}: give actuator (1..4) or actuator_index (0..3), "
+                                "not both")
+        kw = {k: v for k, v in d.items() if k not in ("actuator", "actuator_index")}
+        kind = kw["kind"]
+        if isinstance(kind, str) and kind in FAULT_FIELDS:
+            unused = [k for k in kw if k != "kind" and k not in FAULT_FIELDS[kind]]
+            if unused:
+                raise ScenarioError(f"{where}: a {kind} fault has no {sorted(unused)} (its "
+                                    f"fields: {', '.join(FAULT_FIELDS[kind])})")
         try:
-            return cls(**d)
+            if "actuator" in d:
+                n = V.integer(d["actuator"], "fault actuator (1..4)", lo=1, hi=4,
+                              error=ScenarioError)
+                return cls(actuator=n - 1, **kw)
+            return cls(actuator=d["actuator_index"], **kw)
         except ScenarioError as exc:
-            raise ScenarioError(f"{where}: {exc}") from None
+            msg = str(exc)
+            if "actuator" in d and d["actuator"] == 0 and not isinstance(d["actuator"], bool):
+                msg += ("; actuators are numbered 1..4 (a1..a4) since 0.3.0: a 0-based "
+                        "index goes under 'actuator_index'")
+            raise ScenarioError(f"{where}: {msg}") from None
 
 
 def paper_faults(onset: float = PAPER_FAULT_ONSET, rate: float = PAPER_FAULT_RATE) -> tuple:
@@ -131,7 +183,7 @@ def fault_table(faults: tuple[Fault, ...] | list[Fault]) -> np.ndarray:
     seen: set[int] = set()
     for f in faults:
         if f.actuator in seen:
-            raise ScenarioError(f"two faults on actuator {f.actuator}: one per actuator")
+            raise ScenarioError(f"two faults on actuator {f.label}: one per actuator")
         seen.add(f.actuator)
         rows[f.actuator] = f.row()
     return rows

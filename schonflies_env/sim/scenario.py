@@ -71,7 +71,8 @@ class Scenario:
                 raise ScenarioError(f"faults must be Fault objects, got {type(f).__name__}")
         acts = [f.actuator for f in self.faults]
         if len(set(acts)) != len(acts):
-            raise ScenarioError(f"at most one fault per actuator, got actuators {acts}")
+            raise ScenarioError(f"at most one fault per actuator, got actuators "
+                                f"{[f.label for f in self.faults]}")
         w = self.wrench
         if isinstance(w, np.ndarray):
             w = w.tolist()
