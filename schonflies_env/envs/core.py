@@ -33,8 +33,11 @@ from schonflies_env.task.episode import EpisodeBatch
 from schonflies_env.task.trajectory import TrajectoryConfig
 
 RESET_OPTIONS = ("scenario",)
-STEP_INFO_KEYS = ("torque", "fault_torque", "fault_active", "task_error")
+PHYSICS_INFO_KEYS = ("torque", "fault_torque", "fault_active", "task_error")
 END_INFO_KEYS = ("ITAE", "ITASE", "IASE", "lost")
+STEP_INFO_KEYS = PHYSICS_INFO_KEYS + END_INFO_KEYS
+"""Every step's info: the physics of the last period and the criteria so far (so whatever
+truncates an episode, a ``TimeLimit`` included, its last info holds ITAE, ITASE, IASE, lost)."""
 MAX_ENVS = 1_000_000
 """chosen: more sub-environments than this is a slip (each holds a 130 kB noise block)."""
 MAX_ERROR_BOUND = np.pi
@@ -127,8 +130,12 @@ class EnvCore:
         residual_scale: float | None = None,
         effort_weight: float = 0.0,
         parallel: bool | None = None,
+        max_episode_steps: int | None = None,
     ) -> None:
         n = V.integer(n, "num_envs", lo=1, hi=MAX_ENVS, error=ValueError)
+        if max_episode_steps is not None:
+            max_episode_steps = V.integer(max_episode_steps, "max_episode_steps", lo=1,
+                                          error=ValueError)
         error_bound = V.real(error_bound, "error_bound", lo=0.0, lo_open=True,
                              hi=MAX_ERROR_BOUND, error=ValueError)
         reward_scale = V.real(reward_scale, "reward_scale", lo=0.0, lo_open=True,
@@ -151,6 +158,8 @@ class EnvCore:
         self.agents = AgentBatch(self.batch, self.base, agent_period, residual_scale)
         self.action_space, self.observation_space = make_spaces(self.agents.obs_dim,
                                                                 self.batch.sim)
+        self.max_episode_steps = max_episode_steps
+        self.elapsed = np.zeros(n, dtype=np.int64)  # agent steps of each running episode
         self._fig: Any = None
 
     # Copies --------------------------------------------------------------------------
@@ -208,7 +217,23 @@ class EnvCore:
 
     @property
     def truncated(self) -> np.ndarray:
-        return self.batch.truncated
+        """(N,) the reference ended, or ``max_episode_steps`` agent steps were taken."""
+        if self.max_episode_steps is None:
+            return self.batch.truncated
+        return self.batch.truncated | ((self.elapsed >= self.max_episode_steps)
+                                       & ~self.batch.terminated)
+
+    @property
+    def reference_steps(self) -> int:
+        """Agent steps from a reset to the reference's end (the episode's full length)."""
+        return -(-self.batch.k_end // self.agent_period)
+
+    @property
+    def episode_steps(self) -> int:
+        """Agent steps of an episode that is not lost: the reference's end or
+        ``max_episode_steps``, whichever comes first."""
+        m = self.max_episode_steps
+        return self.reference_steps if m is None else min(m, self.reference_steps)
 
     @property
     def scenarios(self) -> list[Scenario]:
@@ -275,7 +300,9 @@ class EnvCore:
             rows = range(self.n) if index is None else index
             for i, s in zip(rows, specs, strict=True):
                 self._specs[int(i)] = s
-        return self.agents.reset(index, scenarios, seeds)
+        obs = self.agents.reset(index, scenarios, seeds)
+        self.elapsed[slice(None) if index is None else index] = 0
+        return obs
 
     # Step ------------------------------------------------------------------------------
     def step(self, action: object, single: bool = False) -> None:
@@ -286,16 +313,27 @@ class EnvCore:
             self.agents.step()
         else:
             self.agents.step(V.action(action, self.n))
+        self.elapsed += 1
 
-    def step_info(self) -> dict[str, np.ndarray]:
-        """The per-step info of every row (copies): torque, fault_torque, fault_active,
-        task_error."""
+    def physics_info(self) -> dict[str, np.ndarray]:
+        """The physics of every row's last period (copies): torque, fault_torque,
+        fault_active, task_error."""
         b = self.batch
         return {"torque": b.torque.copy(), "fault_torque": b.fault_torque.copy(),
                 "fault_active": b.fault_active, "task_error": b.task_error.copy()}
 
+    def step_info(self) -> dict[str, np.ndarray]:
+        """Every row's step info (:data:`STEP_INFO_KEYS`, copies): the physics and the
+        criteria so far."""
+        info = self.physics_info()
+        c = self.batch.criteria
+        info.update(ITAE=c[:, 0].copy(), ITASE=c[:, 1].copy(), IASE=c[:, 2].copy(),
+                    lost=self.batch.terminated.copy())
+        return info
+
     def end_info(self, i: int) -> dict[str, float | bool]:
-        """ITAE, ITASE, IASE (without the termination charge) and lost of row ``i``."""
+        """ITAE, ITASE, IASE so far (without the termination charge) and lost of row
+        ``i``."""
         itae, itase, iase = self.batch.criteria[i]
         return {"ITAE": float(itae), "ITASE": float(itase), "IASE": float(iase),
                 "lost": bool(self.batch.terminated[i])}
@@ -316,5 +354,6 @@ class EnvCore:
         self._fig = None
 
 
-__all__ = ["END_INFO_KEYS", "RESET_OPTIONS", "STEP_INFO_KEYS", "EnvCore", "check_render_mode",
+__all__ = ["END_INFO_KEYS", "PHYSICS_INFO_KEYS", "RESET_OPTIONS", "STEP_INFO_KEYS", "EnvCore",
+           "check_render_mode",
            "check_scenario_spec", "make_spaces", "spec_list", "vector_seeds"]

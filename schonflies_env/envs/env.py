@@ -139,13 +139,15 @@ class SchonfliesFTCEnv(gym.Env):
         agent_period: int | None = None,
         residual_scale: float | None = None,
         effort_weight: float = 0.0,
+        max_episode_steps: int | None = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         if isinstance(scenario, (list, tuple)):
             raise ValueError("scenario of the single env is one spec, not a list")
         self.render_mode = render_mode
         self.core = EnvCore(1, scenario, error_bound, reward_scale, nominal, sim, trajectory,
-                            base, agent_period, residual_scale, effort_weight, False)
+                            base, agent_period, residual_scale, effort_weight, False,
+                            max_episode_steps)
         self.action_space = self.core.action_space
         self.observation_space = self.core.observation_space
         self._done = True
@@ -227,10 +229,10 @@ class SchonfliesFTCEnv(gym.Env):
         core.step(action, single=True)
         terminated = bool(core.terminated[0])
         truncated = bool(core.truncated[0])
-        info: dict[str, Any] = {k: v[0] for k, v in core.step_info().items()}
+        info: dict[str, Any] = {k: v[0] for k, v in core.physics_info().items()}
+        info.update(core.end_info(0))
         if terminated or truncated:
             self._done = True
-            info.update(core.end_info(0))
         return core.obs[0].copy(), float(core.reward[0]), terminated, truncated, info
 
     def render(self):

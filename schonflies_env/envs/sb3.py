@@ -39,7 +39,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from schonflies_env.envs.core import END_INFO_KEYS, RESET_OPTIONS, STEP_INFO_KEYS, spec_list
+from schonflies_env.envs.core import RESET_OPTIONS, STEP_INFO_KEYS, spec_list
 from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 from schonflies_env.robot import validation as V
 
@@ -140,7 +140,7 @@ class SchonfliesSB3VecEnv(VecEnv):
         if dones.any():
             fin = info["final_info"]
             for i in np.flatnonzero(dones):
-                d = {k: fin[k][i] for k in STEP_INFO_KEYS + END_INFO_KEYS}
+                d = {k: fin[k][i] for k in STEP_INFO_KEYS}
                 d["terminal_observation"] = info["final_obs"][i]
                 d["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
                 infos[i] = d

@@ -76,11 +76,12 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         residual_scale: float | None = None,
         effort_weight: float = 0.0,
         parallel: bool | None = None,
+        max_episode_steps: int | None = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         self.core = EnvCore(num_envs, scenario, error_bound, reward_scale, nominal, sim,
                             trajectory, base, agent_period, residual_scale, effort_weight,
-                            parallel)
+                            parallel, max_episode_steps)
         n = self.core.n
         self.num_envs = n
         self.render_mode = render_mode
@@ -247,13 +248,6 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         for k in STEP_INFO_KEYS:
             v = np.zeros_like(step_info[k])
             v[idx] = step_info[k][idx]
-            final_info[k] = v
-            final_info["_" + k] = done.copy()
-        ends = {int(i): core.end_info(int(i)) for i in idx}
-        for k in END_INFO_KEYS:
-            v = np.zeros(self.num_envs, dtype=bool if k == "lost" else np.float64)
-            for i, e in ends.items():
-                v[i] = e[k]
             final_info[k] = v
             final_info["_" + k] = done.copy()
         new_obs = self._reset_rows(idx)

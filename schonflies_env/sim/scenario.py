@@ -4,6 +4,7 @@ Named scenarios:
 
 * ``"paper"`` — Eq. 44 on all actuators at T_f = 1.5 s, with the model uncertainty below.
 * ``"paper_nofault"`` — the same plant without the fault (the paper shows no such run).
+* ``"paper_noisy"`` — the paper scenario with encoder-level sensor noise (:data:`PAPER_NOISE`).
 * ``"nominal"`` — plant equal to the nominal model, no fault, no noise.
 
 :func:`random_scenario` draws faults of the taxonomy, uncertainty and noise from a
@@ -32,6 +33,11 @@ PAPER_UNCERTAINTY = {"mass_scale": 1.05, "payload": 0.1}
 """chosen: the paper has uncertainty (CTC "is unable to deal with uncertainties") but gives
 no sigma; +5 % on every mass and a 0.1 kg payload (+20 % of m_e) make the plant differ from
 the nominal model by a realistic identification error."""
+
+PAPER_NOISE = {"noise_theta": 1e-5, "noise_theta_dot": 1e-3}
+"""chosen: the sensor noise of the paper comparison's noisy FDI runs and of the fair tuning
+(controllers.params.TuningParams: half the top of RANDOM_RANGES), rad and rad/s; the noise
+stream is seeded from the environment's np_random."""
 
 
 @dataclass(frozen=True)
@@ -174,20 +180,24 @@ class Scenario:
 
 
 def named_scenario(name: str) -> Scenario:
-    """``"paper"``, ``"paper_nofault"`` or ``"nominal"``."""
+    """``"paper"``, ``"paper_nofault"``, ``"paper_noisy"`` or ``"nominal"``."""
     if name == "paper":
         return Scenario(name="paper", faults=paper_faults(), **PAPER_UNCERTAINTY)
+    if name == "paper_noisy":
+        return Scenario(name="paper_noisy", faults=paper_faults(), **PAPER_UNCERTAINTY,
+                        **PAPER_NOISE)
     if name == "paper_nofault":
         return Scenario(name="paper_nofault", **PAPER_UNCERTAINTY)
     if name == "nominal":
         return Scenario(name="nominal")
     raise ScenarioError(
-        f"unknown scenario {name!r:.80}; named scenarios: paper, paper_nofault, nominal, random "
+        f"unknown scenario {name!r:.80}; named scenarios: paper, paper_nofault, paper_noisy, "
+        "nominal, random "
         "(random needs a generator: random_scenario), or a path to a JSON scenario file"
     )
 
 
-NAMED_SCENARIOS = ("paper", "paper_nofault", "nominal", "random")
+NAMED_SCENARIOS = ("paper", "paper_nofault", "paper_noisy", "nominal", "random")
 """The names a scenario spec may give ("random" draws from a generator)."""
 
 ScenarioSpec = str | Path | dict | Scenario
