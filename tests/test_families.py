@@ -20,6 +20,7 @@ from schonflies_env.sim.families import (
     content_hash,
     resolve_family,
 )
+from schonflies_env.sim.faults import FAULT_FIELDS
 from schonflies_env.sim.scenario import RANDOM_RANGES, random_scenario
 
 
@@ -160,8 +161,11 @@ def test_a_family_draws_only_what_it_names(fam: ScenarioFamily, seed: int) -> No
         for f in sc.faults:
             assert f.kind in fam.kinds
             assert _inside(f.magnitude, fam.magnitude[f.kind])
-            assert _inside(f.onset, fam.onset) and _inside(f.rate, fam.rate)
-            assert _inside(f.period, fam.period) and f.duty == fam.duty
+            assert _inside(f.onset, fam.onset)
+            own = FAULT_FIELDS[f.kind]  # a kind's unused parameters are its defaults
+            assert _inside(f.rate, fam.rate) if "rate" in own else f.rate == 0.0
+            if "period" in own:
+                assert _inside(f.period, fam.period) and f.duty == fam.duty
         assert _inside(sc.mass_scale, fam.mass_scale) and _inside(sc.payload, fam.payload)
         assert _inside(sc.noise_theta, fam.noise_theta)
         assert sc.noise_theta_dot == 0.0
