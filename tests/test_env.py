@@ -84,7 +84,7 @@ def test_module_qualified_id():
     env = gym.make("schonflies_env:SchonfliesFTC-v0", trajectory=SHORT)
     assert env.unwrapped.spec.id == ENV_ID
     obs, info = env.reset(seed=0)
-    assert obs.shape == (25,) and info == {"scenario": "paper"}
+    assert obs.shape == (25,) and info["scenario"] == "paper" and len(info["faults"]) == 4
 
 
 # --------------------------------------------------------------------------- checkers

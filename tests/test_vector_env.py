@@ -134,12 +134,13 @@ def test_each_sub_environment_its_own_seed_and_scenario():
     venv.reset(seed=[0, None, None, 3])
     assert venv.unwrapped.scenarios[0] == first[0] and venv.unwrapped.scenarios[3] == first[3]
     _, info = venv.reset(options={"scenario": ["nominal", "paper", "random", "nominal"]})
-    assert list(info["scenario"]) == ["nominal", "paper", "random", "nominal"]
+    assert [n.split("-")[0] for n in info["scenario"]] == ["nominal", "paper", "random",
+                                                           "nominal"]
     obs, info = venv.reset(options={"scenario": "paper_nofault",
                                     "reset_mask": np.array([False, True, False, False])})
     assert list(info["_scenario"]) == [False, True, False, False]
-    assert [s.name for s in venv.unwrapped.scenarios] == ["nominal", "paper_nofault",
-                                                          "random", "nominal"]
+    assert [s.name.split("-")[0] for s in venv.unwrapped.scenarios] == [
+        "nominal", "paper_nofault", "random", "nominal"]
 
 
 def test_vector_bad_input():
@@ -172,7 +173,8 @@ def test_sb3_adapter_terminal_observation_and_truncation_flag():
     o_sb3 = sb3.reset()
     o_nat, _ = native.reset(seed=4)
     assert close(o_sb3, o_nat)
-    assert [d["scenario"] for d in sb3.reset_infos] == ["random", "paper", "nominal"]
+    assert [d["scenario"].split("-")[0] for d in sb3.reset_infos] == ["random", "paper",
+                                                                      "nominal"]
     seen = set()
     for step in range(1100):
         act = policy(o_nat, step)

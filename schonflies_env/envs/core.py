@@ -16,6 +16,7 @@ nominal, trajectory and sample time) is rebuilt rather than pickled.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -26,6 +27,7 @@ from schonflies_env.envs.residual import AgentBatch, BasePolicy, BaseSpec, resol
 from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.families import ScenarioFamily, content_hash
 from schonflies_env.sim.faults import fault_table
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec, resolve_scenario
 from schonflies_env.task import observation as O
@@ -33,6 +35,9 @@ from schonflies_env.task.episode import EpisodeBatch
 from schonflies_env.task.trajectory import TrajectoryConfig
 
 RESET_OPTIONS = ("scenario",)
+RESET_INFO_KEYS = ("scenario", "faults")
+PER_ENV_ATTRS = ("scenario", "scenario_spec", "np_random", "np_random_seed")
+"""Attributes with one value per sub-environment (get_attr of the vector envs)."""
 PHYSICS_INFO_KEYS = ("torque", "fault_torque", "fault_active", "task_error")
 END_INFO_KEYS = ("ITAE", "ITASE", "IASE", "lost")
 STEP_INFO_KEYS = PHYSICS_INFO_KEYS + END_INFO_KEYS
@@ -52,9 +57,31 @@ def check_render_mode(render_mode: object, metadata: dict) -> None:
                          f"got {render_mode!r}")
 
 
+def draw_scenario(spec: object, rng: np.random.Generator) -> Scenario:
+    """The scenario of one episode from its spec: a family (``{"family": name, ...}`` in
+    :class:`~schonflies_env.sim.families.ScenarioFamily`'s schema, or a ScenarioFamily)
+    draws from ``rng`` and names the draw ``<family>-<content hash>``; ``"random"`` draws
+    :func:`~schonflies_env.sim.scenario.random_scenario` and names it ``random-<hash>``;
+    anything else is :func:`~schonflies_env.sim.scenario.resolve_scenario`'s."""
+    if isinstance(spec, dict) and "family" in spec:
+        return ScenarioFamily.from_dict(spec).draw(rng)
+    if isinstance(spec, ScenarioFamily):
+        return spec.draw(rng)
+    sc = resolve_scenario(spec, rng)  # type: ignore[arg-type]
+    if isinstance(spec, str) and spec == "random":
+        sc = dataclasses.replace(sc, name=f"random-{content_hash(sc)}")
+    return sc
+
+
 def check_scenario_spec(spec: object) -> Scenario:
-    """Resolve ``spec`` with a fixed generator: a bad name, file or dict fails now."""
-    return resolve_scenario(spec, np.random.default_rng(0))  # type: ignore[arg-type]
+    """Resolve ``spec`` with a fixed generator: a bad name, file, dict or family fails now."""
+    return draw_scenario(spec, np.random.default_rng(0))
+
+
+def reset_info(sc: Scenario) -> dict[str, Any]:
+    """What a reset tells about its drawn scenario: its (per-draw stable) name and its
+    faults as plain data (actuators a1..a4 as 1..4, each with only its kind's fields)."""
+    return {"scenario": sc.name, "faults": [f.to_dict() for f in sc.faults]}
 
 
 def spec_list(spec: object, n: int) -> list[ScenarioSpec]:
@@ -151,7 +178,7 @@ class EnvCore:
                             f"{type(base).__name__}")
         self._specs = spec_list(scenario, n)
         rng0 = np.random.default_rng(0)
-        first = [resolve_scenario(s, rng0) for s in self._specs]
+        first = [draw_scenario(s, rng0) for s in self._specs]
         self.batch = EpisodeBatch(first, nominal, sim, trajectory, error_bound, reward_scale,
                                   parallel=parallel, effort_weight=effort_weight)
         self.base: BasePolicy | None = resolve_base(base, self.batch.nominal, self.batch.sim)
@@ -165,7 +192,7 @@ class EnvCore:
     # Copies --------------------------------------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_fig"] = None  # a matplotlib figure: redrawn on demand
+        state["_fig"] = None  # the renderer's matplotlib figure: made again on demand
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -286,7 +313,7 @@ class EnvCore:
         use them.  Changes nothing but the generators."""
         scenarios, seeds = [], []
         for spec, rng in zip(specs, rngs, strict=True):
-            sc = resolve_scenario(spec, rng)
+            sc = draw_scenario(spec, rng)
             check_plant_scenario(sc, self.nominal)
             scenarios.append(sc)
             seeds.append(sc.seed if sc.seed is not None else int(rng.integers(2**63)))
@@ -339,21 +366,25 @@ class EnvCore:
                 "lost": bool(self.batch.terminated[i])}
 
     # Rendering -------------------------------------------------------------------------
-    def render(self, i: int) -> np.ndarray:
-        """An (H, W, 3) uint8 frame of episode ``i`` (see render.render_frame)."""
-        from schonflies_env.envs.render import new_frame_figure, render_frame
+    def render(self, i: int, alarm: np.ndarray | None = None) -> np.ndarray:
+        """A (480, 640, 3) uint8 frame of episode ``i`` (see render.FrameRenderer); ``alarm``:
+        the FDI's (4,) flags now, if any."""
+        from schonflies_env.envs.render import FrameRenderer
 
-        if self._fig is None:
-            self._fig = new_frame_figure()
         b = self.batch
+        if self._fig is None:
+            self._fig = FrameRenderer(self.nominal, b.reference["X"],
+                                      b.k_end * self.sim.sample_time, b.error_bound)
         k = min(int(b.k[i]), b.k_end)
-        return render_frame(self._fig, self.nominal, b.plant.state[i, :4], b.reference["X"], k,
-                            k * self.sim.sample_time, b.scenarios[i].name)
+        obs = b.obs[i]
+        return self._fig.frame(b.plant.state[i, :4], k, k * self.sim.sample_time,
+                               b.scenarios[i], b.fault_active[i],
+                               obs[O.THETA] - obs[O.THETA_D], alarm)
 
     def close(self) -> None:
         self._fig = None
 
 
-__all__ = ["END_INFO_KEYS", "PHYSICS_INFO_KEYS", "RESET_OPTIONS", "STEP_INFO_KEYS", "EnvCore",
-           "check_render_mode",
-           "check_scenario_spec", "make_spaces", "spec_list", "vector_seeds"]
+__all__ = ["END_INFO_KEYS", "PER_ENV_ATTRS", "PHYSICS_INFO_KEYS", "RESET_INFO_KEYS",
+           "RESET_OPTIONS", "STEP_INFO_KEYS", "EnvCore", "check_render_mode", "check_scenario_spec",
+           "draw_scenario", "reset_info", "make_spaces", "spec_list", "vector_seeds"]

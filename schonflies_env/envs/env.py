@@ -7,7 +7,7 @@ from typing import Any
 import gymnasium as gym
 from gymnasium.utils import seeding
 
-from schonflies_env.envs.core import EnvCore, check_render_mode
+from schonflies_env.envs.core import EnvCore, check_render_mode, reset_info
 from schonflies_env.envs.residual import BasePolicy, BaseSpec
 from schonflies_env.robot import validation as V
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
@@ -83,8 +83,11 @@ class SchonfliesFTCEnv(gym.Env):
     Every step (of the last control period): `torque` (4,) saturated command [N m],
     `fault_torque` (4,) ground truth Φ = commanded − delivered [N m], `fault_active` (4,)
     bool, the fault of actuator i has begun, `task_error` (4,) 𝒳 − 𝒳_d [m, m, m, rad].
-    At the episode's end also `ITAE`, `ITASE`, `IASE` (Eq. 45, joint space, without the
-    termination charge) and `lost`.  `reset` returns `{"scenario": name}`.
+    Also, every step, `ITAE`, `ITASE`, `IASE` so far (Eq. 45, joint space, without the
+    termination charge) and `lost`: at the episode's end (a `TimeLimit` included) the
+    final criteria.  `reset` returns `{"scenario": name, "faults": [...]}`: the drawn
+    scenario's name (stable per draw: `random-<hash>`, `<family>-<hash>`) and its faults
+    as plain data, actuators 1..4 (= a1..a4), each fault with only its kind's fields.
 
     ## Arguments
 
@@ -96,15 +99,20 @@ class SchonfliesFTCEnv(gym.Env):
     env = gym.make("SchonfliesFTC-v0", scenario="nominal")   # no fault, exact model
     env = gym.make("SchonfliesFTC-v0", scenario="random")    # taxonomy faults, noise
     env = gym.make("SchonfliesFTC-v0", scenario="my_scenario.json")
+    env = gym.make("SchonfliesFTC-v0", scenario={"family": "bias-only", "kinds": ["bias"],
+                                                 "n_faults": 1, "magnitude": [-2, 2]})
     env = gym.make("SchonfliesFTC-v0", base="anfitsm")       # residual RL on ANFITSM-TDE
     env = gym.make("SchonfliesFTC-v0", base="ctc", agent_period=5, residual_scale=0.2)
     envs = gym.make_vec("SchonfliesFTC-v0", num_envs=64)     # native vector env
     obs, info = env.reset(seed=0, options={"scenario": "paper_nofault"})
     ```
 
-    * `scenario`: "paper" (default), "paper_nofault", "nominal", "random", a JSON file,
-      a dict or a `Scenario`; `reset(options={"scenario": ...})` changes it for this
-      episode and the following ones.  A bad one raises `ScenarioError` at once.
+    * `scenario`: "paper" (default), "paper_nofault", "paper_noisy", "nominal", "random",
+      a JSON file, a dict, a `Scenario`, or a scenario family `{"family": name, ...}`
+      (`schonflies_env.sim.families.ScenarioFamily`'s schema: kinds, n_faults, magnitude,
+      onset, rate, noise_theta, ...; drawn from `np_random` at every reset);
+      `reset(options={"scenario": ...})` changes it for this episode and the following
+      ones.  A bad one raises `ScenarioError` at once.
     * `base`: "none" (default), "anfitsm", "hsia", "jin", "smc", "ctc" or a
       `controllers.base.Controller`.  `agent_period` k (default 1 without a base, 10 =
       2 ms with one), `residual_scale` α (default 0.3 on SMC/CTC, 0.001 on the
@@ -121,7 +129,10 @@ class SchonfliesFTCEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release.  0.3.0: registered variants (README table) with
+      `max_episode_steps` = the episode's length, criteria in every step's info, scenario
+      families, 1-based actuators in scenario dicts; the dynamics and the paper task are
+      unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -220,7 +231,7 @@ class SchonfliesFTCEnv(gym.Env):
             self._np_random, self._np_random_seed = rng, rng_seed
         obs = core.commit(None, scenarios, noise_seeds, specs)[0]
         self._done = False
-        return obs, {"scenario": scenarios[0].name}
+        return obs, reset_info(scenarios[0])
 
     def step(self, action):
         if self._done:

@@ -39,11 +39,15 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from schonflies_env.envs.core import RESET_OPTIONS, STEP_INFO_KEYS, spec_list
+from schonflies_env.envs.core import (
+    PER_ENV_ATTRS,
+    RESET_INFO_KEYS,
+    RESET_OPTIONS,
+    STEP_INFO_KEYS,
+    spec_list,
+)
 from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 from schonflies_env.robot import validation as V
-
-PER_ENV_ATTRS = ("scenario", "scenario_spec", "np_random", "np_random_seed")
 
 
 class SchonfliesSB3VecEnv(VecEnv):
@@ -118,7 +122,7 @@ class SchonfliesSB3VecEnv(VecEnv):
         finally:  # used or rejected, the seeds and options are spent
             self._reset_seeds()
             self._reset_options()
-        self.reset_infos = [{"scenario": info["scenario"][i]} for i in range(n)]
+        self.reset_infos = [{k: info[k][i] for k in RESET_INFO_KEYS} for i in range(n)]
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -144,7 +148,7 @@ class SchonfliesSB3VecEnv(VecEnv):
                 d["terminal_observation"] = info["final_obs"][i]
                 d["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
                 infos[i] = d
-                self.reset_infos[i] = {"scenario": info["scenario"][i]}
+                self.reset_infos[i] = {k: info[k][i] for k in RESET_INFO_KEYS}
         return obs, rew, dones, infos
 
     def close(self) -> None:

@@ -36,9 +36,12 @@ from gymnasium.vector.utils import batch_space
 
 from schonflies_env.envs.core import (
     END_INFO_KEYS,
+    PER_ENV_ATTRS,
+    RESET_INFO_KEYS,
     STEP_INFO_KEYS,
     EnvCore,
     check_render_mode,
+    reset_info,
     vector_seeds,
 )
 from schonflies_env.envs.residual import BasePolicy, BaseSpec
@@ -215,13 +218,31 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         return self.core.commit(idx, scenarios, seeds)
 
     def _reset_info(self, idx: np.ndarray) -> dict[str, Any]:
-        names = np.full(self.num_envs, None, dtype=object)
+        """The reset info of rows ``idx`` in Gymnasium's vector layout (object arrays of
+        :func:`~schonflies_env.envs.core.reset_info`'s values, ``_key`` masks)."""
+        out: dict[str, Any] = {}
         mask = np.zeros(self.num_envs, dtype=bool)
-        sc = self.core.scenarios
-        for i in idx:
-            names[i] = sc[i].name
         mask[idx] = True
-        return {"scenario": names, "_scenario": mask}
+        sc = self.core.scenarios
+        for k in RESET_INFO_KEYS:
+            out[k] = np.full(self.num_envs, None, dtype=object)
+            out["_" + k] = mask.copy()
+        for i in idx:
+            for k, v in reset_info(sc[int(i)]).items():
+                out[k][i] = v
+        return out
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """One value per sub-environment, as ``SyncVectorEnv.get_attr``: ``scenario`` (the
+        drawn :class:`~schonflies_env.sim.scenario.Scenario` of each), ``scenario_spec``,
+        ``np_random``, ``np_random_seed``; any other attribute is shared (repeated)."""
+        if name == "scenario":
+            return tuple(self.scenarios)
+        if name in PER_ENV_ATTRS:
+            plural = {"scenario_spec": "scenario_specs"}.get(name, name)
+            return tuple(getattr(self, plural))
+        value = getattr(self, name)
+        return tuple(value for _ in range(self.num_envs))
 
     def step(self, actions: np.ndarray):
         """One step of every sub-environment; ended ones restart in the same step."""
