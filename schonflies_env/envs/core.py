@@ -50,7 +50,14 @@ MAX_ERROR_BOUND = np.pi
 
 
 def check_render_mode(render_mode: object, metadata: dict) -> None:
-    """None or one of ``metadata["render_modes"]``."""
+    """None or one of ``metadata["render_modes"]``; "human" is refused with the ways there
+    are to watch an episode."""
+    if render_mode == "human":
+        raise ValueError("render_mode='human': the environment opens no window; use "
+                         "render_mode='rgb_array' (through gym.make, Gymnasium's "
+                         "HumanRendering wrapper shows those frames if pygame is installed) or "
+                         "write a video: schonflies_env.envs.animate.record_episode / "
+                         "python -m schonflies_env.envs.animate")
     if render_mode is not None and (not isinstance(render_mode, str)
                                     or render_mode not in metadata["render_modes"]):
         raise ValueError(f"render_mode must be None or one of {metadata['render_modes']}, "

@@ -135,11 +135,11 @@ class FrameRenderer:
         self.dynamic.append(self.title)
         self.status = []
         for i in range(4):
-            t = fig.text(0.62, 0.88 - 0.055 * i, "", fontsize=8, color=ARM_COLOURS[i],
+            t = fig.text(0.6, 0.88 - 0.055 * i, "", fontsize=7, color=ARM_COLOURS[i],
                          family="monospace", animated=True)
             self.status.append(t)
             self.dynamic.append(t)
-        fig.text(0.62, 0.93, f"error vector x{ERROR_GAIN:g} (crimson)", fontsize=7,
+        fig.text(0.6, 0.93, f"error vector x{ERROR_GAIN:g} (crimson)", fontsize=7,
                  color="0.3")
         ex = fig.add_axes((0.70, 0.1, 0.28, 0.5))
         self.err_ax = ex
@@ -217,7 +217,7 @@ class FrameRenderer:
                 text = (f"a{i + 1} {f.kind} {f.magnitude:+.3g} @{f.onset:.2f}s"
                         + (" FAULT" if on else ""))
             if np.isfinite(ta):
-                text += f" | FDI {ta:.3f}s"
+                text += f", FDI {ta:.3f}s"
             self.status[i].set_text(text)
             self.status[i].set_color(FAULT_COLOUR if on else ARM_COLOURS[i])
             self.status[i].set_fontweight("bold" if on else "normal")
