@@ -16,6 +16,7 @@ nominal, trajectory and sample time) is rebuilt rather than pickled.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -26,6 +27,7 @@ from schonflies_env.envs.residual import AgentBatch, BasePolicy, BaseSpec, resol
 from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.families import ScenarioFamily, content_hash
 from schonflies_env.sim.faults import fault_table
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec, resolve_scenario
 from schonflies_env.task import observation as O
@@ -33,8 +35,14 @@ from schonflies_env.task.episode import EpisodeBatch
 from schonflies_env.task.trajectory import TrajectoryConfig
 
 RESET_OPTIONS = ("scenario",)
-STEP_INFO_KEYS = ("torque", "fault_torque", "fault_active", "task_error")
+RESET_INFO_KEYS = ("scenario", "faults")
+PER_ENV_ATTRS = ("scenario", "scenario_spec", "np_random", "np_random_seed")
+"""Attributes with one value per sub-environment (get_attr of the vector envs)."""
+PHYSICS_INFO_KEYS = ("torque", "fault_torque", "fault_active", "task_error")
 END_INFO_KEYS = ("ITAE", "ITASE", "IASE", "lost")
+STEP_INFO_KEYS = PHYSICS_INFO_KEYS + END_INFO_KEYS
+"""Every step's info: the physics of the last period and the criteria so far (so whatever
+truncates an episode, a ``TimeLimit`` included, its last info holds ITAE, ITASE, IASE, lost)."""
 MAX_ENVS = 1_000_000
 """chosen: more sub-environments than this is a slip (each holds a 130 kB noise block)."""
 MAX_ERROR_BOUND = np.pi
@@ -42,16 +50,45 @@ MAX_ERROR_BOUND = np.pi
 
 
 def check_render_mode(render_mode: object, metadata: dict) -> None:
-    """None or one of ``metadata["render_modes"]``."""
+    """None or one of ``metadata["render_modes"]``; "human" is refused with the ways there
+    are to watch an episode."""
+    if render_mode == "human":
+        raise ValueError("render_mode='human': the environment opens no window; use "
+                         "render_mode='rgb_array' (through gym.make, Gymnasium's "
+                         "HumanRendering wrapper shows those frames if pygame is installed) or "
+                         "write a video: schonflies_env.envs.animate.record_episode / "
+                         "python -m schonflies_env.envs.animate")
     if render_mode is not None and (not isinstance(render_mode, str)
                                     or render_mode not in metadata["render_modes"]):
         raise ValueError(f"render_mode must be None or one of {metadata['render_modes']}, "
                          f"got {render_mode!r}")
 
 
+def draw_scenario(spec: object, rng: np.random.Generator) -> Scenario:
+    """The scenario of one episode from its spec: a family (``{"family": name, ...}`` in
+    :class:`~schonflies_env.sim.families.ScenarioFamily`'s schema, or a ScenarioFamily)
+    draws from ``rng`` and names the draw ``<family>-<content hash>``; ``"random"`` draws
+    :func:`~schonflies_env.sim.scenario.random_scenario` and names it ``random-<hash>``;
+    anything else is :func:`~schonflies_env.sim.scenario.resolve_scenario`'s."""
+    if isinstance(spec, dict) and "family" in spec:
+        return ScenarioFamily.from_dict(spec).draw(rng)
+    if isinstance(spec, ScenarioFamily):
+        return spec.draw(rng)
+    sc = resolve_scenario(spec, rng)  # type: ignore[arg-type]
+    if isinstance(spec, str) and spec == "random":
+        sc = dataclasses.replace(sc, name=f"random-{content_hash(sc)}")
+    return sc
+
+
 def check_scenario_spec(spec: object) -> Scenario:
-    """Resolve ``spec`` with a fixed generator: a bad name, file or dict fails now."""
-    return resolve_scenario(spec, np.random.default_rng(0))  # type: ignore[arg-type]
+    """Resolve ``spec`` with a fixed generator: a bad name, file, dict or family fails now."""
+    return draw_scenario(spec, np.random.default_rng(0))
+
+
+def reset_info(sc: Scenario) -> dict[str, Any]:
+    """What a reset tells about its drawn scenario: its (per-draw stable) name and its
+    faults as plain data (actuators a1..a4 as 1..4, each with only its kind's fields)."""
+    return {"scenario": sc.name, "faults": [f.to_dict() for f in sc.faults]}
 
 
 def spec_list(spec: object, n: int) -> list[ScenarioSpec]:
@@ -127,8 +164,12 @@ class EnvCore:
         residual_scale: float | None = None,
         effort_weight: float = 0.0,
         parallel: bool | None = None,
+        max_episode_steps: int | None = None,
     ) -> None:
         n = V.integer(n, "num_envs", lo=1, hi=MAX_ENVS, error=ValueError)
+        if max_episode_steps is not None:
+            max_episode_steps = V.integer(max_episode_steps, "max_episode_steps", lo=1,
+                                          error=ValueError)
         error_bound = V.real(error_bound, "error_bound", lo=0.0, lo_open=True,
                              hi=MAX_ERROR_BOUND, error=ValueError)
         reward_scale = V.real(reward_scale, "reward_scale", lo=0.0, lo_open=True,
@@ -144,19 +185,21 @@ class EnvCore:
                             f"{type(base).__name__}")
         self._specs = spec_list(scenario, n)
         rng0 = np.random.default_rng(0)
-        first = [resolve_scenario(s, rng0) for s in self._specs]
+        first = [draw_scenario(s, rng0) for s in self._specs]
         self.batch = EpisodeBatch(first, nominal, sim, trajectory, error_bound, reward_scale,
                                   parallel=parallel, effort_weight=effort_weight)
         self.base: BasePolicy | None = resolve_base(base, self.batch.nominal, self.batch.sim)
         self.agents = AgentBatch(self.batch, self.base, agent_period, residual_scale)
         self.action_space, self.observation_space = make_spaces(self.agents.obs_dim,
                                                                 self.batch.sim)
+        self.max_episode_steps = max_episode_steps
+        self.elapsed = np.zeros(n, dtype=np.int64)  # agent steps of each running episode
         self._fig: Any = None
 
     # Copies --------------------------------------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_fig"] = None  # a matplotlib figure: redrawn on demand
+        state["_fig"] = None  # the renderer's matplotlib figure: made again on demand
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -208,7 +251,23 @@ class EnvCore:
 
     @property
     def truncated(self) -> np.ndarray:
-        return self.batch.truncated
+        """(N,) the reference ended, or ``max_episode_steps`` agent steps were taken."""
+        if self.max_episode_steps is None:
+            return self.batch.truncated
+        return self.batch.truncated | ((self.elapsed >= self.max_episode_steps)
+                                       & ~self.batch.terminated)
+
+    @property
+    def reference_steps(self) -> int:
+        """Agent steps from a reset to the reference's end (the episode's full length)."""
+        return -(-self.batch.k_end // self.agent_period)
+
+    @property
+    def episode_steps(self) -> int:
+        """Agent steps of an episode that is not lost: the reference's end or
+        ``max_episode_steps``, whichever comes first."""
+        m = self.max_episode_steps
+        return self.reference_steps if m is None else min(m, self.reference_steps)
 
     @property
     def scenarios(self) -> list[Scenario]:
@@ -261,7 +320,7 @@ class EnvCore:
         use them.  Changes nothing but the generators."""
         scenarios, seeds = [], []
         for spec, rng in zip(specs, rngs, strict=True):
-            sc = resolve_scenario(spec, rng)
+            sc = draw_scenario(spec, rng)
             check_plant_scenario(sc, self.nominal)
             scenarios.append(sc)
             seeds.append(sc.seed if sc.seed is not None else int(rng.integers(2**63)))
@@ -275,7 +334,9 @@ class EnvCore:
             rows = range(self.n) if index is None else index
             for i, s in zip(rows, specs, strict=True):
                 self._specs[int(i)] = s
-        return self.agents.reset(index, scenarios, seeds)
+        obs = self.agents.reset(index, scenarios, seeds)
+        self.elapsed[slice(None) if index is None else index] = 0
+        return obs
 
     # Step ------------------------------------------------------------------------------
     def step(self, action: object, single: bool = False) -> None:
@@ -286,35 +347,51 @@ class EnvCore:
             self.agents.step()
         else:
             self.agents.step(V.action(action, self.n))
+        self.elapsed += 1
 
-    def step_info(self) -> dict[str, np.ndarray]:
-        """The per-step info of every row (copies): torque, fault_torque, fault_active,
-        task_error."""
+    def physics_info(self) -> dict[str, np.ndarray]:
+        """The physics of every row's last period (copies): torque, fault_torque,
+        fault_active, task_error."""
         b = self.batch
         return {"torque": b.torque.copy(), "fault_torque": b.fault_torque.copy(),
                 "fault_active": b.fault_active, "task_error": b.task_error.copy()}
 
+    def step_info(self) -> dict[str, np.ndarray]:
+        """Every row's step info (:data:`STEP_INFO_KEYS`, copies): the physics and the
+        criteria so far."""
+        info = self.physics_info()
+        c = self.batch.criteria
+        info.update(ITAE=c[:, 0].copy(), ITASE=c[:, 1].copy(), IASE=c[:, 2].copy(),
+                    lost=self.batch.terminated.copy())
+        return info
+
     def end_info(self, i: int) -> dict[str, float | bool]:
-        """ITAE, ITASE, IASE (without the termination charge) and lost of row ``i``."""
+        """ITAE, ITASE, IASE so far (without the termination charge) and lost of row
+        ``i``."""
         itae, itase, iase = self.batch.criteria[i]
         return {"ITAE": float(itae), "ITASE": float(itase), "IASE": float(iase),
                 "lost": bool(self.batch.terminated[i])}
 
     # Rendering -------------------------------------------------------------------------
-    def render(self, i: int) -> np.ndarray:
-        """An (H, W, 3) uint8 frame of episode ``i`` (see render.render_frame)."""
-        from schonflies_env.envs.render import new_frame_figure, render_frame
+    def render(self, i: int, alarm: np.ndarray | None = None) -> np.ndarray:
+        """A (480, 640, 3) uint8 frame of episode ``i`` (see render.FrameRenderer); ``alarm``:
+        the FDI's (4,) flags now, if any."""
+        from schonflies_env.envs.render import FrameRenderer
 
-        if self._fig is None:
-            self._fig = new_frame_figure()
         b = self.batch
+        if self._fig is None:
+            self._fig = FrameRenderer(self.nominal, b.reference["X"],
+                                      b.k_end * self.sim.sample_time, b.error_bound)
         k = min(int(b.k[i]), b.k_end)
-        return render_frame(self._fig, self.nominal, b.plant.state[i, :4], b.reference["X"], k,
-                            k * self.sim.sample_time, b.scenarios[i].name)
+        obs = b.obs[i]
+        return self._fig.frame(b.plant.state[i, :4], k, k * self.sim.sample_time,
+                               b.scenarios[i], b.fault_active[i],
+                               obs[O.THETA] - obs[O.THETA_D], alarm)
 
     def close(self) -> None:
         self._fig = None
 
 
-__all__ = ["END_INFO_KEYS", "RESET_OPTIONS", "STEP_INFO_KEYS", "EnvCore", "check_render_mode",
-           "check_scenario_spec", "make_spaces", "spec_list", "vector_seeds"]
+__all__ = ["END_INFO_KEYS", "PER_ENV_ATTRS", "PHYSICS_INFO_KEYS", "RESET_INFO_KEYS",
+           "RESET_OPTIONS", "STEP_INFO_KEYS", "EnvCore", "check_render_mode", "check_scenario_spec",
+           "draw_scenario", "reset_info", "make_spaces", "spec_list", "vector_seeds"]
