@@ -118,6 +118,13 @@ def test_not_a_dict() -> None:
         resolve_family("banana")
 
 
+def test_a_family_refuses_magnitudes_a_fault_refuses() -> None:
+    for kind, rng in (("paper", [0.0, 11.0]), ("bias", [-400.0, 0.0]),
+                      ("loss_of_effectiveness", [0.5, 1.5])):
+        with pytest.raises(ScenarioError, match=f"magnitude.{kind}"):
+            ScenarioFamily.from_dict({"family": "x", "kinds": [kind], "magnitude": {kind: rng}})
+
+
 _kinds = st.lists(st.sampled_from(TAXONOMY_KINDS + ("paper",)), min_size=1, max_size=6,
                   unique=True)
 
@@ -131,6 +138,8 @@ def families(draw: st.DrawFn) -> ScenarioFamily:
     for k in kinds:
         if k == "loss_of_effectiveness":
             a, b = sorted(draw(st.floats(0.0, 1.0)) for _ in range(2))
+        elif k == "paper":  # the scale of Eq. 44's phi, plausible in [0, 10]
+            a, b = sorted(draw(st.floats(0.0, 10.0)) for _ in range(2))
         else:
             a, b = sorted(draw(st.floats(-20.0, 20.0)) for _ in range(2))
         mags[k] = [a, b]

@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from schonflies_env.robot.errors import ScenarioError
-from schonflies_env.sim.faults import FAULT_KINDS, Fault
+from schonflies_env.robot.validation import BOUNDS
+from schonflies_env.sim.faults import FAULT_KINDS, MAGNITUDE_BOUND, Fault
 from schonflies_env.sim.scenario import RANDOM_RANGES, Scenario
 
 Range = tuple[float, float]
@@ -186,7 +187,9 @@ class ScenarioFamily:
         for k, v in mag.items():
             if k not in FAULT_KINDS:
                 raise ScenarioError(f"family field 'magnitude': unknown fault kind {k!r}")
-            bounds = (0.0, 1.0) if k == "loss_of_effectiveness" else (None, None)
+            # the ranges a Fault accepts: a family never draws a fault it cannot build
+            b = MAGNITUDE_BOUND[k]
+            bounds = (0.0, 1.0) if b is None else (BOUNDS[b].lo, BOUNDS[b].hi)
             full[k] = _range(f"magnitude.{k}", v, *bounds)
         object.__setattr__(self, "magnitude", MappingProxyType(full))
         for nm, lo_b in (("onset", 0.0), ("rate", 0.0), ("period", 0.0), ("mass_scale", 0.0),
