@@ -1,0 +1,72 @@
+"""The controllers and the FDI residual reproduce their recorded reference traces.
+
+tests/data/controller_traces.npz was written by tests/record_reference_traces.py from the
+numpy implementations of the laws (ANFITSM-TDE Eqs. 29, 33-35, Hsia, Jin, SMC, CTC, the
+residual of Eq. 42) before they were compiled; the one implementation now in
+:mod:`controllers.kernels` must agree to 1e-12.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controllers import registry
+from controllers.fdi import TDEResidual
+from controllers.registry import make_controller
+
+DATA = np.load(Path(__file__).parent / "data" / "controller_traces.npz")
+TOL = 1e-12
+VARIANTS = {
+    "anfitsm_printed": {"signs": "printed"},
+    "anfitsm_slow": {"gamma": 300.0, "rho_max": float("inf"), "leak": 0.5},
+}
+CASES = [(n, n, {}) for n in ("anfitsm", "hsia", "jin", "smc", "ctc")] + [
+    (key, "anfitsm", ov) for key, ov in VARIANTS.items()]
+
+
+def _replay(ctrl, obs: np.ndarray, restart: int, rows=slice(None)):
+    acts, states = [], []
+    state = None
+    for k in range(obs.shape[0]):
+        o = obs[k, rows]
+        start = np.full(np.atleast_2d(o).shape[0], k == restart)
+        a, state = ctrl.predict(o, state, start)
+        acts.append(a)
+        states.append(state)
+    return np.stack(acts), np.stack(states)
+
+
+def test_every_registered_controller_has_a_trace() -> None:
+    assert set(registry.names()) <= {c[0] for c in CASES}
+
+
+@pytest.mark.parametrize(("key", "name", "overrides"), CASES)
+def test_controller_reproduces_trace(key: str, name: str, overrides: dict) -> None:
+    obs, restart = DATA["obs"], int(DATA["restart"])
+    a, s = _replay(make_controller(name, **overrides), obs, restart)
+    np.testing.assert_allclose(a, DATA[f"{key}_action"], rtol=TOL, atol=TOL)
+    np.testing.assert_allclose(s, DATA[f"{key}_state"], rtol=TOL, atol=TOL)
+
+
+@pytest.mark.parametrize("row", [0, 2])
+def test_single_observation_matches_batch(row: int) -> None:
+    """One environment (obs (OBS_DIM,)) runs the same law as a row of the batch."""
+    obs, restart = DATA["obs"], int(DATA["restart"])
+    for key, name, ov in CASES[:5]:
+        a, s = _replay(make_controller(name, **ov), obs, restart, rows=row)
+        np.testing.assert_allclose(a, DATA[f"{key}_action"][:, row], rtol=TOL, atol=TOL)
+        np.testing.assert_allclose(s[:, 0], DATA[f"{key}_state"][:, row], rtol=TOL, atol=TOL)
+
+
+def test_fdi_residual_reproduces_trace() -> None:
+    obs = DATA["obs"]
+    res = TDEResidual()
+    state = res.initial_state(obs.shape[1])
+    for k in range(obs.shape[0]):
+        r, f = res.update(obs[k], state)
+        np.testing.assert_allclose(r, DATA["fdi_raw"][k], rtol=TOL, atol=TOL)
+        np.testing.assert_allclose(f, DATA["fdi_filtered"][k], rtol=TOL, atol=TOL)
+        np.testing.assert_allclose(state, DATA["fdi_state"][k], rtol=TOL, atol=TOL)
