@@ -23,14 +23,12 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from controllers import kernels as CK
 from controllers.params import RESIDUAL_SCALE_TORQUE
 from schonflies_env.robot import kernels as K
 from schonflies_env.robot.dynamics import joint_model_rows
 from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
-from schonflies_env.task import observation as O
 from schonflies_env.task.observation import OBS_DIM, as_obs_batch
-
-POSE = slice(0, 4)  # memory of a ModelBasedController: the pose estimate
 
 
 class Controller(ABC):
@@ -101,7 +99,8 @@ class Controller(ABC):
 class NominalModel:
     """The controllers' model of the robot: M, C Θ̇, G at measured joints (Eq. 16).
 
-    A thin, allocation-light wrapper of the compiled kernel behind
+    For numpy callers (the compiled laws of :mod:`controllers.kernels` evaluate the same
+    kernel directly, row by row).  A thin, allocation-light wrapper of the compiled kernel behind
     :func:`schonflies_env.robot.dynamics.joint_space_model` (the same code as the plant, with
     the *nominal* parameters).  Forward kinematics is warm-started from a pose guess the
     caller keeps in its memory; a row whose Newton iteration fails is retried once from
@@ -136,15 +135,126 @@ class NominalModel:
         return M, cqd, G, ~bad
 
 
-class ModelBasedController(Controller):
-    """Shared memory handling of the controllers that evaluate the nominal model.
+class CompiledController(Controller):
+    """A controller whose law is one of the compiled kernels of :mod:`controllers.kernels`.
 
-    Memory: the pose estimate 𝒳̂ (warm start of forward kinematics).  A row whose model
-    evaluation fails (pose unreachable/singular for the nominal model) holds its previous
-    command τ_{t-L}.
+    The law is identified by ``law_kind`` (``KIND_*``) and its gains by the packed vector
+    ``gains`` (built once, at construction: the parameter dataclasses are frozen).  The
+    same kernel runs ``predict``/``torque`` for one observation or a batch, and the suite
+    runner's compiled closed loop (:mod:`baselines.runner`).
     """
 
-    state_dim = 4
+    #: law code of :func:`controllers.kernels.law_row`
+    law_kind: int = -1
+
+    def __init__(self, nominal: RobotParams | None = None, sim: SimConfig | None = None) -> None:
+        super().__init__(nominal, sim)
+        self._p = self.nominal.as_array()
+        self._ws = CK.new_scratch()
+        self._cap = 0  # size of the cached per-call buffers below
+
+    @property
+    def gains(self) -> np.ndarray:
+        """Packed gains of the law (``controllers.kernels.G_*`` columns)."""
+        return self._g
+
+    @property
+    def initial_row(self) -> np.ndarray:
+        """Memory row of a fresh episode."""
+        return self._init
+
+    def _pack(self, gains: dict[int, float], init: np.ndarray) -> None:
+        g = np.zeros(CK.N_GAINS)
+        g[CK.G_L] = self.sim.sample_time
+        g[CK.G_TAU_MAX] = self.sim.tau_max
+        for k, v in gains.items():
+            g[k] = v
+        self._g = g
+        self._init = np.ascontiguousarray(init, dtype=np.float64)
+
+    def initial_state(self, n: int) -> np.ndarray:
+        return np.tile(self._init, (n, 1))
+
+    def _buffers(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if n > self._cap:
+            self._cap = max(n, 2 * self._cap)
+            self._tau = np.empty((self._cap, 4))
+            self._no = np.zeros(self._cap, dtype=np.bool_)
+            self._all = np.ones(self._cap, dtype=np.bool_)
+        return self._tau[:n], self._no[:n], self._all[:n]
+
+    def torque(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
+        obs = np.ascontiguousarray(obs, dtype=np.float64)
+        n = obs.shape[0]
+        if state.shape != (n, self.state_dim) or state.dtype != np.float64 or \
+                not state.flags.c_contiguous:
+            raise ValueError(f"state must be a C-contiguous float64 ({n}, {self.state_dim}) "
+                             f"array, got {state.shape}")
+        _, no, _ = self._buffers(n)
+        tau = np.empty((n, 4))
+        act = np.empty((n, 4))
+        CK.predict_rows(self.law_kind, obs, state, no, self._init, self._g, self._p, self._ws,
+                        tau, act)
+        return tau
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: np.ndarray | tuple | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """SB3's policy contract; returns (normalised action, new state).  One compiled
+        call; the Python around it is kept to the checks the contract needs."""
+        obs = observation
+        if type(obs) is not np.ndarray or obs.dtype != np.float64 or \
+                not obs.flags.c_contiguous:
+            obs = np.ascontiguousarray(obs, dtype=np.float64)
+        single = obs.ndim == 1
+        if obs.shape[-1] != OBS_DIM or obs.ndim > 2:
+            raise ValueError(
+                f"observation must have shape ({OBS_DIM},) or (N, {OBS_DIM}), got {obs.shape}")
+        if single:
+            obs = obs.reshape(1, OBS_DIM)
+        n = obs.shape[0]
+        tau, no, everyone = self._buffers(n)
+        if type(state) is tuple:  # SB3 may hand back what we returned, as is
+            state = state[0] if len(state) == 1 else None
+        if state is None:
+            mem = np.empty((n, self.state_dim))
+            start = everyone
+        else:
+            if type(state) is np.ndarray and state.dtype == np.float64:
+                mem = state.copy()
+            else:
+                mem = np.array(state, dtype=np.float64)
+            if mem.shape != (n, self.state_dim):
+                raise ValueError(
+                    f"{type(self).__name__}: state must have shape ({n}, {self.state_dim}), "
+                    f"got {mem.shape}"
+                )
+            if episode_start is None:
+                start = no
+            else:
+                start = np.asarray(episode_start, dtype=np.bool_).reshape(-1)
+                if start.shape != (n,):
+                    raise ValueError(f"episode_start must have {n} entries, got {start.shape}")
+        act = np.empty((n, 4))
+        CK.predict_rows(self.law_kind, obs, mem, start, self._init, self._g, self._p,
+                        self._ws, tau, act)
+        return (act[0] if single else act), mem
+
+
+class ModelBasedController(CompiledController):
+    """Shared memory handling of the controllers that evaluate the nominal model.
+
+    Memory: the pose estimate 𝒳̂ (warm start of forward kinematics of the nominal model,
+    Eq. 16 through :func:`schonflies_env.robot.kernels.joint_model`; a failed solve is
+    retried once from ``HOME_POSE``).  A row whose model evaluation fails (pose
+    unreachable/singular for the nominal model) holds its previous command τ_{t-L}.
+    """
+
+    state_dim = CK.MODEL_STATE
 
     def __init__(
         self,
@@ -157,23 +267,6 @@ class ModelBasedController(Controller):
         if pose.shape != (4,) or not np.isfinite(pose).all():
             raise ValueError(f"initial_pose must be 4 finite numbers, got {initial_pose!r}")
         self.initial_pose = pose.copy()
-        self.model = NominalModel(self.nominal)
-
-    def initial_state(self, n: int) -> np.ndarray:
-        return np.tile(self.initial_pose, (n, 1))
-
-    def _model(self, obs: np.ndarray, state: np.ndarray):
-        pose = np.ascontiguousarray(state[:, POSE])
-        M, cqd, G, ok = self.model.evaluate(obs[:, O.THETA], obs[:, O.THETA_DOT], pose)
-        state[:, POSE] = pose
-        return M, cqd, G, ok
-
-    @staticmethod
-    def _hold_failed(tau: np.ndarray, obs: np.ndarray, ok: np.ndarray) -> np.ndarray:
-        if not ok.all():
-            tau[~ok] = obs[~ok, O.TAU_PREV]
-        return tau
 
 
-
-__all__ = ["Controller", "ModelBasedController", "NominalModel", "OBS_DIM"]
+__all__ = ["CompiledController", "Controller", "ModelBasedController", "NominalModel", "OBS_DIM"]

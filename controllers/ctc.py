@@ -3,7 +3,7 @@
     τ = M̂(Θ) [Θ̈_d - K_d ė - K_p e] + Ĉ(Θ, Θ̇) Θ̇ + Ĝ(Θ),   K_p = ω_n², K_d = 2 ζ ω_n,
 
 with e = Θ - Θ_d (measured) and M̂, Ĉ Θ̇, Ĝ of Eq. 16 evaluated with the *nominal*
-parameters by the plant's own compiled code (:class:`controllers.base.NominalModel`).
+parameters by the plant's own compiled code (:func:`schonflies_env.robot.kernels.joint_model`).
 Forward kinematics is warm-started from the previous pose estimate, kept in the memory.
 It has no estimate of the fault or of the model error: that is the baseline's point.
 """
@@ -15,15 +15,20 @@ from typing import Any
 
 import numpy as np
 
+from controllers import kernels as CK
 from controllers.base import ModelBasedController
 from controllers.params import CTCParams
 from controllers.registry import ControllerSpec, register, split_overrides
 from schonflies_env.robot.params import RobotParams, SimConfig
-from schonflies_env.task import observation as O
 
 
 class CTC(ModelBasedController):
-    """Computed-torque control with gains from :class:`~controllers.params.CTCParams`."""
+    """Computed-torque control with gains from :class:`~controllers.params.CTCParams`.
+
+    The law is :func:`controllers.kernels.ctc_row` (one implementation, compiled).
+    """
+
+    law_kind = CK.KIND_CTC
 
     def __init__(
         self,
@@ -34,15 +39,10 @@ class CTC(ModelBasedController):
     ) -> None:
         super().__init__(nominal, sim, initial_pose)
         self.params = params or CTCParams()
-
-    def torque(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
         p = self.params
-        e = obs[:, O.THETA] - obs[:, O.THETA_D]
-        ed = obs[:, O.THETA_DOT] - obs[:, O.THETA_DOT_D]
-        v = obs[:, O.THETA_DDOT_D] - 2.0 * p.zeta * p.omega_n * ed - p.omega_n**2 * e
-        M, cqd, G, ok = self._model(obs, state)
-        tau = np.einsum("nij,nj->ni", M, v) + cqd + G
-        return self._hold_failed(tau, obs, ok)
+        # K_d = 2 ζ ω_n, K_p = ω_n²
+        self._pack({CK.G_KD: 2.0 * p.zeta * p.omega_n, CK.G_KP: p.omega_n**2},
+                   self.initial_pose)
 
     def __repr__(self) -> str:
         return f"CTC({self.params})"

@@ -28,17 +28,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from controllers.base import NominalModel
+from controllers import kernels as CK
 from controllers.params import FDIParams
 from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
 from schonflies_env.task import observation as O
 
-# Memory columns: previous measured Θ, Θ̇, pose estimate, filtered residual, started flag.
-_TH = slice(0, 4)
-_THD = slice(4, 8)
+# Memory columns: previous measured Θ, Θ̇ (0:8), pose estimate, filtered residual, started flag.
 _POSE = slice(8, 12)
-_RF = slice(12, 16)
-_STARTED = 16
 
 
 class TDEResidual:
@@ -48,7 +44,7 @@ class TDEResidual:
     the raw and the filtered residual of the previous sample and updates the memory.
     """
 
-    state_dim = 17
+    state_dim = CK.FDI_STATE
 
     def __init__(
         self,
@@ -60,40 +56,41 @@ class TDEResidual:
         self.nominal = nominal or RobotParams()
         self.sim = sim or SimConfig()
         self.params = params or FDIParams()
-        self.model = NominalModel(self.nominal)
         self.initial_pose = np.array(HOME_POSE if initial_pose is None else initial_pose,
                                      dtype=np.float64)
         T = self.params.filter_time
         self.alpha = 1.0 if T == 0.0 else 1.0 - math.exp(-self.sim.sample_time / T)
+        self._p = self.nominal.as_array()
+        self._ws = CK.new_scratch()
+        g = np.zeros(CK.N_GAINS)
+        g[CK.G_L] = self.sim.sample_time
+        g[CK.G_TAU_MAX] = self.sim.tau_max
+        g[CK.G_ALPHA] = self.alpha
+        self.gains = g
+        self.initial_row = np.zeros(self.state_dim)
+        self.initial_row[_POSE] = self.initial_pose
 
     def initial_state(self, n: int) -> np.ndarray:
-        mem = np.zeros((n, self.state_dim))
-        mem[:, _POSE] = self.initial_pose
-        return mem
+        return np.tile(self.initial_row, (n, 1))
 
     def update(self, obs: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(raw R_{t-L}, filtered r_f) for the batch ``obs`` (N, OBS_DIM); updates ``state``.
 
-        At the first sample of an episode there is no previous one: R = 0 there.
+        At the first sample of an episode there is no previous one: R = 0 there.  The
+        computation is :func:`controllers.kernels.residual_row` (Eq. 42).
         """
-        th, thd = obs[:, O.THETA], obs[:, O.THETA_DOT]
-        started = state[:, _STARTED] > 0.0
-        raw = np.zeros((obs.shape[0], 4))
-        if started.any():
-            idx = np.flatnonzero(started)
-            pose = np.ascontiguousarray(state[idx, _POSE])
-            M, cqd, G, ok = self.model.evaluate(state[idx, _TH], state[idx, _THD], pose)
-            state[idx, _POSE] = pose
-            acc = (thd[idx] - state[idx, _THD]) / self.sim.sample_time
-            r = np.einsum("nij,nj->ni", M, acc) + cqd + G - obs[idx, O.TAU_PREV]
-            r[~ok] = np.nan
-            raw[idx] = r
-            rf = state[idx, _RF]
-            state[idx, _RF] = rf + self.alpha * (r - rf)
-        state[:, _TH] = th
-        state[:, _THD] = thd
-        state[:, _STARTED] = 1.0
-        return raw, state[:, _RF].copy()
+        o = np.ascontiguousarray(obs, dtype=np.float64)
+        n = o.shape[0]
+        if state.shape != (n, self.state_dim):
+            raise ValueError(f"state must have shape ({n}, {self.state_dim}), got {state.shape}")
+        direct = state.dtype == np.float64 and state.flags.c_contiguous
+        mem = state if direct else np.ascontiguousarray(state, dtype=np.float64)
+        raw = np.empty((n, 4))
+        filt = np.empty((n, 4))
+        CK.residual_rows(o, mem, self.gains, self._p, self._ws, raw, filt)
+        if not direct:
+            state[...] = mem
+        return raw, filt
 
     def run(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Replay a logged observation sequence (K+1, N, OBS_DIM) causally.

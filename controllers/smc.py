@@ -19,15 +19,20 @@ from typing import Any
 
 import numpy as np
 
+from controllers import kernels as CK
 from controllers.base import ModelBasedController
 from controllers.params import SMCParams
 from controllers.registry import ControllerSpec, register, split_overrides
 from schonflies_env.robot.params import RobotParams, SimConfig
-from schonflies_env.task import observation as O
 
 
 class SMC(ModelBasedController):
-    """Boundary-layer SMC with gains from :class:`~controllers.params.SMCParams`."""
+    """Boundary-layer SMC with gains from :class:`~controllers.params.SMCParams`.
+
+    The law is :func:`controllers.kernels.smc_row` (one implementation, compiled).
+    """
+
+    law_kind = CK.KIND_SMC
 
     def __init__(
         self,
@@ -38,16 +43,8 @@ class SMC(ModelBasedController):
     ) -> None:
         super().__init__(nominal, sim, initial_pose)
         self.params = params or SMCParams()
-
-    def torque(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
         p = self.params
-        e = obs[:, O.THETA] - obs[:, O.THETA_D]
-        ed = obs[:, O.THETA_DOT] - obs[:, O.THETA_DOT_D]
-        s = ed + p.lam * e
-        M, cqd, G, ok = self._model(obs, state)
-        tau = np.einsum("nij,nj->ni", M, obs[:, O.THETA_DDOT_D] - p.lam * ed) + cqd + G
-        tau -= p.k * np.clip(s / p.boundary, -1.0, 1.0)
-        return self._hold_failed(tau, obs, ok)
+        self._pack({CK.G_LAM: p.lam, CK.G_K: p.k, CK.G_BOUNDARY: p.boundary}, self.initial_pose)
 
     def __repr__(self) -> str:
         return f"SMC({self.params})"

@@ -14,7 +14,9 @@ Eq. 35 with the feedback signs that make Ṡ = -ρ S + M̃⁻¹ ε hold (paper-n
 
     τ = Ĥ + M̃ [Θ̈_d - 2μ ė - μ² e - (r1/r2) c1 |e|^((r1-r2)/r2) ė - c2 φ |e|^(φ-1) ė - ρ S]
 
-The gain ρ = diag(ρ_ii) follows Eq. 33, ρ̇_ii = γ |S_i| sgn(|S_i| - ρ_ii²/ϑ), discretised
+The law is compiled once (:func:`controllers.kernels.tde_row`), for one environment and
+for a batch alike.  The gain ρ = diag(ρ_ii) follows Eq. 33,
+ρ̇_ii = γ |S_i| sgn(|S_i| - ρ_ii²/ϑ), discretised
 with the sample time L, plus an anti-windup the paper lacks (slip 8): ρ_ii is clipped to
 [0, ρ_max] and (``freeze``) does not grow while actuator i saturated in the previous
 period (conditional integration); an optional leak -leak·ρ_ii is available (default 0).
@@ -33,11 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import Controller
+from controllers import kernels as CK
+from controllers.base import CompiledController
 from controllers.params import RESIDUAL_SCALE_TDE, JinParams, TDEControlParams
 from controllers.registry import ControllerSpec, register, split_overrides
 from schonflies_env.robot.params import RobotParams, SimConfig
-from schonflies_env.task import observation as O
+from schonflies_env.task.observation import as_obs_batch
 
 # Columns of the memory: previous measured Θ̇, ∫e, ρ, "has a previous sample" flag.
 _THD = slice(0, 4)
@@ -47,20 +50,28 @@ _STARTED = 12
 
 
 def sig(x: np.ndarray, a: float) -> np.ndarray:
-    """Sign-preserving power sig(x)^a = |x|^a sign(x) (paper-notes.md, slip 3)."""
-    return np.sign(x) * np.abs(x) ** a
+    """Sign-preserving power sig(x)^a = |x|^a sign(x) of Eq. 29 (paper-notes.md, slip 3),
+    elementwise; the law's own function (:func:`controllers.kernels.sig`)."""
+    xa = np.asarray(x, dtype=np.float64)
+    flat = np.ascontiguousarray(xa).reshape(-1)
+    out = np.empty_like(flat)
+    CK.sig_array(flat, float(a), out)
+    return out.reshape(xa.shape)
 
 
-class TDEController(Controller):
+class TDEController(CompiledController):
     """ANFITSM-TDE (γ > 0), Jin's TDC (γ = 0, ρ0 > 0) or Hsia's TDC (γ = 0, ρ0 = 0).
+
+    The law is :func:`controllers.kernels.tde_row` (Eqs. 29, 33-35).
 
     :param params: gains (Table II defaults, see :class:`~controllers.params.TDEControlParams`).
     :param signs: ``"fixed"`` (default, paper-notes.md slip 2) or ``"printed"`` (Eq. 35 as
         printed; diverges).
     """
 
-    state_dim = 13
+    state_dim = CK.TDE_STATE
     default_residual_scale = RESIDUAL_SCALE_TDE
+    law_kind = CK.KIND_TDE
 
     def __init__(
         self,
@@ -75,52 +86,27 @@ class TDEController(Controller):
         self.params = params or TDEControlParams()
         self.signs = signs
         p = self.params
-        self._a1 = p.r1 / p.r2  # exponent of the terminal term
-        self._fb = -1.0 if signs == "fixed" else 1.0
-
-    def initial_state(self, n: int) -> np.ndarray:
-        mem = np.zeros((n, self.state_dim))
-        mem[:, _RHO] = self.params.rho0
-        return mem
-
-    def sliding_variable(self, e: np.ndarray, e_dot: np.ndarray, int_e: np.ndarray) -> np.ndarray:
-        """S of Eq. 29 (sign-preserving powers)."""
-        p = self.params
-        return (e_dot + 2.0 * p.mu * e + p.mu**2 * int_e + p.c1 * sig(e, self._a1)
-                + p.c2 * sig(e, p.phi))
+        a1 = p.r1 / p.r2  # exponent of the terminal term
+        init = np.zeros(self.state_dim)
+        init[_RHO] = p.rho0
+        self._pack({
+            CK.G_MBAR: p.m_bar, CK.G_2MU: 2.0 * p.mu, CK.G_MU2: p.mu**2, CK.G_C1: p.c1,
+            CK.G_A1: a1, CK.G_C2: p.c2, CK.G_PHI: p.phi, CK.G_VARTHETA: p.vartheta,
+            CK.G_GAMMA: p.gamma, CK.G_RHO_MAX: p.rho_max, CK.G_LEAK: p.leak,
+            CK.G_FREEZE: 1.0 if p.freeze else 0.0,
+            CK.G_FB: -1.0 if signs == "fixed" else 1.0,
+            CK.G_SAT: self.sim.tau_max * (1.0 - 1e-9),
+            CK.G_A1C1: a1 * p.c1, CK.G_C2PHI: p.c2 * p.phi, CK.G_A1M1: a1 - 1.0,
+            CK.G_PHIM1: p.phi - 1.0,
+        }, init)
 
     def tde_estimate(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
         """Ĥ = τ_{t-L} - M̃ Θ̈_{t-L} (Eq. 34) from the observation and the memory (no update)."""
-        thd = obs[:, O.THETA_DOT]
-        acc = (thd - state[:, _THD]) / self.sim.sample_time
-        acc *= state[:, _STARTED:_STARTED + 1]  # no previous sample: Θ̈ estimate 0
-        return obs[:, O.TAU_PREV] - self.params.m_bar * acc
-
-    def torque(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
-        p = self.params
-        L = self.sim.sample_time
-        th, thd = obs[:, O.THETA], obs[:, O.THETA_DOT]
-        e = th - obs[:, O.THETA_D]
-        ed = thd - obs[:, O.THETA_DOT_D]
-        h_hat = self.tde_estimate(obs, state)
-        state[:, _INT] += L * e
-        s = self.sliding_variable(e, ed, state[:, _INT])
-        # Eq. 33 (vartheta is the normaliser) with anti-windup.
-        rho = state[:, _RHO]
-        if p.gamma > 0.0:
-            abs_s = np.abs(s)
-            d_rho = p.gamma * abs_s * np.sign(abs_s - rho**2 / p.vartheta) - p.leak * rho
-            if p.freeze:
-                saturated = np.abs(obs[:, O.TAU_PREV]) >= self.sim.tau_max * (1.0 - 1e-9)
-                d_rho = np.where(saturated & (d_rho > 0.0), 0.0, d_rho)
-            np.clip(rho + L * d_rho, 0.0, p.rho_max, out=rho)
-        ae = np.abs(e)
-        fb = (2.0 * p.mu * ed + p.mu**2 * e + self._a1 * p.c1 * ae ** (self._a1 - 1.0) * ed
-              + p.c2 * p.phi * ae ** (p.phi - 1.0) * ed + rho * s)
-        tau = h_hat + p.m_bar * (obs[:, O.THETA_DDOT_D] + self._fb * fb)
-        state[:, _THD] = thd
-        state[:, _STARTED] = 1.0
-        return tau
+        o = np.ascontiguousarray(as_obs_batch(obs))
+        mem = np.ascontiguousarray(state, dtype=np.float64)
+        h = np.empty((o.shape[0], 4))
+        CK.tde_estimate_rows(o, mem, self._g, h)
+        return h
 
     def __repr__(self) -> str:
         return f"TDEController({self.params}, signs={self.signs!r})"

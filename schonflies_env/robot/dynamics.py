@@ -30,7 +30,8 @@ def joint_model_rows(p: np.ndarray, th: np.ndarray, thd: np.ndarray, X: np.ndarr
 
     ``X`` is the FK warm start (``solve_fk``) or the pose, and is updated in place; rows
     that fail keep a nonzero ``status`` (no exception).  The one call into the kernel for
-    the checked API below and the controllers' hot path (:class:`controllers.base.NominalModel`).
+    the checked API below and :class:`controllers.base.NominalModel` (the compiled control
+    laws call :func:`~schonflies_env.robot.kernels.joint_model` directly).
     """
     n = th.shape[0]
     out = {

@@ -1,0 +1,273 @@
+"""Compiled control laws: the one implementation of every analytic controller and of the
+FDI residual, batched over rows (one environment is a batch of one).
+
+Each law is a scalar-row function, inlined into its callers: the SB3 ``predict`` kernel
+(:func:`predict_rows`), the residual kernel (:func:`residual_rows`) and the suite runner's
+closed loop (:mod:`baselines.runner`), so the environment, a batch and a whole experiment
+run the same arithmetic.  A law reads one observation row (layout of
+:mod:`schonflies_env.task.observation`), updates its memory row in place and writes the
+torque command [N m].  Its gains are packed in a float vector (``G_*`` columns, built by
+the controller classes); the model-based laws evaluate the nominal model (Eq. 16) through
+:func:`schonflies_env.robot.kernels.joint_model` into a caller-owned scratch ``ws``
+(:func:`new_scratch`), so the laws allocate nothing of their own per call.
+
+Laws (``KIND_*``):
+
+* ANFITSM-TDE (Hsia: γ = 0, ρ0 = 0; Jin: γ = 0, ρ0 > 0): sliding variable Eq. 29,
+  time-delay estimate Eq. 34, control law Eq. 35 (fixed feedback signs, or as printed),
+  adaptive gain Eq. 33 with the clip/freeze/leak anti-windup (:mod:`controllers.tdc`);
+* boundary-layer SMC on the nominal model (:mod:`controllers.smc`);
+* computed-torque control on the nominal model (:mod:`controllers.ctc`);
+* the TDE residual of Eq. 42 with its first-order filter (:mod:`controllers.fdi`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from schonflies_env.robot import kernels as K
+from schonflies_env.robot.params import HOME_POSE
+
+_kw = {"cache": True, "nogil": True, "error_model": "numpy"}
+_kw_inline = {**_kw, "inline": "always"}
+
+KIND_TDE, KIND_SMC, KIND_CTC = 0, 1, 2
+"""Law codes of :func:`law_row`."""
+
+# Gains of every law: sample time L and torque limit first.
+G_L, G_TAU_MAX = 0, 1
+# ANFITSM-TDE / Hsia / Jin (Eqs. 29, 33-35).
+(G_MBAR, G_2MU, G_MU2, G_C1, G_A1, G_C2, G_PHI, G_VARTHETA, G_GAMMA, G_RHO_MAX, G_LEAK,
+ G_FREEZE, G_FB, G_SAT, G_A1C1, G_C2PHI, G_A1M1, G_PHIM1) = range(2, 20)
+# SMC: s = ė + λ e, τ = M̂ (Θ̈_d - λ ė) + Ĉ Θ̇ + Ĝ - k sat(s / Φ_b).
+G_LAM, G_K, G_BOUNDARY = 2, 3, 4
+# CTC: τ = M̂ (Θ̈_d - K_d ė - K_p e) + Ĉ Θ̇ + Ĝ.
+G_KD, G_KP = 2, 3
+# FDI residual (Eq. 42): filter coefficient 1 - exp(-L/T).
+G_ALPHA = 2
+N_GAINS = 20
+
+TDE_STATE = 13  # memory: previous Θ̇, ∫e, ρ, started flag
+MODEL_STATE = 4  # memory: the pose estimate (FK warm start)
+FDI_STATE = 17  # memory: previous Θ, Θ̇, pose estimate, filtered residual, started flag
+MAX_STATE = 13  # widest controller memory (the suite runner's memory rows)
+
+_HOME = np.ascontiguousarray(HOME_POSE, dtype=np.float64)
+
+
+def new_scratch() -> np.ndarray:
+    """Scratch of the model-based laws: ws[0] = M̂, ws[1] = J, ws[2] = rows Ĉ Θ̇, Ĝ, J̇ Θ̇
+    and the retry pose (one per thread)."""
+    return np.zeros((3, 4, 4))
+
+
+@njit(**_kw_inline)
+def _sgn(x):
+    """np.sign: -1, 0, +1 (NaN stays NaN)."""
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return x  # 0.0, -0.0 or NaN
+
+
+@njit(**_kw_inline)
+def _clip(x, lo, hi):
+    """np.clip of a scalar (NaN stays NaN)."""
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@njit(**_kw_inline)
+def sig(x, a):
+    """Sign-preserving power sig(x)^a = |x|^a sign(x) of Eq. 29 (paper-notes.md, slip 3)."""
+    return _sgn(x) * abs(x) ** a
+
+
+@njit(**_kw)
+def sig_array(X, a, OUT):
+    """sig of every element of the flat array X into OUT."""
+    for n in range(X.shape[0]):
+        OUT[n] = sig(X[n], a)
+
+
+@njit(**_kw_inline)
+def tde_estimate(obs, mem, g, i):
+    """Ĥ_i = τ_{t-L,i} - M̃ (Θ̇_t - Θ̇_{t-L})_i / L (Eq. 34); 0 acceleration without a
+    previous sample."""
+    acc = (obs[4 + i] - mem[i]) / g[G_L]
+    acc *= mem[12]
+    return obs[21 + i] - g[G_MBAR] * acc
+
+
+@njit(**_kw)
+def tde_estimate_rows(OBS, MEM, g, H):
+    """tde_estimate of every row and actuator into H (N, 4); the memory is not changed."""
+    for n in range(OBS.shape[0]):
+        for i in range(4):
+            H[n, i] = tde_estimate(OBS[n], MEM[n], g, i)
+
+
+@njit(**_kw_inline)
+def tde_row(obs, mem, g, tau):
+    """ANFITSM-TDE (Eqs. 29, 33-35) on one row; Hsia's / Jin's TDC for γ = 0.
+
+    With e = Θ - Θ_d, Ĥ = τ_{t-L} - M̃ (Θ̇_t - Θ̇_{t-L}) / L (Eq. 34, 0 acceleration at the
+    first sample), S of Eq. 29 with sig(e)^a = |e|^a sign(e), ρ of Eq. 33 (clip to
+    [0, ρ_max], freeze while saturated, leak) and τ = Ĥ + M̃ [Θ̈_d ∓ (...)] of Eq. 35.
+    """
+    L = g[G_L]
+    for i in range(4):
+        thd = obs[4 + i]
+        e = obs[i] - obs[8 + i]
+        ed = thd - obs[12 + i]
+        h_hat = tde_estimate(obs, mem, g, i)
+        ie = mem[4 + i] + L * e
+        mem[4 + i] = ie
+        ae = abs(e)
+        s = (ed + g[G_2MU] * e + g[G_MU2] * ie + g[G_C1] * sig(e, g[G_A1])
+             + g[G_C2] * sig(e, g[G_PHI]))
+        rho = mem[8 + i]
+        if g[G_GAMMA] > 0.0:
+            abs_s = abs(s)
+            d_rho = g[G_GAMMA] * abs_s * _sgn(abs_s - rho * rho / g[G_VARTHETA]) \
+                - g[G_LEAK] * rho
+            if g[G_FREEZE] != 0.0 and abs(obs[21 + i]) >= g[G_SAT] and d_rho > 0.0:
+                d_rho = 0.0
+            rho = _clip(rho + L * d_rho, 0.0, g[G_RHO_MAX])
+            mem[8 + i] = rho
+        fb = (g[G_2MU] * ed + g[G_MU2] * e + g[G_A1C1] * ae ** g[G_A1M1] * ed
+              + g[G_C2PHI] * ae ** g[G_PHIM1] * ed + rho * s)
+        tau[i] = h_hat + g[G_MBAR] * (obs[16 + i] + g[G_FB] * fb)
+        mem[i] = thd
+    mem[12] = 1.0
+
+
+@njit(**_kw_inline)
+def nominal_model(p, th, thd, pose, ws):
+    """Nominal M̂, Ĉ Θ̇, Ĝ (Eq. 16) into ws at measured joints; FK warm-started from
+    ``pose`` (updated in place), retried once from HOME_POSE.  True if it succeeded."""
+    M, J = ws[0], ws[1]
+    cqd, G, jdqd, xr = ws[2, 0], ws[2, 1], ws[2, 2], ws[2, 3]
+    if K.joint_model(p, th, thd, pose, M, cqd, G, J, jdqd) == K.OK:
+        return True
+    for j in range(4):
+        xr[j] = _HOME[j]
+    if K.joint_model(p, th, thd, xr, M, cqd, G, J, jdqd) == K.OK:
+        for j in range(4):
+            pose[j] = xr[j]
+        return True
+    return False
+
+
+@njit(**_kw_inline)
+def smc_row(obs, mem, g, p, ws, tau):
+    """Boundary-layer SMC: τ = M̂ (Θ̈_d - λ ė) + Ĉ Θ̇ + Ĝ - k sat((ė + λ e) / Φ_b); a row
+    whose model fails holds τ_{t-L}."""
+    if not nominal_model(p, obs[0:4], obs[4:8], mem, ws):
+        for i in range(4):
+            tau[i] = obs[21 + i]
+        return
+    lam = g[G_LAM]
+    M = ws[0]
+    for i in range(4):
+        s = 0.0
+        for j in range(4):
+            edj = obs[4 + j] - obs[12 + j]
+            s += M[i, j] * (obs[16 + j] - lam * edj)
+        e = obs[i] - obs[8 + i]
+        ed = obs[4 + i] - obs[12 + i]
+        sv = ed + lam * e
+        tau[i] = s + ws[2, 0, i] + ws[2, 1, i] - g[G_K] * _clip(sv / g[G_BOUNDARY], -1.0, 1.0)
+
+
+@njit(**_kw_inline)
+def ctc_row(obs, mem, g, p, ws, tau):
+    """Computed torque: τ = M̂ (Θ̈_d - K_d ė - K_p e) + Ĉ Θ̇ + Ĝ; a row whose model fails
+    holds τ_{t-L}."""
+    if not nominal_model(p, obs[0:4], obs[4:8], mem, ws):
+        for i in range(4):
+            tau[i] = obs[21 + i]
+        return
+    M = ws[0]
+    for i in range(4):
+        s = 0.0
+        for j in range(4):
+            e = obs[j] - obs[8 + j]
+            ed = obs[4 + j] - obs[12 + j]
+            s += M[i, j] * (obs[16 + j] - g[G_KD] * ed - g[G_KP] * e)
+        tau[i] = s + ws[2, 0, i] + ws[2, 1, i]
+
+
+@njit(**_kw_inline)
+def law_row(kind, obs, mem, g, p, ws, tau):
+    """The law ``kind`` (KIND_*) on one row."""
+    if kind == KIND_TDE:
+        tde_row(obs, mem, g, tau)
+    elif kind == KIND_SMC:
+        smc_row(obs, mem, g, p, ws, tau)
+    else:
+        ctc_row(obs, mem, g, p, ws, tau)
+
+
+@njit(**_kw_inline)
+def action_row(tau, g, act):
+    """Normalised action τ / τ_max clipped to [-1, 1]."""
+    tau_max = g[G_TAU_MAX]
+    for i in range(4):
+        act[i] = _clip(tau[i] / tau_max, -1.0, 1.0)
+
+
+@njit(**_kw)
+def predict_rows(kind, OBS, MEM, START, INIT, g, p, ws, TAU, ACT):
+    """One control period of the law ``kind`` on every row: rows with START set restart
+    from the memory row INIT; writes the torque TAU and the action ACT (N, 4)."""
+    for n in range(OBS.shape[0]):
+        if START[n]:
+            for c in range(INIT.shape[0]):
+                MEM[n, c] = INIT[c]
+        law_row(kind, OBS[n], MEM[n], g, p, ws, TAU[n])
+        action_row(TAU[n], g, ACT[n])
+
+
+@njit(**_kw_inline)
+def residual_row(obs, mem, g, p, ws, raw, filt):
+    """TDE residual of Eq. 42 at the previous sample, R = M̂ Θ̈ + Ĉ Θ̇ + Ĝ - τ_{t-L} with
+    Θ̈ ≈ (Θ̇_t - Θ̇_{t-L}) / L and the model at (Θ, Θ̇)_{t-L}, and its low-pass filter
+    r_f += α (R - r_f).  R = 0 at an episode's first sample, NaN where the model fails."""
+    if mem[16] > 0.0:
+        L = g[G_L]
+        ok = nominal_model(p, mem[0:4], mem[4:8], mem[8:12], ws)
+        M = ws[0]
+        for i in range(4):
+            s = 0.0
+            for j in range(4):
+                s += M[i, j] * ((obs[4 + j] - mem[4 + j]) / L)
+            r = s + ws[2, 0, i] + ws[2, 1, i] - obs[21 + i] if ok else np.nan
+            raw[i] = r
+            rf = mem[12 + i]
+            mem[12 + i] = rf + g[G_ALPHA] * (r - rf)
+    else:
+        for i in range(4):
+            raw[i] = 0.0
+    for i in range(8):
+        mem[i] = obs[i]
+    mem[16] = 1.0
+    for i in range(4):
+        filt[i] = mem[12 + i]
+
+
+@njit(**_kw)
+def residual_rows(OBS, MEM, g, p, ws, RAW, FILT):
+    """residual_row on every row."""
+    for n in range(OBS.shape[0]):
+        residual_row(OBS[n], MEM[n], g, p, ws, RAW[n], FILT[n])
+
+
+__all__ = ["KIND_CTC", "KIND_SMC", "KIND_TDE", "N_GAINS", "law_row", "new_scratch",
+           "predict_rows", "residual_row", "residual_rows", "sig", "sig_array",
+           "tde_estimate_rows"]
