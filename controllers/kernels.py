@@ -129,8 +129,12 @@ def tde_row(obs, mem, g, tau):
         ie = mem[4 + i] + L * e
         mem[4 + i] = ie
         ae = abs(e)
-        s = (ed + g[G_2MU] * e + g[G_MU2] * ie + g[G_C1] * sig(e, g[G_A1])
-             + g[G_C2] * sig(e, g[G_PHI]))
+        sg = _sgn(e)
+        # |e|^(a-1) once per exponent: sig(e)^a = sign(e) |e| |e|^(a-1) (two powers, not four)
+        pa = ae ** g[G_A1M1]
+        pp = ae ** g[G_PHIM1]
+        s = (ed + g[G_2MU] * e + g[G_MU2] * ie + g[G_C1] * (sg * (ae * pa))
+             + g[G_C2] * (sg * (ae * pp)))
         rho = mem[8 + i]
         if g[G_GAMMA] > 0.0:
             abs_s = abs(s)
@@ -140,8 +144,8 @@ def tde_row(obs, mem, g, tau):
                 d_rho = 0.0
             rho = _clip(rho + L * d_rho, 0.0, g[G_RHO_MAX])
             mem[8 + i] = rho
-        fb = (g[G_2MU] * ed + g[G_MU2] * e + g[G_A1C1] * ae ** g[G_A1M1] * ed
-              + g[G_C2PHI] * ae ** g[G_PHIM1] * ed + rho * s)
+        fb = (g[G_2MU] * ed + g[G_MU2] * e + g[G_A1C1] * pa * ed + g[G_C2PHI] * pp * ed
+              + rho * s)
         tau[i] = h_hat + g[G_MBAR] * (obs[16 + i] + g[G_FB] * fb)
         mem[i] = thd
     mem[12] = 1.0
