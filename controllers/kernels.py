@@ -56,7 +56,8 @@ MAX_STATE = 13  # widest controller memory (the suite runner's memory rows)
 _HOME = np.ascontiguousarray(HOME_POSE, dtype=np.float64)
 
 
-def new_scratch() -> np.ndarray:
+@njit(**_kw)
+def new_scratch():
     """Scratch of the model-based laws: ws[0] = M̂, ws[1] = J, ws[2] = rows Ĉ Θ̇, Ĝ, J̇ Θ̇
     and the retry pose (one per thread)."""
     return np.zeros((3, 4, 4))
@@ -172,7 +173,7 @@ def nominal_model(p, th, thd, pose, ws):
 def smc_row(obs, mem, g, p, ws, tau):
     """Boundary-layer SMC: τ = M̂ (Θ̈_d - λ ė) + Ĉ Θ̇ + Ĝ - k sat((ė + λ e) / Φ_b); a row
     whose model fails holds τ_{t-L}."""
-    if not nominal_model(p, obs[0:4], obs[4:8], mem, ws):
+    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws):
         for i in range(4):
             tau[i] = obs[21 + i]
         return
@@ -193,7 +194,7 @@ def smc_row(obs, mem, g, p, ws, tau):
 def ctc_row(obs, mem, g, p, ws, tau):
     """Computed torque: τ = M̂ (Θ̈_d - K_d ė - K_p e) + Ĉ Θ̇ + Ĝ; a row whose model fails
     holds τ_{t-L}."""
-    if not nominal_model(p, obs[0:4], obs[4:8], mem, ws):
+    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws):
         for i in range(4):
             tau[i] = obs[21 + i]
         return

@@ -1,0 +1,385 @@
+"""Closed-loop suites in one compiled loop: controller + plant + metrics, no Python per period.
+
+    from baselines.runner import run_suite
+    res = run_suite({n: make_controller(n) for n in names()}, scenarios)
+    res.itae["anfitsm"]          # (S,) ITAE of Eq. 45 per scenario
+    res.records()                # one dict per episode (ITAE, ITASE, IASE, loss time, effort)
+
+Per control period of every episode the loop evaluates the episode's compiled law
+(:func:`controllers.kernels.law_row`: ANFITSM-TDE Eqs. 29, 33-35, Hsia, Jin, SMC, CTC) on
+its observation, then steps the plant, the Eq. 45 sums and the termination rule with the
+episode kernel's own block step (:func:`schonflies_env.task.episode._block`, imported, so
+the arithmetic is the environment's), and optionally the TDE residual of Eq. 42
+(:func:`controllers.kernels.residual_row`).  Episodes run in parallel chunks (numba
+``prange``); Python only runs between batches of episodes and, for noisy scenarios, every
+``NOISE_BLOCK`` periods to refill the noise streams (the plant's own refill, same draws).
+
+The results equal a ``predict`` + ``env.step`` loop on ``gym.make("SchonfliesFTC-v0")``
+(tests/test_runner.py) and :func:`baselines.rollout.rollout` uses this loop for compiled
+controllers.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+from numba import njit, prange
+from tqdm import tqdm
+
+from controllers import kernels as CK
+from controllers.base import CompiledController, Controller
+from controllers.fdi import TDEResidual
+from schonflies_env.robot import kernels as K
+from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.plant import NOISE_BLOCK
+from schonflies_env.sim.scenario import Scenario
+from schonflies_env.task.episode import (
+    CFG_TAU_MAX,
+    FL_TERM,
+    FL_TRUNC,
+    OUT_IASE,
+    OUT_ITAE,
+    EpisodeBatch,
+    _block,
+    _scratch,
+)
+from schonflies_env.task.metrics import sample_time
+from schonflies_env.task.trajectory import TrajectoryConfig
+
+LOGS = ("obs", "true", "torque", "delivered", "task_error", "ctrl_state", "residual")
+"""Per-period logs :func:`run_rows` can keep (``residual`` needs a residual generator)."""
+LIMIT_FRACTION = 1.0 - 1e-12  # |τ| >= τ_max (1 - 1e-12): at the limit (as metrics.effort_measures)
+
+
+@njit(parallel=True, cache=True, nogil=True, error_model="numpy")
+def closed_loop(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, FLAGS, REF, CFG,
+                KIND, GAINS, PNOM, MEM, RG, RP, RMEM, use_res, TPREV, TV, NLIM, LOSTK,
+                LOBS, LTRUE, LTOR, LDEL, LTASK, LMEM, LRAW, LRF, periods, n_chunks):
+    """``periods`` control periods of every episode under its own compiled law.
+
+    The first 16 arguments are :class:`~schonflies_env.task.episode.EpisodeBatch`'s kernel
+    arguments.  Per episode n: law KIND[n] with gains GAINS[n], nominal parameters PNOM[n]
+    and memory MEM[n]; the residual generator (gains RG, nominal RP, memory RMEM[n]) if
+    ``use_res``.  Accumulates, per period whose episode did not end lost: the total
+    variation TV and the count NLIM of samples at the limit of the saturated command
+    (TPREV: the previous one); LOSTK[n] = the step at which it was lost.  Logs (first
+    dimension K+1, or 0 for "not logged") are indexed by the episode's step.  Episodes
+    that have ended are skipped.  Noise streams must hold ``periods`` unread samples.
+    """
+    n_env = S.shape[0]
+    n_chunks = max(1, min(n_chunks, n_env))
+    TC, T, NOISE, A2, PST, RSUM, DONE = _scratch(n_env)
+    tau_max = CFG[CFG_TAU_MAX]
+    lim = tau_max * LIMIT_FRACTION
+    for c in prange(n_chunks):
+        lo = c * n_env // n_chunks
+        hi = (c + 1) * n_env // n_chunks
+        ws = K.new_block(K.BLOCK)
+        cws = CK.new_scratch()
+        tau = np.empty(4)
+        raw = np.empty(4)
+        filt = np.empty(4)
+        for n0 in range(lo, hi, K.BLOCK):
+            nb = min(K.BLOCK, hi - n0)
+            for _ in range(periods):
+                any_active = False
+                for n in range(n0, n0 + nb):
+                    if FLAGS[n, FL_TERM] != 0 or FLAGS[n, FL_TRUNC] != 0:
+                        continue
+                    any_active = True
+                    g = GAINS[n]
+                    CK.law_row(KIND[n], OBS[n], MEM[n], g, PNOM[n], cws, tau)
+                    CK.action_row(tau, g, ACT[n])
+                    if LMEM.shape[0] > 0:
+                        k = KIDX[n]
+                        for j in range(MEM.shape[1]):
+                            LMEM[k, n, j] = MEM[n, j]
+                if not any_active:
+                    break
+                _block(n0, nb, P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT,
+                       FLAGS, REF, CFG, 1, ws, TC, T, NOISE, A2, PST, RSUM, DONE)
+                for n in range(n0, n0 + nb):
+                    if DONE[n] == 0:
+                        continue
+                    k = KIDX[n]
+                    if FLAGS[n, FL_TERM] != 0:
+                        LOSTK[n] = k
+                        continue
+                    for i in range(4):
+                        u = TOUT[n, i]
+                        if k >= 2:
+                            TV[n, i] += abs(u - TPREV[n, i])
+                        TPREV[n, i] = u
+                        if abs(u) >= lim:
+                            NLIM[n, i] += 1
+                    if use_res:
+                        CK.residual_row(OBS[n], RMEM[n], RG, RP, cws, raw, filt)
+                        if LRAW.shape[0] > 0:
+                            for i in range(4):
+                                LRAW[k, n, i] = raw[i]
+                                LRF[k, n, i] = filt[i]
+                    if LOBS.shape[0] > 0:
+                        for j in range(OBS.shape[1]):
+                            LOBS[k, n, j] = OBS[n, j]
+                    if LTRUE.shape[0] > 0:
+                        for j in range(8):
+                            LTRUE[k, n, j] = JS[n, j]
+                    if LTOR.shape[0] > 0:
+                        for i in range(4):
+                            LTOR[k, n, i] = TOUT[n, i]
+                    if LDEL.shape[0] > 0:
+                        for i in range(4):
+                            LDEL[k, n, i] = TOUT[n, 4 + i]
+                    if LTASK.shape[0] > 0:
+                        for i in range(4):
+                            LTASK[k, n, i] = OUT[n, 4 + i]
+    return 0
+
+
+def law_arrays(ctrls: Sequence[CompiledController]) -> tuple[np.ndarray, ...]:
+    """(KIND (N,), GAINS (N, N_GAINS), PNOM (N, P), MEM (N, MAX_STATE)) of one controller
+    per episode, the memory fresh."""
+    n = len(ctrls)
+    kind = np.array([c.law_kind for c in ctrls], dtype=np.int64)
+    gains = np.ascontiguousarray(np.stack([c.gains for c in ctrls]))
+    pnom = np.ascontiguousarray(np.stack([c._p for c in ctrls]))
+    mem = np.zeros((n, CK.MAX_STATE))
+    for i, c in enumerate(ctrls):
+        mem[i, :c.state_dim] = c.initial_row
+    return kind, gains, pnom, mem
+
+
+def compiled(ctrl: Controller) -> bool:
+    """Whether ``ctrl`` runs in the compiled loop (one of the laws of controllers.kernels)."""
+    return isinstance(ctrl, CompiledController) and ctrl.law_kind >= 0
+
+
+@dataclass
+class RowsResult:
+    """Raw outputs of :func:`run_rows` for N episodes on the grid t_k = k L, k = 0..K."""
+
+    t: np.ndarray  # (K+1,)
+    reference: dict
+    criteria: np.ndarray  # (N, 3) ITAE, ITASE, IASE (Eq. 45), to the loss if lost
+    lost_step: np.ndarray  # (N,) step at which the episode was lost, -1 if never
+    status: np.ndarray  # (N,) plant status at the loss (or 0)
+    tv: np.ndarray  # (N, 4) total variation of the saturated command (k >= 1, to the loss)
+    at_limit: np.ndarray  # (N, 4) samples at the torque limit
+    logs: dict[str, np.ndarray] = field(default_factory=dict)  # (K+1, N, ·), NaN after a loss
+    sim: SimConfig = field(default_factory=SimConfig)
+
+
+def _threads() -> int:
+    return numba.get_num_threads()
+
+
+def run_rows(
+    ctrls: Sequence[Controller],
+    scenarios: Sequence[Scenario],
+    seeds: Sequence[int | None] | None = None,
+    nominal: RobotParams | None = None,
+    sim: SimConfig | None = None,
+    trajectory: TrajectoryConfig | None = None,
+    error_bound: float = ERROR_BOUND,
+    residual: TDEResidual | None = None,
+    logs: Sequence[str] = (),
+    n_threads: int | None = None,
+) -> RowsResult:
+    """One batch: episode i runs ``ctrls[i]`` on ``scenarios[i]`` (noise seed ``seeds[i]``)
+    to the end of the reference or its loss, in the compiled loop.
+
+    :param logs: names in :data:`LOGS` to keep per period (``ctrl_state``: the memory after
+        the law at t_k, MAX_STATE columns; ``residual``: raw and filtered, as
+        ``residual_raw``/``residual``).
+    :raises TypeError: a controller that is not one of the compiled laws.
+    """
+    if len(ctrls) != len(scenarios) or not ctrls:
+        raise ValueError("one controller per scenario, at least one")
+    for c in ctrls:
+        if not compiled(c):
+            raise TypeError(f"{type(c).__name__} is not a compiled law (controllers.kernels); "
+                            "run it with baselines.rollout.rollout")
+    bad = set(logs) - set(LOGS)
+    if bad or ("residual" in logs and residual is None):
+        raise ValueError(f"logs must name some of {LOGS} (residual needs a residual "
+                         f"generator), got {tuple(logs)}")
+    batch = EpisodeBatch(list(scenarios), nominal, sim, trajectory, error_bound, parallel=False)
+    batch.reset(seeds=None if seeds is None else list(seeds))
+    n, kend = batch.n, batch.k_end
+    kind, gains, pnom, mem = law_arrays(ctrls)
+
+    def buf(name: str, dim: int) -> np.ndarray:
+        return np.full((kend + 1 if name in logs else 0, n, dim), np.nan)
+
+    lobs, ltrue = buf("obs", batch.obs.shape[1]), buf("true", 8)
+    ltor, ldel, ltask = buf("torque", 4), buf("delivered", 4), buf("task_error", 4)
+    lmem = buf("ctrl_state", CK.MAX_STATE)
+    lraw, lrf = buf("residual", 4), buf("residual", 4)
+    if lobs.shape[0]:
+        lobs[0] = batch.obs
+    if ltrue.shape[0]:
+        ltrue[0] = batch.plant.true
+    for a in (ltor, ldel, ltask):
+        if a.shape[0]:
+            a[0] = 0.0  # no command before t = 0; the episode starts on the reference
+    if residual is not None:
+        rmem = residual.initial_state(n)
+        raw0, f0 = residual.update(batch.obs, rmem)
+        if lraw.shape[0]:
+            lraw[0], lrf[0] = raw0, f0
+        rg, rp = residual.gains, residual._p
+    else:
+        rmem, rg, rp = np.zeros((n, CK.FDI_STATE)), np.zeros(CK.N_GAINS), pnom[0].copy()
+    tprev, tv, nlim = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4), dtype=np.int64)
+    lostk = np.full(n, -1, dtype=np.int64)
+    p = batch.plant
+    threads = _threads() if n_threads is None else n_threads
+    done = 0
+    while done < kend:
+        # Noise: every stream gets a full block of unread samples (the plant's refill).
+        if p._noisy.any():
+            batch._refill_noise(NOISE_BLOCK)
+            seg = min(NOISE_BLOCK, kend - done)
+        else:
+            seg = kend - done
+        closed_loop(*batch._args, kind, gains, pnom, mem, rg, rp, rmem, residual is not None,
+                    tprev, tv, nlim, lostk, lobs, ltrue, ltor, ldel, ltask, lmem, lraw, lrf,
+                    seg, threads)
+        done += seg
+        if batch.ended.all():
+            break
+    out = {}
+    for key, a in (("obs", lobs), ("true", ltrue), ("torque", ltor), ("delivered", ldel),
+                   ("task_error", ltask), ("ctrl_state", lmem), ("residual_raw", lraw),
+                   ("residual", lrf)):
+        if a.shape[0]:
+            out[key] = a
+    lost = lostk >= 0
+    status = np.where(lost, batch.status, 0)
+    return RowsResult(t=batch.reference["t"], reference=batch.reference,
+                      criteria=batch.out[:, OUT_ITAE:OUT_IASE + 1].copy(), lost_step=lostk,
+                      status=status, tv=tv, at_limit=nlim, logs=out, sim=batch.sim)
+
+
+@dataclass
+class SuiteResult:
+    """Per-episode results of :func:`run_suite`, each (C, S) in the order of the inputs.
+
+    ``loss_time`` is NaN where the episode was not lost (``records()`` gives None there).
+    ``mean_dtau`` = max_i Σ_k |τ_i,k - τ_i,k-1| / (steps - 1) and ``time_at_limit`` =
+    max_i (time with |τ_i| at τ_max) are the tuning procedure's effort measures.
+    """
+
+    controllers: list[str]
+    scenarios: list[Scenario]
+    itae: np.ndarray
+    itase: np.ndarray
+    iase: np.ndarray
+    loss_time: np.ndarray
+    status: np.ndarray
+    mean_dtau: np.ndarray
+    time_at_limit: np.ndarray
+    wall_time: float = 0.0
+    logs: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+
+    def records(self) -> list[dict]:
+        """One dict per (controller, scenario)."""
+        out = []
+        for i, c in enumerate(self.controllers):
+            for j, sc in enumerate(self.scenarios):
+                lt = self.loss_time[i, j]
+                out.append({
+                    "controller": c, "scenario": sc.name, "ITAE": float(self.itae[i, j]),
+                    "ITASE": float(self.itase[i, j]), "IASE": float(self.iase[i, j]),
+                    "lost_at": None if math.isnan(lt) else float(lt),
+                    "status": int(self.status[i, j]),
+                    "mean_dtau": float(self.mean_dtau[i, j]),
+                    "time_at_limit": float(self.time_at_limit[i, j])})
+        return out
+
+
+def effort(res: RowsResult) -> tuple[np.ndarray, np.ndarray]:
+    """(mean |Δτ|, time at the limit) per episode, as the tuning procedure defines them."""
+    L = sample_time(res.t)
+    kend = len(res.t) - 1
+    steps = np.where(res.lost_step >= 0, res.lost_step, kend)
+    mean_dtau = res.tv.max(axis=1) / np.maximum(steps - 1, 1)
+    return mean_dtau, res.at_limit.max(axis=1) * L
+
+
+def run_suite(
+    controllers: Mapping[str, Controller],
+    scenarios: Sequence[Scenario],
+    nominal: RobotParams | None = None,
+    sim: SimConfig | None = None,
+    trajectory: TrajectoryConfig | None = None,
+    error_bound: float = ERROR_BOUND,
+    progress: bool | str = True,
+    residual: TDEResidual | None = None,
+    logs: Sequence[str] = (),
+    seeds: Sequence[int | None] | None = None,
+    batch_size: int | None = None,
+) -> SuiteResult:
+    """Every controller on every scenario, one full episode each, in the compiled loop.
+
+    :param controllers: name -> a compiled controller (the registered ones, or any built by
+        ``make_controller``); a Python-only controller raises TypeError.
+    :param scenarios: S scenarios (noise seed: ``seeds[j]``, else the scenario's own, else 0).
+    :param error_bound: |e|_inf [rad] at which an episode is lost (the environment's rule).
+    :param progress: a tqdm bar over the batches (a string is its description).
+    :param residual: also run this FDI residual generator (Eq. 42) on every episode.
+    :param logs: per-period logs to keep (:data:`LOGS`), in ``SuiteResult.logs[name]``.
+    :param batch_size: episodes per batch (default: 128 per thread).
+    """
+    t0 = time.perf_counter()
+    names = list(controllers)
+    scs = list(scenarios)
+    if not names or not scs:
+        raise ValueError("run_suite needs at least one controller and one scenario")
+    if seeds is not None and len(seeds) != len(scs):
+        raise ValueError("one seed per scenario")
+    rows = [(c, j) for c in names for j in range(len(scs))]
+    size = batch_size or 128 * _threads()
+    ns, ncs = len(scs), len(names)
+    shape = (ncs, ns)
+    crit = np.zeros((ncs * ns, 3))
+    lost = np.full(ncs * ns, -1, dtype=np.int64)
+    status = np.zeros(ncs * ns, dtype=np.int64)
+    mdt, tal = np.zeros(ncs * ns), np.zeros(ncs * ns)
+    parts: dict[str, list[np.ndarray]] = {}
+    L = (sim or SimConfig()).sample_time
+    starts = range(0, len(rows), size)
+    bar = tqdm(total=len(rows), desc=progress if isinstance(progress, str) else "suite",
+               unit="episode", disable=not progress, leave=False)
+    for lo in starts:
+        part = rows[lo:lo + size]
+        res = run_rows([controllers[c] for c, _ in part], [scs[j] for _, j in part],
+                       None if seeds is None else [seeds[j] for _, j in part], nominal, sim,
+                       trajectory, error_bound, residual, logs)
+        sl = slice(lo, lo + len(part))
+        crit[sl], lost[sl], status[sl] = res.criteria, res.lost_step, res.status
+        mdt[sl], tal[sl] = effort(res)
+        for k, a in res.logs.items():
+            parts.setdefault(k, []).append(a)
+        bar.update(len(part))
+    bar.close()
+    loss_time = np.where(lost >= 0, lost * L, np.nan)
+    out_logs: dict[str, dict[str, np.ndarray]] = {}
+    for k, a in parts.items():
+        full = np.concatenate(a, axis=1)
+        out_logs[k] = {c: full[:, i * ns:(i + 1) * ns] for i, c in enumerate(names)}
+    return SuiteResult(
+        controllers=names, scenarios=scs, itae=crit[:, 0].reshape(shape),
+        itase=crit[:, 1].reshape(shape), iase=crit[:, 2].reshape(shape),
+        loss_time=loss_time.reshape(shape), status=status.reshape(shape),
+        mean_dtau=mdt.reshape(shape), time_at_limit=tal.reshape(shape),
+        wall_time=time.perf_counter() - t0, logs=out_logs)
+
+
+__all__ = ["LOGS", "RowsResult", "SuiteResult", "closed_loop", "compiled", "run_rows",
+           "run_suite"]
