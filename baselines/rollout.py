@@ -1,12 +1,14 @@
 """Closed-loop runs of analytic controllers through
 :class:`schonflies_env.task.episode.EpisodeBatch`.
 
-One batch holds every (controller, scenario, seed) row of an experiment; each controller
-is called once per step on its own rows (its ``predict`` is vectorised over them), so a
-whole comparison costs one compiled plant step plus one ``predict`` per controller per
-control period.  The log keeps what the metrics, the fault detector and the figures need:
-the observations (what the controllers saw), the true joint state, the saturated and the
-delivered torque, and the task-space error.
+One batch holds every (controller, scenario, seed) row of an experiment.  When every
+controller is one of the compiled laws (the registered ones), the whole batch runs in the
+compiled closed loop of :mod:`baselines.runner` (no Python per control period); otherwise
+each controller is called once per step on its own rows (its ``predict`` is vectorised
+over them), so a whole comparison costs one compiled plant step plus one ``predict`` per
+controller per control period.  The log keeps what the metrics, the fault detector and
+the figures need: the observations (what the controllers saw), the true joint state, the
+saturated and the delivered torque, and the task-space error.
 """
 
 from __future__ import annotations
@@ -17,10 +19,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
+from baselines.runner import compiled, run_rows
 from controllers.base import Controller
 from controllers.fdi import TDEResidual
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.scenario import Scenario
+from schonflies_env.task import observation as O
 from schonflies_env.task.episode import EpisodeBatch
 from schonflies_env.task.trajectory import TrajectoryConfig
 
@@ -102,6 +106,10 @@ def rollout(
     for r in rows:
         if r.controller not in controllers:
             raise ValueError(f"row names unknown controller {r.controller!r}")
+    if all(compiled(c) for c in controllers.values()) and \
+            (residual is None or isinstance(residual, TDEResidual)):
+        return _rollout_compiled(controllers, rows, nominal, sim, trajectory, error_bound,
+                                 progress, log_states, record, residual)
     batch = EpisodeBatch([r.scenario for r in rows], nominal, sim, trajectory, error_bound,
                          parallel=False)
     batch.reset(seeds=[r.seed for r in rows])
@@ -188,6 +196,50 @@ def rollout(
         delivered=delivered, task_error=task_err, reference=batch.reference, criteria=crit,
         lost_step=lost_step, status=status, ctrl_state=slog, sim=batch.sim,
         residual_raw=res_raw, residual=res_f,
+    )
+
+
+def _rollout_compiled(
+    controllers: Mapping[str, Controller],
+    rows: Sequence[Row],
+    nominal: RobotParams | None,
+    sim: SimConfig | None,
+    trajectory: TrajectoryConfig | None,
+    error_bound: float,
+    progress: bool | str,
+    log_states: bool,
+    record: tuple[str, ...],
+    residual: TDEResidual | None,
+) -> RolloutLog:
+    """:func:`rollout` of compiled controllers: one call of the compiled closed loop
+    (:func:`baselines.runner.run_rows`), no Python per control period.  After a row is
+    lost its controller memory log is NaN too (the Python loop kept calling the law on a
+    restarted episode there)."""
+    logs = list(record) + (["ctrl_state"] if log_states else []) + \
+        (["residual"] if residual is not None else [])
+    bar = tqdm(total=1, desc=progress if isinstance(progress, str) else "rollout",
+               unit="batch", disable=not progress, leave=False)
+    res = run_rows([controllers[r.controller] for r in rows], [r.scenario for r in rows],
+                   [r.seed for r in rows], nominal, sim, trajectory, error_bound, residual,
+                   logs)
+    bar.update(1)
+    bar.close()
+    n, k1 = len(rows), len(res.t)
+    empty = {"obs": O.OBS_DIM, "true": 8, "torque": 4, "delivered": 4, "task_error": 4}
+    arrays = {k: res.logs.get(k, np.full((0, n, d), np.nan)) for k, d in empty.items()}
+    slog: dict[str, np.ndarray] = {}
+    if log_states:
+        mem = res.logs["ctrl_state"]
+        for name in dict.fromkeys(r.controller for r in rows):
+            idx = [i for i, r in enumerate(rows) if r.controller == name]
+            slog[name] = mem[:, idx, :controllers[name].state_dim]
+    assert all(a.shape[0] in (0, k1) for a in arrays.values())
+    return RolloutLog(
+        rows=list(rows), t=res.t, obs=arrays["obs"], true=arrays["true"],
+        torque=arrays["torque"], delivered=arrays["delivered"],
+        task_error=arrays["task_error"], reference=res.reference, criteria=res.criteria,
+        lost_step=res.lost_step, status=res.status, ctrl_state=slog, sim=res.sim,
+        residual_raw=res.logs.get("residual_raw"), residual=res.logs.get("residual"),
     )
 
 
