@@ -8,11 +8,15 @@
 Per control period of every episode the loop evaluates the episode's compiled law
 (:func:`controllers.kernels.law_row`: ANFITSM-TDE Eqs. 29, 33-35, Hsia, Jin, SMC, CTC) on
 its observation, then steps the plant, the Eq. 45 sums and the termination rule with the
-episode kernel's own block step (:func:`schonflies_env.task.episode._block`, imported, so
-the arithmetic is the environment's), and optionally the TDE residual of Eq. 42
+environment's own compiled step (:func:`schonflies_env.task.episode.episode_step_batch`,
+which runs ``_pre``/``_block``/``_post``; imported and called from the loop, so the machine
+code is the very one ``env.step`` runs and it loads from the environment's cache: the
+loop itself compiles in seconds), and optionally the TDE residual of Eq. 42
 (:func:`controllers.kernels.residual_row`).  Episodes run in parallel chunks (numba
-``prange``); Python only runs between batches of episodes and, for noisy scenarios, every
-``NOISE_BLOCK`` periods to refill the noise streams (the plant's own refill, same draws).
+``prange``, :func:`loop_parallel`) from :data:`PARALLEL_MIN` episodes per thread, else in
+one (:func:`loop_chunk`).  Python only runs between batches of episodes and, for noisy
+scenarios, every ``NOISE_BLOCK`` periods to refill the noise streams (the plant's own
+refill, the same draws).
 
 The results equal a ``predict`` + ``env.step`` loop on ``gym.make("SchonfliesFTC-v0")``
 (tests/test_runner.py) and :func:`baselines.rollout.rollout` uses this loop for compiled
@@ -34,7 +38,6 @@ from tqdm import tqdm
 from controllers import kernels as CK
 from controllers.base import CompiledController, Controller
 from controllers.fdi import TDEResidual
-from schonflies_env.robot import kernels as K
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.plant import NOISE_BLOCK
 from schonflies_env.sim.scenario import Scenario
@@ -44,9 +47,11 @@ from schonflies_env.task.episode import (
     FL_TRUNC,
     OUT_IASE,
     OUT_ITAE,
+    OUT_PERIODS,
+    RC_NONFINITE,
+    RC_OK,
     EpisodeBatch,
-    _block,
-    _scratch,
+    episode_step_batch,
 )
 from schonflies_env.task.metrics import sample_time
 from schonflies_env.task.trajectory import TrajectoryConfig
@@ -56,89 +61,124 @@ LOGS = ("obs", "true", "torque", "delivered", "task_error", "ctrl_state", "resid
 LIMIT_FRACTION = 1.0 - 1e-12  # |τ| >= τ_max (1 - 1e-12): at the limit (as metrics.effort_measures)
 
 
-@njit(parallel=True, cache=True, nogil=True, error_model="numpy")
-def closed_loop(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, FLAGS, REF, CFG,
-                KIND, GAINS, PNOM, MEM, RG, RP, RMEM, use_res, TPREV, TV, NLIM, LOSTK,
-                LOBS, LTRUE, LTOR, LDEL, LTASK, LMEM, LRAW, LRF, periods, n_chunks):
-    """``periods`` control periods of every episode under its own compiled law.
+_kw = {"cache": True, "nogil": True, "error_model": "numpy"}
+RC_NOISE = 10  # a noise stream ran out inside a call (the driver refills before each call)
+
+
+@njit(**_kw)
+def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, FLAGS, REF, CFG,
+               KIND, GAINS, PNOM, MEM, RG, RP, RMEM, use_res, TPREV, TV, NLIM, LOSTK,
+               LOBS, LTRUE, LTOR, LDEL, LTASK, LMEM, LRAW, LRF, base, periods):
+    """``periods`` control periods of the episodes of one chunk, each under its own law.
 
     The first 16 arguments are :class:`~schonflies_env.task.episode.EpisodeBatch`'s kernel
-    arguments.  Per episode n: law KIND[n] with gains GAINS[n], nominal parameters PNOM[n]
-    and memory MEM[n]; the residual generator (gains RG, nominal RP, memory RMEM[n]) if
-    ``use_res``.  Accumulates, per period whose episode did not end lost: the total
-    variation TV and the count NLIM of samples at the limit of the saturated command
-    (TPREV: the previous one); LOSTK[n] = the step at which it was lost.  Logs (first
-    dimension K+1, or 0 for "not logged") are indexed by the episode's step.  Episodes
-    that have ended are skipped.  Noise streams must hold ``periods`` unread samples.
+    arguments restricted to the chunk's rows (REF and CFG shared).  Per episode j: law
+    KIND[j] with gains GAINS[j], nominal parameters PNOM[j] and memory MEM[j]; the
+    residual generator (gains RG, nominal RP, memory RMEM[j]) if ``use_res``.  Each period
+    evaluates every running episode's law, then steps the chunk with the environment's own
+    compiled step (:func:`~schonflies_env.task.episode.episode_step_batch`, one period,
+    ended episodes skipped).  Accumulates, per period whose episode was not lost there, the
+    total variation TV and the count NLIM of samples at the limit of the saturated command
+    (TPREV: the previous one); LOSTK[j] = the step at which it was lost.  Logs (K+1, N, ·)
+    of the whole batch (first dimension 0: not logged) are written at [step, base + j].
+    Returns RC_OK, or an error code (nothing of that period has been stepped).
     """
     n_env = S.shape[0]
-    n_chunks = max(1, min(n_chunks, n_env))
-    TC, T, NOISE, A2, PST, RSUM, DONE = _scratch(n_env)
-    tau_max = CFG[CFG_TAU_MAX]
-    lim = tau_max * LIMIT_FRACTION
+    cws = CK.new_scratch()
+    tau = np.empty(4)
+    raw = np.empty(4)
+    filt = np.empty(4)
+    lim = CFG[CFG_TAU_MAX] * LIMIT_FRACTION
+    block = NBLK.shape[1]
+    # Non-literal (int64, bool) arguments: the environment's compiled signature of
+    # episode_step_batch, loaded from its cache, not a second specialisation.
+    one = np.int64(1)
+    skip_ended = n_env >= 0
+    for _ in range(periods):
+        running = False
+        for j in range(n_env):
+            if FLAGS[j, FL_TERM] != 0 or FLAGS[j, FL_TRUNC] != 0:
+                continue
+            running = True
+            if NOISY[j] and NPOS[j] + 1 > block:
+                return RC_NOISE
+        if not running:
+            return RC_OK
+        for j in range(n_env):
+            if FLAGS[j, FL_TERM] != 0 or FLAGS[j, FL_TRUNC] != 0:
+                continue
+            g = GAINS[j]
+            CK.law_row(KIND[j], OBS[j], MEM[j], g, PNOM[j], cws, tau)
+            CK.action_row(tau, g, ACT[j])
+            if LMEM.shape[0] > 0:
+                k = KIDX[j]
+                for c in range(MEM.shape[1]):
+                    LMEM[k, base + j, c] = MEM[j, c]
+        rc = episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT,
+                                FLAGS, REF, CFG, one, skip_ended)
+        if rc != RC_OK:
+            return rc
+        for j in range(n_env):
+            if OUT[j, OUT_PERIODS] == 0.0:
+                continue  # had ended: not stepped
+            k = KIDX[j]
+            n = base + j
+            if FLAGS[j, FL_TERM] != 0:
+                LOSTK[j] = k
+                continue
+            for i in range(4):
+                u = TOUT[j, i]
+                if k >= 2:
+                    TV[j, i] += abs(u - TPREV[j, i])
+                TPREV[j, i] = u
+                if abs(u) >= lim:
+                    NLIM[j, i] += 1
+            if use_res:
+                CK.residual_row(OBS[j], RMEM[j], RG, RP, cws, raw, filt)
+                if LRAW.shape[0] > 0:
+                    for i in range(4):
+                        LRAW[k, n, i] = raw[i]
+                        LRF[k, n, i] = filt[i]
+            if LOBS.shape[0] > 0:
+                for c in range(OBS.shape[1]):
+                    LOBS[k, n, c] = OBS[j, c]
+            if LTRUE.shape[0] > 0:
+                for c in range(8):
+                    LTRUE[k, n, c] = JS[j, c]
+            if LTOR.shape[0] > 0:
+                for i in range(4):
+                    LTOR[k, n, i] = TOUT[j, i]
+            if LDEL.shape[0] > 0:
+                for i in range(4):
+                    LDEL[k, n, i] = TOUT[j, 4 + i]
+            if LTASK.shape[0] > 0:
+                for i in range(4):
+                    LTASK[k, n, i] = OUT[j, 4 + i]
+    return RC_OK
+
+
+@njit(parallel=True, **_kw)
+def loop_parallel(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, FLAGS, REF,
+                  CFG, KIND, GAINS, PNOM, MEM, RG, RP, RMEM, use_res, TPREV, TV, NLIM, LOSTK,
+                  LOBS, LTRUE, LTOR, LDEL, LTASK, LMEM, LRAW, LRF, periods, n_chunks):
+    """loop_chunk over n_chunks contiguous chunks of episodes, one per thread (compiled on
+    first use only: a single thread or a small batch calls loop_chunk directly)."""
+    n_env = S.shape[0]
+    RC = np.zeros(n_chunks, dtype=np.int64)
     for c in prange(n_chunks):
         lo = c * n_env // n_chunks
         hi = (c + 1) * n_env // n_chunks
-        ws = K.new_block(K.BLOCK)
-        cws = CK.new_scratch()
-        tau = np.empty(4)
-        raw = np.empty(4)
-        filt = np.empty(4)
-        for n0 in range(lo, hi, K.BLOCK):
-            nb = min(K.BLOCK, hi - n0)
-            for _ in range(periods):
-                any_active = False
-                for n in range(n0, n0 + nb):
-                    if FLAGS[n, FL_TERM] != 0 or FLAGS[n, FL_TRUNC] != 0:
-                        continue
-                    any_active = True
-                    g = GAINS[n]
-                    CK.law_row(KIND[n], OBS[n], MEM[n], g, PNOM[n], cws, tau)
-                    CK.action_row(tau, g, ACT[n])
-                    if LMEM.shape[0] > 0:
-                        k = KIDX[n]
-                        for j in range(MEM.shape[1]):
-                            LMEM[k, n, j] = MEM[n, j]
-                if not any_active:
-                    break
-                _block(n0, nb, P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT,
-                       FLAGS, REF, CFG, 1, ws, TC, T, NOISE, A2, PST, RSUM, DONE)
-                for n in range(n0, n0 + nb):
-                    if DONE[n] == 0:
-                        continue
-                    k = KIDX[n]
-                    if FLAGS[n, FL_TERM] != 0:
-                        LOSTK[n] = k
-                        continue
-                    for i in range(4):
-                        u = TOUT[n, i]
-                        if k >= 2:
-                            TV[n, i] += abs(u - TPREV[n, i])
-                        TPREV[n, i] = u
-                        if abs(u) >= lim:
-                            NLIM[n, i] += 1
-                    if use_res:
-                        CK.residual_row(OBS[n], RMEM[n], RG, RP, cws, raw, filt)
-                        if LRAW.shape[0] > 0:
-                            for i in range(4):
-                                LRAW[k, n, i] = raw[i]
-                                LRF[k, n, i] = filt[i]
-                    if LOBS.shape[0] > 0:
-                        for j in range(OBS.shape[1]):
-                            LOBS[k, n, j] = OBS[n, j]
-                    if LTRUE.shape[0] > 0:
-                        for j in range(8):
-                            LTRUE[k, n, j] = JS[n, j]
-                    if LTOR.shape[0] > 0:
-                        for i in range(4):
-                            LTOR[k, n, i] = TOUT[n, i]
-                    if LDEL.shape[0] > 0:
-                        for i in range(4):
-                            LDEL[k, n, i] = TOUT[n, 4 + i]
-                    if LTASK.shape[0] > 0:
-                        for i in range(4):
-                            LTASK[k, n, i] = OUT[n, 4 + i]
-    return 0
+        RC[c] = loop_chunk(P[lo:hi], S[lo:hi], JS[lo:hi], ACT[lo:hi], KIDX[lo:hi], F[lo:hi],
+                           FEXT[lo:hi], NBLK[lo:hi], NPOS[lo:hi], NOISY[lo:hi], TOUT[lo:hi],
+                           OBS[lo:hi], OUT[lo:hi], FLAGS[lo:hi], REF, CFG, KIND[lo:hi],
+                           GAINS[lo:hi], PNOM[lo:hi], MEM[lo:hi], RG, RP, RMEM[lo:hi], use_res,
+                           TPREV[lo:hi], TV[lo:hi], NLIM[lo:hi], LOSTK[lo:hi], LOBS, LTRUE,
+                           LTOR, LDEL, LTASK, LMEM, LRAW, LRF, lo, periods)
+    return RC.max()
+
+
+PARALLEL_MIN = 32
+"""Episodes per thread from which a batch runs threaded (below: one thread, no barrier)."""
 
 
 def law_arrays(ctrls: Sequence[CompiledController]) -> tuple[np.ndarray, ...]:
@@ -239,20 +279,27 @@ def run_rows(
     lostk = np.full(n, -1, dtype=np.int64)
     p = batch.plant
     threads = _threads() if n_threads is None else n_threads
+    args = (*batch._args, kind, gains, pnom, mem, rg, rp, rmem, residual is not None,
+            tprev, tv, nlim, lostk, lobs, ltrue, ltor, ldel, ltask, lmem, lraw, lrf)
+    chunks = max(1, min(threads, n // PARALLEL_MIN))
     done = 0
-    while done < kend:
-        # Noise: every stream gets a full block of unread samples (the plant's refill).
+    while done < kend and not batch.ended.all():
+        # Noise: every stream gets a full block of unread samples (the plant's own refill:
+        # the same draws as the environment's block-by-block stream).
         if p._noisy.any():
             batch._refill_noise(NOISE_BLOCK)
             seg = min(NOISE_BLOCK, kend - done)
         else:
             seg = kend - done
-        closed_loop(*batch._args, kind, gains, pnom, mem, rg, rp, rmem, residual is not None,
-                    tprev, tv, nlim, lostk, lobs, ltrue, ltor, ldel, ltask, lmem, lraw, lrf,
-                    seg, threads)
+        if chunks > 1:
+            rc = loop_parallel(*args, seg, chunks)
+        else:
+            rc = loop_chunk(*args, 0, seg)
+        if rc == RC_NONFINITE:
+            raise ValueError("a controller commanded a non-finite torque")
+        if rc != RC_OK:
+            raise RuntimeError(f"compiled closed loop failed with code {rc}")  # pragma: no cover
         done += seg
-        if batch.ended.all():
-            break
     out = {}
     for key, a in (("obs", lobs), ("true", ltrue), ("torque", ltor), ("delivered", ldel),
                    ("task_error", ltask), ("ctrl_state", lmem), ("residual_raw", lraw),
@@ -381,5 +428,5 @@ def run_suite(
         wall_time=time.perf_counter() - t0, logs=out_logs)
 
 
-__all__ = ["LOGS", "RowsResult", "SuiteResult", "closed_loop", "compiled", "run_rows",
-           "run_suite"]
+__all__ = ["LOGS", "RowsResult", "SuiteResult", "compiled", "loop_chunk", "loop_parallel",
+           "run_rows", "run_suite"]
