@@ -38,6 +38,7 @@ from tqdm import tqdm
 from controllers import kernels as CK
 from controllers.base import CompiledController, Controller
 from controllers.fdi import TDEResidual
+from schonflies_env.robot import kernels as K
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.plant import NOISE_BLOCK
 from schonflies_env.sim.scenario import Scenario
@@ -85,6 +86,7 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, 
     """
     n_env = S.shape[0]
     cws = CK.new_scratch()
+    W = K.new_model_scratch()
     tau = np.empty(4)
     raw = np.empty(4)
     filt = np.empty(4)
@@ -108,7 +110,7 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, 
             if FLAGS[j, FL_TERM] != 0 or FLAGS[j, FL_TRUNC] != 0:
                 continue
             g = GAINS[j]
-            CK.law_row(KIND[j], OBS[j], MEM[j], g, PNOM[j], cws, tau)
+            CK.law_row(KIND[j], OBS[j], MEM[j], g, PNOM[j], cws, W, tau)
             CK.action_row(tau, g, ACT[j])
             if LMEM.shape[0] > 0:
                 k = KIDX[j]
@@ -134,7 +136,7 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, 
                 if abs(u) >= lim:
                     NLIM[j, i] += 1
             if use_res:
-                CK.residual_row(OBS[j], RMEM[j], RG, RP, cws, raw, filt)
+                CK.residual_row(OBS[j], RMEM[j], RG, RP, cws, W, raw, filt)
                 if LRAW.shape[0] > 0:
                     for i in range(4):
                         LRAW[k, n, i] = raw[i]

@@ -8,8 +8,9 @@ run the same arithmetic.  A law reads one observation row (layout of
 :mod:`schonflies_env.task.observation`), updates its memory row in place and writes the
 torque command [N m].  Its gains are packed in a float vector (``G_*`` columns, built by
 the controller classes); the model-based laws evaluate the nominal model (Eq. 16) through
-:func:`schonflies_env.robot.kernels.joint_model` into a caller-owned scratch ``ws``
-(:func:`new_scratch`), so the laws allocate nothing of their own per call.
+:func:`schonflies_env.robot.kernels.joint_model_ws` into caller-owned scratch (``ws`` of
+:func:`new_scratch`, ``W`` of :func:`~schonflies_env.robot.kernels.new_model_scratch`), so
+a law allocates nothing per row (the batch kernels allocate their scratch once per call).
 
 Laws (``KIND_*``):
 
@@ -153,16 +154,17 @@ def tde_row(obs, mem, g, tau):
 
 
 @njit(**_kw_inline)
-def nominal_model(p, th, thd, pose, ws):
+def nominal_model(p, th, thd, pose, ws, W):
     """Nominal M̂, Ĉ Θ̇, Ĝ (Eq. 16) into ws at measured joints; FK warm-started from
-    ``pose`` (updated in place), retried once from HOME_POSE.  True if it succeeded."""
+    ``pose`` (updated in place), retried once from HOME_POSE.  True if it succeeded.  W is
+    the robot kernels' scratch (:func:`schonflies_env.robot.kernels.new_model_scratch`)."""
     M, J = ws[0], ws[1]
     cqd, G, jdqd, xr = ws[2, 0], ws[2, 1], ws[2, 2], ws[2, 3]
-    if K.joint_model(p, th, thd, pose, M, cqd, G, J, jdqd) == K.OK:
+    if K.joint_model_ws(p, th, thd, pose, M, cqd, G, J, jdqd, W) == K.OK:
         return True
     for j in range(4):
         xr[j] = _HOME[j]
-    if K.joint_model(p, th, thd, xr, M, cqd, G, J, jdqd) == K.OK:
+    if K.joint_model_ws(p, th, thd, xr, M, cqd, G, J, jdqd, W) == K.OK:
         for j in range(4):
             pose[j] = xr[j]
         return True
@@ -170,10 +172,10 @@ def nominal_model(p, th, thd, pose, ws):
 
 
 @njit(**_kw_inline)
-def smc_row(obs, mem, g, p, ws, tau):
+def smc_row(obs, mem, g, p, ws, W, tau):
     """Boundary-layer SMC: τ = M̂ (Θ̈_d - λ ė) + Ĉ Θ̇ + Ĝ - k sat((ė + λ e) / Φ_b); a row
     whose model fails holds τ_{t-L}."""
-    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws):
+    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
         for i in range(4):
             tau[i] = obs[21 + i]
         return
@@ -191,10 +193,10 @@ def smc_row(obs, mem, g, p, ws, tau):
 
 
 @njit(**_kw_inline)
-def ctc_row(obs, mem, g, p, ws, tau):
+def ctc_row(obs, mem, g, p, ws, W, tau):
     """Computed torque: τ = M̂ (Θ̈_d - K_d ė - K_p e) + Ĉ Θ̇ + Ĝ; a row whose model fails
     holds τ_{t-L}."""
-    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws):
+    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
         for i in range(4):
             tau[i] = obs[21 + i]
         return
@@ -209,14 +211,15 @@ def ctc_row(obs, mem, g, p, ws, tau):
 
 
 @njit(**_kw_inline)
-def law_row(kind, obs, mem, g, p, ws, tau):
-    """The law ``kind`` (KIND_*) on one row."""
+def law_row(kind, obs, mem, g, p, ws, W, tau):
+    """The law ``kind`` (KIND_*) on one row (ws, W: :func:`new_scratch`, the robot
+    kernels' scratch)."""
     if kind == KIND_TDE:
         tde_row(obs, mem, g, tau)
     elif kind == KIND_SMC:
-        smc_row(obs, mem, g, p, ws, tau)
+        smc_row(obs, mem, g, p, ws, W, tau)
     else:
-        ctc_row(obs, mem, g, p, ws, tau)
+        ctc_row(obs, mem, g, p, ws, W, tau)
 
 
 @njit(**_kw_inline)
@@ -231,22 +234,23 @@ def action_row(tau, g, act):
 def predict_rows(kind, OBS, MEM, START, INIT, g, p, ws, TAU, ACT):
     """One control period of the law ``kind`` on every row: rows with START set restart
     from the memory row INIT; writes the torque TAU and the action ACT (N, 4)."""
+    W = K.new_model_scratch()
     for n in range(OBS.shape[0]):
         if START[n]:
             for c in range(INIT.shape[0]):
                 MEM[n, c] = INIT[c]
-        law_row(kind, OBS[n], MEM[n], g, p, ws, TAU[n])
+        law_row(kind, OBS[n], MEM[n], g, p, ws, W, TAU[n])
         action_row(TAU[n], g, ACT[n])
 
 
 @njit(**_kw_inline)
-def residual_row(obs, mem, g, p, ws, raw, filt):
+def residual_row(obs, mem, g, p, ws, W, raw, filt):
     """TDE residual of Eq. 42 at the previous sample, R = M̂ Θ̈ + Ĉ Θ̇ + Ĝ - τ_{t-L} with
     Θ̈ ≈ (Θ̇_t - Θ̇_{t-L}) / L and the model at (Θ, Θ̇)_{t-L}, and its low-pass filter
     r_f += α (R - r_f).  R = 0 at an episode's first sample, NaN where the model fails."""
     if mem[16] > 0.0:
         L = g[G_L]
-        ok = nominal_model(p, mem[0:4], mem[4:8], mem[8:12], ws)
+        ok = nominal_model(p, mem[0:4], mem[4:8], mem[8:12], ws, W)
         M = ws[0]
         for i in range(4):
             s = 0.0
@@ -269,8 +273,9 @@ def residual_row(obs, mem, g, p, ws, raw, filt):
 @njit(**_kw)
 def residual_rows(OBS, MEM, g, p, ws, RAW, FILT):
     """residual_row on every row."""
+    W = K.new_model_scratch()
     for n in range(OBS.shape[0]):
-        residual_row(OBS[n], MEM[n], g, p, ws, RAW[n], FILT[n])
+        residual_row(OBS[n], MEM[n], g, p, ws, W, RAW[n], FILT[n])
 
 
 __all__ = ["KIND_CTC", "KIND_SMC", "KIND_TDE", "N_GAINS", "law_row", "new_scratch",

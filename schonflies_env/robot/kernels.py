@@ -551,18 +551,32 @@ def control_step_batch_parallel(P, S, JS, TAU, T, F, FEXT, tau_max, h, nsub, NOI
 
 
 @njit(**_kw)
+def new_model_scratch():
+    """Scratch of :func:`joint_model_ws` / :func:`fk_newton_ws` (one per thread): a 4x4
+    matrix, the 4x5 elimination tableau of :func:`solve4_into`, the lower-link vectors
+    (4x3) and nine 4-vectors."""
+    return np.empty((4, 4)), np.empty((4, 5)), np.empty((4, 3)), np.empty((9, 4))
+
+
+@njit(**_kw)
 def fk_newton(p, th, X, tol, max_iter):
     """Forward kinematics by Newton's method on the four constraints f_i = |w_i|^2 - l3^2.
 
     X holds the warm start on entry and the solution on exit.  d f / d X = 2 A (Eq. 6).
     Returns (status, iterations).
     """
+    return fk_newton_ws(p, th, X, tol, max_iter, new_model_scratch())
+
+
+@njit(**_kw_inline)
+def fk_newton_ws(p, th, X, tol, max_iter, W):
+    """:func:`fk_newton` in the caller's scratch W (:func:`new_model_scratch`): no allocation."""
     l1, l2, l3, l4, l5 = p[P_L1], p[P_L2], p[P_L3], p[P_L4], p[P_L5]
-    A = np.empty((4, 4))
-    f = np.empty(4)
-    dx = np.empty(4)
-    cth = np.cos(th)
-    sth = np.sin(th)
+    A, T = W[0], W[1]
+    f, dx, cth, sth = W[3][0], W[3][1], W[3][2], W[3][3]
+    for i in range(4):
+        cth[i] = math.cos(th[i])
+        sth[i] = math.sin(th[i])
     for it in range(max_iter + 1):
         cps = math.cos(X[3])
         sps = math.sin(X[3])
@@ -577,7 +591,7 @@ def fk_newton(p, th, X, tol, max_iter):
             return OK, it
         if it == max_iter:
             break
-        if not solve4(A, f, dx):
+        if not solve4_into(A, f, dx, T):
             return SINGULAR, it
         for j in range(4):
             X[j] -= dx[j]
@@ -589,7 +603,12 @@ def fk_newton(p, th, X, tol, max_iter):
 @njit(**_kw)
 def solve4(A, rhs, out):
     """Solve A out = rhs (4x4) by Gaussian elimination with partial pivoting; A is copied."""
-    M = np.empty((4, 5))
+    return solve4_into(A, rhs, out, np.empty((4, 5)))
+
+
+@njit(**_kw_inline)
+def solve4_into(A, rhs, out, M):
+    """:func:`solve4` with the caller's 4x5 tableau M (no allocation)."""
     for i in range(4):
         for j in range(4):
             M[i, j] = A[i, j]
@@ -628,33 +647,44 @@ def joint_model(p, th, thd, X, M, cqd, G, J, Jdqd):
     M = I_a + J^T M_e J, C thetadot = J^T M_e Jdot thetadot, G = G_a + J^T G_p,
     J = J_X^-1 J_theta and Jdot thetadot.  Returns a status code.
     """
-    st, _ = fk_newton(p, th, X, 1e-15, 30)
+    return joint_model_ws(p, th, thd, X, M, cqd, G, J, Jdqd, new_model_scratch())
+
+
+@njit(**_kw)
+def joint_model_ws(p, th, thd, X, M, cqd, G, J, Jdqd, W):
+    """:func:`joint_model` in the caller's scratch W (:func:`new_model_scratch`): the
+    controllers' hot path allocates nothing."""
+    st, _ = fk_newton_ws(p, th, X, 1e-15, 30, W)
     if st != OK:
         return st
-    return joint_model_at(p, X, th, thd, M, cqd, G, J, Jdqd)
+    return joint_model_at_ws(p, X, th, thd, M, cqd, G, J, Jdqd, W)
 
 
 @njit(**_kw)
 def joint_model_at(p, X, th, thd, M, cqd, G, J, Jdqd):
     """joint_model given the pose X that matches th (no forward kinematics)."""
-    A = np.empty((4, 4))
-    b = np.empty(4)
-    w = np.empty((4, 3))
-    q = np.empty(4)
-    col = np.empty(4)
-    Xd = np.empty(4)
-    e = np.zeros(4)
-    ct = np.cos(th)
-    sn = np.sin(th)
+    return joint_model_at_ws(p, X, th, thd, M, cqd, G, J, Jdqd, new_model_scratch())
+
+
+@njit(**_kw_inline)
+def joint_model_at_ws(p, X, th, thd, M, cqd, G, J, Jdqd, W):
+    """:func:`joint_model_at` in the caller's scratch W (no allocation)."""
+    A, T, w = W[0], W[1], W[2]
+    V = W[3]
+    ct, sn, b, q, col, Xd, e = V[2], V[3], V[4], V[5], V[6], V[7], V[8]
+    for i in range(4):
+        ct[i] = math.cos(th[i])
+        sn[i] = math.sin(th[i])
     cps = math.cos(X[3])
     sps = math.sin(X[3])
     st = arm_terms(p, X, cps, sps, ct, sn, A, b, w)
     if st != OK:
         return st
     for k in range(4):
-        e[:] = 0.0
+        for j in range(4):
+            e[j] = 0.0
         e[k] = b[k]
-        if not solve4(A, e, col):
+        if not solve4_into(A, e, col, T):
             return SINGULAR
         for j in range(4):
             J[j, k] = col[j]
@@ -664,7 +694,7 @@ def joint_model_at(p, X, th, thd, M, cqd, G, J, Jdqd):
             s += J[j, k] * thd[k]
         Xd[j] = s
     bias_terms(p, X, Xd, cps, sps, ct, sn, thd, w, q)
-    if not solve4(A, q, Jdqd):
+    if not solve4_into(A, q, Jdqd, T):
         return SINGULAR
     me, ieyy, ia = p[P_ME], p[P_IEYY], p[P_IA]
     for i in range(4):
