@@ -12,9 +12,11 @@ environment's own compiled step (:func:`schonflies_env.task.episode.episode_step
 which runs ``_pre``/``_block``/``_post``; imported and called from the loop, so the machine
 code is the very one ``env.step`` runs and it loads from the environment's cache: the
 loop itself compiles in seconds), and optionally the TDE residual of Eq. 42
-(:func:`controllers.kernels.residual_row`).  Episodes run in parallel chunks (numba
-``prange``, :func:`loop_parallel`) from :data:`PARALLEL_MIN` episodes per thread, else in
-one (:func:`loop_chunk`).  Python only runs between batches of episodes and, for noisy
+(:func:`controllers.kernels.residual_row`).  From :data:`PARALLEL_MIN` episodes per
+thread the batch is cut into contiguous chunks, one per thread, each run by
+:func:`loop_chunk`, which releases the GIL (``nogil``).  Threads, not a numba ``prange``
+wrapper: the wrapper cost 10-11 s of compilation on a cold cache (measured) for the same
+one-chunk-per-thread schedule.  Python only runs between batches of episodes and, for noisy
 scenarios, every ``NOISE_BLOCK`` periods to refill the noise streams (the plant's own
 refill, the same draws).
 
@@ -28,159 +30,41 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numba
 import numpy as np
-from numba import njit, prange
 from tqdm import tqdm
 
+from baselines.closed_loop import loop_chunk
 from controllers import kernels as CK
 from controllers.base import CompiledController, Controller
 from controllers.fdi import TDEResidual
-from schonflies_env.robot import kernels as K
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.plant import NOISE_BLOCK
 from schonflies_env.sim.scenario import Scenario
-from schonflies_env.task.episode import (
-    CFG_TAU_MAX,
-    FL_TERM,
-    FL_TRUNC,
-    OUT_IASE,
-    OUT_ITAE,
-    OUT_PERIODS,
-    RC_NONFINITE,
-    RC_OK,
-    EpisodeBatch,
-    episode_step_batch,
-)
+from schonflies_env.task.episode import OUT_IASE, OUT_ITAE, RC_NONFINITE, RC_OK, EpisodeBatch
 from schonflies_env.task.metrics import sample_time
 from schonflies_env.task.trajectory import TrajectoryConfig
 
 LOGS = ("obs", "true", "torque", "delivered", "task_error", "ctrl_state", "residual")
 """Per-period logs :func:`run_rows` can keep (``residual`` needs a residual generator)."""
-LIMIT_FRACTION = 1.0 - 1e-12  # |τ| >= τ_max (1 - 1e-12): at the limit (as metrics.effort_measures)
 
 
-_kw = {"cache": True, "nogil": True, "error_model": "numpy"}
-RC_NOISE = 10  # a noise stream ran out inside a call (the driver refills before each call)
+PARALLEL_MIN = 16
+"""Episodes per thread from which a batch runs threaded (below: one thread)."""
+_ROWS = frozenset(range(14)) | {16, 17, 18, 19, 22, 24, 25, 26, 27}
+"""Positions of loop_chunk's per-episode arguments (sliced per chunk; the others shared)."""
 
 
-@njit(**_kw)
-def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, FLAGS, REF, CFG,
-               KIND, GAINS, PNOM, MEM, RG, RP, RMEM, use_res, TPREV, TV, NLIM, LOSTK,
-               LOBS, LTRUE, LTOR, LDEL, LTASK, LMEM, LRAW, LRF, base, periods):
-    """``periods`` control periods of the episodes of one chunk, each under its own law.
-
-    The first 16 arguments are :class:`~schonflies_env.task.episode.EpisodeBatch`'s kernel
-    arguments restricted to the chunk's rows (REF and CFG shared).  Per episode j: law
-    KIND[j] with gains GAINS[j], nominal parameters PNOM[j] and memory MEM[j]; the
-    residual generator (gains RG, nominal RP, memory RMEM[j]) if ``use_res``.  Each period
-    evaluates every running episode's law, then steps the chunk with the environment's own
-    compiled step (:func:`~schonflies_env.task.episode.episode_step_batch`, one period,
-    ended episodes skipped).  Accumulates, per period whose episode was not lost there, the
-    total variation TV and the count NLIM of samples at the limit of the saturated command
-    (TPREV: the previous one); LOSTK[j] = the step at which it was lost.  Logs (K+1, N, ·)
-    of the whole batch (first dimension 0: not logged) are written at [step, base + j].
-    Returns RC_OK, or an error code (nothing of that period has been stepped).
-    """
-    n_env = S.shape[0]
-    cws = CK.new_scratch()
-    W = K.new_model_scratch()
-    tau = np.empty(4)
-    raw = np.empty(4)
-    filt = np.empty(4)
-    lim = CFG[CFG_TAU_MAX] * LIMIT_FRACTION
-    block = NBLK.shape[1]
-    # Non-literal (int64, bool) arguments: the environment's compiled signature of
-    # episode_step_batch, loaded from its cache, not a second specialisation.
-    one = np.int64(1)
-    skip_ended = n_env >= 0
-    for _ in range(periods):
-        running = False
-        for j in range(n_env):
-            if FLAGS[j, FL_TERM] != 0 or FLAGS[j, FL_TRUNC] != 0:
-                continue
-            running = True
-            if NOISY[j] and NPOS[j] + 1 > block:
-                return RC_NOISE
-        if not running:
-            return RC_OK
-        for j in range(n_env):
-            if FLAGS[j, FL_TERM] != 0 or FLAGS[j, FL_TRUNC] != 0:
-                continue
-            g = GAINS[j]
-            CK.law_row(KIND[j], OBS[j], MEM[j], g, PNOM[j], cws, W, tau)
-            CK.action_row(tau, g, ACT[j])
-            if LMEM.shape[0] > 0:
-                k = KIDX[j]
-                for c in range(MEM.shape[1]):
-                    LMEM[k, base + j, c] = MEM[j, c]
-        rc = episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT,
-                                FLAGS, REF, CFG, one, skip_ended)
-        if rc != RC_OK:
-            return rc
-        for j in range(n_env):
-            if OUT[j, OUT_PERIODS] == 0.0:
-                continue  # had ended: not stepped
-            k = KIDX[j]
-            n = base + j
-            if FLAGS[j, FL_TERM] != 0:
-                LOSTK[j] = k
-                continue
-            for i in range(4):
-                u = TOUT[j, i]
-                if k >= 2:
-                    TV[j, i] += abs(u - TPREV[j, i])
-                TPREV[j, i] = u
-                if abs(u) >= lim:
-                    NLIM[j, i] += 1
-            if use_res:
-                CK.residual_row(OBS[j], RMEM[j], RG, RP, cws, W, raw, filt)
-                if LRAW.shape[0] > 0:
-                    for i in range(4):
-                        LRAW[k, n, i] = raw[i]
-                        LRF[k, n, i] = filt[i]
-            if LOBS.shape[0] > 0:
-                for c in range(OBS.shape[1]):
-                    LOBS[k, n, c] = OBS[j, c]
-            if LTRUE.shape[0] > 0:
-                for c in range(8):
-                    LTRUE[k, n, c] = JS[j, c]
-            if LTOR.shape[0] > 0:
-                for i in range(4):
-                    LTOR[k, n, i] = TOUT[j, i]
-            if LDEL.shape[0] > 0:
-                for i in range(4):
-                    LDEL[k, n, i] = TOUT[j, 4 + i]
-            if LTASK.shape[0] > 0:
-                for i in range(4):
-                    LTASK[k, n, i] = OUT[j, 4 + i]
-    return RC_OK
-
-
-@njit(parallel=True, **_kw)
-def loop_parallel(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, FLAGS, REF,
-                  CFG, KIND, GAINS, PNOM, MEM, RG, RP, RMEM, use_res, TPREV, TV, NLIM, LOSTK,
-                  LOBS, LTRUE, LTOR, LDEL, LTASK, LMEM, LRAW, LRF, periods, n_chunks):
-    """loop_chunk over n_chunks contiguous chunks of episodes, one per thread (compiled on
-    first use only: a single thread or a small batch calls loop_chunk directly)."""
-    n_env = S.shape[0]
-    RC = np.zeros(n_chunks, dtype=np.int64)
-    for c in prange(n_chunks):
-        lo = c * n_env // n_chunks
-        hi = (c + 1) * n_env // n_chunks
-        RC[c] = loop_chunk(P[lo:hi], S[lo:hi], JS[lo:hi], ACT[lo:hi], KIDX[lo:hi], F[lo:hi],
-                           FEXT[lo:hi], NBLK[lo:hi], NPOS[lo:hi], NOISY[lo:hi], TOUT[lo:hi],
-                           OBS[lo:hi], OUT[lo:hi], FLAGS[lo:hi], REF, CFG, KIND[lo:hi],
-                           GAINS[lo:hi], PNOM[lo:hi], MEM[lo:hi], RG, RP, RMEM[lo:hi], use_res,
-                           TPREV[lo:hi], TV[lo:hi], NLIM[lo:hi], LOSTK[lo:hi], LOBS, LTRUE,
-                           LTOR, LDEL, LTASK, LMEM, LRAW, LRF, lo, periods)
-    return RC.max()
-
-
-PARALLEL_MIN = 32
-"""Episodes per thread from which a batch runs threaded (below: one thread, no barrier)."""
+def _chunks(args: tuple, n: int, chunks: int) -> list[tuple[tuple, int]]:
+    """(loop_chunk arguments of episodes lo .. hi-1 (views), lo) for each chunk."""
+    out = []
+    for c in range(chunks):
+        lo, hi = c * n // chunks, (c + 1) * n // chunks
+        out.append((tuple(a[lo:hi] if i in _ROWS else a for i, a in enumerate(args)), lo))
+    return out
 
 
 def law_arrays(ctrls: Sequence[CompiledController]) -> tuple[np.ndarray, ...]:
@@ -284,6 +168,8 @@ def run_rows(
     args = (*batch._args, kind, gains, pnom, mem, rg, rp, rmem, residual is not None,
             tprev, tv, nlim, lostk, lobs, ltrue, ltor, ldel, ltask, lmem, lraw, lrf)
     chunks = max(1, min(threads, n // PARALLEL_MIN))
+    parts = _chunks(args, n, chunks)
+    pool = ThreadPoolExecutor(chunks - 1) if chunks > 1 else None
     done = 0
     while done < kend and not batch.ended.all():
         # Noise: every stream gets a full block of unread samples (the plant's own refill:
@@ -293,8 +179,10 @@ def run_rows(
             seg = min(NOISE_BLOCK, kend - done)
         else:
             seg = kend - done
-        if chunks > 1:
-            rc = loop_parallel(*args, seg, chunks)
+        if pool is not None:  # loop_chunk releases the GIL: one chunk per thread
+            futs = [pool.submit(loop_chunk, *a, lo, seg) for a, lo in parts[1:]]
+            rcs = [loop_chunk(*parts[0][0], 0, seg)] + [f.result() for f in futs]
+            rc = max(rcs)
         else:
             rc = loop_chunk(*args, 0, seg)
         if rc == RC_NONFINITE:
@@ -302,6 +190,8 @@ def run_rows(
         if rc != RC_OK:
             raise RuntimeError(f"compiled closed loop failed with code {rc}")  # pragma: no cover
         done += seg
+    if pool is not None:
+        pool.shutdown()
     out = {}
     for key, a in (("obs", lobs), ("true", ltrue), ("torque", ltor), ("delivered", ldel),
                    ("task_error", ltask), ("ctrl_state", lmem), ("residual_raw", lraw),
@@ -430,5 +320,5 @@ def run_suite(
         wall_time=time.perf_counter() - t0, logs=out_logs)
 
 
-__all__ = ["LOGS", "RowsResult", "SuiteResult", "compiled", "loop_chunk", "loop_parallel",
-           "run_rows", "run_suite"]
+__all__ = ["LOGS", "RowsResult", "SuiteResult", "compiled", "loop_chunk", "run_rows",
+           "run_suite"]

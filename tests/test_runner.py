@@ -108,3 +108,16 @@ def test_suite_residual_equals_offline_replay(suite) -> None:
     np.testing.assert_allclose(suite.logs["residual_raw"]["anfitsm"][:k, 1], raw[:k, 0],
                                rtol=TOL, atol=TOL)
     assert np.isnan(got[k:]).all()
+
+
+def test_threaded_chunks_equal_one_thread() -> None:
+    """Cut into one chunk per thread, the batch gives the same numbers bit for bit."""
+    from baselines.runner import run_rows
+
+    scs = scenarios() * 10
+    ctrls = [make_controller(n) for n in names()] * 8
+    one = run_rows(ctrls, scs, trajectory=SHORT, n_threads=1, logs=("torque",))
+    two = run_rows(ctrls, scs, trajectory=SHORT, n_threads=2, logs=("torque",))
+    np.testing.assert_array_equal(one.criteria, two.criteria)
+    np.testing.assert_array_equal(one.lost_step, two.lost_step)
+    np.testing.assert_array_equal(one.logs["torque"], two.logs["torque"])

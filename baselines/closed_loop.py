@@ -1,0 +1,126 @@
+"""The compiled closed loop of :mod:`baselines.runner` (its own module: numba's cache of a
+function is keyed on its file, so editing the runner's Python leaves this one cached).
+
+Per control period of each episode of a chunk: the episode's compiled law
+(:func:`controllers.kernels.law_row`: ANFITSM-TDE Eqs. 29, 33-35, Hsia, Jin, SMC, CTC), then
+the environment's own compiled step
+(:func:`schonflies_env.task.episode.episode_step_batch`: plant, Eq. 45 sums, termination),
+then the effort measures, the TDE residual of Eq. 42 and the logs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from controllers import kernels as CK
+from schonflies_env.robot import kernels as K
+from schonflies_env.task.episode import (
+    CFG_TAU_MAX,
+    FL_TERM,
+    FL_TRUNC,
+    OUT_PERIODS,
+    RC_OK,
+    episode_step_batch,
+)
+
+LIMIT_FRACTION = 1.0 - 1e-12  # |τ| >= τ_max (1 - 1e-12): at the limit (as metrics.effort_measures)
+
+_kw = {"cache": True, "nogil": True, "error_model": "numpy"}
+RC_NOISE = 10  # a noise stream ran out inside a call (the driver refills before each call)
+
+
+@njit(**_kw)
+def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, FLAGS, REF, CFG,
+               KIND, GAINS, PNOM, MEM, RG, RP, RMEM, use_res, TPREV, TV, NLIM, LOSTK,
+               LOBS, LTRUE, LTOR, LDEL, LTASK, LMEM, LRAW, LRF, base, periods):
+    """``periods`` control periods of the episodes of one chunk, each under its own law.
+
+    The first 16 arguments are :class:`~schonflies_env.task.episode.EpisodeBatch`'s kernel
+    arguments restricted to the chunk's rows (REF and CFG shared).  Per episode j: law
+    KIND[j] with gains GAINS[j], nominal parameters PNOM[j] and memory MEM[j]; the
+    residual generator (gains RG, nominal RP, memory RMEM[j]) if ``use_res``.  Each period
+    evaluates every running episode's law, then steps the chunk with the environment's own
+    compiled step (:func:`~schonflies_env.task.episode.episode_step_batch`, one period,
+    ended episodes skipped).  Accumulates, per period whose episode was not lost there, the
+    total variation TV and the count NLIM of samples at the limit of the saturated command
+    (TPREV: the previous one); LOSTK[j] = the step at which it was lost.  Logs (K+1, N, ·)
+    of the whole batch (first dimension 0: not logged) are written at [step, base + j].
+    Returns RC_OK, or an error code (the plant has not been stepped in that period).
+    """
+    n_env = S.shape[0]
+    cws = CK.new_scratch()
+    W = K.new_model_scratch()
+    tau = np.empty(4)
+    raw = np.empty(4)
+    filt = np.empty(4)
+    lim = CFG[CFG_TAU_MAX] * LIMIT_FRACTION
+    block = NBLK.shape[1]
+    # Non-literal (int64, bool) arguments: the environment's compiled signature of
+    # episode_step_batch, loaded from its cache, not a second specialisation.
+    one = np.int64(1)
+    skip_ended = n_env >= 0
+    for _ in range(periods):
+        running = False
+        for j in range(n_env):
+            if FLAGS[j, FL_TERM] != 0 or FLAGS[j, FL_TRUNC] != 0:
+                continue
+            running = True
+            if NOISY[j] and NPOS[j] + 1 > block:
+                return RC_NOISE
+        if not running:
+            return RC_OK
+        for j in range(n_env):
+            if FLAGS[j, FL_TERM] != 0 or FLAGS[j, FL_TRUNC] != 0:
+                continue
+            g = GAINS[j]
+            CK.law_row(KIND[j], OBS[j], MEM[j], g, PNOM[j], cws, W, tau)
+            CK.action_row(tau, g, ACT[j])
+            if LMEM.shape[0] > 0:
+                k = KIDX[j]
+                for c in range(MEM.shape[1]):
+                    LMEM[k, base + j, c] = MEM[j, c]
+        rc = episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT,
+                                FLAGS, REF, CFG, one, skip_ended)
+        if rc != RC_OK:
+            return rc
+        for j in range(n_env):
+            if OUT[j, OUT_PERIODS] == 0.0:
+                continue  # had ended: not stepped
+            k = KIDX[j]
+            n = base + j
+            if FLAGS[j, FL_TERM] != 0:
+                LOSTK[j] = k
+                continue
+            for i in range(4):
+                u = TOUT[j, i]
+                if k >= 2:
+                    TV[j, i] += abs(u - TPREV[j, i])
+                TPREV[j, i] = u
+                if abs(u) >= lim:
+                    NLIM[j, i] += 1
+            if use_res:
+                CK.residual_row(OBS[j], RMEM[j], RG, RP, cws, W, raw, filt)
+                if LRAW.shape[0] > 0:
+                    for i in range(4):
+                        LRAW[k, n, i] = raw[i]
+                        LRF[k, n, i] = filt[i]
+            if LOBS.shape[0] > 0:
+                for c in range(OBS.shape[1]):
+                    LOBS[k, n, c] = OBS[j, c]
+            if LTRUE.shape[0] > 0:
+                for c in range(8):
+                    LTRUE[k, n, c] = JS[j, c]
+            if LTOR.shape[0] > 0:
+                for i in range(4):
+                    LTOR[k, n, i] = TOUT[j, i]
+            if LDEL.shape[0] > 0:
+                for i in range(4):
+                    LDEL[k, n, i] = TOUT[j, 4 + i]
+            if LTASK.shape[0] > 0:
+                for i in range(4):
+                    LTASK[k, n, i] = OUT[j, 4 + i]
+    return RC_OK
+
+
+__all__ = ["LIMIT_FRACTION", "RC_NOISE", "loop_chunk"]
