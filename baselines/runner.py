@@ -41,10 +41,18 @@ from baselines.closed_loop import loop_chunk
 from controllers import kernels as CK
 from controllers.base import CompiledController, Controller
 from controllers.fdi import TDEResidual
+from schonflies_env.robot.compile_notice import is_cached, notice
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.plant import NOISE_BLOCK
 from schonflies_env.sim.scenario import Scenario
-from schonflies_env.task.episode import OUT_IASE, OUT_ITAE, RC_NONFINITE, RC_OK, EpisodeBatch
+from schonflies_env.task.episode import (
+    OUT_IASE,
+    OUT_ITAE,
+    RC_NONFINITE,
+    RC_OK,
+    EpisodeBatch,
+    episode_step_batch,
+)
 from schonflies_env.task.metrics import sample_time
 from schonflies_env.task.trajectory import TrajectoryConfig
 
@@ -52,6 +60,8 @@ LOGS = ("obs", "true", "torque", "delivered", "task_error", "ctrl_state", "resid
 """Per-period logs :func:`run_rows` can keep (``residual`` needs a residual generator)."""
 
 
+LOOP_COMPILE_S = 6.0  # measured: the closed loop with the laws, cold (episode step cached)
+EPISODE_COMPILE_S = 17.0  # measured: the environment's episode step, cold
 PARALLEL_MIN = 16
 """Episodes per thread from which a batch runs threaded (below: one thread)."""
 _ROWS = frozenset(range(14)) | {16, 17, 18, 19, 22, 24, 25, 26, 27}
@@ -134,6 +144,8 @@ def run_rows(
     if bad or ("residual" in logs and residual is None):
         raise ValueError(f"logs must name some of {LOGS} (residual needs a residual "
                          f"generator), got {tuple(logs)}")
+    notice("closed-loop", [loop_chunk], LOOP_COMPILE_S
+           + (0.0 if is_cached(episode_step_batch) else EPISODE_COMPILE_S))
     batch = EpisodeBatch(list(scenarios), nominal, sim, trajectory, error_bound, parallel=False)
     batch.reset(seeds=None if seeds is None else list(seeds))
     n, kend = batch.n, batch.k_end

@@ -26,9 +26,13 @@ import numpy as np
 from controllers import kernels as CK
 from controllers.params import RESIDUAL_SCALE_TORQUE
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot.compile_notice import notice
 from schonflies_env.robot.dynamics import joint_model_rows
 from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
 from schonflies_env.task.observation import OBS_DIM, as_obs_batch
+
+CONTROLLER_COMPILE_S = 5.0
+"""Measured: the control laws' kernel (with the nominal model) compiles in ~5 s cold."""
 
 
 class Controller(ABC):
@@ -146,6 +150,7 @@ class CompiledController(Controller):
 
     #: law code of :func:`controllers.kernels.law_row`
     law_kind: int = -1
+    _warm = False  # the compile notice has been given (class-wide, once per process)
 
     def __init__(self, nominal: RobotParams | None = None, sim: SimConfig | None = None) -> None:
         super().__init__(nominal, sim)
@@ -177,6 +182,9 @@ class CompiledController(Controller):
 
     def _buffers(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if n > self._cap:
+            if not CompiledController._warm:
+                CompiledController._warm = True
+                notice("controller", [CK.predict_rows], CONTROLLER_COMPILE_S)
             self._cap = max(n, 2 * self._cap)
             self._tau = np.empty((self._cap, 4))
             self._no = np.zeros(self._cap, dtype=np.bool_)

@@ -30,6 +30,7 @@ import numpy as np
 
 from controllers import kernels as CK
 from controllers.params import FDIParams
+from schonflies_env.robot.compile_notice import notice
 from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
 from schonflies_env.task import observation as O
 
@@ -45,6 +46,7 @@ class TDEResidual:
     """
 
     state_dim = CK.FDI_STATE
+    _warm = False  # the compile notice has been given (once per process)
 
     def __init__(
         self,
@@ -79,6 +81,9 @@ class TDEResidual:
         At the first sample of an episode there is no previous one: R = 0 there.  The
         computation is :func:`controllers.kernels.residual_row` (Eq. 42).
         """
+        if not TDEResidual._warm:
+            TDEResidual._warm = True
+            notice("FDI residual", [CK.residual_rows], 3.0)
         o = np.ascontiguousarray(obs, dtype=np.float64)
         n = o.shape[0]
         if state.shape != (n, self.state_dim):
