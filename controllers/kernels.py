@@ -60,8 +60,8 @@ _HOME = np.ascontiguousarray(HOME_POSE, dtype=np.float64)
 @njit(**_kw)
 def new_scratch():
     """Scratch of the model-based laws: ws[0] = M̂, ws[1] = J, ws[2] = rows Ĉ Θ̇, Ĝ, J̇ Θ̇
-    and the retry pose (one per thread)."""
-    return np.zeros((3, 4, 4))
+    and the retry pose, ws[3, 0] = the vector M̂ multiplies (one per thread)."""
+    return np.zeros((4, 4, 4))
 
 
 @njit(**_kw_inline)
@@ -131,12 +131,10 @@ def tde_row(obs, mem, g, tau):
         ie = mem[4 + i] + L * e
         mem[4 + i] = ie
         ae = abs(e)
-        sg = _sgn(e)
-        # |e|^(a-1) once per exponent: sig(e)^a = sign(e) |e| |e|^(a-1) (two powers, not four)
-        pa = ae ** g[G_A1M1]
-        pp = ae ** g[G_PHIM1]
-        s = (ed + g[G_2MU] * e + g[G_MU2] * ie + g[G_C1] * (sg * (ae * pa))
-             + g[G_C2] * (sg * (ae * pp)))
+        # four powers, as the numpy reference: |e|^a = |e| |e|^(a-1) would save two but
+        # differ in the last bit, which a chattering closed loop amplifies
+        s = (ed + g[G_2MU] * e + g[G_MU2] * ie + g[G_C1] * sig(e, g[G_A1])
+             + g[G_C2] * sig(e, g[G_PHI]))
         rho = mem[8 + i]
         if g[G_GAMMA] > 0.0:
             abs_s = abs(s)
@@ -146,11 +144,19 @@ def tde_row(obs, mem, g, tau):
                 d_rho = 0.0
             rho = _clip(rho + L * d_rho, 0.0, g[G_RHO_MAX])
             mem[8 + i] = rho
-        fb = (g[G_2MU] * ed + g[G_MU2] * e + g[G_A1C1] * pa * ed + g[G_C2PHI] * pp * ed
-              + rho * s)
+        fb = (g[G_2MU] * ed + g[G_MU2] * e + g[G_A1C1] * ae ** g[G_A1M1] * ed
+              + g[G_C2PHI] * ae ** g[G_PHIM1] * ed + rho * s)
         tau[i] = h_hat + g[G_MBAR] * (obs[16 + i] + g[G_FB] * fb)
         mem[i] = thd
     mem[12] = 1.0
+
+
+@njit(**_kw_inline)
+def _mv(M, v, i):
+    """(M v)_i summed as (M_i0 v_0 + M_i2 v_2) + (M_i1 v_1 + M_i3 v_3): numpy's einsum order,
+    so that the compiled laws reproduce the numpy reference bit for bit (a chattering
+    closed loop amplifies a last-bit difference to a visible one over 17,500 periods)."""
+    return (M[i, 0] * v[0] + M[i, 2] * v[2]) + (M[i, 1] * v[1] + M[i, 3] * v[3])
 
 
 @njit(**_kw_inline)
@@ -180,12 +186,11 @@ def smc_row(obs, mem, g, p, ws, W, tau):
             tau[i] = obs[21 + i]
         return
     lam = g[G_LAM]
-    M = ws[0]
+    M, v = ws[0], ws[3, 0]
+    for j in range(4):
+        v[j] = obs[16 + j] - lam * (obs[4 + j] - obs[12 + j])
     for i in range(4):
-        s = 0.0
-        for j in range(4):
-            edj = obs[4 + j] - obs[12 + j]
-            s += M[i, j] * (obs[16 + j] - lam * edj)
+        s = _mv(M, v, i)
         e = obs[i] - obs[8 + i]
         ed = obs[4 + i] - obs[12 + i]
         sv = ed + lam * e
@@ -200,14 +205,13 @@ def ctc_row(obs, mem, g, p, ws, W, tau):
         for i in range(4):
             tau[i] = obs[21 + i]
         return
-    M = ws[0]
+    M, v = ws[0], ws[3, 0]
+    for j in range(4):
+        e = obs[j] - obs[8 + j]
+        ed = obs[4 + j] - obs[12 + j]
+        v[j] = obs[16 + j] - g[G_KD] * ed - g[G_KP] * e
     for i in range(4):
-        s = 0.0
-        for j in range(4):
-            e = obs[j] - obs[8 + j]
-            ed = obs[4 + j] - obs[12 + j]
-            s += M[i, j] * (obs[16 + j] - g[G_KD] * ed - g[G_KP] * e)
-        tau[i] = s + ws[2, 0, i] + ws[2, 1, i]
+        tau[i] = _mv(M, v, i) + ws[2, 0, i] + ws[2, 1, i]
 
 
 @njit(**_kw_inline)
@@ -251,12 +255,11 @@ def residual_row(obs, mem, g, p, ws, W, raw, filt):
     if mem[16] > 0.0:
         L = g[G_L]
         ok = nominal_model(p, mem[0:4], mem[4:8], mem[8:12], ws, W)
-        M = ws[0]
+        M, v = ws[0], ws[3, 0]
+        for j in range(4):
+            v[j] = (obs[4 + j] - mem[4 + j]) / L
         for i in range(4):
-            s = 0.0
-            for j in range(4):
-                s += M[i, j] * ((obs[4 + j] - mem[4 + j]) / L)
-            r = s + ws[2, 0, i] + ws[2, 1, i] - obs[21 + i] if ok else np.nan
+            r = _mv(M, v, i) + ws[2, 0, i] + ws[2, 1, i] - obs[21 + i] if ok else np.nan
             raw[i] = r
             rf = mem[12 + i]
             mem[12 + i] = rf + g[G_ALPHA] * (r - rf)
