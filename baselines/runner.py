@@ -32,19 +32,22 @@ import time
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numba
 import numpy as np
 from tqdm import tqdm
 
+from baselines import closed_loop
 from baselines.closed_loop import loop_chunk
 from controllers import kernels as CK
 from controllers.base import CompiledController, Controller
 from controllers.fdi import TDEResidual
-from schonflies_env.robot.compile_notice import is_cached, notice
+from schonflies_env.robot.compile_notice import is_cached, notice, refresh
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.plant import NOISE_BLOCK
 from schonflies_env.sim.scenario import Scenario
+from schonflies_env.task import episode
 from schonflies_env.task.episode import (
     OUT_IASE,
     OUT_ITAE,
@@ -62,6 +65,9 @@ LOGS = ("obs", "true", "torque", "delivered", "task_error", "ctrl_state", "resid
 
 LOOP_COMPILE_S = 6.0  # measured: the closed loop with the laws, cold (episode step cached)
 EPISODE_COMPILE_S = 17.0  # measured: the environment's episode step, cold
+LOOP_SOURCES = (Path(closed_loop.__file__), Path(episode.__file__), *CK.SOURCES)
+"""Files whose code the cached closed loop holds (its cache is dropped when one changes)."""
+_REFRESHED: list[bool] = []
 PARALLEL_MIN = 16
 """Episodes per thread from which a batch runs threaded (below: one thread)."""
 _ROWS = frozenset(range(14)) | {16, 17, 18, 19, 22, 24, 25, 26, 27}
@@ -144,6 +150,8 @@ def run_rows(
     if bad or ("residual" in logs and residual is None):
         raise ValueError(f"logs must name some of {LOGS} (residual needs a residual "
                          f"generator), got {tuple(logs)}")
+    if not _REFRESHED:
+        _REFRESHED.append(refresh(loop_chunk, LOOP_SOURCES))
     notice("closed-loop", [loop_chunk], LOOP_COMPILE_S
            + (0.0 if is_cached(episode_step_batch) else EPISODE_COMPILE_S))
     batch = EpisodeBatch(list(scenarios), nominal, sim, trajectory, error_bound, parallel=False)

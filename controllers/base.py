@@ -26,7 +26,7 @@ import numpy as np
 from controllers import kernels as CK
 from controllers.params import RESIDUAL_SCALE_TORQUE
 from schonflies_env.robot import kernels as K
-from schonflies_env.robot.compile_notice import notice
+from schonflies_env.robot.compile_notice import notice, refresh
 from schonflies_env.robot.dynamics import joint_model_rows
 from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
 from schonflies_env.task.observation import OBS_DIM, as_obs_batch
@@ -184,6 +184,7 @@ class CompiledController(Controller):
         if n > self._cap:
             if not CompiledController._warm:
                 CompiledController._warm = True
+                refresh(CK.predict_rows, CK.SOURCES)
                 notice("controller", [CK.predict_rows], CONTROLLER_COMPILE_S)
             self._cap = max(n, 2 * self._cap)
             self._tau = np.empty((self._cap, 4))

@@ -30,7 +30,7 @@ import numpy as np
 
 from controllers import kernels as CK
 from controllers.params import FDIParams
-from schonflies_env.robot.compile_notice import notice
+from schonflies_env.robot.compile_notice import notice, refresh
 from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
 from schonflies_env.task import observation as O
 
@@ -83,6 +83,7 @@ class TDEResidual:
         """
         if not TDEResidual._warm:
             TDEResidual._warm = True
+            refresh(CK.residual_rows, CK.SOURCES)
             notice("FDI residual", [CK.residual_rows], 3.0)
         o = np.ascontiguousarray(obs, dtype=np.float64)
         n = o.shape[0]

@@ -24,6 +24,8 @@ Laws (``KIND_*``):
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from numba import njit
 
@@ -280,6 +282,9 @@ def residual_rows(OBS, MEM, g, p, ws, RAW, FILT):
     for n in range(OBS.shape[0]):
         residual_row(OBS[n], MEM[n], g, p, ws, W, RAW[n], FILT[n])
 
+
+SOURCES = (Path(__file__), Path(K.__file__))
+"""Files whose code the kernels of this module hold (for the cache stamp)."""
 
 __all__ = ["KIND_CTC", "KIND_SMC", "KIND_TDE", "N_GAINS", "law_row", "new_scratch",
            "predict_rows", "residual_row", "residual_rows", "sig", "sig_array",

@@ -8,12 +8,20 @@ the project's entry points call :func:`notice` before the first call of a family
 the cache".  It prints only when some kernel of the family is neither in memory nor in
 numba's cache index (a best effort: numba's cache internals are read defensively, an
 unreadable cache counts as cached and prints nothing).
+
+numba keys a kernel's cache on the kernel's own source file only, while a cached kernel
+also holds the code it inlines or calls from other files (the control laws, the robot
+kernels, the episode step).  :func:`refresh` therefore drops a kernel's cache when one of
+the files it depends on has changed since the cache was written (a stamp next to it), so
+an edited law never runs from a stale cache.
 """
 
 from __future__ import annotations
 
+import hashlib
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 _SEEN: set[str] = set()
@@ -47,4 +55,32 @@ def notice(family: str, dispatchers: Sequence[Any], seconds: float) -> bool:
     return True
 
 
-__all__ = ["is_cached", "notice"]
+def refresh(dispatcher: Any, sources: Sequence[str | Path]) -> bool:
+    """Delete ``dispatcher``'s cache files if ``sources`` changed since they were written.
+
+    Call before the kernel's first call in the process.  The stamp (a hash of the
+    sources' bytes) is kept in ``<index>.deps``; a cache without a stamp counts as stale.
+    :returns: whether a cache was dropped.
+    """
+    try:
+        index = Path(dispatcher._cache._cache_file._index_path)
+        stamp = hashlib.sha256(b"".join(Path(f).read_bytes() for f in sources)).hexdigest()
+    except Exception:  # noqa: BLE001 - private numba API: never fail because of a cache
+        return False
+    mark = index.with_name(index.name + ".deps")
+    if mark.exists() and mark.read_text() == stamp:
+        return False
+    prefix = index.name[: -len(".nbi")]
+    dropped = False
+    for f in [index, *index.parent.glob(prefix + ".*.nbc")]:
+        if f.exists():
+            f.unlink(missing_ok=True)
+            dropped = True
+    try:
+        mark.write_text(stamp)
+    except OSError:
+        pass
+    return dropped
+
+
+__all__ = ["is_cached", "notice", "refresh"]
