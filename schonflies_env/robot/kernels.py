@@ -606,7 +606,7 @@ def solve4(A, rhs, out):
     return solve4_into(A, rhs, out, np.empty((4, 5)))
 
 
-@njit(**_kw_inline)
+@njit(**_kw)
 def solve4_into(A, rhs, out, M):
     """:func:`solve4` with the caller's 4x5 tableau M (no allocation)."""
     for i in range(4):
