@@ -98,7 +98,7 @@ def law_arrays(ctrls: Sequence[CompiledController]) -> tuple[np.ndarray, ...]:
 
 def compiled(ctrl: Controller) -> bool:
     """Whether ``ctrl`` runs in the compiled loop (one of the laws of controllers.kernels)."""
-    return isinstance(ctrl, CompiledController) and ctrl.law_kind >= 0
+    return isinstance(ctrl, CompiledController) and ctrl.is_compiled_law
 
 
 @dataclass

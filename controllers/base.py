@@ -157,6 +157,12 @@ class CompiledController(Controller):
         self._p = self.nominal.as_array()
         self._ws = CK.new_scratch()
         self._cap = 0  # size of the cached per-call buffers below
+        cls = type(self)
+        #: the compiled law is this controller's whole behaviour (a subclass that overrides
+        #: ``torque`` or ``initial_state`` runs through the generic ``Controller.predict``)
+        self.is_compiled_law = (self.law_kind >= 0
+                                and cls.torque is CompiledController.torque
+                                and cls.initial_state is CompiledController.initial_state)
 
     @property
     def gains(self) -> np.ndarray:
@@ -215,6 +221,8 @@ class CompiledController(Controller):
     ) -> tuple[np.ndarray, np.ndarray]:
         """SB3's policy contract; returns (normalised action, new state).  One compiled
         call; the Python around it is kept to the checks the contract needs."""
+        if not self.is_compiled_law:
+            return super().predict(observation, state, episode_start, deterministic)
         obs = observation
         if type(obs) is not np.ndarray or obs.dtype != np.float64 or \
                 not obs.flags.c_contiguous:

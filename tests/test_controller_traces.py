@@ -70,3 +70,20 @@ def test_fdi_residual_reproduces_trace() -> None:
         np.testing.assert_allclose(r, DATA["fdi_raw"][k], rtol=TOL, atol=TOL)
         np.testing.assert_allclose(f, DATA["fdi_filtered"][k], rtol=TOL, atol=TOL)
         np.testing.assert_allclose(state, DATA["fdi_state"][k], rtol=TOL, atol=TOL)
+
+
+def test_a_subclass_overriding_torque_is_honoured() -> None:
+    """predict of a subclass that changes torque() goes through the override (and the
+    compiled suite runner refuses it)."""
+    from baselines.runner import compiled
+    from controllers.tdc import TDEController
+
+    class Doubled(TDEController):
+        def torque(self, obs, state):
+            return 2.0 * super().torque(obs, state)
+
+    obs = DATA["obs"][5, 0]
+    a, _ = Doubled().predict(obs)
+    b, _ = make_controller("anfitsm").predict(obs)
+    np.testing.assert_allclose(a, np.clip(2.0 * b, -1.0, 1.0), rtol=1e-15, atol=0.0)
+    assert not compiled(Doubled()) and compiled(make_controller("anfitsm"))
