@@ -11,7 +11,9 @@ lives in :mod:`controllers.params`; ``**overrides`` replace fields of the contro
 parameter dataclass (e.g. ``make_controller("ctc", omega_n=40)``,
 ``make_controller("jin", rho=20)``) or pass the constructor options ``signs`` (TDE laws)
 and ``initial_pose`` (model-based laws).  A new controller: its module and one
-:func:`~controllers.registry.register` call.
+:func:`~controllers.registry.register` call.  Every law is compiled once, in
+:mod:`controllers.kernels`; :func:`baselines.runner.run_suite` runs controllers x scenarios
+in one compiled closed loop.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from __future__ import annotations
 # isort: off
 from controllers import tdc, smc, ctc  # noqa: F401
 # isort: on
-from controllers.base import Controller, ModelBasedController, NominalModel
+from controllers.base import CompiledController, Controller, ModelBasedController, NominalModel
 from controllers.ctc import CTC
 from controllers.registry import ControllerSpec, make_controller, names, register, spec
 from controllers.smc import SMC
@@ -29,6 +31,7 @@ from controllers.tdc import TDEController
 __all__ = [
     "CTC",
     "SMC",
+    "CompiledController",
     "Controller",
     "ControllerSpec",
     "ModelBasedController",
