@@ -31,12 +31,13 @@ RC_NOISE = 10  # a noise stream ran out inside a call (the driver refills before
 
 
 @njit(**_kw)
-def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, FLAGS, REF, CFG,
+def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, OUT, FLAGS, REF,
+               CFG,
                KIND, GAINS, PNOM, MEM, RG, RP, RMEM, use_res, TPREV, TV, NLIM, LOSTK,
                LOBS, LTRUE, LTOR, LDEL, LTASK, LMEM, LRAW, LRF, base, periods):
     """``periods`` control periods of the episodes of one chunk, each under its own law.
 
-    The first 16 arguments are :class:`~schonflies_env.task.episode.EpisodeBatch`'s kernel
+    The first 17 arguments are :class:`~schonflies_env.task.episode.EpisodeBatch`'s kernel
     arguments restricted to the chunk's rows (REF and CFG shared).  Per episode j: law
     KIND[j] with gains GAINS[j], nominal parameters PNOM[j] and memory MEM[j]; the
     residual generator (gains RG, nominal RP, memory RMEM[j]) if ``use_res``.  Each period
@@ -80,8 +81,8 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, 
                 k = KIDX[j]
                 for c in range(MEM.shape[1]):
                     LMEM[k, base + j, c] = MEM[j, c]
-        rc = episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT,
-                                FLAGS, REF, CFG, one, skip_ended)
+        rc = episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS,
+                                OUT, FLAGS, REF, CFG, one, skip_ended)
         if rc != RC_OK:
             return rc
         for j in range(n_env):

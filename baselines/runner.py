@@ -70,7 +70,7 @@ LOOP_SOURCES = (Path(closed_loop.__file__), Path(episode.__file__), *CK.SOURCES)
 _REFRESHED: list[bool] = []
 PARALLEL_MIN = 16
 """Episodes per thread from which a batch runs threaded (below: one thread)."""
-_ROWS = frozenset(range(14)) | {16, 17, 18, 19, 22, 24, 25, 26, 27}
+_ROWS = frozenset(range(15)) | {17, 18, 19, 20, 23, 25, 26, 27, 28}
 """Positions of loop_chunk's per-episode arguments (sliced per chunk; the others shared)."""
 
 
@@ -89,7 +89,7 @@ def law_arrays(ctrls: Sequence[CompiledController]) -> tuple[np.ndarray, ...]:
     n = len(ctrls)
     kind = np.array([c.law_kind for c in ctrls], dtype=np.int64)
     gains = np.ascontiguousarray(np.stack([c.gains for c in ctrls]))
-    pnom = np.ascontiguousarray(np.stack([c._p for c in ctrls]))
+    pnom = np.ascontiguousarray(np.stack([c.nominal_array for c in ctrls]))
     mem = np.zeros((n, CK.MAX_STATE))
     for i, c in enumerate(ctrls):
         mem[i, :c.state_dim] = c.initial_row
@@ -178,14 +178,14 @@ def run_rows(
         raw0, f0 = residual.update(batch.obs, rmem)
         if lraw.shape[0]:
             lraw[0], lrf[0] = raw0, f0
-        rg, rp = residual.gains, residual._p
+        rg, rp = residual.gains, residual.nominal_array
     else:
         rmem, rg, rp = np.zeros((n, CK.FDI_STATE)), np.zeros(CK.N_GAINS), pnom[0].copy()
     tprev, tv, nlim = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4), dtype=np.int64)
     lostk = np.full(n, -1, dtype=np.int64)
     p = batch.plant
     threads = _threads() if n_threads is None else n_threads
-    args = (*batch._args, kind, gains, pnom, mem, rg, rp, rmem, residual is not None,
+    args = (*batch.kernel_args, kind, gains, pnom, mem, rg, rp, rmem, residual is not None,
             tprev, tv, nlim, lostk, lobs, ltrue, ltor, ldel, ltask, lmem, lraw, lrf)
     chunks = max(1, min(threads, n // PARALLEL_MIN))
     parts = _chunks(args, n, chunks)
@@ -194,8 +194,8 @@ def run_rows(
     while done < kend and not batch.ended.all():
         # Noise: every stream gets a full block of unread samples (the plant's own refill:
         # the same draws as the environment's block-by-block stream).
-        if p._noisy.any():
-            batch._refill_noise(NOISE_BLOCK)
+        if p.noisy.any():
+            p.refill_noise(NOISE_BLOCK)
             seg = min(NOISE_BLOCK, kend - done)
         else:
             seg = kend - done

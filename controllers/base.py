@@ -154,7 +154,7 @@ class CompiledController(Controller):
 
     def __init__(self, nominal: RobotParams | None = None, sim: SimConfig | None = None) -> None:
         super().__init__(nominal, sim)
-        self._p = self.nominal.as_array()
+        self.nominal_array = self.nominal.as_array()  # the kernels' flat parameters
         self._ws = CK.new_scratch()
         self._cap = 0  # size of the cached per-call buffers below
         cls = type(self)
@@ -208,8 +208,8 @@ class CompiledController(Controller):
         _, no, _ = self._buffers(n)
         tau = np.empty((n, 4))
         act = np.empty((n, 4))
-        CK.predict_rows(self.law_kind, obs, state, no, self._init, self._g, self._p, self._ws,
-                        tau, act)
+        CK.predict_rows(self.law_kind, obs, state, no, self._init, self._g, self.nominal_array,
+                        self._ws, tau, act)
         return tau
 
     def predict(
@@ -257,7 +257,7 @@ class CompiledController(Controller):
                 if start.shape != (n,):
                     raise ValueError(f"episode_start must have {n} entries, got {start.shape}")
         act = np.empty((n, 4))
-        CK.predict_rows(self.law_kind, obs, mem, start, self._init, self._g, self._p,
+        CK.predict_rows(self.law_kind, obs, mem, start, self._init, self._g, self.nominal_array,
                         self._ws, tau, act)
         return (act[0] if single else act), mem
 

@@ -62,7 +62,7 @@ class TDEResidual:
                                      dtype=np.float64)
         T = self.params.filter_time
         self.alpha = 1.0 if T == 0.0 else 1.0 - math.exp(-self.sim.sample_time / T)
-        self._p = self.nominal.as_array()
+        self.nominal_array = self.nominal.as_array()  # the kernels' flat parameters
         self._ws = CK.new_scratch()
         g = np.zeros(CK.N_GAINS)
         g[CK.G_L] = self.sim.sample_time
@@ -93,7 +93,7 @@ class TDEResidual:
         mem = state if direct else np.ascontiguousarray(state, dtype=np.float64)
         raw = np.empty((n, 4))
         filt = np.empty((n, 4))
-        CK.residual_rows(o, mem, self.gains, self._p, self._ws, raw, filt)
+        CK.residual_rows(o, mem, self.gains, self.nominal_array, self._ws, raw, filt)
         if not direct:
             state[...] = mem
         return raw, filt

@@ -531,7 +531,6 @@ def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS
 
 
 @njit(**_kw)
-@njit(**_kw)
 def new_model_scratch():
     """Scratch of :func:`joint_model_ws` / :func:`fk_newton_ws` (one per thread): a 4x4
     matrix, the 4x5 elimination tableau of :func:`solve4_into`, the lower-link vectors

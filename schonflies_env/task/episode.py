@@ -359,6 +359,12 @@ class EpisodeBatch:
                       p.noise_blocks, p.noise_pos, p.noisy, p.torque, p.status, self.obs,
                       self.out, self.flags, self.ref, self.cfg)
 
+    @property
+    def kernel_args(self) -> tuple:
+        """The arrays :func:`episode_step_batch` takes before ``periods`` (P .. CFG), bound
+        once: for drivers that call the compiled step themselves (the suite runner)."""
+        return self._args
+
     def __getstate__(self) -> dict:
         """Pickled without the derived reference table (MBs): rebuilt on unpickling."""
         state = self.__dict__.copy()
