@@ -1,7 +1,7 @@
 """Wall time of run_suite: every registered controller x 100 random scenarios x one full
 episode (3.5 s, 17,500 control periods), in the compiled closed loop.
 
-    python -m benchmarks.bench_suite [--scenarios 100] [--variants]
+    python benchmarks/bench_suite.py [--scenarios 100] [--variants] [--quick]
 
 ``--variants`` adds two tuning-grid points (ANFITSM-TDE with ρ_max = inf, CTC with
 ω_n = 40) to the five registered controllers: seven controllers.
@@ -11,9 +11,13 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages
 
 from baselines.runner import run_suite
 from controllers.registry import make_controller, names
@@ -24,7 +28,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--scenarios", type=int, default=100)
     ap.add_argument("--variants", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="10 scenarios (CI)")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.scenarios = 10
     rng = np.random.default_rng(2021)
     scs = [random_scenario(rng, f"random{i}") for i in range(args.scenarios)]
     ctrls = {n: make_controller(n) for n in names()}
