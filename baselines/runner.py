@@ -21,7 +21,7 @@ scenarios, every ``NOISE_BLOCK`` periods to refill the noise streams (the plant'
 refill, the same draws).
 
 The results equal a ``predict`` + ``env.step`` loop on ``gym.make("SchonfliesFTC-v0")``
-(tests/test_runner.py) and :func:`baselines.rollout.rollout` uses this loop for compiled
+(tests/baselines/test_runner.py) and :func:`baselines.rollout.rollout` uses this loop for compiled
 controllers.
 """
 

@@ -292,7 +292,7 @@ def median_ci(x: Sequence[float] | np.ndarray, *, n_resamples: int = 9999,
     by the many resamples that reproduce the sample median exactly (the resampled median
     takes only a few distinct values).  The percentile interval of the median is
     transformation-respecting (the same interval on the log scale of ITAE*, which spans
-    decades) and in the tests of ``tests/test_stats.py`` covers at its nominal rate.
+    decades) and in the tests of ``tests/baselines/test_stats.py`` covers at its nominal rate.
 
     :param x: the sample.
     :param n_resamples: bootstrap resamples.

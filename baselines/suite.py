@@ -24,7 +24,7 @@ How disjointness is guaranteed:
   ``default_rng(s)``, the very generator a suite entry with seed s uses).
 * A later training episode is a later draw of a PCG64 stream; it could equal a suite
   scenario only if two SeedSequence-hashed streams overlapped, which they do not in
-  practice (and ``tests/test_score.py`` checks the first episodes of the training
+  practice (and ``tests/baselines/test_score.py`` checks the first episodes of the training
   streams of seeds 0-3 against the whole suite).
 * The paper scenario (Eq. 44 on all four actuators) is in the held-out suite but can
   never be a training episode: ``random_scenario`` draws the taxonomy's other kinds only,

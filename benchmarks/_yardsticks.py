@@ -4,7 +4,7 @@
   (schonflies_env/robot/mujoco_model.py): open loop from the home pose, RK4 at dt = 1e-4,
   ``mj_step`` in compiled loops.  dt = 1e-4 is generous to MuJoCo: there its 1 s
   trajectory is within 2e-9 of the plant's, a gap that is its constraint compliance and
-  shrinks only as dt^2 (tests/test_mujoco.py), while the plant at h = 0.2 ms is within
+  shrinks only as dt^2 (tests/robot/test_mujoco.py), while the plant at h = 0.2 ms is within
   ~3e-14 of its converged solution.  A speed in control steps/s becomes simulated s/s
   by x L; its ratio to MuJoCo is that divided by MuJoCo's simulated s/s.
 * MuJoCo's ``mj_forward`` rate: the yardstick for one forward-dynamics evaluation.

@@ -2,7 +2,7 @@
 
     python benchmarks/physics_report.py
 
-The tests (tests/test_kinematics.py, test_dynamics.py, test_simulator.py) assert the
+The tests (tests/robot/test_kinematics.py, test_dynamics.py, test_simulator.py) assert the
 bounds; this prints the measured values on the same poses (home, a 4^4 grid over the
 default workspace, 200 random poses).
 """

@@ -24,7 +24,7 @@ period (conditional integration); an optional leak -leak·ρ_ii is available (de
 
 Special cases (the paper's Section 6.1): γ = 0 keeps ρ at ρ0 — Jin's TDC for ρ0 > 0 and
 Hsia's TDC for ρ0 = 0.  ``signs="printed"`` uses Eq. 35 exactly as printed (all "+"), to
-show that it diverges (tests/test_controllers.py).
+show that it diverges (tests/controllers/test_controllers.py).
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ ENV_ID = "SchonfliesFTC-v0"
 
 CONTROL_STEPS = 17_500
 """Agent steps of a default episode at k = 1: the 3.5 s reference at L = 0.2 ms
-(TrajectoryConfig, SimConfig; tests/test_registration.py checks it against the env)."""
+(TrajectoryConfig, SimConfig; tests/envs/test_registration.py checks it against the env)."""
 RESIDUAL_PERIOD = 10
 """The recipe's agent period k (baselines/rl/configs/residual.yml, docs/rl.md): 2 ms."""
 RESIDUAL_STEPS = CONTROL_STEPS // RESIDUAL_PERIOD

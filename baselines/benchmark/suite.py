@@ -2,7 +2,7 @@
 
 ``build_suite()`` generates the suite deterministically from integer seeds; the shipped
 ``suite_v1.json`` is its output, and :func:`load_suite` checks the file against the generator
-(``tests/test_benchmark_suite.py`` regenerates it), so the suite cannot drift silently.
+(``tests/baselines/test_benchmark_suite.py`` regenerates it), so the suite cannot drift silently.
 
 Factors (each episode is tagged with all of them):
 

@@ -24,7 +24,7 @@ batch is an inner loop of k control periods:
 
 The base is called exactly once per control period, on the observation of that period,
 just as when it acts alone: with a_RL = 0 an episode is the base controller's own
-episode, bit for bit (``tests/test_residual.py``).
+episode, bit for bit (``tests/envs/test_residual.py``).
 
 Observation of the agent with a base: the environment's observation (25,) followed by
 the base controller's normalised action for the coming period (4,), i.e. what the base

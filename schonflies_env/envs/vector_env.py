@@ -7,7 +7,7 @@ call of the same compiled kernel as the single environment
 threaded or the serial kernel, whichever is faster at the moment) and
 the same residual core (:class:`~schonflies_env.envs.residual.AgentBatch`), so sub-environment
 i with seed s_i reproduces ``gym.make("SchonfliesFTC-v0")`` reset with seed s_i,
-episode after episode (``tests/test_vector_env.py``).
+episode after episode (``tests/envs/test_vector_env.py``).
 
 Each sub-environment has its own ``np_random`` (seeded ``seed + i`` by
 ``reset(seed=seed)``, as Gymnasium's vector environments do) and its own scenario

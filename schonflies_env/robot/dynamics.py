@@ -4,7 +4,7 @@
     M = I_a + J^T M_e J,  C Θ̇ = J^T M_e J̇ Θ̇,  G = +(G_a + J^T G_p),  F = -J^T F_ext.
 
 The paper prints G = -(G_a + J^T G_p); that sign is wrong (G must be dU/dΘ, see
-docs/model.md and tests/test_dynamics.py).  Functions take the pose 𝒳 (the plant's
+docs/model.md and tests/robot/test_dynamics.py).  Functions take the pose 𝒳 (the plant's
 state is in task space) or, through :func:`joint_space_model`, measured joints Θ with a
 warm start for forward kinematics (what a controller has).  Array arguments broadcast
 over their leading (batch) axes or are refused with a ``ValueError`` before any compiled

@@ -39,7 +39,7 @@ and d <= 0.9999 (mjMAXIMP), **and it omits the velocity-product term Jdot qvel**
 constraint acceleration is J qacc, not J qacc + Jdot qvel; the drift this leaves is what
 the Baumgarte terms b, k pull back).  With the hardest settings (solimp d = 0.9999,
 solref time constant 2 dt, Newton solver, tolerance 1e-14) that is measured in
-tests/test_mujoco.py: ~1e-4 relative at rest (the regulariser) and larger with velocity
+tests/robot/test_mujoco.py: ~1e-4 relative at rest (the regulariser) and larger with velocity
 (the missing Jdot qvel).  ``task_acceleration(..., method="kkt")`` (the default) takes
 MuJoCo's mass matrix (``mj_fullM``), bias forces (``qfrc_bias``: Coriolis + gravity by
 MuJoCo's recursive Newton-Euler), actuator forces, the constraint Jacobian (``mj_jac`` of

@@ -117,7 +117,7 @@ class SimConfig:
         1,
         "chosen: one RK4 step per control period (h = L = 0.2 ms): the task-space state "
         "with closed-form IK is smooth, h = 0.2 ms agrees with 20 substeps to ~3e-14 rad "
-        "over 1 s (measured; tests/test_simulator.py asserts <= 1e-9 rad), where a "
+        "over 1 s (measured; tests/sim/test_simulator.py asserts <= 1e-9 rad), where a "
         "joint-space engine needs 0.1 ms",
         "",
     )

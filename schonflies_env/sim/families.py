@@ -10,7 +10,7 @@ The default family is today's :func:`~schonflies_env.sim.scenario.random_scenari
 ranges (taken from :data:`~schonflies_env.sim.scenario.RANDOM_RANGES`, not copied), same
 order of draws, so ``ScenarioFamily().draw(rng, name="random")`` equals
 ``random_scenario(rng)`` bit for bit and leaves ``rng`` in the same state
-(``tests/test_families.py``).
+(``tests/sim/test_families.py``).
 
 Plain data, for ``gym.make(..., scenario={"family": "bias-only", "kinds": ["bias"], ...})``::
 

@@ -63,7 +63,7 @@ what the analytic controllers use on top of the exact feed-forward on fault-free
 rounded up: max_t |τ_cmd − τ_req| / τ_max on the default path is 0.071 for the TDE laws
 (ANFITSM-TDE, Hsia, Jin; at t = 0, where the TDE starts from τ = 0), 0.010 for SMC and CTC
 (paper_nofault plant; 0.061 / ~2e-6 on the nominal plant); measured by
-``tests/test_feasibility.py::test_margin_covers_fault_free_feedback``."""
+``tests/task/test_feasibility.py::test_margin_covers_fault_free_feedback``."""
 
 STUCK_TOL = 1e-9
 """chosen: |τ_req − m| [N m] below which a fully stuck actuator (ν = 1) still delivers what
@@ -135,7 +135,7 @@ def _torque_basis(nominal: RobotParams, trajectory: TrajectoryConfig,
 
     Eq. 16 is linear in the inertial parameters (M, C Θ̇, G all are; J is geometric) and
     ``RobotParams.perturbed`` makes those affine in (mass_scale, payload), so
-    τ_req(s, q) = τ(1, 0) + (s − 1) ∂_s τ + q ∂_q τ exactly; ``tests/test_feasibility.py``
+    τ_req(s, q) = τ(1, 0) + (s − 1) ∂_s τ + q ∂_q τ exactly; ``tests/task/test_feasibility.py``
     checks it against ``dynamics.inverse_dynamics`` on random scenarios.
     """
     ref = reference_table(nominal, trajectory, sample_time)

@@ -1,6 +1,6 @@
 """Record reference traces of the analytic controllers and of the FDI residual (Eq. 42).
 
-    python tests/record_reference_traces.py        # writes tests/data/controller_traces.npz
+    python tests/controllers/record_reference_traces.py   # writes tests/controllers/data/...
 
 Observation sequences (K+1 samples, R rows) come from closed-loop episodes of
 ANFITSM-TDE on the paper scenario (Eq. 44 fault, onset moved to 10 ms so that it acts in
@@ -11,7 +11,7 @@ with the previous command at the torque limit on two actuators over a stretch (t
 anti-windup freeze of Eq. 33's gain).  Every controller is then replayed
 on the same sequences, all rows as one batch, with an episode restart half-way
 (``episode_start``), and its actions and memory are stored; so is the residual.  The file
-is the reference the compiled laws must reproduce (tests/test_controller_traces.py).
+is the reference the compiled laws must reproduce (tests/controllers/test_controller_traces.py).
 """
 
 from __future__ import annotations

@@ -6,11 +6,11 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from support import PD
 
 import schonflies_env  # noqa: F401
 from schonflies_env.envs.animate import frame_every, record_episode
 from schonflies_env.envs.env import SchonfliesFTCEnv
-from schonflies_env.task import observation as O
 from schonflies_env.task.trajectory import TrajectoryConfig
 
 SHORT = TrajectoryConfig(motion_time=0.2, dwell_start=0.05, dwell_end=0.05)  # 0.3 s
@@ -19,9 +19,8 @@ BIAS = {"name": "bias-a2", "faults": [{"actuator": 2, "kind": "bias", "onset": 0
 
 
 def pd(obs: np.ndarray) -> np.ndarray:
-    e = obs[O.THETA] - obs[O.THETA_D]
-    ed = obs[O.THETA_DOT] - obs[O.THETA_DOT_D]
-    return np.clip((-200.0 * e - 20.0 * ed) / 30.0, -1, 1).astype(np.float32)
+    """The shared PD policy as a plain callable (record_episode's simplest policy)."""
+    return PD().predict(obs)[0].astype(np.float32)
 
 
 def test_record_episode_writes_a_gif_at_the_documented_speed(tmp_path):

@@ -16,7 +16,7 @@ from HOME_POSE under G + a small constant torque, MuJoCo RK4 at dt = 1e-4 vs the
 2.1e-9 (m, rad) and 1.0e-8 (m/s, rad/s); 3.3e-8 / 8.2e-9 / 2.1e-9 / 5.2e-10 at
 dt = 4, 2, 1, 0.5e-4, i.e. O(dt^2): it is MuJoCo's constraint compliance (the reference
 time constant is tied to 2 dt), not integration error (RK4 is O(dt^4) and the Plant's own
-step error is ~3e-14 rad, tests/test_simulator.py).  The rigid kkt path integrated with
+step error is ~3e-14 rad, tests/sim/test_simulator.py).  The rigid kkt path integrated with
 RK4 at the same dt closes that gap to 7e-15 (m, rad) and 4e-14 (m/s, rad/s) over 1 s.
 """
 
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import workspace_samples
+from support import workspace_samples
 
 from schonflies_env.robot.dynamics import forward_dynamics, gravity_vector
 from schonflies_env.robot.kinematics import conditioning

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from support import SHORT
 
 from controllers import make_controller
 from controllers.base import Controller
@@ -14,9 +15,7 @@ from schonflies_env.envs.residual import (
     DEFAULT_AGENT_PERIOD,
 )
 from schonflies_env.task import observation as O
-from schonflies_env.task.trajectory import TrajectoryConfig
 
-SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)  # 2,000 periods
 K_END = 2000
 L = 2e-4
 

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from support import MEDIUM
 
 from baselines.rollout import Row, rollout
 from controllers import make_controller
@@ -16,8 +17,7 @@ from schonflies_env.sim.faults import Fault
 from schonflies_env.sim.scenario import named_scenario
 from schonflies_env.task.trajectory import TrajectoryConfig
 
-SHORT = TrajectoryConfig(motion_time=1.0, dwell_start=0.1, dwell_end=0.1)
-ONSET = 0.6  # s: mid-motion of SHORT
+ONSET = 0.6  # s: mid-motion of MEDIUM
 BIAS = 4.0  # N m: about twice the gravity torques, ~3-5x the noisy thresholds
 
 
@@ -30,7 +30,7 @@ def test_residual_is_minus_the_fault_on_the_exact_model():
     """
     sc = dataclasses.replace(named_scenario("nominal"),
                              faults=(Fault(1, "bias", onset=ONSET, magnitude=BIAS),))
-    log = rollout({"c": make_controller("anfitsm")}, [Row("c", sc)], trajectory=SHORT,
+    log = rollout({"c": make_controller("anfitsm")}, [Row("c", sc)], trajectory=MEDIUM,
                   record=("torque", "delivered"), residual=TDEResidual())
     t, r = log.t, log.residual[:, 0]
     phi = log.fault_torque[:, 0]
@@ -69,7 +69,7 @@ def test_step_fault_on_each_actuator_is_detected_and_isolated_without_false_alar
         sc = dataclasses.replace(base, seed=14, faults=(Fault(i, "bias", onset=ONSET,
                                                               magnitude=BIAS),))
         rows.append(Row("c", sc, 14))
-    log = rollout({"c": make_controller("anfitsm")}, rows, trajectory=SHORT,
+    log = rollout({"c": make_controller("anfitsm")}, rows, trajectory=MEDIUM,
                   record=("torque",), residual=TDEResidual(), log_states=False)
     assert (log.lost_step == -1).all()
     t = log.t

@@ -7,6 +7,7 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
+from support import SHORT
 
 from baselines.runner import run_suite
 from controllers.fdi import TDEResidual
@@ -16,9 +17,7 @@ from schonflies_env import ENV_ID
 from schonflies_env.sim.faults import Fault
 from schonflies_env.sim.scenario import Scenario, named_scenario
 from schonflies_env.task.metrics import effort_measures
-from schonflies_env.task.trajectory import TrajectoryConfig
 
-SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)
 TOL = 1e-12
 
 

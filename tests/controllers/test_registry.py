@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from support import PD, SHORT, PDParams
 
 import schonflies_env  # noqa: F401  (registers the environment)
 from controllers import registry
@@ -20,42 +21,14 @@ from controllers.base import Controller
 from controllers.registry import ControllerSpec, make_controller, register, split_overrides
 from schonflies_env import ENV_ID
 from schonflies_env.robot.params import RobotParams, SimConfig
-from schonflies_env.task import observation as O
-from schonflies_env.task.trajectory import TrajectoryConfig
 
-SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)
-ROOT = Path(__file__).resolve().parents[1]
-
-
-@dataclasses.dataclass(frozen=True)
-class PDParams:
-    kp: float = 400.0
-    kd: float = 20.0
-
-
-class PD(Controller):
-    """Joint PD around the reference (no model, no feed-forward)."""
-
-    state_dim = 0
-
-    def __init__(self, nominal: RobotParams | None = None, sim: SimConfig | None = None,
-                 params: PDParams | None = None) -> None:
-        super().__init__(nominal, sim)
-        self.params = params or PDParams()
-
-    def initial_state(self, n: int) -> np.ndarray:
-        return np.zeros((n, 0))
-
-    def torque(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
-        e = obs[:, O.THETA] - obs[:, O.THETA_D]
-        ed = obs[:, O.THETA_DOT] - obs[:, O.THETA_DOT_D]
-        return -self.params.kp * e - self.params.kd * ed
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def build_pd(nominal: RobotParams | None = None, sim: SimConfig | None = None,
              **overrides: Any) -> PD:
     f, _ = split_overrides(PDParams, overrides)
-    return PD(nominal, sim, dataclasses.replace(PDParams(), **f))
+    return PD(params=dataclasses.replace(PDParams(kp=400.0), **f), nominal=nominal, sim=sim)
 
 
 @pytest.fixture

@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.envs.registration import registry
+from support import PD, SHORT
 
 import schonflies_env
 from controllers.base import Controller
@@ -19,28 +20,8 @@ from schonflies_env.envs.env import SchonfliesFTCEnv
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.sim.scenario import Scenario, named_scenario
 from schonflies_env.task import observation as O
-from schonflies_env.task.trajectory import TrajectoryConfig
 
-SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)  # 2,000 steps
 L = 2e-4
-
-
-class PD(Controller):
-    """Joint PD on the measured error (no model): a test policy, not a project controller."""
-
-    state_dim = 0
-
-    def __init__(self, kp: float = 200.0, kd: float = 20.0, offset: float = 0.0) -> None:
-        super().__init__()
-        self.kp, self.kd, self.offset = kp, kd, offset
-
-    def initial_state(self, n: int) -> np.ndarray:
-        return np.zeros((n, 0))
-
-    def torque(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
-        e = obs[:, O.THETA] - obs[:, O.THETA_D] - self.offset
-        ed = obs[:, O.THETA_DOT] - obs[:, O.THETA_DOT_D]
-        return -self.kp * e - self.kd * ed
 
 
 def make(**kw) -> gym.Env:

@@ -18,7 +18,7 @@ import yaml
 
 from baselines.rl.agents import ALGOS, make_env
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TRAIN = ROOT / "train.py"
 # A 0.4 s reference (2,000 control periods, 200 agent steps at k = 10): test-sized.
 SHORT_TRAJECTORY = {"motion_time": 0.3, "dwell_start": 0.05, "dwell_end": 0.05}
@@ -41,6 +41,7 @@ def run(args: list[str], **kw) -> subprocess.CompletedProcess:
                           text=True, timeout=300, **kw)
 
 
+@pytest.mark.slow
 def test_default_command_writes_a_loadable_model(tmp_path: Path) -> None:
     """docs/rl.md's example command, on the default config, with a test-sized budget."""
     out = tmp_path / "run"
@@ -77,6 +78,7 @@ def test_untrained_agent_is_its_base(tmp_path: Path) -> None:
         obs, *_ = env.step(a)
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill_continues_the_counter(tmp_path: Path) -> None:
     cfg = tiny_config(tmp_path / "tiny.yml")
     out = tmp_path / "run"

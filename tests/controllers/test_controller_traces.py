@@ -1,6 +1,7 @@
 """The controllers and the FDI residual reproduce their recorded reference traces.
 
-tests/data/controller_traces.npz was written by tests/record_reference_traces.py from the
+tests/controllers/data/controller_traces.npz was written by
+tests/controllers/record_reference_traces.py from the
 numpy implementations of the laws (ANFITSM-TDE Eqs. 29, 33-35, Hsia, Jin, SMC, CTC, the
 residual of Eq. 42) before they were compiled; the one implementation now in
 :mod:`controllers.kernels` must agree to 1e-12.

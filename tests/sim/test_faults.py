@@ -66,6 +66,7 @@ def test_each_fault_kind_changes_the_torque_as_documented():
         assert np.array_equal(before, TAU), name
 
 
+@pytest.mark.slow
 def test_the_plant_delivers_the_faulty_torque():
     f = Fault(2, "bias", onset=0.0, magnitude=1.25)
     plant = Plant(RobotParams(), [Scenario(faults=(f,))])

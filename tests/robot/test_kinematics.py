@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import d_dtheta
+from support import d_dtheta
 
 from schonflies_env.robot import dynamics as dyn
 from schonflies_env.robot import kinematics as kin

@@ -8,6 +8,7 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
+from support import MEDIUM
 
 import schonflies_env  # noqa: F401  (registers the environment)
 from baselines.rollout import Row, rollout
@@ -21,10 +22,8 @@ from schonflies_env.sim.faults import paper_faults
 from schonflies_env.sim.scenario import named_scenario
 from schonflies_env.task import observation as O
 from schonflies_env.task.episode import EpisodeBatch
-from schonflies_env.task.trajectory import TrajectoryConfig
 
 CONTROLLER_NAMES = names()
-SHORT = TrajectoryConfig(motion_time=1.0, dwell_start=0.1, dwell_end=0.1)
 """A 1.2 s version of the reference (same path, faster): enough for the physics tested."""
 TDE_FAMILY = ("anfitsm", "hsia", "jin")
 
@@ -71,6 +70,7 @@ def test_sig_is_sign_preserving_and_odd():
 # ----------------------------------------------------------------------------- tracking
 
 
+@pytest.mark.slow
 def test_every_controller_tracks_the_default_reference_on_the_nominal_plant():
     """Nominal plant (= the controllers' model), no fault, no noise, the default 3.5 s path.
 
@@ -96,7 +96,7 @@ def test_printed_signs_of_eq35_diverge_and_fixed_signs_converge():
     ctrls = {"fixed": make_controller("anfitsm"),
              "printed": make_controller("anfitsm", signs="printed")}
     nom = named_scenario("nominal")
-    log = rollout(ctrls, [Row("fixed", nom), Row("printed", nom)], trajectory=SHORT,
+    log = rollout(ctrls, [Row("fixed", nom), Row("printed", nom)], trajectory=MEDIUM,
                   record=("true",), error_bound=0.2)
     e = log.true[:, :, :4] - log.reference["theta_d"][:, None, :]
     assert log.lost_step[0] == -1 and np.nanmax(np.abs(e[:, 0])) < 1e-2
@@ -115,7 +115,7 @@ def test_tde_estimate_tracks_the_true_lumped_dynamics():
     """
     sc = dataclasses.replace(named_scenario("paper"), faults=paper_faults(onset=0.6))
     c = make_controller("anfitsm")
-    b = EpisodeBatch([sc], trajectory=SHORT)
+    b = EpisodeBatch([sc], trajectory=MEDIUM)
     b.reset()
     state = c.initial_state(1)
     K = b.k_end
@@ -146,7 +146,7 @@ def test_anti_windup_bounds_rho_when_the_fault_is_not_compensable():
     ctrls = {"aw": make_controller("anfitsm", sim=sim),
              "printed": make_controller("anfitsm", sim=sim, rho_max=np.inf, freeze=False)}
     sc = dataclasses.replace(named_scenario("paper"), faults=paper_faults(onset=0.3))
-    log = rollout(ctrls, [Row("aw", sc), Row("printed", sc)], sim=sim, trajectory=SHORT,
+    log = rollout(ctrls, [Row("aw", sc), Row("printed", sc)], sim=sim, trajectory=MEDIUM,
                   record=("torque",))
     rho_aw = np.nanmax(log.ctrl_state["aw"][:, 0, 8:12])
     rho_raw = np.nanmax(log.ctrl_state["printed"][:, 0, 8:12])
@@ -166,7 +166,7 @@ def test_anti_windup_bounds_rho_when_the_fault_is_not_compensable():
 def _obs_batch(n: int, seed: int = 0) -> np.ndarray:
     """Plausible observations near the reference start pose."""
     rng = np.random.default_rng(seed)
-    b = EpisodeBatch([named_scenario("nominal")], trajectory=SHORT)
+    b = EpisodeBatch([named_scenario("nominal")], trajectory=MEDIUM)
     o = np.repeat(b.reset(), n, axis=0)
     o[:, O.THETA] += rng.normal(0.0, 1e-3, (n, 4))
     o[:, O.THETA_DOT] += rng.normal(0.0, 1e-2, (n, 4))
@@ -222,7 +222,7 @@ def test_predict_memory_contract(name):
 def test_sb3_evaluate_policy_accepts_every_analytic_controller():
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    traj = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)
+    traj = MEDIUM
     env = gym.make("SchonfliesFTC-v0", scenario="nominal", trajectory=traj)
     ctrls = {n: make_controller(n) for n in CONTROLLER_NAMES}
     log = rollout(ctrls, [Row(n, named_scenario("nominal")) for n in CONTROLLER_NAMES],

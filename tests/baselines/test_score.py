@@ -24,7 +24,7 @@ from baselines.suite import (
 )
 from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHORT = {"motion_time": 0.3, "dwell_start": 0.05, "dwell_end": 0.05}
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support import SHORT
 
 from schonflies_env.robot import dynamics as dyn
 from schonflies_env.robot.params import RobotParams, SimConfig
@@ -18,11 +19,9 @@ from schonflies_env.task.feasibility import (
     required_command,
     required_torque,
 )
-from schonflies_env.task.trajectory import TrajectoryConfig
 
 NOM = RobotParams()
 SIM = SimConfig()
-SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)
 
 
 def open_loop(sc: Scenario, hold: str = "sample") -> tuple[np.ndarray, np.ndarray]:

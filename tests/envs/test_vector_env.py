@@ -7,15 +7,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
+from support import TINY
 
 from controllers.base import Controller
 from schonflies_env import ENV_ID
 from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
 from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 from schonflies_env.task import observation as O
-from schonflies_env.task.trajectory import TrajectoryConfig
 
-SHORT = TrajectoryConfig(motion_time=0.15, dwell_start=0.02, dwell_end=0.03)  # 1,000 periods
 TOL = 1e-12
 
 
@@ -54,16 +53,17 @@ SCENARIOS = ["random", "paper", "nominal"]
 
 @pytest.mark.parametrize("kw", [{}, {"parallel": True},
                                 {"base": PD(kp=100.0), "agent_period": 3, "residual_scale": 1.0}])
+@pytest.mark.slow
 def test_batched_equals_single_with_autoreset(kw):
     """Sub-environment i with seed 11 + i is gym.make's env reset with that
     seed, reset again (unseeded) at each end, over several episodes, <= 1e-12."""
     n, seed = 3, 11
     steps = 900 if kw.get("agent_period") else (1100 if kw.get("parallel") else 2500)
-    venv = gym.make_vec(ENV_ID, num_envs=n, trajectory=SHORT, scenario=SCENARIOS, **kw)
+    venv = gym.make_vec(ENV_ID, num_envs=n, trajectory=TINY, scenario=SCENARIOS, **kw)
     assert isinstance(venv, SchonfliesFTCVectorEnv)
     assert venv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     single_kw = {k: v for k, v in kw.items() if k != "parallel"}
-    envs = [gym.make(ENV_ID, trajectory=SHORT, scenario=s, **single_kw) for s in SCENARIOS]
+    envs = [gym.make(ENV_ID, trajectory=TINY, scenario=s, **single_kw) for s in SCENARIOS]
     vobs, vinfo = venv.reset(seed=seed)
     sobs = np.array([e.reset(seed=seed + i)[0] for i, e in enumerate(envs)])
     assert close(vobs, sobs)
@@ -96,9 +96,9 @@ def test_batched_equals_single_with_autoreset(kw):
 def test_same_step_layout_matches_gymnasium_sync_vector_env():
     """Our info dict has the keys and masks of SyncVectorEnv(autoreset_mode=SAME_STEP)."""
     n = 3
-    ours = gym.make_vec(ENV_ID, num_envs=n, trajectory=SHORT, scenario=SCENARIOS)
+    ours = gym.make_vec(ENV_ID, num_envs=n, trajectory=TINY, scenario=SCENARIOS)
     sync = gym.vector.SyncVectorEnv(
-        [lambda s=s: gym.make(ENV_ID, trajectory=SHORT, scenario=s) for s in SCENARIOS],
+        [lambda s=s: gym.make(ENV_ID, trajectory=TINY, scenario=s) for s in SCENARIOS],
         autoreset_mode=AutoresetMode.SAME_STEP)
     o1, i1 = ours.reset(seed=0)
     o2, i2 = sync.reset(seed=0)
@@ -125,7 +125,7 @@ def test_same_step_layout_matches_gymnasium_sync_vector_env():
 
 
 def test_each_sub_environment_its_own_seed_and_scenario():
-    venv = gym.make_vec(ENV_ID, num_envs=4, trajectory=SHORT, scenario="random")
+    venv = gym.make_vec(ENV_ID, num_envs=4, trajectory=TINY, scenario="random")
     venv.reset(seed=0)
     first = venv.unwrapped.scenarios
     assert len({s.seed for s in first}) == 4  # four different random scenarios
@@ -144,7 +144,7 @@ def test_each_sub_environment_its_own_seed_and_scenario():
 
 
 def test_vector_bad_input():
-    venv = gym.make_vec(ENV_ID, num_envs=2, trajectory=SHORT)
+    venv = gym.make_vec(ENV_ID, num_envs=2, trajectory=TINY)
     with pytest.raises(RuntimeError, match="reset"):
         venv.step(np.zeros((2, 4)))
     venv.reset(seed=0)
@@ -167,8 +167,8 @@ def test_vector_bad_input():
 
 
 def test_sb3_adapter_terminal_observation_and_truncation_flag():
-    native = SchonfliesFTCVectorEnv(3, trajectory=SHORT, scenario=SCENARIOS)
-    sb3 = SchonfliesSB3VecEnv(3, trajectory=SHORT, scenario=SCENARIOS)
+    native = SchonfliesFTCVectorEnv(3, trajectory=TINY, scenario=SCENARIOS)
+    sb3 = SchonfliesSB3VecEnv(3, trajectory=TINY, scenario=SCENARIOS)
     sb3.seed(4)
     o_sb3 = sb3.reset()
     o_nat, _ = native.reset(seed=4)
@@ -194,7 +194,7 @@ def test_sb3_adapter_terminal_observation_and_truncation_flag():
 
 
 def test_sb3_adapter_attributes_and_methods():
-    sb3 = SchonfliesSB3VecEnv(3, trajectory=SHORT, render_mode="rgb_array")
+    sb3 = SchonfliesSB3VecEnv(3, trajectory=TINY, render_mode="rgb_array")
     sb3.reset()
     assert sb3.get_attr("render_mode") == ["rgb_array"] * 3
     assert sb3.get_attr("agent_period", indices=[0, 2]) == [1, 1]
@@ -236,7 +236,7 @@ def test_sb3_trains_and_evaluates_on_the_adapter(algo, one_torch_thread):
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.vec_env import VecMonitor
 
-    venv = VecMonitor(SchonfliesSB3VecEnv(2, trajectory=SHORT, scenario="random", base=PD(),
+    venv = VecMonitor(SchonfliesSB3VecEnv(2, trajectory=TINY, scenario="random", base=PD(),
                                           reward_scale=1e3))
     if algo == "PPO":
         model = sb3.PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0,
@@ -249,7 +249,7 @@ def test_sb3_trains_and_evaluates_on_the_adapter(algo, one_torch_thread):
     mean, std = evaluate_policy(model, venv, n_eval_episodes=2, warn=False)
     assert np.isfinite(mean) and mean < 0.0
     # An analytic controller is a policy too (torque agent: base='none', one period/step).
-    plain = SchonfliesSB3VecEnv(2, trajectory=SHORT, scenario="nominal")
+    plain = SchonfliesSB3VecEnv(2, trajectory=TINY, scenario="nominal")
     rets, lens = evaluate_policy(PD(), plain, n_eval_episodes=2, return_episode_rewards=True,
                                  warn=False)
     assert lens == [1000, 1000] and all(r < 0.0 for r in rets)
@@ -272,7 +272,7 @@ def test_threaded_serial_and_auto_kernels_are_bit_identical(monkeypatch):
     monkeypatch.setattr(E, "episode_step_batch_parallel", counting)
     runs = []
     for parallel in (False, True, None):
-        b = E.EpisodeBatch(scs, trajectory=SHORT, parallel=parallel)
+        b = E.EpisodeBatch(scs, trajectory=TINY, parallel=parallel)
         b.reset(seeds=list(range(64)))
         obs, out = [], []
         for k in range(250):

@@ -91,6 +91,7 @@ def test_saturation_clips_the_command():
     assert np.array_equal(plant.torque[0, 4:], plant.torque[0, :4])  # healthy
 
 
+@pytest.mark.slow
 def test_batch_equals_single_bit_for_bit():
     robot = RobotParams()
     scs = [named_scenario("paper"), Scenario(noise_theta=1e-5, noise_theta_dot=1e-3, seed=3),

@@ -13,15 +13,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from stable_baselines3.common.vec_env import VecEnv
+from support import SHORT
 
 import schonflies_env  # noqa: F401  (registers the env)
 from schonflies_env.envs.env import SchonfliesFTCEnv
 from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
 from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 from schonflies_env.robot.errors import ScenarioError
-from schonflies_env.task.trajectory import TrajectoryConfig
 
-SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)
 COPIES = {"pickle": lambda e: pickle.loads(pickle.dumps(e)),
           "cloudpickle": lambda e: cloudpickle.loads(cloudpickle.dumps(e)),
           "deepcopy": copy.deepcopy}

@@ -7,14 +7,13 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from support import TINY
 
 import schonflies_env  # noqa: F401  (registers the ids)
 from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.sim.faults import FAULT_FIELDS
-from schonflies_env.task.trajectory import TrajectoryConfig
 
-SHORT = TrajectoryConfig(motion_time=0.15, dwell_start=0.02, dwell_end=0.03)
 BIAS = {"family": "bias-small", "kinds": ["bias"], "n_faults": [1, 2], "magnitude": [-2, 2],
         "noise_theta": 0.0, "noise_theta_dot": 0.0}
 DRIFT = {"family": "one-drift", "kinds": ["drift", "stuck"], "n_faults": 1,
@@ -42,7 +41,7 @@ def _check_draw(info: dict, sc, fam: dict) -> None:
 
 
 def test_a_family_from_make_draws_only_what_it_names_over_many_seeds():
-    env = gym.make("SchonfliesFTC-v0", scenario=BIAS, trajectory=SHORT)
+    env = gym.make("SchonfliesFTC-v0", scenario=BIAS, trajectory=TINY)
     names = set()
     for seed in range(300):
         _, info = env.reset(seed=seed)
@@ -50,12 +49,12 @@ def test_a_family_from_make_draws_only_what_it_names_over_many_seeds():
         names.add(info["scenario"])
     assert len(names) == 300  # one name per draw ...
     _, again = env.reset(seed=17)
-    env2 = gym.make("SchonfliesFTC-v0", scenario=BIAS, trajectory=SHORT)
+    env2 = gym.make("SchonfliesFTC-v0", scenario=BIAS, trajectory=TINY)
     assert env2.reset(seed=17)[1] == again  # ... stable: the same draw, the same name
 
 
 def test_a_family_from_reset_options_draws_only_what_it_names():
-    env = gym.make("SchonfliesFTC-v0", trajectory=SHORT)
+    env = gym.make("SchonfliesFTC-v0", trajectory=TINY)
     _, info = env.reset(seed=0)
     assert info["scenario"] == "paper" and len(info["faults"]) == 4
     assert info["faults"][0] == {"actuator": 1, "kind": "paper", "onset": 1.5, "magnitude": 1.0,
@@ -71,7 +70,7 @@ def test_a_family_from_reset_options_draws_only_what_it_names():
 
 
 def test_random_draws_have_stable_names_and_their_faults_in_the_info():
-    env = gym.make("SchonfliesFTC-Random-v0", trajectory=SHORT)
+    env = gym.make("SchonfliesFTC-Random-v0", trajectory=TINY)
     _, a = env.reset(seed=3)
     _, b = env.reset(seed=3)
     assert a == b and a["scenario"].startswith("random-")
@@ -80,7 +79,7 @@ def test_random_draws_have_stable_names_and_their_faults_in_the_info():
 
 def test_vector_env_and_sb3_adapter_show_each_draw():
     vec = gym.make_vec("SchonfliesFTC-v0", num_envs=4, scenario=[BIAS, DRIFT, "paper", BIAS],
-                       trajectory=SHORT, max_episode_steps=50)
+                       trajectory=TINY, max_episode_steps=50)
     _, info = vec.reset(seed=10)
     scs = vec.unwrapped.get_attr("scenario")
     assert len(scs) == 4 and [s.name for s in scs] == list(info["scenario"])
@@ -88,7 +87,7 @@ def test_vector_env_and_sb3_adapter_show_each_draw():
     for i, fam in ((0, BIAS), (1, DRIFT), (3, BIAS)):
         _check_draw({"scenario": info["scenario"][i], "faults": info["faults"][i]}, scs[i], fam)
     assert info["scenario"][0] != info["scenario"][3]  # two draws of one family
-    single = gym.make("SchonfliesFTC-v0", scenario=BIAS, trajectory=SHORT)
+    single = gym.make("SchonfliesFTC-v0", scenario=BIAS, trajectory=TINY)
     assert single.reset(seed=13)[1]["scenario"] == info["scenario"][3]  # seed + i
     # autoreset: the new episode's draw is in the step's info
     for _ in range(50):
@@ -99,7 +98,7 @@ def test_vector_env_and_sb3_adapter_show_each_draw():
         assert info["scenario"][i] == vec.unwrapped.get_attr("scenario")[i].name
     vec.close()
 
-    venv = SchonfliesSB3VecEnv(num_envs=3, scenario=DRIFT, trajectory=SHORT, seed=5)
+    venv = SchonfliesSB3VecEnv(num_envs=3, scenario=DRIFT, trajectory=TINY, seed=5)
     venv.reset()
     scs = venv.get_attr("scenario")
     for i in range(3):

@@ -429,4 +429,4 @@ def test_box_plot_writes_png(tmp_path: Path) -> None:
 
 def test_module_imports_no_matplotlib() -> None:
     code = "import sys, baselines.stats; assert 'matplotlib' not in sys.modules"
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[2])

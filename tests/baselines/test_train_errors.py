@@ -9,7 +9,7 @@ import yaml
 
 from baselines.rl.train import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHORT = "trajectory={motion_time: 0.3, dwell_start: 0.05, dwell_end: 0.05}"
 
 

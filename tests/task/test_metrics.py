@@ -6,15 +6,13 @@ import dataclasses
 
 import numpy as np
 import pytest
+from support import MEDIUM
 
 from baselines.rollout import Row, rollout
 from controllers import make_controller
 from schonflies_env.sim.faults import paper_faults
 from schonflies_env.sim.scenario import named_scenario
 from schonflies_env.task.metrics import criteria_table, effort_measures, error_criteria
-from schonflies_env.task.trajectory import TrajectoryConfig
-
-SHORT = TrajectoryConfig(motion_time=1.0, dwell_start=0.1, dwell_end=0.1)
 
 
 def test_criteria_of_a_constant_error_in_closed_form():
@@ -39,7 +37,7 @@ def test_metrics_agree_with_the_environment_and_skip_a_lost_tail():
     """Same discretisation as EpisodeBatch: a completed run and a lost one (CTC, Eq. 44)."""
     sc = dataclasses.replace(named_scenario("paper"), faults=paper_faults(onset=0.3))
     ctrls = {"jin": make_controller("jin"), "ctc": make_controller("ctc", omega_n=5.0)}
-    log = rollout(ctrls, [Row("jin", sc), Row("ctc", sc)], trajectory=SHORT,
+    log = rollout(ctrls, [Row("jin", sc), Row("ctc", sc)], trajectory=MEDIUM,
                   record=("true", "task_error"), log_states=False)
     assert log.lost_step[0] == -1 and log.lost_step[1] > 0  # the weak CTC is lost
     for i in range(2):

@@ -1,0 +1,73 @@
+"""What many tests share: short references, a model-free PD policy, workspace samples and
+central differences.  Importable from every test folder (pytest's ``pythonpath``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+
+from controllers.base import Controller
+from schonflies_env.robot.params import WORKSPACE
+from schonflies_env.task import observation as O
+from schonflies_env.task.trajectory import TrajectoryConfig
+
+SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)
+"""A 0.4 s reference: 2,000 control periods (200 agent steps at k = 10)."""
+TINY = TrajectoryConfig(motion_time=0.15, dwell_start=0.02, dwell_end=0.03)
+"""A 0.2 s reference: 1,000 control periods."""
+MEDIUM = TrajectoryConfig(motion_time=1.0, dwell_start=0.1, dwell_end=0.1)
+"""A 1.2 s reference: 6,000 control periods, long enough for closed-loop tracking checks."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PDParams:
+    kp: float = 200.0
+    kd: float = 20.0
+    offset: float = 0.0
+
+
+class PD(Controller):
+    """Joint PD on the measured error (no model): a test policy, not a project controller."""
+
+    state_dim = 0
+
+    def __init__(self, kp: float = 200.0, kd: float = 20.0, offset: float = 0.0,
+                 params: PDParams | None = None, **kw) -> None:
+        super().__init__(**kw)
+        self.params = params or PDParams(kp, kd, offset)
+        self.kp, self.kd, self.offset = self.params.kp, self.params.kd, self.params.offset
+
+    def initial_state(self, n: int) -> np.ndarray:
+        return np.zeros((n, 0))
+
+    def torque(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
+        e = obs[:, O.THETA] - obs[:, O.THETA_D] - self.offset
+        ed = obs[:, O.THETA_DOT] - obs[:, O.THETA_DOT_D]
+        return -self.kp * e - self.kd * ed
+
+
+def workspace_grid(n: int = 4) -> np.ndarray:
+    """Poses on an n^4 grid spanning the default workspace (corners included)."""
+    axes = [np.linspace(*WORKSPACE[k], n) for k in ("x", "y", "z", "psi")]
+    return np.array(list(itertools.product(*axes)))
+
+
+def workspace_samples(n: int, seed: int = 0) -> np.ndarray:
+    """n poses drawn uniformly in the default workspace."""
+    rng = np.random.default_rng(seed)
+    lo = np.array([WORKSPACE[k][0] for k in ("x", "y", "z", "psi")])
+    hi = np.array([WORKSPACE[k][1] for k in ("x", "y", "z", "psi")])
+    return lo + (hi - lo) * rng.random((n, 4))
+
+
+def d_dtheta(f, theta: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Central differences of f(theta) with respect to each joint, stacked on a last axis:
+    for theta (n, 4) and f -> (n, ...), the result is (n, ..., 4)."""
+    cols = []
+    for k in range(4):
+        d = np.zeros(4)
+        d[k] = h
+        cols.append((f(theta + d) - f(theta - d)) / (2 * h))
+    return np.stack(cols, axis=-1)
