@@ -392,6 +392,46 @@ class EnvCore:
         self._fig = None
 
 
-__all__ = ["END_INFO_KEYS", "PER_ENV_ATTRS", "PHYSICS_INFO_KEYS", "RESET_INFO_KEYS",
+class CoreViews:
+    """What both environments expose of their :class:`EnvCore` (``self.core``)."""
+
+    core: EnvCore
+
+    @property
+    def batch(self) -> EpisodeBatch:
+        """The episode batch behind the environment (N = 1 for the single env)."""
+        return self.core.batch
+
+    @property
+    def sim(self) -> SimConfig:
+        return self.core.sim
+
+    @property
+    def nominal(self) -> RobotParams:
+        return self.core.nominal
+
+    @property
+    def trajectory(self) -> TrajectoryConfig:
+        return self.core.trajectory
+
+    @property
+    def base(self) -> BasePolicy | None:
+        return self.core.base
+
+    @property
+    def agent_period(self) -> int:
+        return self.core.agent_period
+
+    @property
+    def residual_scale(self) -> float:
+        return self.core.residual_scale
+
+    @property
+    def dt(self) -> float:
+        """Simulated time of one step [s] (k L)."""
+        return self.core.dt
+
+
+__all__ = ["END_INFO_KEYS", "CoreViews", "PER_ENV_ATTRS", "PHYSICS_INFO_KEYS", "RESET_INFO_KEYS",
            "RESET_OPTIONS", "STEP_INFO_KEYS", "EnvCore", "check_render_mode", "check_scenario_spec",
            "draw_scenario", "reset_info", "make_spaces", "spec_list", "vector_seeds"]

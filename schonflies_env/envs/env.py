@@ -7,16 +7,15 @@ from typing import Any
 import gymnasium as gym
 from gymnasium.utils import seeding
 
-from schonflies_env.envs.core import EnvCore, check_render_mode, reset_info
-from schonflies_env.envs.residual import BasePolicy, BaseSpec
+from schonflies_env.envs.core import CoreViews, EnvCore, check_render_mode, reset_info
+from schonflies_env.envs.residual import BaseSpec
 from schonflies_env.robot import validation as V
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec
-from schonflies_env.task.episode import EpisodeBatch
 from schonflies_env.task.trajectory import TrajectoryConfig
 
 
-class SchonfliesFTCEnv(gym.Env):
+class SchonfliesFTCEnv(CoreViews, gym.Env):
     """
     ## Description
 
@@ -173,40 +172,6 @@ class SchonfliesFTCEnv(gym.Env):
     def scenario_spec(self) -> ScenarioSpec:
         """What the next episodes draw from."""
         return self.core.scenario_specs[0]
-
-    @property
-    def batch(self) -> EpisodeBatch:
-        """The episode batch (N = 1) behind this environment."""
-        return self.core.batch
-
-    @property
-    def sim(self) -> SimConfig:
-        return self.core.sim
-
-    @property
-    def nominal(self) -> RobotParams:
-        return self.core.nominal
-
-    @property
-    def trajectory(self) -> TrajectoryConfig:
-        return self.core.trajectory
-
-    @property
-    def base(self) -> BasePolicy | None:
-        return self.core.base
-
-    @property
-    def agent_period(self) -> int:
-        return self.core.agent_period
-
-    @property
-    def residual_scale(self) -> float:
-        return self.core.residual_scale
-
-    @property
-    def dt(self) -> float:
-        """Simulated time of one step [s] (k L)."""
-        return self.core.dt
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode.  Everything is checked before anything changes: a reset that

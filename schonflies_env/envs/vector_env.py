@@ -39,19 +39,19 @@ from schonflies_env.envs.core import (
     PER_ENV_ATTRS,
     RESET_INFO_KEYS,
     STEP_INFO_KEYS,
+    CoreViews,
     EnvCore,
     check_render_mode,
     reset_info,
     vector_seeds,
 )
-from schonflies_env.envs.residual import BasePolicy, BaseSpec
+from schonflies_env.envs.residual import BaseSpec
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec
-from schonflies_env.task.episode import EpisodeBatch
 from schonflies_env.task.trajectory import TrajectoryConfig
 
 
-class SchonfliesFTCVectorEnv(VectorEnv):
+class SchonfliesFTCVectorEnv(CoreViews, VectorEnv):
     """N sub-environments of SchonfliesFTC-v0 stepped by one compiled kernel.
 
     Arguments are those of :class:`~schonflies_env.envs.env.SchonfliesFTCEnv`, plus
@@ -124,40 +124,6 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         reset on; checked now (ScenarioError)."""
         idx = range(self.num_envs) if indices is None else indices
         self.core.set_scenario_spec(list(idx), spec)
-
-    @property
-    def batch(self) -> EpisodeBatch:
-        """The episode batch behind the sub-environments."""
-        return self.core.batch
-
-    @property
-    def sim(self) -> SimConfig:
-        return self.core.sim
-
-    @property
-    def nominal(self) -> RobotParams:
-        return self.core.nominal
-
-    @property
-    def trajectory(self) -> TrajectoryConfig:
-        return self.core.trajectory
-
-    @property
-    def base(self) -> BasePolicy | None:
-        return self.core.base
-
-    @property
-    def agent_period(self) -> int:
-        return self.core.agent_period
-
-    @property
-    def residual_scale(self) -> float:
-        return self.core.residual_scale
-
-    @property
-    def dt(self) -> float:
-        """Simulated time of one step [s] (k L)."""
-        return self.core.dt
 
     def _rng(self, i: int) -> np.random.Generator:
         if self._rngs[i] is None:
