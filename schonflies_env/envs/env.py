@@ -128,7 +128,7 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
 
     ## Version History
 
-    * v0: initial release.  0.3.0: registered variants (README table) with
+    * v0: initial release.  0.2.0: registered variants (README table) with
       `max_episode_steps` = the episode's length, criteria in every step's info, scenario
       families, 1-based actuators in scenario dicts; the dynamics and the paper task are
       unchanged.

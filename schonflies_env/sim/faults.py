@@ -164,7 +164,7 @@ class Fault:
         except ScenarioError as exc:
             msg = str(exc)
             if "actuator" in d and d["actuator"] == 0 and not isinstance(d["actuator"], bool):
-                msg += ("; actuators are numbered 1..4 (a1..a4) since 0.3.0: a 0-based "
+                msg += ("; actuators are numbered 1..4 (a1..a4) since 0.2.0: a 0-based "
                         "index goes under 'actuator_index'")
             raise ScenarioError(f"{where}: {msg}") from None
 
