@@ -268,7 +268,9 @@ def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...])
         out.append({
             "claim": "CTC performs poorly even before the fault (Section 7, Fig. 9)",
             "measured": "fault-free ITAE: " + ", ".join(
-                f"{registry.label(n)} {crit(n, 'paper_nofault', 'ITAE'):.3g}" for n in three),
+                f"{registry.label(n)} "
+                f"{_crit(crit(n, 'paper_nofault', 'ITAE'), results[n]['paper_nofault']['lost_at'])}"
+                for n in three),
             "verdict": "reproduced" if r[-1] == "ctc" else "not reproduced",
         })
     # 6. extra: the TDE family and the fault-free case (the paper shows neither).
@@ -279,7 +281,9 @@ def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...])
                      "Jin (ρ constant)",
             "measured": "; ".join(
                 f"{s} ITAE: "
-                + ", ".join(f"{registry.label(n)} {crit(n, s, 'ITAE'):.4g}" for n in tde)
+                + ", ".join(f"{registry.label(n)} "
+                            f"{_crit(crit(n, s, 'ITAE'), results[n][s]['lost_at'])}"
+                            for n in tde)
                 for s in ("paper", "paper_nofault")),
             "verdict": "information",
         })
@@ -293,6 +297,17 @@ def _f(x: float | None, d: int = 3) -> str:
     if x is None:
         return "–"
     return f"{x:.{d}g}"
+
+
+def lost_cell(lost_at: float) -> str:
+    """The cell of an error integral of a lost run: its partial value (counted to the loss)
+    is not comparable with a finished run's, so it is never shown as a number."""
+    return f"lost at {lost_at:.3f} s"
+
+
+def _crit(x: float, lost_at: float | None) -> str:
+    """An error-integral cell: the value, or "lost at t s" for a lost run."""
+    return _f(x) if lost_at is None else lost_cell(lost_at)
 
 
 def markdown(results: dict, fdi: dict, verdict_list: list[dict], names: tuple[str, ...],
@@ -319,18 +334,22 @@ def markdown(results: dict, fdi: dict, verdict_list: list[dict], names: tuple[st
         for n in names:
             r = results[n][scen]
             j, ts, e = r["criteria"]["joint"], r["criteria"]["task"], r["effort"]
+            la = r["lost_at"]
             lines.append(
-                f"| {registry.label(n)} | {_f(j['ITAE']['total'])} | {_f(j['ITASE']['total'])} | "
-                f"{_f(j['IASE']['total'])} | {_f(ts['ITAE']['position'])} | "
-                f"{_f(ts['ITASE']['position'])} | {_f(ts['IASE']['position'])} | "
-                f"{_f(ts['ITAE']['psi'])} | {_f(max(e['rms']))} | {_f(max(e['peak']))} | "
+                f"| {registry.label(n)} | {_crit(j['ITAE']['total'], la)} | "
+                f"{_crit(j['ITASE']['total'], la)} | {_crit(j['IASE']['total'], la)} | "
+                f"{_crit(ts['ITAE']['position'], la)} | {_crit(ts['ITASE']['position'], la)} | "
+                f"{_crit(ts['IASE']['position'], la)} | {_crit(ts['ITAE']['psi'], la)} | "
+                f"{_f(max(e['rms']))} | {_f(max(e['peak']))} | "
                 f"{_f(max(e['tv']))} | {_f(max(r['mean_dtau']))} | "
                 f"{_f(max(e['time_at_limit']))} | {_f(r['lost_at'])} |")
     lines += ["", "## Per joint, paper scenario (ITAE / ITASE / IASE)", "",
               "| controller | θ1 | θ2 | θ3 | θ4 |", "|---|---|---|---|---|"]
     for n in names:
         j = results[n]["paper"]["criteria"]["joint"]
-        cells = [" / ".join(_f(j[c][f"theta{k}"]) for c in CRITS) for k in range(1, 5)]
+        la = results[n]["paper"]["lost_at"]
+        cells = [lost_cell(la) if la is not None else
+                 " / ".join(_f(j[c][f"theta{k}"]) for c in CRITS) for k in range(1, 5)]
         lines.append(f"| {registry.label(n)} | " + " | ".join(cells) + " |")
     lines += ["", "## Fault detection (TDE residual, Eq. 42)", "",
               "Thresholds per actuator [N m]; delays per actuator [ms] from T_f; false-alarm "
@@ -432,11 +451,13 @@ def figures(log: RolloutLog, names: tuple[str, ...], fdi: dict, out: Path) -> li
                           "Adaptive gain ρ of Eq. 33 (ANFITSM-TDE, paper scenario)", tf)
     vals = {c: {n: [results_crit(log, i, c) for i in (ip[n], inf[n])] for n in names}
             for c in CRITS}
-    lost = {n: [log.lost_step[ip[n]] >= 0, log.lost_step[inf[n]] >= 0] for n in names}
+    L = log.sim.sample_time
+    lost = {n: [float(log.lost_step[i] * L) if log.lost_step[i] >= 0 else None
+                for i in (ip[n], inf[n])] for n in names}
     plots.criteria_bars(p("paper_fig12_criteria.png"), vals, labels, lost,
                          ["with fault", "without fault"],
-                         "Fig. 12: error criteria (joint space; hatched = lost, counted to the "
-                         "loss)")
+                         "Fig. 12: error criteria (joint space; a lost run has no bar: "
+                         "\"lost at t s\")")
     return paths
 
 

@@ -158,29 +158,45 @@ def isolation(path: Path, t: np.ndarray, filt: Sequence[np.ndarray], thresholds:
 
 
 def criteria_bars(path: Path, values: Mapping[str, Mapping[str, Sequence[float]]],
-                  labels: Mapping[str, str], lost: Mapping[str, Sequence[bool]],
-                  groups: Sequence[str], title: str) -> None:
+                  labels: Mapping[str, str], lost: Mapping[str, Sequence[float | None]],
+                  groups: Sequence[str], title: str) -> list[tuple[str, str, int, str]]:
     """Bars of ITAE, ITASE, IASE (Fig. 12) per controller, one group per scenario.
 
+    A lost run's integral stops at the loss and is not comparable with a finished run's: it
+    gets no bar, only an outlined empty slot with the text "lost at t s" (never a height).
+
     :param values: criterion -> controller -> one value per group.
-    :param lost: controller -> one flag per group (hatched bar: counted up to the loss).
+    :param lost: controller -> per group the loss time [s], ``None`` for a finished run.
+    :returns: (criterion, controller, group index, text) of every lost slot drawn.
     """
     crits = list(values)
     names = list(next(iter(values.values())))
     fig, axes = plt.subplots(1, len(crits), figsize=(4.2 * len(crits), 4.2))
     width = 0.8 / len(names)
     x = np.arange(len(groups))
+    drawn: list[tuple[str, str, int, str]] = []
     for ax, c in zip(np.atleast_1d(axes), crits, strict=True):
+        finished = [v for n in names for v, t in zip(values[c][n], lost[n], strict=True)
+                    if t is None and np.isfinite(v) and v > 0]
+        low = min(finished) / 3 if finished else 1e-3
         for k, name in enumerate(names):
             v = np.asarray(values[c][name], dtype=float)
-            bars = ax.bar(x + (k - (len(names) - 1) / 2) * width, v, width,
-                          color=color(name), label=labels[name])
-            for b, is_lost in zip(bars, lost[name], strict=True):
-                if is_lost:
-                    b.set_hatch("//")
-                    b.set_edgecolor("k")
+            shown = np.array([np.nan if t is not None else a
+                              for a, t in zip(v, lost[name], strict=True)])
+            pos = x + (k - (len(names) - 1) / 2) * width
+            ax.bar(pos, shown, width, color=color(name), label=labels[name])
+            for g, t in enumerate(lost[name]):
+                if t is None:
+                    continue
+                text = f"lost at {t:.2f} s"
+                ax.bar(pos[g], 2 * low, width, bottom=low, fill=False,
+                       edgecolor=color(name), hatch="//", lw=0.8)
+                ax.text(pos[g], low * 1.15, text, rotation=90, ha="center", va="bottom",
+                        fontsize=7, color=color(name))
+                drawn.append((c, name, g, text))
         ax.set_xticks(x, groups)
         ax.set_yscale("log")
+        ax.set_ylim(bottom=low)
         ax.set_title(c)
         ax.grid(alpha=0.3, axis="y")
     np.atleast_1d(axes)[0].legend(fontsize=8)
@@ -188,6 +204,7 @@ def criteria_bars(path: Path, values: Mapping[str, Mapping[str, Sequence[float]]
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return drawn
 
 
 def gain_trace(path: Path, t: np.ndarray, rho: np.ndarray, rho_max: float, title: str,
