@@ -30,6 +30,7 @@ import json
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -67,7 +68,9 @@ def run_controllers(episodes: Sequence[SuiteEpisode], names: Sequence[str],
                     progress: bool = True) -> tuple[list[stats.EpisodeRecord], dict[str, Any]]:
     """Every controller on every episode, grouped by path.
 
-    :returns: (records, state at the loss per lost record ``(policy, id) -> dict``).
+    :returns: (records, state at the loss per lost unrecoverable record ``"policy|id" ->
+        dict``, and under ``"effort"`` per recoverable record (mean |Δτ| [N m], time at
+        the torque limit [s]) as the tuning procedure measures them).
     """
     labels = {n: registry.label(n) for n in names}
     ctrls = {n: make_controller(n) for n in names}
@@ -76,6 +79,7 @@ def run_controllers(episodes: Sequence[SuiteEpisode], names: Sequence[str],
         by_path.setdefault(e.path, []).append(e)
     records: list[stats.EpisodeRecord] = []
     rest: dict[str, Any] = {}
+    effort: dict[str, tuple[float, float]] = {}
     for path, eps in by_path.items():
         traj = PATHS[path]
         for track in ("recoverable", "unrecoverable"):
@@ -87,6 +91,10 @@ def run_controllers(episodes: Sequence[SuiteEpisode], names: Sequence[str],
                 res = run_suite(ctrls, [e.scenario for e in sub], trajectory=traj,
                                 progress=desc)
                 records += episode_records(res, sub, labels)
+                for i, n in enumerate(res.controllers):
+                    for j, e in enumerate(sub):
+                        effort[f"{labels[n]}|{e.id}"] = (float(res.mean_dtau[i, j]),
+                                                         float(res.time_at_limit[i, j]))
                 continue
             # unrecoverable: one controller at a time, keeping the true state for the loss
             for n, c in ctrls.items():
@@ -100,6 +108,7 @@ def run_controllers(episodes: Sequence[SuiteEpisode], names: Sequence[str],
                         rest[f"{r.policy}|{r.scenario}"] = {
                             "kinetic_energy": None if math.isnan(ke[j]) else float(ke[j]),
                             "peak_speed": None if math.isnan(speed[j]) else float(speed[j])}
+    rest["effort"] = effort
     return records, rest
 
 
@@ -201,6 +210,7 @@ def write_report(records: list[stats.EpisodeRecord], rest: dict[str, Any],
                              "state_at_loss": rest_rows}}
     (out / "leaderboard.json").write_text(json.dumps(doc, indent=1))
 
+    pols = [p.policy for p in stats._ranked(summ)]
     n_rec = sum(e.track == "recoverable" for e in episodes)
     lines = [f"# Benchmark leaderboard (suite {meta['suite']}, test split"
              f"{', --quick subset' if meta['quick'] else ''})", "",
@@ -216,6 +226,26 @@ def write_report(records: list[stats.EpisodeRecord], rest: dict[str, Any],
              "## Per fault kind (recoverable track)", ""]
     for k, s in per_kind.items():
         lines += [f"### {k}", "", stats.leaderboard_markdown(s)]
+    eff = rest.get("effort", {})
+    if eff:
+        lines += ["## Effort on the recoverable track", "",
+                  "Median over episodes [95 % percentile-bootstrap CI] of the tuning "
+                  "procedure's chattering measure mean |Δτ| (worst actuator, N m per period) "
+                  "and the fraction of episodes with any time at the torque limit.", "",
+                  "| policy | median mean\\|Δτ\\| [N m] | episodes at the limit |",
+                  "|---|---:|---:|"]
+        doc["effort"] = {}
+        for pol in pols:
+            v = [x for k, x in eff.items() if k.split("|")[0] == pol]
+            if not v:
+                continue
+            md = stats.median_ci([a for a, _ in v], n_resamples=n_resamples)
+            lim = sum(b > 0 for _, b in v)
+            doc["effort"][pol] = {"mean_dtau_median": asdict(md), "at_limit": lim,
+                                  "episodes": len(v)}
+            lines.append(f"| {pol} | {_interval_md(md)} | {lim}/{len(v)} |")
+        lines.append("")
+        (out / "leaderboard.json").write_text(json.dumps(doc, indent=1))
     if loss is not None:
         lines += ["## Unrecoverable track", "", stats.unrecoverable_markdown(loss),
                   _rest_markdown(rest_rows)]
@@ -223,7 +253,6 @@ def write_report(records: list[stats.EpisodeRecord], rest: dict[str, Any],
               "`box_<kind>.png`, `unrecoverable.png`.", ""]
     (out / "leaderboard.md").write_text("\n".join(lines))
 
-    pols = [p.policy for p in stats._ranked(summ)]
     ep_md = ["# Every episode (ITAE*, or \"lost at t s\")", ""]
     for track in ("recoverable", "unrecoverable"):
         if any(r.track == track for r in records):
