@@ -210,7 +210,7 @@ def write_report(records: list[stats.EpisodeRecord], rest: dict[str, Any],
                              "state_at_loss": rest_rows}}
     (out / "leaderboard.json").write_text(json.dumps(doc, indent=1))
 
-    pols = [p.policy for p in stats._ranked(summ)]
+    pols = [r["policy"] for r in stats.leaderboard_json(summ)["rows"]]  # ranked
     n_rec = sum(e.track == "recoverable" for e in episodes)
     lines = [f"# Benchmark leaderboard (suite {meta['suite']}, test split"
              f"{', --quick subset' if meta['quick'] else ''})", "",
