@@ -10,8 +10,9 @@ so that a run lost early costs more than one lost late and every finished run co
 than it would lost (for a finished run ITAE* = ITAE).  At the loss step itself the
 environment charges max(|e|_1, 4 b) (4 b if the plant failed); since |e|_∞ crosses b
 there by one period's motion, |e|_1 ≤ 4 |e|_∞ exceeds 4 b by at most 4 |ė| L, a few 1e-4
-rad for one period: :func:`itae_star` uses 4 b (``tests/test_benchmark_run.py`` compares it
-with ``-return`` of ``gym.make("SchonfliesFTC-v0")`` on a lost episode).
+rad for one period: :func:`itae_star` uses 4 b
+(``tests/baselines/test_benchmark_run.py`` compares it with ``-return`` of
+``gym.make("SchonfliesFTC-v0")`` on a lost episode).
 
 :func:`episode_records` turns a :class:`~baselines.runner.SuiteResult` on suite episodes into
 :class:`~baselines.stats.EpisodeRecord` rows with this ITAE*; every table, JSON and figure
