@@ -31,7 +31,18 @@ from schonflies_env.sim.families import ScenarioFamily, content_hash
 from schonflies_env.sim.faults import fault_table
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec, resolve_scenario
 from schonflies_env.task import observation as O
-from schonflies_env.task.episode import EpisodeBatch
+from schonflies_env.task.episode import (
+    FL_TERM,
+    FL_TRUNC,
+    OUT_ACTIVE,
+    OUT_FAULT,
+    OUT_IASE,
+    OUT_ITAE,
+    OUT_ITASE,
+    OUT_TASK,
+    OUT_TORQUE,
+    EpisodeBatch,
+)
 from schonflies_env.task.trajectory import TrajectoryConfig
 
 RESET_OPTIONS = ("scenario",)
@@ -348,6 +359,33 @@ class EnvCore:
         else:
             self.agents.step(V.action(action, self.n))
         self.elapsed += 1
+
+    def step_single(self, action: object) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """One step of the single env (N = 1): (obs, reward, terminated, truncated, info).
+
+        The lean path of ``env.step``: a float ndarray of shape (4,) goes straight into the
+        action buffer (the compiled step, or the residual core, refuses a non-finite one
+        before anything moves); anything else goes through the validation layer.  The info
+        is built from one copy of the batch's output row.
+        """
+        if type(action) is np.ndarray and action.shape == (4,) and action.dtype.kind == "f":
+            self.agents.action[0] = action
+        else:
+            self.agents.action[0] = V.action(action, None)
+        self.agents.step()
+        self.elapsed += 1
+        b = self.batch
+        row = b.out[0].copy()
+        fl = b.flags[0]
+        terminated = bool(fl[FL_TERM])
+        truncated = bool(fl[FL_TRUNC]) or (self.max_episode_steps is not None and not terminated
+                                           and int(self.elapsed[0]) >= self.max_episode_steps)
+        info = {"torque": row[OUT_TORQUE], "fault_torque": row[OUT_FAULT],
+                "fault_active": row[OUT_ACTIVE] != 0.0, "task_error": row[OUT_TASK],
+                "ITAE": float(row[OUT_ITAE]), "ITASE": float(row[OUT_ITASE]),
+                "IASE": float(row[OUT_IASE]), "lost": terminated}
+        return self.agents.obs[0].copy(), float(self.agents.reward[0]), terminated, truncated, \
+            info
 
     def physics_info(self) -> dict[str, np.ndarray]:
         """The physics of every row's last period (copies): torque, fault_torque,

@@ -201,15 +201,10 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
     def step(self, action):
         if self._done:
             raise RuntimeError("step() after the episode ended: call reset() first")
-        core = self.core
-        core.step(action, single=True)
-        terminated = bool(core.terminated[0])
-        truncated = bool(core.truncated[0])
-        info: dict[str, Any] = {k: v[0] for k, v in core.physics_info().items()}
-        info.update(core.end_info(0))
+        obs, reward, terminated, truncated, info = self.core.step_single(action)
         if terminated or truncated:
             self._done = True
-        return core.obs[0].copy(), float(core.reward[0]), terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     def render(self):
         """rgb_array: the robot at its true pose, the reference path and the reference's
