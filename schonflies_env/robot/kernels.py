@@ -314,7 +314,7 @@ def arm_in_block(Pb, S, CPS, SPS, i, j):
     return reach, ct, st, wx, wy, wz, a3, b, bad
 
 
-@njit(**_kw_inline)
+@njit(**_kw)  # not inlined: compiled once for RK4's four stages (half the compile, same speed)
 def accel_block(Pb, S, TAU, FE, XDD, A, QI, Y, ST, CPS, SPS, nb):
     """Forward dynamics in task space (Eqs. 10-16 with G = +(G_a + J^T G_p)) for a block.
 
@@ -477,7 +477,7 @@ def measure_block(ws, nb):
             STATUS[j] = STATUS[j] if STATUS[j] != OK else bad
 
 
-@njit(**_kw_inline)
+@njit(**_kw)  # not inlined: one compiled period shared by Plant.step and the episode kernel
 def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS, TOUT, STATUS,
                        n0, nb, ws):
     """One control period of robots n0 .. n0+nb-1 whose ws[BW_ACTIVE] (ACTIVE) is set.
