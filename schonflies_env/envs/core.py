@@ -27,7 +27,7 @@ from schonflies_env.envs.residual import AgentBatch, BasePolicy, BaseSpec, resol
 from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.sim.families import ScenarioFamily, content_hash
+from schonflies_env.sim.families import ScenarioFamily, ScenarioPool, content_hash
 from schonflies_env.sim.faults import fault_table
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec, resolve_scenario
 from schonflies_env.task import observation as O
@@ -67,12 +67,14 @@ def check_render_mode(render_mode: object, metadata: dict) -> None:
 def draw_scenario(spec: object, rng: np.random.Generator) -> Scenario:
     """The scenario of one episode from its spec: a family (``{"family": name, ...}`` in
     :class:`~schonflies_env.sim.families.ScenarioFamily`'s schema, or a ScenarioFamily)
-    draws from ``rng`` and names the draw ``<family>-<content hash>``; ``"random"`` draws
+    draws from ``rng`` and names the draw ``<family>-<content hash>``; a
+    :class:`~schonflies_env.sim.families.ScenarioPool` draws one of its fixed scenarios
+    (unrenamed); ``"random"`` draws
     :func:`~schonflies_env.sim.scenario.random_scenario` and names it ``random-<hash>``;
     anything else is :func:`~schonflies_env.sim.scenario.resolve_scenario`'s."""
     if isinstance(spec, dict) and "family" in spec:
         return ScenarioFamily.from_dict(spec).draw(rng)
-    if isinstance(spec, ScenarioFamily):
+    if isinstance(spec, (ScenarioFamily, ScenarioPool)):
         return spec.draw(rng)
     sc = resolve_scenario(spec, rng)  # type: ignore[arg-type]
     if isinstance(spec, str) and spec == "random":
@@ -165,6 +167,7 @@ class EnvCore:
         effort_weight: float = 0.0,
         parallel: bool | None = None,
         max_episode_steps: int | None = None,
+        injection: str | None = None,
     ) -> None:
         n = V.integer(n, "num_envs", lo=1, hi=MAX_ENVS, error=ValueError)
         if max_episode_steps is not None:
@@ -189,7 +192,8 @@ class EnvCore:
         self.batch = EpisodeBatch(first, nominal, sim, trajectory, error_bound, reward_scale,
                                   parallel=parallel, effort_weight=effort_weight)
         self.base: BasePolicy | None = resolve_base(base, self.batch.nominal, self.batch.sim)
-        self.agents = AgentBatch(self.batch, self.base, agent_period, residual_scale)
+        self.agents = AgentBatch(self.batch, self.base, agent_period, residual_scale,
+                                 injection)
         self.action_space, self.observation_space = make_spaces(self.agents.obs_dim,
                                                                 self.batch.sim)
         self.max_episode_steps = max_episode_steps
@@ -229,6 +233,11 @@ class EnvCore:
     @property
     def residual_scale(self) -> float:
         return self.agents.residual_scale
+
+    @property
+    def injection(self) -> str:
+        """Where the residual enters: "torque" or "acceleration" (residual.py)."""
+        return self.agents.injection
 
     @property
     def dt(self) -> float:

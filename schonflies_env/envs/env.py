@@ -116,7 +116,9 @@ class SchonfliesFTCEnv(gym.Env):
     * `base`: "none" (default), "anfitsm", "hsia", "jin", "smc", "ctc" or a
       `controllers.base.Controller`.  `agent_period` k (default 1 without a base, 10 =
       2 ms with one), `residual_scale` α (default 0.3 on SMC/CTC, 0.001 on the
-      time-delay bases, only with a base).
+      time-delay bases, only with a base).  `injection`: where the residual enters,
+      "torque" (added to the base's command) or "acceleration" (added to Eq. 35's v
+      inside a time-delay base's law, α in rad/s²); default per base (docs/rl.md).
     * `error_bound` (0.2 rad), `reward_scale` (1.0), `effort_weight` (0.0), `nominal`
       (`RobotParams`, the controllers' and the reference's model), `sim` (`SimConfig`),
       `trajectory` (`TrajectoryConfig`), `render_mode` (None or "rgb_array").
@@ -151,6 +153,7 @@ class SchonfliesFTCEnv(gym.Env):
         residual_scale: float | None = None,
         effort_weight: float = 0.0,
         max_episode_steps: int | None = None,
+        injection: str | None = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         if isinstance(scenario, (list, tuple)):
@@ -158,7 +161,7 @@ class SchonfliesFTCEnv(gym.Env):
         self.render_mode = render_mode
         self.core = EnvCore(1, scenario, error_bound, reward_scale, nominal, sim, trajectory,
                             base, agent_period, residual_scale, effort_weight, False,
-                            max_episode_steps)
+                            max_episode_steps, injection)
         self.action_space = self.core.action_space
         self.observation_space = self.core.observation_space
         self._done = True
@@ -202,6 +205,11 @@ class SchonfliesFTCEnv(gym.Env):
     @property
     def residual_scale(self) -> float:
         return self.core.residual_scale
+
+    @property
+    def injection(self) -> str:
+        """Where the residual enters: "torque" or "acceleration" (residual.py)."""
+        return self.core.injection
 
     @property
     def dt(self) -> float:

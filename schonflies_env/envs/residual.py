@@ -1,8 +1,18 @@
 """Residual RL: the agent corrects a base controller, a batch at a time.
 
-The torque command of control period j is
+The agent's residual enters at one of two injection points (``injection``):
 
-    a_j = base(obs_j) + α · clip(a_RL, -1, 1)        (normalised by τ_max, then saturated)
+* ``"torque"`` — added to the base's normalised command of control period j,
+
+      a_j = base(obs_j) + α · clip(a_RL, -1, 1)      (normalised by τ_max, then saturated)
+
+* ``"acceleration"`` — for a base whose law has an acceleration command (the time-delay
+  bases, Eq. 35's v), added to that command inside the law,
+
+      a_j = base(obs_j; v ← v + α · clip(a_RL, -1, 1))        (α in rad/s²)
+
+  through the base's ``predict(..., accel_offset=rows)`` (see :class:`AccelerationBase`;
+  the derivation of what it does on a TDE base is in ``controllers/tdc.py``).
 
 where the base controller (a registered controller's name, or any
 :class:`BasePolicy`) runs at the control sample time L on every period,
@@ -28,7 +38,15 @@ episode, bit for bit (``tests/test_residual.py``).
 
 Observation of the agent with a base: the environment's observation (25,) followed by
 the base controller's normalised action for the coming period (4,), i.e. what the base
-is about to command (obs[25:29]); without a base only the observation (25,).
+is about to command (obs[25:29]); without a base only the observation (25,).  With the
+acceleration injection that is the base's command without the offset (the agent's next
+a_RL is not known yet); the first period of the agent step then recomputes the base's
+command from the same memory with the offset (``predict`` never modifies the memory it is
+given), so the base still advances its memory exactly once per control period.
+
+:class:`BaseAlone` is the zero residual as a policy (SB3's ``predict``): scored with
+``evaluate_policy`` on a residual environment it is the base controller alone, on the same
+environment, scenarios and seeds as a trained agent.
 """
 
 from __future__ import annotations
@@ -71,6 +89,30 @@ class BasePolicy(Protocol):
                 deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]: ...
 
 
+@runtime_checkable
+class AccelerationBase(Protocol):
+    """A base controller that takes the acceleration injection: its law has an acceleration
+    command v (rad/s²) and ``predict(..., accel_offset=rows)`` adds ``rows`` (N, 4) to it
+    inside the law; ``default_accel_scale`` is α's default in rad/s²."""
+
+    default_accel_scale: float
+
+    def predict(self, observation: np.ndarray, state: np.ndarray | None = None,
+                episode_start: np.ndarray | None = None, deterministic: bool = True,
+                accel_offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+INJECTIONS = ("torque", "acceleration")
+"""Where the agent's residual enters (module docstring)."""
+
+
+def default_injection(base: BasePolicy | None) -> str:
+    """The injection point a base gets when none is asked for: its ``default_injection``
+    attribute if it has one, else ``"torque"``."""
+    inj = getattr(base, "default_injection", "torque") if base is not None else "torque"
+    return str(inj)
+
+
 BaseSpec = str | BasePolicy | None
 
 BASE_FACTORY = "controllers.registry:make_controller"
@@ -107,10 +149,31 @@ def _check_period(agent_period: int | None, has_base: bool) -> int:
     return V.integer(agent_period, "agent_period", lo=1, hi=NOISE_BLOCK, error=ValueError)
 
 
-def _check_scale(residual_scale: float | None, base: BasePolicy | None) -> float:
+def _check_injection(injection: str | None, base: BasePolicy | None) -> str:
+    if injection is None:
+        return default_injection(base)
+    if not isinstance(injection, str) or injection not in INJECTIONS:
+        raise ValueError(f"injection must be one of {INJECTIONS}, got {injection!r}")
+    if base is None:
+        raise ValueError("injection needs a base controller (base='none' commands the "
+                         "torque directly)")
+    if injection == "acceleration" and not hasattr(base, "default_accel_scale"):
+        raise ValueError(f"injection='acceleration' needs a base whose law has an "
+                         f"acceleration command (a time-delay base: predict(..., "
+                         f"accel_offset=...) and default_accel_scale); "
+                         f"{type(base).__name__} has none")
+    return injection
+
+
+def _check_scale(residual_scale: float | None, base: BasePolicy | None,
+                 injection: str = "torque") -> float:
     has_base = base is not None
     if residual_scale is None:
-        return float(base.default_residual_scale) if base is not None else 1.0
+        if base is None:
+            return 1.0
+        if injection == "acceleration":
+            return float(base.default_accel_scale)  # type: ignore[attr-defined]
+        return float(base.default_residual_scale)
     if not has_base:
         raise ValueError("residual_scale needs a base controller (base='none' commands the "
                          "torque directly)")
@@ -124,8 +187,11 @@ class AgentBatch:
     :param base: base controller, or None (the agent commands torque directly).
     :param agent_period: k, control periods per agent step (default
         :data:`DEFAULT_AGENT_PERIOD` with a base, 1 without).
-    :param residual_scale: α (default :func:`default_residual_scale` of the base; only with
-        a base).
+    :param residual_scale: α (default: the base's ``default_residual_scale``, normalised
+        torque, or with the acceleration injection its ``default_accel_scale`` in rad/s²;
+        only with a base).
+    :param injection: ``"torque"`` or ``"acceleration"`` (module docstring; default
+        :func:`default_injection` of the base).
 
     After :meth:`step`: ``obs`` (N, obs_dim), ``reward`` (N,), ``terminated``,
     ``truncated`` and the batch's per-period outputs of the last control period.
@@ -139,6 +205,7 @@ class AgentBatch:
         base: BasePolicy | None = None,
         agent_period: int | None = None,
         residual_scale: float | None = None,
+        injection: str | None = None,
     ) -> None:
         if base is not None and not isinstance(base, BasePolicy):
             raise TypeError(f"base must be a BasePolicy or None, got {type(base).__name__}")
@@ -146,7 +213,8 @@ class AgentBatch:
         self.base = base
         self.n = batch.n
         self.agent_period = _check_period(agent_period, base is not None)
-        self.residual_scale = _check_scale(residual_scale, base)
+        self.injection = _check_injection(injection, base)
+        self.residual_scale = _check_scale(residual_scale, base, self.injection)
         if base is None:
             self.obs_dim = O.OBS_DIM
             self._bind_views()
@@ -156,6 +224,7 @@ class AgentBatch:
             self.reward = np.zeros(self.n)
             self.action = np.zeros((self.n, 4))  # a_RL
             self.base_state = base.initial_state(self.n)
+            self._pre_state = self.base_state.copy()  # memory before the coming period
             self.base_action = np.zeros((self.n, 4))
             self._res = np.zeros((self.n, 4))
             self._bind_views()
@@ -199,6 +268,7 @@ class AgentBatch:
         idx = np.arange(self.n) if index is None else np.asarray(index, dtype=np.int64)
         if self.base is not None:
             state = self.base.initial_state(len(idx))
+            self._pre_state[idx] = state
             ub, state = self.base.predict(b.obs[idx], state)
             self.base_state[idx] = state
             self.base_action[idx] = ub
@@ -232,17 +302,55 @@ class AgentBatch:
         rew[:] = 0.0
         ub, state = self.base_action, self.base_state
         k = self.agent_period
-        for j in range(k):
-            if j:
-                ub, state = base.predict(b.obs, state)
-            np.add(ub, res, out=b.action)
-            b.step(None, 1, j > 0)
-            rew += b.reward
-            if j + 1 < k and ended.any(axis=1).all():
-                break
+        if self.injection == "acceleration":
+            pred = base.predict
+            ub, state = pred(b.obs, self._pre_state, accel_offset=res)  # type: ignore[call-arg]
+            for j in range(k):
+                if j:
+                    ub, state = pred(b.obs, state, accel_offset=res)  # type: ignore[call-arg]
+                b.action[:] = ub
+                b.step(None, 1, j > 0)
+                rew += b.reward
+                if j + 1 < k and ended.any(axis=1).all():
+                    break
+        else:
+            for j in range(k):
+                if j:
+                    ub, state = base.predict(b.obs, state)
+                np.add(ub, res, out=b.action)
+                b.step(None, 1, j > 0)
+                rew += b.reward
+                if j + 1 < k and ended.any(axis=1).all():
+                    break
+        self._pre_state = state
         self.base_action, self.base_state = base.predict(b.obs, state)
         self.obs[:, :O.OBS_DIM] = b.obs
         self.obs[:, O.OBS_DIM:] = self.base_action
 
 
-__all__ = ["BASE_FACTORY", "DEFAULT_AGENT_PERIOD", "AgentBatch", "BasePolicy", "resolve_base"]
+class BaseAlone:
+    """The base controller alone on a residual environment: a_RL = 0, SB3's ``predict``.
+
+        from stable_baselines3.common.evaluation import evaluate_policy
+        env = gym.make("SchonfliesFTC-Residual-ANFITSM-v0")
+        evaluate_policy(BaseAlone(), env)        # the base
+        evaluate_policy(model, env)              # base + agent, same env
+
+    With a zero residual the episode is the base controller's own, bit for bit (either
+    injection point).  Stateless; ``state`` is passed through.
+    """
+
+    def predict(self, observation: np.ndarray, state: Any = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        """Zeros of the action's shape: (4,) for one observation, (N, 4) for a batch."""
+        obs = np.asarray(observation)
+        shape = (4,) if obs.ndim == 1 else (obs.shape[0], 4)
+        return np.zeros(shape, dtype=np.float32), state
+
+    def __repr__(self) -> str:
+        return "BaseAlone()"
+
+
+__all__ = ["BASE_FACTORY", "DEFAULT_AGENT_PERIOD", "INJECTIONS", "AccelerationBase",
+           "AgentBatch", "BaseAlone", "BasePolicy", "default_injection", "resolve_base"]

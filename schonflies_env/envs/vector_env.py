@@ -80,11 +80,12 @@ class SchonfliesFTCVectorEnv(VectorEnv):
         effort_weight: float = 0.0,
         parallel: bool | None = None,
         max_episode_steps: int | None = None,
+        injection: str | None = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         self.core = EnvCore(num_envs, scenario, error_bound, reward_scale, nominal, sim,
                             trajectory, base, agent_period, residual_scale, effort_weight,
-                            parallel, max_episode_steps)
+                            parallel, max_episode_steps, injection)
         n = self.core.n
         self.num_envs = n
         self.render_mode = render_mode
@@ -153,6 +154,11 @@ class SchonfliesFTCVectorEnv(VectorEnv):
     @property
     def residual_scale(self) -> float:
         return self.core.residual_scale
+
+    @property
+    def injection(self) -> str:
+        """Where the residual enters: "torque" or "acceleration" (residual.py)."""
+        return self.core.injection
 
     @property
     def dt(self) -> float:

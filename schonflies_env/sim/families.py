@@ -327,5 +327,42 @@ def resolve_family(spec: str | dict[str, Any] | ScenarioFamily) -> ScenarioFamil
     raise ScenarioError(f"cannot make a scenario family from {spec!r}; give 'random' or a dict")
 
 
-__all__ = ["DEFAULT_FAMILY", "TAXONOMY_KINDS", "ScenarioFamily", "content_hash",
-           "resolve_family"]
+@dataclass(frozen=True)
+class ScenarioPool:
+    """A finite list of fixed scenarios, one drawn uniformly at every reset.
+
+    What a training run on a fixed set of episodes needs (e.g. the benchmark suite's train
+    split, built by the caller: the environment layer imports no benchmark code)::
+
+        pool = ScenarioPool(tuple(e.scenario for e in suite.select(split="train")))
+        gym.make("SchonfliesFTC-v0", scenario=pool)
+
+    A draw consumes one ``rng.integers(len(scenarios))`` and returns the scenario as it is
+    (its own name, noise seed and ``meta``), so a reward wrapper can key on its name.
+
+    :param scenarios: the scenarios (at least one).
+    :param name: the pool's name (for ``repr`` and logs; the drawn scenarios keep theirs).
+    """
+
+    scenarios: tuple[Scenario, ...]
+    name: str = "pool"
+
+    def __post_init__(self) -> None:
+        sc = tuple(self.scenarios) if isinstance(self.scenarios, (list, tuple)) else None
+        if not sc:
+            raise ScenarioError("a ScenarioPool needs a non-empty list of Scenarios")
+        bad = [type(s).__name__ for s in sc if not isinstance(s, Scenario)]
+        if bad:
+            raise ScenarioError(f"a ScenarioPool holds Scenario objects, got {bad[0]}")
+        object.__setattr__(self, "scenarios", sc)
+
+    def __len__(self) -> int:
+        return len(self.scenarios)
+
+    def draw(self, rng: np.random.Generator) -> Scenario:
+        """One of the scenarios, uniformly from ``rng``."""
+        return self.scenarios[int(rng.integers(len(self.scenarios)))]
+
+
+__all__ = ["DEFAULT_FAMILY", "TAXONOMY_KINDS", "ScenarioFamily", "ScenarioPool",
+           "content_hash", "resolve_family"]
