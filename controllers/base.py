@@ -24,7 +24,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from controllers import kernels as CK
-from controllers.params import RESIDUAL_SCALE_TORQUE
+from controllers.params import RESIDUAL_ACCEL_SCALE_MODEL, RESIDUAL_SCALE_TORQUE
 from schonflies_env.robot import kernels as K
 from schonflies_env.robot.compile_notice import notice, refresh
 from schonflies_env.robot.dynamics import joint_model_rows
@@ -150,6 +150,8 @@ class CompiledController(Controller):
 
     #: law code of :func:`controllers.kernels.law_row`
     law_kind: int = -1
+    #: α [rad/s²] of the acceleration injection on this base (None: it has none)
+    accel_scale: float | None = None
     _warm = False  # the compile notice has been given (class-wide, once per process)
 
     def __init__(self, nominal: RobotParams | None = None, sim: SimConfig | None = None) -> None:
@@ -163,6 +165,15 @@ class CompiledController(Controller):
         self.is_compiled_law = (self.law_kind >= 0
                                 and cls.torque is CompiledController.torque
                                 and cls.initial_state is CompiledController.initial_state)
+
+    @property
+    def default_accel_scale(self) -> float:
+        """α [rad/s²] of an acceleration residual (``injection="acceleration"`` of the
+        residual environment); AttributeError where the law takes no offset (a subclass
+        that overrides the compiled law), so ``hasattr`` tells whether it does."""
+        if self.accel_scale is None or not self.is_compiled_law:
+            raise AttributeError(f"{type(self).__name__} takes no acceleration offset")
+        return float(self.accel_scale)
 
     @property
     def gains(self) -> np.ndarray:
@@ -218,10 +229,20 @@ class CompiledController(Controller):
         state: np.ndarray | tuple | None = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
+        accel_offset: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """SB3's policy contract; returns (normalised action, new state).  One compiled
-        call; the Python around it is kept to the checks the contract needs."""
+        call; the Python around it is kept to the checks the contract needs.
+
+        :param accel_offset: (4,) or (N, 4) [rad/s²] added to the law's acceleration
+            command inside the law (the residual environment's ``injection=
+            "acceleration"``, :func:`controllers.kernels.law_row_accel`); None: the law
+            alone (an offset of zeros gives the same bits).
+        """
         if not self.is_compiled_law:
+            if accel_offset is not None:
+                raise ValueError(f"{type(self).__name__} overrides the compiled law: it takes "
+                                 "no accel_offset")
             return super().predict(observation, state, episode_start, deterministic)
         obs = observation
         if type(obs) is not np.ndarray or obs.dtype != np.float64 or \
@@ -257,8 +278,16 @@ class CompiledController(Controller):
                 if start.shape != (n,):
                     raise ValueError(f"episode_start must have {n} entries, got {start.shape}")
         act = np.empty((n, 4))
-        CK.predict_rows(self.law_kind, obs, mem, start, self._init, self._g, self.nominal_array,
-                        self._ws, tau, act)
+        if accel_offset is None:
+            CK.predict_rows(self.law_kind, obs, mem, start, self._init, self._g,
+                            self.nominal_array, self._ws, tau, act)
+        else:
+            off = np.ascontiguousarray(np.broadcast_to(
+                np.asarray(accel_offset, dtype=np.float64), (n, 4)))
+            if not np.isfinite(off).all():
+                raise ValueError("accel_offset must be finite")
+            CK.predict_rows_accel(self.law_kind, obs, mem, start, self._init, self._g,
+                                  self.nominal_array, self._ws, off, tau, act)
         return (act[0] if single else act), mem
 
 
@@ -272,6 +301,7 @@ class ModelBasedController(CompiledController):
     """
 
     state_dim = CK.MODEL_STATE
+    accel_scale = RESIDUAL_ACCEL_SCALE_MODEL
 
     def __init__(
         self,

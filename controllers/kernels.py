@@ -57,6 +57,8 @@ FDI_STATE = 17  # memory: previous Θ, Θ̇, pose estimate, filtered residual, s
 MAX_STATE = 13  # widest controller memory (the suite runner's memory rows)
 
 _HOME = np.ascontiguousarray(HOME_POSE, dtype=np.float64)
+_ZERO4 = np.zeros(4)
+"""The acceleration offset of the laws run without one (x + 0.0 == x: bit for bit)."""
 
 
 @njit(**_kw)
@@ -118,11 +120,20 @@ def tde_estimate_rows(OBS, MEM, g, H):
 
 @njit(**_kw_inline)
 def tde_row(obs, mem, g, tau):
+    """:func:`tde_row_accel` without an acceleration offset."""
+    tde_row_accel(obs, mem, g, _ZERO4, tau)
+
+
+@njit(**_kw_inline)
+def tde_row_accel(obs, mem, g, off, tau):
     """ANFITSM-TDE (Eqs. 29, 33-35) on one row; Hsia's / Jin's TDC for γ = 0.
 
     With e = Θ - Θ_d, Ĥ = τ_{t-L} - M̃ (Θ̇_t - Θ̇_{t-L}) / L (Eq. 34, 0 acceleration at the
     first sample), S of Eq. 29 with sig(e)^a = |e|^a sign(e), ρ of Eq. 33 (clip to
-    [0, ρ_max], freeze while saturated, leak) and τ = Ĥ + M̃ [Θ̈_d ∓ (...)] of Eq. 35.
+    [0, ρ_max], freeze while saturated, leak) and τ = Ĥ + M̃ [v + off] of Eq. 35 with
+    v = Θ̈_d ∓ (...): ``off`` (4,) [rad/s²] is the acceleration residual of the residual
+    environment's ``injection="acceleration"`` (controllers/tdc.py derives what it does),
+    zero for the law alone.
     """
     L = g[G_L]
     for i in range(4):
@@ -148,7 +159,7 @@ def tde_row(obs, mem, g, tau):
             mem[8 + i] = rho
         fb = (g[G_2MU] * ed + g[G_MU2] * e + g[G_A1C1] * ae ** g[G_A1M1] * ed
               + g[G_C2PHI] * ae ** g[G_PHIM1] * ed + rho * s)
-        tau[i] = h_hat + g[G_MBAR] * (obs[16 + i] + g[G_FB] * fb)
+        tau[i] = h_hat + g[G_MBAR] * ((obs[16 + i] + g[G_FB] * fb) + off[i])
         mem[i] = thd
     mem[12] = 1.0
 
@@ -183,6 +194,13 @@ def nominal_model(p, th, thd, pose, ws, W):
 def smc_row(obs, mem, g, p, ws, W, tau):
     """Boundary-layer SMC: τ = M̂ (Θ̈_d - λ ė) + Ĉ Θ̇ + Ĝ - k sat((ė + λ e) / Φ_b); a row
     whose model fails holds τ_{t-L}."""
+    smc_row_accel(obs, mem, g, p, ws, W, _ZERO4, tau)
+
+
+@njit(**_kw_inline)
+def smc_row_accel(obs, mem, g, p, ws, W, off, tau):
+    """:func:`smc_row` with the acceleration offset ``off`` added to its acceleration
+    command: τ = M̂ (Θ̈_d - λ ė + off) + ..."""
     if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
         for i in range(4):
             tau[i] = obs[21 + i]
@@ -190,7 +208,7 @@ def smc_row(obs, mem, g, p, ws, W, tau):
     lam = g[G_LAM]
     M, v = ws[0], ws[3, 0]
     for j in range(4):
-        v[j] = obs[16 + j] - lam * (obs[4 + j] - obs[12 + j])
+        v[j] = (obs[16 + j] - lam * (obs[4 + j] - obs[12 + j])) + off[j]
     for i in range(4):
         s = _mv(M, v, i)
         e = obs[i] - obs[8 + i]
@@ -203,6 +221,14 @@ def smc_row(obs, mem, g, p, ws, W, tau):
 def ctc_row(obs, mem, g, p, ws, W, tau):
     """Computed torque: τ = M̂ (Θ̈_d - K_d ė - K_p e) + Ĉ Θ̇ + Ĝ; a row whose model fails
     holds τ_{t-L}."""
+    ctc_row_accel(obs, mem, g, p, ws, W, _ZERO4, tau)
+
+
+@njit(**_kw_inline)
+def ctc_row_accel(obs, mem, g, p, ws, W, off, tau):
+    """:func:`ctc_row` with the acceleration offset ``off`` added to its acceleration
+    command: τ = M̂ (Θ̈_d - K_d ė - K_p e + off) + Ĉ Θ̇ + Ĝ (a decoupled acceleration
+    through the nominal inertia, not a torque through the plant's)."""
     if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
         for i in range(4):
             tau[i] = obs[21 + i]
@@ -211,7 +237,7 @@ def ctc_row(obs, mem, g, p, ws, W, tau):
     for j in range(4):
         e = obs[j] - obs[8 + j]
         ed = obs[4 + j] - obs[12 + j]
-        v[j] = obs[16 + j] - g[G_KD] * ed - g[G_KP] * e
+        v[j] = (obs[16 + j] - g[G_KD] * ed - g[G_KP] * e) + off[j]
     for i in range(4):
         tau[i] = _mv(M, v, i) + ws[2, 0, i] + ws[2, 1, i]
 
@@ -220,12 +246,19 @@ def ctc_row(obs, mem, g, p, ws, W, tau):
 def law_row(kind, obs, mem, g, p, ws, W, tau):
     """The law ``kind`` (KIND_*) on one row (ws, W: :func:`new_scratch`, the robot
     kernels' scratch)."""
+    law_row_accel(kind, obs, mem, g, p, ws, W, _ZERO4, tau)
+
+
+@njit(**_kw_inline)
+def law_row_accel(kind, obs, mem, g, p, ws, W, off, tau):
+    """:func:`law_row` with the acceleration offset ``off`` (4,) [rad/s²] added to the
+    law's acceleration command (Eq. 35's v; SMC's and CTC's M̂-multiplied command)."""
     if kind == KIND_TDE:
-        tde_row(obs, mem, g, tau)
+        tde_row_accel(obs, mem, g, off, tau)
     elif kind == KIND_SMC:
-        smc_row(obs, mem, g, p, ws, W, tau)
+        smc_row_accel(obs, mem, g, p, ws, W, off, tau)
     else:
-        ctc_row(obs, mem, g, p, ws, W, tau)
+        ctc_row_accel(obs, mem, g, p, ws, W, off, tau)
 
 
 @njit(**_kw_inline)
@@ -246,6 +279,19 @@ def predict_rows(kind, OBS, MEM, START, INIT, g, p, ws, TAU, ACT):
             for c in range(INIT.shape[0]):
                 MEM[n, c] = INIT[c]
         law_row(kind, OBS[n], MEM[n], g, p, ws, W, TAU[n])
+        action_row(TAU[n], g, ACT[n])
+
+
+@njit(**_kw)
+def predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, OFF, TAU, ACT):
+    """:func:`predict_rows` with the acceleration offset row OFF[n] (N, 4) [rad/s²] inside
+    every row's law (:func:`law_row_accel`)."""
+    W = K.new_model_scratch()
+    for n in range(OBS.shape[0]):
+        if START[n]:
+            for c in range(INIT.shape[0]):
+                MEM[n, c] = INIT[c]
+        law_row_accel(kind, OBS[n], MEM[n], g, p, ws, W, OFF[n], TAU[n])
         action_row(TAU[n], g, ACT[n])
 
 
@@ -286,6 +332,7 @@ def residual_rows(OBS, MEM, g, p, ws, RAW, FILT):
 SOURCES = (Path(__file__), Path(K.__file__))
 """Files whose code the kernels of this module hold (for the cache stamp)."""
 
-__all__ = ["KIND_CTC", "KIND_SMC", "KIND_TDE", "N_GAINS", "law_row", "new_scratch",
-           "predict_rows", "residual_row", "residual_rows", "sig", "sig_array",
+__all__ = ["KIND_CTC", "KIND_SMC", "KIND_TDE", "N_GAINS", "law_row", "law_row_accel",
+           "new_scratch", "predict_rows", "predict_rows_accel", "residual_row",
+           "residual_rows", "sig", "sig_array",
            "tde_estimate_rows"]

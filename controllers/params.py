@@ -208,3 +208,14 @@ Hsia's and Jin's TDC).  Their estimate Ĥ = τ_{t-L} - M̃ Θ̈_{t-L} (Eq. 34) i
 applied command, so a residual r acts as the acceleration r / M̃ = 333 rad/s² per N m
 (M̃ = 0.003 kg m², Table II); with α = 0.3 a small random residual lost 16 of 16 episodes
 within 0.1 s."""
+
+RESIDUAL_ACCEL_SCALE_TDE = 10.0
+"""chosen: α = 10 rad/s² for the acceleration injection on a time-delay base: the same
+authority as the torque recipe's α = 0.001 (0.001 · 30 N m / M̃ = 10 rad/s², see
+RESIDUAL_SCALE_TDE), so the two injection points are compared at equal reach."""
+
+RESIDUAL_ACCEL_SCALE_MODEL = 30.0
+"""chosen (not tuned): α = 30 rad/s² for the acceleration injection on a model-based base
+(SMC, CTC: τ = M̂ (v + α a_RL) + ...): the torque recipe's 9 N m through a mid-range
+eigenvalue of M (0.3 kg m²; 0.033-0.74 at the home pose)."""
+

@@ -25,6 +25,38 @@ period (conditional integration); an optional leak -leak·ρ_ii is available (de
 Special cases (the paper's Section 6.1): γ = 0 keeps ρ at ρ0 — Jin's TDC for ρ0 > 0 and
 Hsia's TDC for ρ0 = 0.  ``signs="printed"`` uses Eq. 35 exactly as printed (all "+"), to
 show that it diverges (tests/test_controllers.py).
+
+**The acceleration residual** (``predict(..., accel_offset=a)``, the residual environment's
+``injection="acceleration"``, a = α clip(a_RL) in rad/s²) enters Eq. 35 as v ← v + a:
+
+    τ_t = Ĥ_t + M̃ (v_t + a_t),   Ĥ_t = τ_{t-L} - M̃ Θ̈_{t-L}                  (Eqs. 34-35)
+
+With the plant written as Eq. 28, τ = M̃ Θ̈ + H (H = (M - M̃) Θ̈ + N, everything the
+constant M̃ does not model), and τ_{t-L} the *applied* command of the previous period
+(residual included), Eq. 34 gives Ĥ_t = H_{t-L} whatever a_{t-L} was: the previous
+residual left the estimate together with the acceleration it caused.  Hence
+
+    Θ̈_t = v_t + a_t + (H_{t-L} - H_t) / M̃
+
+— the TDE neither cancels a (it is not in Ĥ) nor scales it (it acts 1:1 as an
+acceleration), up to the TDE error that every command sees.  Since H holds (M - M̃) Θ̈,
+a step of a reaches its full effect through the recursion
+M Θ̈_t = (M - M̃) Θ̈_{t-L} + M̃ (v_t + a_t) + ..., i.e. with the lag L M / M̃ of the TDE
+loop itself (2-50 ms for M's eigenvalues 0.033-0.74 kg m² at the home pose;
+tests/test_injection.py measures the shift).
+
+Is that not the torque residual r = M̃ a added to the command?  In the closed loop, as
+long as nothing saturates, it is the same: r_{t-L} is in τ_{t-L} as well, so the same
+argument gives Θ̈_t = v_t + r_t / M̃ + ... (the 333 rad/s² per N m of docs/rl.md).  What
+the TDE *would* cancel is a residual it does not see in τ_{t-L}: then Ĥ_t = H_{t-L} -
+r_{t-L} and only the change r_t - r_{t-L} would pass.  The injection points differ in
+three ways: (i) saturation — the acceleration offset is inside the law, so the sum is
+saturated once (the torque residual is added to a base command already clipped to
+±τ_max: at the limit, a residual of the other sign moves it off the limit by r, here it
+may not); (ii) units — α is in rad/s², the closed loop's own unit, independent of M̃ and
+τ_max (one α means the same reach on Hsia's, Jin's and ANFITSM-TDE with any M̃); (iii)
+the agent's observation of the base's coming command is the law's without the offset.
+Neither changes S or ρ (Eq. 29 and 33 use e and the previous saturation only).
 """
 
 from __future__ import annotations
@@ -37,7 +69,12 @@ import numpy as np
 
 from controllers import kernels as CK
 from controllers.base import CompiledController
-from controllers.params import RESIDUAL_SCALE_TDE, JinParams, TDEControlParams
+from controllers.params import (
+    RESIDUAL_ACCEL_SCALE_TDE,
+    RESIDUAL_SCALE_TDE,
+    JinParams,
+    TDEControlParams,
+)
 from controllers.registry import ControllerSpec, register, split_overrides
 from schonflies_env.robot.params import RobotParams, SimConfig
 from schonflies_env.task.observation import as_obs_batch
@@ -71,6 +108,7 @@ class TDEController(CompiledController):
 
     state_dim = CK.TDE_STATE
     default_residual_scale = RESIDUAL_SCALE_TDE
+    accel_scale = RESIDUAL_ACCEL_SCALE_TDE
     law_kind = CK.KIND_TDE
 
     def __init__(
