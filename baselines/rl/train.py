@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import dataclasses
 import json
 import os
 import platform
@@ -45,21 +46,32 @@ import torch as th
 import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
-from stable_baselines3.common.logger import configure
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from stable_baselines3.common.logger import Logger, make_output_format
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
 from baselines.rl.agents import ALGOS, env_kwargs_from_config, make_env, score_policy, summary
-from baselines.suite import check_training_seed, validation_suite
+from baselines.suite import SuiteEntry, check_training_seed, validation_suite
 from controllers import registry
 from schonflies_env import ENV_ID
 from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
+from schonflies_env.sim.families import ScenarioPool
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "configs" / "residual.yml"
 CODE_PATHS = ("train.py", "configs", "baselines", "schonflies_env", "controllers")
 
 # Keys of a config section that are not SB3 constructor arguments.
 _RUN_KEYS = ("n_timesteps", "policy", "n_envs", "env_kwargs", "eval_freq", "eval_scenarios",
-             "checkpoint_freq", "residual_init", "per_base")
+             "checkpoint_freq", "residual_init", "per_base", "reward_normalisation",
+             "suite_path")
+SUITE_TRAIN = "suite-train-recoverable"
+"""The training scenario spec of the benchmark suite: the recoverable track of suite v1's
+train split on one path (``suite_path``, default ``paper``); validation then runs that
+path's recoverable validation split (baselines/benchmark/suite.py: disjoint seeds)."""
+TRAIN_SCENARIOS = ("random", SUITE_TRAIN)
+NORMALISATIONS = ("none", "base_itae")
+ITAE_FLOOR = 1e-4
+"""chosen: the smallest base ITAE* a scenario's weight divides by (ANFITSM-TDE's fault-free
+ITAE is ~1.5e-3): a near-perfect base does not give one scenario a runaway weight."""
 _ACTIVATIONS = {"relu": th.nn.ReLU, "tanh": th.nn.Tanh, "elu": th.nn.ELU,
                 "leaky_relu": th.nn.LeakyReLU}
 
@@ -163,13 +175,96 @@ def _jsonable(obj: Any) -> Any:
 # --------------------------------------------------------------------------------------
 # environments and model
 # --------------------------------------------------------------------------------------
-def make_train_env(base: str, env_kwargs: dict[str, Any], n_envs: int, seed: int) -> VecEnv:
-    """n_envs training environments; sub-environment i is seeded with seed + i at its
-    first reset and continues its stream after (baselines/suite.py: disjoint seeds)."""
+def suite_scenarios(split: str, path: str = "paper") -> list[Any]:
+    """Recoverable episodes of suite v1's ``split`` on ``path`` (SuiteEpisode objects)."""
+    from baselines.benchmark.suite import PATHS, load_suite
+
+    if path not in PATHS:
+        raise ValueError(f"suite_path must be one of {sorted(PATHS)}, got {path!r}")
+    return load_suite().select(split=split, track="recoverable", path=path)
+
+
+def suite_entries(episodes: list[Any], n: int) -> list[SuiteEntry]:
+    """``n`` episodes spread evenly over the list (it is ordered by family), as suite
+    entries for the evaluation callback (reset seed = the episode's generator seed)."""
+    idx = np.unique(np.linspace(0, len(episodes) - 1, min(n, len(episodes))).round().astype(int))
+    return [SuiteEntry(episodes[i].id, episodes[i].scenario, episodes[i].seed,
+                       episodes[i].seed) for i in idx]
+
+
+def base_itae(base: str, env_kwargs: dict[str, Any], scenarios: list[Any]) -> np.ndarray:
+    """ITAE* (termination charge included) of the base alone on every scenario: one
+    batched run of the residual environment with a zero residual (bit for bit the base's
+    own episodes), reward_scale 1."""
+    from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
+
     kw = env_kwargs_from_config(env_kwargs)
-    venv = VecMonitor(SchonfliesSB3VecEnv(num_envs=n_envs, base=base, **kw))
+    kw.update(scenario=list(scenarios), reward_scale=1.0)
+    venv = SchonfliesFTCVectorEnv(len(scenarios), base=base, **kw)
+    venv.reset(seed=0)
+    ret = np.zeros(len(scenarios))
+    done = np.zeros(len(scenarios), dtype=bool)
+    zero = np.zeros((len(scenarios), 4))
+    while not done.all():
+        _, r, term, trunc, _ = venv.step(zero)
+        ret += np.where(done, 0.0, r)
+        done |= term | trunc
+    venv.close()
+    return -ret
+
+
+class ScenarioRewardScale(VecEnvWrapper):
+    """Rewards of each sub-environment scaled by its current scenario's weight
+    (``weights[scenario.name]``): with w = c_n / ITAE*_base(scenario) an episode's return
+    is -c_n ITAE*/ITAE*_base, so every scenario weighs alike whatever the base's error on
+    it.  The scenario of each sub-environment is read at reset and after every episode
+    end (``get_attr("scenario")``: the new episode's)."""
+
+    def __init__(self, venv: VecEnv, weights: dict[str, float]) -> None:
+        super().__init__(venv)
+        self.weights = dict(weights)
+        self._w = np.ones(venv.num_envs)
+
+    def _refresh(self, idx: np.ndarray | None = None) -> None:
+        rows = range(self.num_envs) if idx is None else idx
+        scs = self.venv.get_attr("scenario", list(rows))
+        for i, sc in zip(rows, scs, strict=True):
+            self._w[i] = self.weights[sc.name]
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        self._refresh()
+        return obs
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+        obs, rew, dones, infos = self.venv.step_wait()
+        rew = rew * self._w
+        if dones.any():
+            self._refresh(np.flatnonzero(dones))
+        return obs, rew, dones, infos
+
+
+def make_train_env(base: str, env_kwargs: dict[str, Any], n_envs: int, seed: int,
+                   weights: dict[str, float] | None = None) -> VecEnv:
+    """n_envs training environments; sub-environment i is seeded with seed + i at its
+    first reset and continues its stream after (baselines/suite.py: disjoint seeds);
+    with ``weights``, rewards scaled per scenario (:class:`ScenarioRewardScale`)."""
+    kw = env_kwargs_from_config(env_kwargs)
+    venv: VecEnv = SchonfliesSB3VecEnv(num_envs=n_envs, base=base, **kw)
+    if weights is not None:
+        venv = ScenarioRewardScale(venv, weights)
+    venv = VecMonitor(venv)
     venv.seed(seed)
     return venv
+
+
+def make_logger(out: Path, tensorboard: Path | None, run_name: str) -> Logger:
+    """SB3's logger: CSV in ``out/logs``, and TensorBoard event files in
+    ``tensorboard/run_name`` if asked for."""
+    formats = [make_output_format("csv", str(out / "logs"))]
+    if tensorboard is not None:
+        formats.append(make_output_format("tensorboard", str(tensorboard / run_name)))
+    return Logger(str(out / "logs"), formats)
 
 
 def residual_init(model: BaseAlgorithm, algo: str, log_std: float | None) -> None:
@@ -196,7 +291,7 @@ def residual_init(model: BaseAlgorithm, algo: str, log_std: float | None) -> Non
 
 
 def build_model(algo: str, sec: dict[str, Any], env: VecEnv, seed: int,
-                log_dir: Path) -> BaseAlgorithm:
+                log_dir: Path, logger: Logger | None = None) -> BaseAlgorithm:
     hp = {k: v for k, v in sec.items() if k not in _RUN_KEYS}
     hp["policy_kwargs"] = policy_kwargs_from_config(hp.get("policy_kwargs"))
     if algo == "td3" and "action_noise_std" in hp:
@@ -205,7 +300,7 @@ def build_model(algo: str, sec: dict[str, Any], env: VecEnv, seed: int,
         std = float(hp.pop("action_noise_std"))
         hp["action_noise"] = NormalActionNoise(np.zeros(4), std * np.ones(4))
     model = ALGOS[algo](sec["policy"], env, seed=seed, device="cpu", verbose=0, **hp)
-    model.set_logger(configure(str(log_dir / "logs"), ["csv"]))
+    model.set_logger(logger or make_logger(log_dir, None, ""))
     ri = sec.get("residual_init", {}) or {}
     if ri.get("zero_action", True):
         residual_init(model, algo, ri.get("log_std"))
@@ -223,8 +318,9 @@ class ITAEEvalCallback(BaseCallback):
     (lowest charged mean)."""
 
     def __init__(self, eval_env: Any, entries: list, eval_freq: int, out: Path,
-                 reward_scale: float = 1.0, verbose: int = 1) -> None:
+                 reward_scale: float = 1.0, verbose: int = 1, initial: bool = True) -> None:
         super().__init__(verbose)
+        self.initial = bool(initial)
         self.eval_env = eval_env
         self.reward_scale = float(reward_scale)
         self.entries = entries
@@ -264,7 +360,10 @@ class ITAEEvalCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         if self.last_eval < 0:
-            self._evaluate()
+            if self.initial:
+                self._evaluate()
+            else:
+                self.last_eval = self.num_timesteps
 
     def _on_step(self) -> bool:
         if self.num_timesteps - self.last_eval >= self.eval_freq:
@@ -351,26 +450,42 @@ def _read_run(meta_path: Path, out: Path) -> dict[str, Any]:
     return meta
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter,
+                     argparse.RawDescriptionHelpFormatter):
+    """--help shows every default and keeps the description's layout."""
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line; the defaults are the recipe of docs/rl.md (PPO on CTC with the
+    section's config)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--algo", choices=sorted(ALGOS), default="sac")
-    ap.add_argument("--base", choices=(*registry.names(), "none"), default="anfitsm")
+                                 formatter_class=_HelpFormatter)
+    ap.add_argument("--algo", choices=sorted(ALGOS), default="ppo",
+                    help="SB3 algorithm (its section of --config)")
+    ap.add_argument("--base", choices=(*registry.names(), "none"), default="ctc",
+                    help="base controller the residual corrects ('none': a torque agent)")
     ap.add_argument("--timesteps", type=int, default=None,
-                    help="total agent steps (default: n_timesteps of the config)")
-    ap.add_argument("--seed", type=int, default=0)
+                    help="total agent steps (None: n_timesteps of the config)")
+    ap.add_argument("--seed", type=int, default=0, help="run seed (sub-env i: seed + i)")
     ap.add_argument("--out", type=Path, default=None,
-                    help="run directory (default runs/{algo}_{base}_s{seed})")
+                    help="run directory (None: runs/{algo}_{base}_s{seed})")
     ap.add_argument("--resume", action="store_true",
                     help="continue from the newest checkpoint in --out")
-    ap.add_argument("--config", type=Path, default=DEFAULT_CONFIG)
-    ap.add_argument("--n-envs", type=int, default=None)
-    ap.add_argument("--eval-freq", type=int, default=None, help="agent steps between evals")
-    ap.add_argument("--eval-scenarios", type=int, default=None)
-    ap.add_argument("--checkpoint-freq", type=int, default=None)
+    ap.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="hyperparameter YAML")
+    ap.add_argument("--n-envs", type=int, default=None, help="None: the config's n_envs")
+    ap.add_argument("--eval-freq", type=int, default=None,
+                    help="agent steps between validation runs (None: the config's)")
+    ap.add_argument("--eval-scenarios", type=int, default=None,
+                    help="validation episodes per evaluation (None: the config's)")
+    ap.add_argument("--no-initial-eval", action="store_true",
+                    help="skip the step-0 validation (the base alone's score)")
+    ap.add_argument("--checkpoint-freq", type=int, default=None,
+                    help="agent steps between checkpoints (None: the config's)")
     ap.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                     help="override env_kwargs of the config (values parsed as YAML)")
-    ap.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    ap.add_argument("--tensorboard-log", type=Path, default=None, metavar="DIR",
+                    help="also write TensorBoard event files to DIR/<run name>")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     if args.out is None:
@@ -446,9 +561,44 @@ def _main(argv: list[str] | None = None) -> int:
         raise UsageError(f"--timesteps must be >= 1, got {total}")
     env_kwargs = dict(sec.get("env_kwargs") or {})
     scenario = env_kwargs.setdefault("scenario", "random")
-    if scenario != "random":
-        raise UsageError(f"training uses scenario='random' only (held-out suite disjointness, "
-                         f"baselines/suite.py), got {scenario!r}")
+    if scenario not in TRAIN_SCENARIOS:
+        raise UsageError(f"training uses scenario 'random' or {SUITE_TRAIN!r} only (held-out "
+                         f"suite disjointness, baselines/suite.py), got {scenario!r}")
+    norm = sec.get("reward_normalisation", "none") or "none"
+    if norm not in NORMALISATIONS:
+        raise UsageError(f"reward_normalisation must be one of {NORMALISATIONS}, got {norm!r}")
+    if norm != "none" and scenario != SUITE_TRAIN:
+        raise UsageError(f"reward_normalisation {norm!r} needs scenario {SUITE_TRAIN!r} (a "
+                         "fixed list of scenarios to weigh)")
+    train_kwargs, eval_kwargs = dict(env_kwargs), dict(env_kwargs)
+    entries = None
+    weights = None
+    if scenario == SUITE_TRAIN:
+        from baselines.benchmark.suite import PATHS
+
+        with _setup("suite_path"):
+            path = str(sec.get("suite_path", "paper"))
+            train_eps = suite_scenarios("train", path)
+            entries = suite_entries(suite_scenarios("validation", path),
+                                    int(sec.get("eval_scenarios", 6)))
+        traj = {k: (list(v) if isinstance(v, tuple) else v)
+                for k, v in dataclasses.asdict(PATHS[path]).items()}
+        train_kwargs.update(scenario=ScenarioPool(tuple(e.scenario for e in train_eps),
+                                                  name=SUITE_TRAIN), trajectory=traj)
+        eval_kwargs.update(scenario="paper", trajectory=traj)
+        if norm == "base_itae":
+            t0 = time.perf_counter()
+            with _setup("environment arguments (env_kwargs)"):
+                itae = base_itae(args.base, {**env_kwargs, "trajectory": traj,
+                                             "scenario": "paper"},
+                                 [e.scenario for e in train_eps])
+            c = float(env_kwargs.get("reward_scale", 1.0))
+            weights = {e.scenario.name: 1.0 / max(float(v), ITAE_FLOOR)
+                       for e, v in zip(train_eps, itae, strict=True)}
+            meta["base_itae"] = {e.id: float(v) for e, v in zip(train_eps, itae, strict=True)}
+            print(f"base ITAE* on {len(train_eps)} training scenarios: median "
+                  f"{np.median(itae):.4g} ({time.perf_counter() - t0:.1f} s); rewards x "
+                  f"1/ITAE*_base (an episode of the base returns -{c:g})", flush=True)
     with _setup("n_envs / --seed"):
         n_envs = sec.get("n_envs", 1)
         if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
@@ -458,22 +608,24 @@ def _main(argv: list[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
 
     with _setup("environment arguments (env_kwargs)"):
-        env = make_train_env(args.base, env_kwargs, n_envs, seed)
-        eval_env = make_env(args.base, env_kwargs)
+        env = make_train_env(args.base, train_kwargs, n_envs, seed, weights)
+        eval_env = make_env(args.base, eval_kwargs)
+    run_name = f"{args.algo}_{args.base}_s{seed}_{out.name}"
+    logger = make_logger(out, args.tensorboard_log, run_name)
     ckpt_dir = out / "checkpoints"
     if args.resume:
         try:
             model = load_checkpoint(args.algo, ckpt_dir, env)
         except RuntimeError as exc:
             raise UsageError(str(exc)) from None
-        model.set_logger(configure(str(out / "logs"), ["csv"]))
+        model.set_logger(logger)
         env.seed(seed)  # the scenario stream restarts; networks and buffer carry over
         print(f"resumed {out} at {model.num_timesteps} timesteps"
               + (f" (replay buffer {model.replay_buffer.size()} transitions)"
                  if hasattr(model, "replay_buffer") else ""), flush=True)
     else:
         with _setup(f"--config {args.config} (hyperparameters)"):
-            model = build_model(args.algo, sec, env, seed, out)
+            model = build_model(args.algo, sec, env, seed, out, logger)
     start_steps = int(model.num_timesteps)
     meta["timesteps"] = total
     meta_path.write_text(json.dumps(_jsonable(meta), indent=2) + "\n")
@@ -487,9 +639,11 @@ def _main(argv: list[str] | None = None) -> int:
         CheckpointCallback(save_freq=max(ckpt_freq // n_envs, 1), save_path=str(ckpt_dir),
                            name_prefix="model", save_replay_buffer=True,
                            save_vecnormalize=True),
-        ITAEEvalCallback(eval_env, validation_suite(int(sec.get("eval_scenarios", 4))),
+        ITAEEvalCallback(eval_env, entries if entries is not None else
+                         validation_suite(int(sec.get("eval_scenarios", 4))),
                          int(sec.get("eval_freq", 10_000)), out,
-                         float(env_kwargs.get("reward_scale", 1.0))),
+                         float(env_kwargs.get("reward_scale", 1.0)),
+                         initial=not args.no_initial_eval),
     ]
     wall0, cpu0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=total - start_steps, callback=CallbackList(callbacks),

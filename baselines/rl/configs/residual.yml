@@ -9,6 +9,12 @@
 #   residual_init                    zero_action: the untrained agent == its base;
 #                                    log_std: SAC's initial pre-tanh log sigma
 #   action_noise_std                 TD3's Gaussian exploration noise (on a_RL)
+#   reward_normalisation             none | base_itae: rewards x 1/ITAE*_base(scenario) of the
+#                                    training scenario (needs env_kwargs.scenario:
+#                                    suite-train-recoverable; the env's reward stays -ITAE)
+#   suite_path                       path of the suite's episodes (paper, high-psi, low-psi)
+# env_kwargs.scenario: random (taxonomy draws) or suite-train-recoverable (suite v1's train
+# split, recoverable track, on suite_path; validation on its validation split).
 # policy_kwargs: features_extractor_class as "module:Class", activation_fn by name.
 # Every choice, and the pilot runs behind it, is in docs/rl.md ("Hyperparameters").
 
