@@ -16,7 +16,7 @@ SHORT = "trajectory={motion_time: 0.3, dwell_start: 0.05, dwell_end: 0.05}"
 def _config(tmp: Path) -> Path:
     doc = yaml.safe_load((ROOT / "baselines" / "rl" / "configs" / "residual.yml").read_text())
     p = tmp / "c.yml"
-    p.write_text(yaml.safe_dump({"sac": doc["sac"]}))
+    p.write_text(yaml.safe_dump(doc))
     return p
 
 
@@ -31,7 +31,7 @@ def _cases(tmp: Path) -> list[tuple[list[str], str]]:
     (corrupt / "run.json").write_text("{not json")
     badckpt = tmp / "badckpt"
     (badckpt / "checkpoints").mkdir(parents=True)
-    (badckpt / "run.json").write_text('{"algo": "sac", "base": "anfitsm", "config": {}, '
+    (badckpt / "run.json").write_text('{"algo": "ppo", "base": "ctc", "config": {}, '
                                       '"seed": 0, "timesteps": 10, "segments": []}')
     (badckpt / "checkpoints" / "model_5_steps.zip").write_bytes(b"garbage")
     (badckpt / "checkpoints" / "model_replay_buffer_5_steps.pkl").write_bytes(b"garbage")
@@ -53,6 +53,8 @@ def _cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["--config", cfg, "--out", new, "--env-kwargs", "error_bound=-1", SHORT],
          "error_bound"),
         (["--config", cfg, "--out", new, "--env-kwargs", "scenario=paper"], "random"),
+        (["--config", cfg, "--out", new, "--env-kwargs", "injection=thrust", SHORT],
+         "injection"),
         (["--config", cfg, "--out", new, "--seed", "-1"], "seed"),
         (["--config", cfg, "--out", new, "--n-envs", "0"], "n-envs"),
         (["--config", cfg, "--out", new, "--threads", "0"], "threads"),

@@ -31,6 +31,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 import schonflies_env  # noqa: F401  (registers the environment)
 from baselines.suite import SuiteEntry
 from schonflies_env import ENV_ID
+from schonflies_env.envs.residual import BaseAlone
 from schonflies_env.robot.params import ERROR_BOUND as DEFAULT_ERROR_BOUND
 from schonflies_env.robot.params import SimConfig
 from schonflies_env.task import observation as O
@@ -214,6 +215,7 @@ def summary(results: Sequence[EpisodeResult]) -> dict[str, float]:
 
 __all__ = [
     "ALGOS",
+    "BaseAlone",
     "EpisodeResult",
     "ResidualFeatures",
     "env_kwargs_from_config",
