@@ -13,6 +13,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from support import SHORT
 
 from baselines import stats
 from baselines.benchmark import fdi as fdi_bench
@@ -24,9 +25,6 @@ from controllers.registry import make_controller
 from schonflies_env import ENV_ID
 from schonflies_env.sim.faults import Fault
 from schonflies_env.sim.scenario import named_scenario
-from schonflies_env.task.trajectory import TrajectoryConfig
-
-SHORT = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=0.05)
 
 
 def _env_return(name: str, sc) -> tuple[float, dict, bool]:
