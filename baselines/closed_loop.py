@@ -20,6 +20,7 @@ from schonflies_env.task.episode import (
     FL_TERM,
     FL_TRUNC,
     OUT_PERIODS,
+    OUT_REWARD,
     RC_OK,
     episode_step_batch,
 )
@@ -33,7 +34,7 @@ RC_NOISE = 10  # a noise stream ran out inside a call (the driver refills before
 @njit(**_kw)
 def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, OUT, FLAGS, REF,
                CFG,
-               KIND, GAINS, PNOM, MEM, RG, RP, RMEM, use_res, TPREV, TV, NLIM, LOSTK,
+               KIND, GAINS, PNOM, MEM, RG, RP, RMEM, use_res, TPREV, TV, NLIM, LOSTK, RET,
                LOBS, LTRUE, LTOR, LDEL, LTASK, LMEM, LRAW, LRF, base, periods):
     """``periods`` control periods of the episodes of one chunk, each under its own law.
 
@@ -45,7 +46,8 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, 
     compiled step (:func:`~schonflies_env.task.episode.episode_step_batch`, one period,
     ended episodes skipped).  Accumulates, per period whose episode was not lost there, the
     total variation TV and the count NLIM of samples at the limit of the saturated command
-    (TPREV: the previous one); LOSTK[j] = the step at which it was lost.  Logs (K+1, N, ·)
+    (TPREV: the previous one); LOSTK[j] = the step at which it was lost; RET[j] sums the
+    episode's rewards (its return, the termination charge included).  Logs (K+1, N, ·)
     of the whole batch (first dimension 0: not logged) are written at [step, base + j].
     Returns RC_OK, or an error code (the plant has not been stepped in that period).
     """
@@ -90,6 +92,7 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, 
                 continue  # had ended: not stepped
             k = KIDX[j]
             n = base + j
+            RET[j] += OUT[j, OUT_REWARD]  # the environment's own reward, charge included
             if FLAGS[j, FL_TERM] != 0:
                 LOSTK[j] = k
                 continue

@@ -70,7 +70,7 @@ LOOP_SOURCES = (Path(closed_loop.__file__), Path(episode.__file__), *CK.SOURCES)
 _REFRESHED: list[bool] = []
 PARALLEL_MIN = 16
 """Episodes per thread from which a batch runs threaded (below: one thread)."""
-_ROWS = frozenset(range(15)) | {17, 18, 19, 20, 23, 25, 26, 27, 28}
+_ROWS = frozenset(range(15)) | {17, 18, 19, 20, 23, 25, 26, 27, 28, 29}
 """Positions of loop_chunk's per-episode arguments (sliced per chunk; the others shared)."""
 
 
@@ -109,6 +109,7 @@ class RowsResult:
     reference: dict
     criteria: np.ndarray  # (N, 3) ITAE, ITASE, IASE (Eq. 45), to the loss if lost
     lost_step: np.ndarray  # (N,) step at which the episode was lost, -1 if never
+    itae_star: np.ndarray  # (N,) -return: ITAE with the environment's termination charge
     status: np.ndarray  # (N,) plant status at the loss (or 0)
     tv: np.ndarray  # (N, 4) total variation of the saturated command (k >= 1, to the loss)
     at_limit: np.ndarray  # (N, 4) samples at the torque limit
@@ -183,10 +184,11 @@ def run_rows(
         rmem, rg, rp = np.zeros((n, CK.FDI_STATE)), np.zeros(CK.N_GAINS), pnom[0].copy()
     tprev, tv, nlim = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4), dtype=np.int64)
     lostk = np.full(n, -1, dtype=np.int64)
+    ret = np.zeros(n)
     p = batch.plant
     threads = _threads() if n_threads is None else n_threads
     args = (*batch.kernel_args, kind, gains, pnom, mem, rg, rp, rmem, residual is not None,
-            tprev, tv, nlim, lostk, lobs, ltrue, ltor, ldel, ltask, lmem, lraw, lrf)
+            tprev, tv, nlim, lostk, ret, lobs, ltrue, ltor, ldel, ltask, lmem, lraw, lrf)
     chunks = max(1, min(threads, n // PARALLEL_MIN))
     parts = _chunks(args, n, chunks)
     pool = ThreadPoolExecutor(chunks - 1) if chunks > 1 else None
@@ -222,6 +224,7 @@ def run_rows(
     status = np.where(lost, batch.status, 0)
     return RowsResult(t=batch.reference["t"], reference=batch.reference,
                       criteria=batch.out[:, OUT_ITAE:OUT_IASE + 1].copy(), lost_step=lostk,
+                      itae_star=-ret / batch.reward_scale,
                       status=status, tv=tv, at_limit=nlim, logs=out, sim=batch.sim)
 
 
@@ -230,6 +233,8 @@ class SuiteResult:
     """Per-episode results of :func:`run_suite`, each (C, S) in the order of the inputs.
 
     ``loss_time`` is NaN where the episode was not lost (``records()`` gives None there).
+    ``itae_star`` = -return: the ITAE with the environment's termination charge (a lost
+    episode charged at the error bound to the end, :mod:`schonflies_env.task.episode`).
     ``mean_dtau`` = max_i Σ_k |τ_i,k - τ_i,k-1| / (steps - 1) and ``time_at_limit`` =
     max_i (time with |τ_i| at τ_max) are the tuning procedure's effort measures.
     """
@@ -240,6 +245,7 @@ class SuiteResult:
     itase: np.ndarray
     iase: np.ndarray
     loss_time: np.ndarray
+    itae_star: np.ndarray
     status: np.ndarray
     mean_dtau: np.ndarray
     time_at_limit: np.ndarray
@@ -307,6 +313,7 @@ def run_suite(
     ns, ncs = len(scs), len(names)
     shape = (ncs, ns)
     crit = np.zeros((ncs * ns, 3))
+    star = np.zeros(ncs * ns)
     lost = np.full(ncs * ns, -1, dtype=np.int64)
     status = np.zeros(ncs * ns, dtype=np.int64)
     mdt, tal = np.zeros(ncs * ns), np.zeros(ncs * ns)
@@ -322,6 +329,7 @@ def run_suite(
                        trajectory, error_bound, residual, logs)
         sl = slice(lo, lo + len(part))
         crit[sl], lost[sl], status[sl] = res.criteria, res.lost_step, res.status
+        star[sl] = res.itae_star
         mdt[sl], tal[sl] = effort(res)
         for k, a in res.logs.items():
             parts.setdefault(k, []).append(a)
@@ -335,7 +343,8 @@ def run_suite(
     return SuiteResult(
         controllers=names, scenarios=scs, itae=crit[:, 0].reshape(shape),
         itase=crit[:, 1].reshape(shape), iase=crit[:, 2].reshape(shape),
-        loss_time=loss_time.reshape(shape), status=status.reshape(shape),
+        loss_time=loss_time.reshape(shape), itae_star=star.reshape(shape),
+        status=status.reshape(shape),
         mean_dtau=mdt.reshape(shape), time_at_limit=tal.reshape(shape),
         wall_time=time.perf_counter() - t0, logs=out_logs)
 

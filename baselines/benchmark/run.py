@@ -6,7 +6,7 @@
 Every controller of :func:`controllers.registry.names` (the registered gains) runs one
 episode on every test episode of suite v1 (:mod:`baselines.benchmark.suite`), grouped by
 path (one :func:`baselines.runner.run_suite` per path).  Scored by ITAE*
-(:func:`baselines.benchmark.scoring.itae_star`, the termination charge of the environment's
+(``SuiteResult.itae_star``: -return, the termination charge of the environment's
 return).  Writes into ``--out``:
 
 * ``leaderboard.md`` / ``leaderboard.json`` — the recoverable track (the main score): per
@@ -203,7 +203,7 @@ def write_report(records: list[stats.EpisodeRecord], rest: dict[str, Any],
     rest_rows = rest_summary(records, rest, n_resamples) if unrec else []
 
     doc = {"meta": meta, "itae_star": "ITAE with the termination charge "
-           "(baselines.benchmark.scoring.itae_star)",
+           "(the environment's -return, baselines.runner.SuiteResult.itae_star)",
            "recoverable": stats.leaderboard_json(summ),
            "per_kind": {k: stats.leaderboard_json(s) for k, s in per_kind.items()},
            "unrecoverable": {"time_to_loss": None if loss is None else loss.to_dict(),

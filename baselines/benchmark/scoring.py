@@ -1,18 +1,13 @@
-"""The benchmark's per-episode score: ITAE* (one definition) and the state at a loss.
+"""The benchmark's per-episode score, ITAE*, and the state at a loss.
 
 ITAE* is the environment's return convention (``schonflies_env/task/episode.py``, ``_post``):
 the ITAE of Eq. 45 up to the loss, and from the loss step k to the last step K every period
-charged as if all four joints sat at the error bound b,
-
-    ITAE* = ITAE + 4 b L Σ_{j=k}^{K} t_j,   t_j = j L,
-
-so that a run lost early costs more than one lost late and every finished run costs less
-than it would lost (for a finished run ITAE* = ITAE).  At the loss step itself the
-environment charges max(|e|_1, 4 b) (4 b if the plant failed); since |e|_∞ crosses b
-there by one period's motion, |e|_1 ≤ 4 |e|_∞ exceeds 4 b by at most 4 |ė| L, a few 1e-4
-rad for one period: :func:`itae_star` uses 4 b
-(``tests/baselines/test_benchmark_run.py`` compares it with ``-return`` of
-``gym.make("SchonfliesFTC-v0")`` on a lost episode).
+charged as if all four joints sat at the error bound b (at the loss step itself
+max(|e|_1, 4 b)), so that a run lost early costs more than one lost late and every finished
+run costs less than it would lost (for a finished run ITAE* = ITAE).  It is not computed
+here: the compiled runner sums the episode kernel's own rewards (``SuiteResult.itae_star`` =
+-return), so the benchmark and ``gym.make`` score an episode with the same code
+(``tests/baselines/test_benchmark_run.py`` compares them).
 
 :func:`episode_records` turns a :class:`~baselines.runner.SuiteResult` on suite episodes into
 :class:`~baselines.stats.EpisodeRecord` rows with this ITAE*; every table, JSON and figure
@@ -30,28 +25,8 @@ from baselines.benchmark.suite import SuiteEpisode
 from baselines.runner import SuiteResult
 from baselines.stats import EpisodeRecord
 from schonflies_env.robot.dynamics import joint_model_rows
-from schonflies_env.robot.params import ERROR_BOUND, HOME_POSE, RobotParams, SimConfig
+from schonflies_env.robot.params import ERROR_BOUND, HOME_POSE, RobotParams
 from schonflies_env.task.trajectory import TrajectoryConfig
-
-
-def itae_star(itae: float, loss_time: float | None, duration: float,
-              sample_time: float | None = None, error_bound: float = ERROR_BOUND) -> float:
-    """ITAE with the termination charge (the module docstring's formula).
-
-    :param itae: ITAE of Eq. 45 up to the loss (the runner's ``itae``), or of the whole run.
-    :param loss_time: time of the loss step t_k [s], ``None`` (or NaN) for a finished run.
-    :param duration: the episode's duration t_K [s] (``TrajectoryConfig.duration``).
-    :param sample_time: control period L [s] (default ``SimConfig().sample_time``).
-    :param error_bound: the bound b [rad] at which the run was lost.
-    """
-    if loss_time is None or math.isnan(loss_time):
-        return float(itae)
-    L = SimConfig().sample_time if sample_time is None else sample_time
-    k, K = int(round(loss_time / L)), int(round(duration / L))
-    if not 0 <= k <= K:
-        raise ValueError(f"loss time {loss_time} s outside the episode [0, {duration}] s")
-    steps = K * (K + 1) // 2 - (k - 1) * k // 2  # Σ_{j=k}^{K} j
-    return float(itae) + 4.0 * error_bound * L * L * steps
 
 
 def group_of(ep: SuiteEpisode) -> str:
@@ -79,11 +54,9 @@ def episode_records(res: SuiteResult, episodes: Sequence[SuiteEpisode],
         for j, ep in enumerate(episodes):
             lt = float(res.loss_time[i, j])
             lost = not math.isnan(lt)
-            dur = (trajectory or ep.trajectory).duration
             out.append(EpisodeRecord(
                 policy=(labels or {}).get(c, c), scenario=ep.id, track=ep.track,
-                itae=itae_star(float(res.itae[i, j]), lt if lost else None, dur,
-                               error_bound=error_bound),
+                itae=float(res.itae_star[i, j]),
                 lost=lost, loss_time=lt if lost else None, itase=float(res.itase[i, j]),
                 iase=float(res.iase[i, j])))
     return out
@@ -121,4 +94,4 @@ def state_at_loss(true_log: np.ndarray, nominal: RobotParams | None = None
     return ke, speed
 
 
-__all__ = ["episode_records", "group_of", "itae_star", "state_at_loss"]
+__all__ = ["episode_records", "group_of", "state_at_loss"]

@@ -18,7 +18,6 @@ from support import SHORT
 from baselines import stats
 from baselines.benchmark import fdi as fdi_bench
 from baselines.benchmark.run import BASELINE, run_controllers, write_report
-from baselines.benchmark.scoring import itae_star
 from baselines.benchmark.suite import load_suite
 from controllers import registry
 from controllers.registry import make_controller
@@ -52,9 +51,9 @@ def test_itae_star_is_the_environment_return(lose: bool) -> None:
     assert term == lose
     from baselines.runner import run_suite
     res = run_suite({"ctc": make_controller("ctc")}, [sc], trajectory=SHORT, progress=False)
-    lt = float(res.loss_time[0, 0])
-    got = itae_star(float(res.itae[0, 0]), None if math.isnan(lt) else lt, SHORT.duration)
-    assert got == pytest.approx(-ret, rel=1e-6, abs=1e-12)
+    got = float(res.itae_star[0, 0])
+    assert got == -ret  # the same kernel's rewards: equal, not close
+    assert math.isnan(float(res.loss_time[0, 0])) != lose
     if lose:
         assert got > float(res.itae[0, 0])
 
