@@ -60,6 +60,6 @@ def build(nominal: RobotParams | None = None, sim: SimConfig | None = None,
 
 register(ControllerSpec(
     name="ctc", label="CTC", build=build, color="tab:green",
-    tuning={"omega_n": [5.0, 7.1, 10.0, 14.1, 20.0, 28.3, 40.0, 56.6, 80.0]},
+    tuning={"omega_n": (2.0, 300.0)},
     stored=lambda: {"omega_n": CTCParams().omega_n}))
 

@@ -19,6 +19,9 @@ Laws (``KIND_*``):
   adaptive gain Eq. 33 with the clip/freeze/leak anti-windup (:mod:`controllers.tdc`);
 * boundary-layer SMC on the nominal model (:mod:`controllers.smc`);
 * computed-torque control on the nominal model (:mod:`controllers.ctc`);
+* baselines with integral action beyond the paper (:mod:`controllers.integral`): integral
+  SMC, PID-CTC and the joint PID with gravity feed-forward, each with conditional
+  integration (∫e_i frozen while actuator i saturated in the previous period);
 * the TDE residual of Eq. 42 with its first-order filter (:mod:`controllers.fdi`).
 """
 
@@ -35,7 +38,7 @@ from schonflies_env.robot.params import HOME_POSE
 _kw = {"cache": True, "nogil": True, "error_model": "numpy"}
 _kw_inline = {**_kw, "inline": "always"}
 
-KIND_TDE, KIND_SMC, KIND_CTC = 0, 1, 2
+KIND_TDE, KIND_SMC, KIND_CTC, KIND_ISMC, KIND_PIDCTC, KIND_PID = 0, 1, 2, 3, 4, 5
 """Law codes of :func:`law_row`."""
 
 # Gains of every law: sample time L and torque limit first.
@@ -47,12 +50,16 @@ G_L, G_TAU_MAX = 0, 1
 G_LAM, G_K, G_BOUNDARY = 2, 3, 4
 # CTC: τ = M̂ (Θ̈_d - K_d ė - K_p e) + Ĉ Θ̇ + Ĝ.
 G_KD, G_KP = 2, 3
+# Integral laws: ISMC uses G_LAM, G_K, G_BOUNDARY; PID-CTC and PID use G_KD, G_KP and
+# G_KI; all freeze ∫e_i while |τ_{t-L,i}| >= G_ISAT (conditional integration).
+G_KI, G_ISAT = 4, 5
 # FDI residual (Eq. 42): filter coefficient 1 - exp(-L/T).
 G_ALPHA = 2
 N_GAINS = 20
 
 TDE_STATE = 13  # memory: previous Θ̇, ∫e, ρ, started flag
 MODEL_STATE = 4  # memory: the pose estimate (FK warm start)
+INT_MODEL_STATE = 8  # memory: the pose estimate, then ∫e (integral laws)
 FDI_STATE = 17  # memory: previous Θ, Θ̇, pose estimate, filtered residual, started flag
 MAX_STATE = 13  # widest controller memory (the suite runner's memory rows)
 
@@ -217,6 +224,75 @@ def ctc_row(obs, mem, g, p, ws, W, tau):
 
 
 @njit(**_kw_inline)
+def _integrate(obs, mem, g, i):
+    """∫e_i (memory column 4 + i) advanced by L e_i (rectangle rule, e at t_k included, as
+    the TDE law's ∫e), unless actuator i saturated in the previous period (|τ_{t-L,i}| >=
+    G_ISAT): conditional-integration anti-windup.  Returns the integral."""
+    ie = mem[4 + i]
+    if abs(obs[21 + i]) < g[G_ISAT]:
+        ie += g[G_L] * (obs[i] - obs[8 + i])
+        mem[4 + i] = ie
+    return ie
+
+
+@njit(**_kw_inline)
+def ismc_row(obs, mem, g, p, ws, W, tau):
+    """Integral SMC: s = ė + 2λ e + λ² ∫e, τ = M̂ (Θ̈_d - 2λ ė - λ² e) + Ĉ Θ̇ + Ĝ
+    - k sat(s / Φ_b) (ṡ = 0 on the nominal model gives the equivalent control); ∫e by
+    :func:`_integrate`; a row whose model fails holds τ_{t-L} (∫e not advanced)."""
+    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
+        for i in range(4):
+            tau[i] = obs[21 + i]
+        return
+    lam = g[G_LAM]
+    lam2 = lam * lam
+    M, v = ws[0], ws[3, 0]
+    for j in range(4):
+        v[j] = obs[16 + j] - 2.0 * lam * (obs[4 + j] - obs[12 + j]) - lam2 * (obs[j] - obs[8 + j])
+    for i in range(4):
+        ie = _integrate(obs, mem, g, i)
+        e = obs[i] - obs[8 + i]
+        ed = obs[4 + i] - obs[12 + i]
+        sv = ed + 2.0 * lam * e + lam2 * ie
+        tau[i] = (_mv(M, v, i) + ws[2, 0, i] + ws[2, 1, i]
+                  - g[G_K] * _clip(sv / g[G_BOUNDARY], -1.0, 1.0))
+
+
+@njit(**_kw_inline)
+def pidctc_row(obs, mem, g, p, ws, W, tau):
+    """Computed torque with integral action: τ = M̂ (Θ̈_d - K_d ė - K_p e - K_i ∫e) + Ĉ Θ̇
+    + Ĝ; ∫e by :func:`_integrate`; a row whose model fails holds τ_{t-L}."""
+    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
+        for i in range(4):
+            tau[i] = obs[21 + i]
+        return
+    M, v = ws[0], ws[3, 0]
+    for j in range(4):
+        ie = _integrate(obs, mem, g, j)
+        e = obs[j] - obs[8 + j]
+        ed = obs[4 + j] - obs[12 + j]
+        v[j] = obs[16 + j] - g[G_KD] * ed - g[G_KP] * e - g[G_KI] * ie
+    for i in range(4):
+        tau[i] = _mv(M, v, i) + ws[2, 0, i] + ws[2, 1, i]
+
+
+@njit(**_kw_inline)
+def pid_row(obs, mem, g, p, ws, W, tau):
+    """Joint PID with gravity feed-forward: τ = Ĝ(Θ) - K_p e - K_d ė - K_i ∫e (no model
+    of inertia or Coriolis terms); ∫e by :func:`_integrate`; a row whose model fails holds
+    τ_{t-L}."""
+    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
+        for i in range(4):
+            tau[i] = obs[21 + i]
+        return
+    for i in range(4):
+        ie = _integrate(obs, mem, g, i)
+        e = obs[i] - obs[8 + i]
+        ed = obs[4 + i] - obs[12 + i]
+        tau[i] = ws[2, 1, i] - g[G_KP] * e - g[G_KD] * ed - g[G_KI] * ie
+
+
+@njit(**_kw_inline)
 def law_row(kind, obs, mem, g, p, ws, W, tau):
     """The law ``kind`` (KIND_*) on one row (ws, W: :func:`new_scratch`, the robot
     kernels' scratch)."""
@@ -224,8 +300,14 @@ def law_row(kind, obs, mem, g, p, ws, W, tau):
         tde_row(obs, mem, g, tau)
     elif kind == KIND_SMC:
         smc_row(obs, mem, g, p, ws, W, tau)
-    else:
+    elif kind == KIND_CTC:
         ctc_row(obs, mem, g, p, ws, W, tau)
+    elif kind == KIND_ISMC:
+        ismc_row(obs, mem, g, p, ws, W, tau)
+    elif kind == KIND_PIDCTC:
+        pidctc_row(obs, mem, g, p, ws, W, tau)
+    else:
+        pid_row(obs, mem, g, p, ws, W, tau)
 
 
 @njit(**_kw_inline)
@@ -286,6 +368,7 @@ def residual_rows(OBS, MEM, g, p, ws, RAW, FILT):
 SOURCES = (Path(__file__), Path(K.__file__))
 """Files whose code the kernels of this module hold (for the cache stamp)."""
 
-__all__ = ["KIND_CTC", "KIND_SMC", "KIND_TDE", "N_GAINS", "law_row", "new_scratch",
+__all__ = ["KIND_CTC", "KIND_ISMC", "KIND_PID", "KIND_PIDCTC", "KIND_SMC", "KIND_TDE",
+           "N_GAINS", "law_row", "new_scratch",
            "predict_rows", "residual_row", "residual_rows", "sig", "sig_array",
            "tde_estimate_rows"]

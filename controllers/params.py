@@ -125,6 +125,51 @@ class CTCParams:
 
 
 @dataclass(frozen=True)
+class ISMCParams:
+    """Integral SMC on the nominal model (baseline beyond the paper, :mod:`controllers.ismc`).
+
+    s = e_dot + 2 lam e + lam^2 int(e);  tau = M^(Th_dd_d - 2 lam e_dot - lam^2 e) + C^ Th_dot
+    + G^ - k sat(s / boundary), int(e) frozen while the actuator saturates.
+    """
+
+    lam: float = param(20.0, "chosen: SMC's lam (placeholder until tuned)", "1/s")
+    k: float = param(30.0, "chosen: SMC's k (placeholder until tuned)", "N m")
+    boundary: float = param(2.0, "chosen: SMC's boundary layer (placeholder until tuned)",
+                            "rad/s")
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("lam", "k", "boundary"), allow_zero=("k",))
+
+
+@dataclass(frozen=True)
+class PIDCTCParams:
+    """CTC with integral action (:mod:`controllers.pidctc`): v = Th_dd_d - Kd e_dot - Kp e
+    - Ki int(e) with the nominal error dynamics' poles at (s^2 + 2 zeta wn s + wn^2)(s + wi):
+    Kd = 2 zeta wn + wi, Kp = wn^2 + 2 zeta wn wi, Ki = wn^2 wi."""
+
+    omega_n: float = param(20.0, "chosen: CTC's omega_n (placeholder until tuned)", "rad/s")
+    omega_i: float = param(5.0, "chosen: integral pole wn/4 (placeholder until tuned)",
+                           "rad/s")
+    zeta: float = param(1.0, "chosen: critical damping, as CTC", "")
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("omega_n", "omega_i", "zeta"), allow_zero=("omega_i",))
+
+
+@dataclass(frozen=True)
+class PIDParams:
+    """Joint PID with gravity feed-forward (:mod:`controllers.pid`), the industrial
+    controller: tau = G^(Th) - Kp e - Kd e_dot - Ki int(e)."""
+
+    kp: float = param(100.0, "chosen: placeholder until tuned", "N m/rad")
+    kd: float = param(2.0, "chosen: placeholder until tuned", "N m s/rad")
+    ki: float = param(500.0, "chosen: placeholder until tuned", "N m/(rad s)")
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("kp", "kd", "ki"), allow_zero=("kd", "ki"))
+
+
+@dataclass(frozen=True)
 class FDIParams:
     """TDE residual (Eq. 42) filtering and threshold calibration (Eq. 43)."""
 

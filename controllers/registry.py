@@ -1,17 +1,16 @@
-"""One entry per controller: how to build it, its label and colour, its tuning space and
-its tuning space.  Adding a controller is its module plus one
-:func:`register` call (in :mod:`controllers`, or in the user's own code before use).
+"""One entry per controller: how to build it, its label and colour, and its tuning box.
+Adding a controller is its module plus one :func:`register` call (in :mod:`controllers`,
+or in the user's own code before use).
 
     from controllers.registry import ControllerSpec, register
     register(ControllerSpec(name="pd", label="PD", build=build_pd, color="tab:brown",
-                            tuning={"kp": [10.0, 20.0]}, stored=lambda: {"kp": 20.0}))
+                            tuning={"kp": (10.0, 1000.0)}, stored=lambda: {"kp": 20.0}))
 """
 
 from __future__ import annotations
 
 import dataclasses
-import itertools
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,9 +28,10 @@ class ControllerSpec:
     :param label: name in tables and figures.
     :param build: ``build(nominal, sim, **overrides)``; unknown overrides raise ValueError.
     :param color: matplotlib colour in every figure.
-    :param tuning: the fair-tuning grid, one list of values per free gain (empty: nothing
-        to tune, e.g. Hsia's TDC whose gains Table II fixes).
-    :param stored: the gains the project ships, in the tuning grid's terms.
+    :param tuning: the fair-tuning search box, (low, high) > 0 per free gain, searched on a
+        log scale by :mod:`baselines.tuning` (empty: nothing to tune, e.g. Hsia's TDC
+        whose gains Table II fixes).
+    :param stored: the gains the project ships, in the tuning box's terms.
     :param line_style: matplotlib line style (dashed where curves may coincide).
     """
 
@@ -39,15 +39,20 @@ class ControllerSpec:
     label: str
     build: Builder
     color: str = "tab:gray"
-    tuning: Mapping[str, Sequence[float]] = field(default_factory=dict)
+    tuning: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     stored: Callable[[], dict[str, float]] = dict
     line_style: Any = "-"
 
-    def grid(self) -> list[dict[str, float]]:
-        """Every point of the tuning grid (one empty point when nothing is tuned)."""
-        keys = list(self.tuning)
-        return [dict(zip(keys, v, strict=True))
-                for v in itertools.product(*(self.tuning[k] for k in keys))]
+    def __post_init__(self) -> None:
+        for k, b in self.tuning.items():
+            lo, hi = (float(x) for x in b)
+            if not 0.0 < lo < hi < float("inf"):
+                raise ValueError(f"{self.name}: tuning box of {k!r} must be 0 < low < high "
+                                 f"< inf, got {b!r}")
+
+    def box(self) -> dict[str, tuple[float, float]]:
+        """The search box, (low, high) per free gain, as floats."""
+        return {k: (float(b[0]), float(b[1])) for k, b in self.tuning.items()}
 
 
 _REGISTRY: dict[str, ControllerSpec] = {}

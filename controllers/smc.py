@@ -67,7 +67,6 @@ def _stored() -> dict[str, float]:
 
 register(ControllerSpec(
     name="smc", label="SMC", build=build, color="tab:blue",
-    tuning={"lam": [5.0, 10.0, 20.0, 40.0], "k": [3.0, 10.0, 20.0, 30.0],
-            "boundary": [0.05, 0.2, 0.5, 2.0]},
+    tuning={"lam": (2.0, 100.0), "k": (0.5, 30.0), "boundary": (0.01, 10.0)},
     stored=_stored))
 

@@ -30,7 +30,6 @@ show that it diverges (tests/test_controllers.py).
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import numpy as np
@@ -159,13 +158,13 @@ def build_jin(nominal: RobotParams | None = None, sim: SimConfig | None = None,
 
 register(ControllerSpec(
     name="anfitsm", label="ANFITSM-TDE", build=build_anfitsm, color="tab:red",
-    tuning={"gamma": [1e4, 1e5, 1e6], "rho_max": [2.5, 5.0, 10.0, 20.0, 40.0, math.inf]},
-    stored=lambda: {"gamma": TDEControlParams().gamma, "rho_max": TDEControlParams().rho_max}))
+    tuning={"vartheta": (10.0, 1e6), "gamma": (1e2, 1e7)},
+    stored=lambda: {"vartheta": TDEControlParams().vartheta, "gamma": TDEControlParams().gamma}))
 register(ControllerSpec(
     name="hsia", label="Hsia TDC", build=build_hsia, color="tab:orange"))
 register(ControllerSpec(
     name="jin", label="Jin TDC", build=build_jin, color="tab:purple",
-    tuning={"rho": [1.25, 2.5, 5.0, 10.0, 20.0, 40.0]},
+    tuning={"rho": (0.5, 200.0)},
     stored=lambda: {"rho": JinParams().rho},
     line_style=(0, (4, 2))))
 

@@ -1,0 +1,65 @@
+"""Computed-torque control with integral action (PID-CTC) on the nominal model (baseline
+beyond the paper):
+
+    τ = M̂(Θ) [Θ̈_d - K_d ė - K_p e - K_i ∫e] + Ĉ(Θ, Θ̇) Θ̇ + Ĝ(Θ),
+
+with ∫e by conditional integration (:mod:`controllers.integral`) and the nominal error
+dynamics' characteristic polynomial (p² + 2ζω_n p + ω_n²)(p + ω_i):
+K_d = 2ζω_n + ω_i, K_p = ω_n² + 2ζω_n ω_i, K_i = ω_n² ω_i (ω_i = 0: CTC).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from controllers import kernels as CK
+from controllers.integral import IntegralModelController
+from controllers.params import PIDCTCParams
+from controllers.registry import ControllerSpec, register, split_overrides
+from schonflies_env.robot.params import RobotParams, SimConfig
+
+
+def pidctc_gains(p: PIDCTCParams) -> tuple[float, float, float]:
+    """(K_p, K_d, K_i) of the poles (p² + 2ζω_n p + ω_n²)(p + ω_i)."""
+    wn, wi, z = p.omega_n, p.omega_i, p.zeta
+    return wn**2 + 2.0 * z * wn * wi, 2.0 * z * wn + wi, wn**2 * wi
+
+
+class PIDCTC(IntegralModelController):
+    """PID-CTC; the law is :func:`controllers.kernels.pidctc_row`."""
+
+    law_kind = CK.KIND_PIDCTC
+
+    def __init__(self, nominal: RobotParams | None = None, sim: SimConfig | None = None,
+                 params: PIDCTCParams | None = None,
+                 initial_pose: np.ndarray | None = None) -> None:
+        super().__init__(nominal, sim, initial_pose)
+        self.params = params or PIDCTCParams()
+        kp, kd, ki = pidctc_gains(self.params)
+        self._pack_integral({CK.G_KP: kp, CK.G_KD: kd, CK.G_KI: ki})
+
+    def __repr__(self) -> str:
+        return f"PIDCTC({self.params})"
+
+
+def build(nominal: RobotParams | None = None, sim: SimConfig | None = None,
+          **overrides: Any) -> PIDCTC:
+    """PID-CTC with the shipped gains; overrides: PIDCTCParams fields, ``initial_pose``."""
+    f, kw = split_overrides(PIDCTCParams, overrides, ("initial_pose",))
+    return PIDCTC(nominal, sim, dataclasses.replace(PIDCTCParams(), **f), **kw)
+
+
+def _stored() -> dict[str, float]:
+    s = PIDCTCParams()
+    return {"omega_n": s.omega_n, "omega_i": s.omega_i}
+
+
+register(ControllerSpec(
+    name="pidctc", label="PID-CTC", build=build, color="tab:olive",
+    tuning={"omega_n": [2.0, 200.0], "omega_i": [0.1, 200.0]},
+    stored=_stored, line_style=(0, (4, 2))))
+
+__all__ = ["PIDCTC", "pidctc_gains"]
