@@ -1,26 +1,42 @@
-"""Fair tuning of every controller by one procedure, and the sensitivity table over the gains.
+"""Fair tuning of every controller by one procedure: the same optimiser, the same budget of
+evaluations, the same training episodes and the same admissibility rule.
 
-    python -m baselines.tuning [--out results/tuning] [--docs docs/controllers.md]
+    python -m baselines.tuning [--quick] [--out results/tuning] [--docs docs/controllers.md]
 
-Procedure (the same for every controller, :class:`controllers.params.TuningParams`):
+Procedure (:class:`controllers.params.TuningParams`; docs/controllers.md §Fair tuning):
 
-1. each controller's *free* gains — those the paper does not give — span a grid
-   (each controller's ``tuning`` in :mod:`controllers.registry`): ANFITSM's adaptation
-   gain γ and anti-windup cap ρ_max, Jin's constant ρ, SMC's λ, k and boundary layer,
-   CTC's ω_n (Hsia's TDC has none: Table II fixes it);
-2. every grid point runs the fault-free paper plant (mass +5 %, 0.1 kg payload) with
-   encoder-level sensor noise, same torque limit, same reference;
-3. a point is *admissible* if the robot is never lost, no actuator ever reaches the torque
-   limit, and the mean step-to-step torque change of every actuator stays within the
-   chattering budget;
-4. the chosen point minimises ITAE (Eq. 45) among the admissible ones (if none is
-   admissible, the one with the least chattering is reported, flagged).
+1. **Free gains.**  Each controller's free gains and their search box are its registry
+   ``tuning`` (:mod:`controllers.registry`): ANFITSM-TDE's normaliser ϑ of Eq. 33 (Table II's
+   8e5 pins ρ to its cap: the equilibrium of Eq. 33 is ρ = √(ϑ|S|)) and adaptation gain γ,
+   with ``rho_max`` a safety bound far above the operating range (reported: the fraction
+   of time it binds); Jin's constant ρ; SMC's and integral SMC's λ, k, Φ_b; CTC's ω_n;
+   PID-CTC's ω_n and integral pole ω_i; the PID's K_p, K_d, K_i.  Hsia's TDC has none
+   (Table II fixes every gain of Eq. 35 with ρ = 0): it is evaluated, not tuned.
+2. **Training episodes** (:func:`train_episodes`): a fixed subset of the benchmark suite's
+   *train* split, recoverable track, on all three paths — per path the fault-free
+   episode, the top uncertainty and noise levels, and for each recoverable fault kind
+   (bias, loss of effectiveness, drift, intermittent) its level-2 episode and its highest
+   recoverable level.  The validation split checks the result; the test split is never
+   read here.
+3. **Admissible** (:func:`admissible`): on every training episode the robot is never lost
+   and no actuator sits at the torque limit for more than ``limit_fraction`` of the
+   episode; on every fault-free one the mean step-to-step torque change of every actuator
+   stays within ``chatter_budget`` scaled by the episode's rate noise
+   (:func:`chatter_budget`: under a fault the torque *must* move).
+4. **Objective**: the median ITAE (Eq. 45) over the training episodes if admissible, else
+   ``PENALTY`` + the violation (so the optimiser still descends towards admissibility).
+   The median, not the mean: the training ITAEs span two decades (fault-free to top
+   fault levels) and a mean would tune every controller to its two or three hardest
+   episodes.
+5. **Optimiser**: ``scipy.optimize.differential_evolution`` in log-gain space over the box,
+   population ``population`` from a seeded Latin hypercube, ``generations`` generations,
+   no early stop (tol = atol = 0) and no polishing: exactly population × (generations + 1)
+   evaluations for every tuned controller.  The best point is rounded to 3 significant
+   digits (the stored gains), re-evaluated on train and validation, and flagged
+   ``on_bound`` where it lies within 1 % of the log-width of its box's edge.
 
-Every point is also run on the faulty paper scenario — never used for the choice — to
-give the sensitivity table: how the comparison under Eq. 44 moves with the gains.
-The chosen gains are stored by hand in the Controllers section of
-:mod:`schonflies_env.robot.params` (with this table as provenance); this command reports
-whether params.py holds them.
+The chosen gains are stored by hand in :mod:`controllers.params` ("tuned: python -m
+baselines.tuning ..."); this command reports whether params.py holds them.
 """
 
 from __future__ import annotations
@@ -30,146 +46,316 @@ import dataclasses
 import json
 import math
 import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from scipy.optimize import differential_evolution
+from scipy.stats import qmc
 
-from baselines.rollout import Row, rollout
+from baselines.benchmark.suite import PATHS, SuiteEpisode, load_suite
+from baselines.runner import run_suite
 from controllers import registry
 from controllers.params import (
     CTCParams,
     FDIParams,
+    ISMCParams,
     JinParams,
+    PIDCTCParams,
+    PIDParams,
     SMCParams,
     TDEControlParams,
     TuningParams,
 )
 from controllers.registry import make_controller
-from schonflies_env.robot.params import RobotParams, SimConfig, provenance_table
+from schonflies_env.robot.params import ERROR_BOUND, SimConfig, provenance_table
 from schonflies_env.sim.scenario import Scenario, named_scenario
-from schonflies_env.task.metrics import effort_measures
-from schonflies_env.task.trajectory import TrajectoryConfig
+
+PENALTY = 10.0
+"""chosen: objective offset of an inadmissible point; above any admissible median ITAE (an
+episode never lost has |e|∞ <= 0.2 rad, so ITAE <= 4 · 0.2 · 3.5²/2 = 4.9)."""
+BOUND_TOL = 0.01
+"""chosen: a tuned gain within 1 % of its box's log-width of an edge is reported on_bound."""
+KINDS = ("bias", "loss_of_effectiveness", "drift", "intermittent")
+"""The recoverable fault kinds of the suite (stuck is always unrecoverable)."""
 
 
 def tuning_scenario(tp: TuningParams | None = None) -> Scenario:
-    """The fault-free paper plant with the tuning sensor noise."""
+    """The fault-free paper plant with the tuning sensor noise (a quick reference check)."""
     tp = tp or TuningParams()
     return dataclasses.replace(named_scenario("paper_nofault"), name="tuning",
                                noise_theta=tp.noise_theta, noise_theta_dot=tp.noise_theta_dot,
                                seed=tp.seed)
 
 
-def _key(name: str, ov: dict) -> str:
-    return name + "(" + ", ".join(f"{k}={v:g}" for k, v in ov.items()) + ")"
+def train_episodes(quick: bool = False, split: str = "train") -> list[SuiteEpisode]:
+    """The training subset (step 2): per path the fault-free episode, the top uncertainty and
+    noise levels, and per recoverable kind its level-2 and highest recoverable level
+    (earliest onset of each).  ``quick``: per path only the fault-free episode and the
+    level-2 bias (CI)."""
+    suite = load_suite(check=False)
+    out: list[SuiteEpisode] = []
+    for path in PATHS:
+        eps = suite.select(split=split, track="recoverable", path=path)
+
+        def first(pred: Any, among: list[SuiteEpisode] = eps) -> list[SuiteEpisode]:
+            hit = [e for e in among if pred(e)]
+            return hit[:1]
+
+        chosen = first(lambda e: e.family == "fault-free")
+        if quick:
+            chosen += first(lambda e: e.kind == "bias" and e.level == 2)
+            out += chosen
+            continue
+        for fam in ("uncertainty", "noise"):
+            top = max((e.level or 0 for e in eps if e.family == fam), default=0)
+            chosen += first(lambda e, f=fam, t=top: e.family == f and e.level == t)
+        for kind in KINDS:
+            of = sorted((e for e in eps if e.family == "single" and e.kind == kind),
+                        key=lambda e: (e.level or 0, e.onset or 0.0))
+            chosen += first(lambda e: e.level == 2, of)
+            if of:
+                top = max(e.level or 0 for e in of)
+                if top != 2:
+                    chosen += first(lambda e, t=top: e.level == t, of)
+        out += chosen
+    return out
 
 
-def sweep(
-    grids: dict[str, list[dict]] | None = None,
-    nominal: RobotParams | None = None,
-    sim: SimConfig | None = None,
-    trajectory: TrajectoryConfig | None = None,
-    tp: TuningParams | None = None,
-    progress: bool = True,
-) -> list[dict]:
-    """Run every grid point on the tuning scenario and on the paper scenario (one batch)."""
-    grids = {n: registry.spec(n).grid() for n in registry.names()} if grids is None else grids
+def itae_star(itae: float, loss_time: float | None, duration: float,
+              error_bound: float = ERROR_BOUND) -> float:
+    """ITAE with the environment's termination charge (schonflies_env.task.episode): a run
+    lost at t is charged |e|_1 = 4 · error_bound from t to the end, i.e.
+    + 4 e_b (T² - t²)/2 (the sum's continuous form)."""
+    if loss_time is None:
+        return itae
+    return itae + 4.0 * error_bound * (duration**2 - loss_time**2) / 2.0
+
+
+def evaluate(name: str, gain_sets: Sequence[dict[str, float]], episodes: Sequence[SuiteEpisode],
+             tp: TuningParams, progress: bool = False) -> list[dict[str, Any]]:
+    """Every gain set of controller ``name`` on every episode (one run_suite call per path).
+
+    :returns: per gain set: median and mean ITAE, lost count, the worst episode's fraction
+        of time at the torque limit and mean |Δτ|, ``admissible`` and the objective ``J``.
+    """
+    ctrls = {f"{name}#{i}": make_controller(name, **g) for i, g in enumerate(gain_sets)}
+    n = len(gain_sets)
+    by_path: dict[str, list[SuiteEpisode]] = {}
+    for e in episodes:
+        by_path.setdefault(e.path, []).append(e)
+    itae = np.zeros((n, 0))
+    lost = np.zeros((n, 0), dtype=bool)
+    tal = np.zeros((n, 0))
+    mdt = np.zeros((n, 0))
+    chat = np.zeros((n, 0))
+    for path, eps in by_path.items():
+        traj = PATHS[path]
+        res = run_suite(ctrls, [e.scenario for e in eps], trajectory=traj, progress=progress)
+        duration = traj.duration
+        lt = res.loss_time
+        star = np.array([[itae_star(float(res.itae[i, j]),
+                                    None if np.isnan(lt[i, j]) else float(lt[i, j]),
+                                    duration) for j in range(lt.shape[1])]
+                         for i in range(n)])
+        itae = np.concatenate([itae, star], axis=1)
+        lost = np.concatenate([lost, ~np.isnan(lt)], axis=1)
+        tal = np.concatenate([tal, res.time_at_limit / duration], axis=1)
+        mdt = np.concatenate([mdt, res.mean_dtau], axis=1)
+        budget = np.array([chatter_budget(e.scenario, tp) for e in eps])
+        chat = np.concatenate([chat, res.mean_dtau / budget], axis=1)
+    out = []
+    for i, g in enumerate(gain_sets):
+        rec = {"gains": dict(g), "median_ITAE": float(np.median(itae[i])),
+               "mean_ITAE": float(np.mean(itae[i])), "n": int(itae.shape[1]),
+               "n_lost": int(lost[i].sum()), "max_limit_fraction": float(tal[i].max()),
+               "max_mean_dtau": float(mdt[i].max()),
+               "max_chatter_ratio": float(np.nan_to_num(chat[i], nan=0.0).max())}
+        rec["admissible"] = admissible(rec, tp)
+        viol = (rec["n_lost"] / rec["n"] + max(0.0, rec["max_limit_fraction"]
+                                               / tp.limit_fraction - 1.0)
+                + max(0.0, rec["max_chatter_ratio"] - 1.0))
+        rec["J"] = rec["median_ITAE"] if rec["admissible"] else \
+            PENALTY + min(viol, 100.0) + min(rec["median_ITAE"], 100.0)
+        out.append(rec)
+    return out
+
+
+def chatter_budget(sc: Scenario, tp: TuningParams) -> float:
+    """The chattering budget of one episode: ``chatter_budget`` × max(1, σ_θ̇ /
+    ``noise_theta_dot``) on a fault-free episode (the budget was set at that rate noise, and
+    a loop's noise-driven ripple grows linearly with σ_θ̇: Hsia's TDC, with no free gain,
+    ripples 0.035 N m at σ_θ̇ = 2e-3 and 0.088 N m at 5e-3); NaN (not judged) on an
+    episode with a fault, whose torque must move to compensate it (an intermittent 24 N m
+    fault toggling ~40 times needs ~0.06 N m per period of any controller that tracks)."""
+    if sc.faults:
+        return math.nan
+    return tp.chatter_budget * max(1.0, sc.noise_theta_dot / tp.noise_theta_dot)
+
+
+def admissible(rec: dict[str, Any], tp: TuningParams) -> bool:
+    """Step 3: never lost, at the limit at most ``limit_fraction`` of any episode, mean
+    |Δτ| within the (noise-scaled) chattering budget on every fault-free episode."""
+    return (rec["n_lost"] == 0 and rec["max_limit_fraction"] <= tp.limit_fraction
+            and rec["max_chatter_ratio"] <= 1.0)
+
+
+def round_sig(x: float, digits: int = 3) -> float:
+    """``x`` to ``digits`` significant digits (the stored gains)."""
+    if x == 0 or not math.isfinite(x):
+        return x
+    return float(f"{x:.{digits - 1}e}")
+
+
+def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
+             population: int, generations: int) -> dict[str, Any]:
+    """Step 5 for one controller: differential evolution in log-gain space, a fixed budget."""
+    box = registry.spec(name).box()
+    keys = list(box)
+    if not keys:  # nothing free (Hsia's TDC): one evaluation of the fixed gains
+        rec = evaluate(name, [{}], episodes, tp)[0]
+        return {"controller": name, "gains": {}, "evaluations": 1, "train": rec,
+                "message": "no free gain (Table II fixes every gain)", "history": [],
+                "on_bound": [], "box": {}}
+    lo = np.log([box[k][0] for k in keys])
+    hi = np.log([box[k][1] for k in keys])
+    init = qmc.LatinHypercube(d=len(keys), seed=tp.seed).random(population)
+    init = lo + init * (hi - lo)
+    history: list[float] = []
+    evals: list[dict[str, Any]] = []
+
+    def objective(x: np.ndarray) -> np.ndarray:
+        pts = np.atleast_2d(x.T) if x.ndim == 2 else x[None, :]
+        sets = [{k: float(np.exp(v)) for k, v in zip(keys, p, strict=True)} for p in pts]
+        recs = evaluate(name, sets, episodes, tp)
+        evals.extend(recs)
+        best = min(r["J"] for r in evals)
+        history.append(best)
+        return np.array([r["J"] for r in recs])
+
+    res = differential_evolution(
+        objective, list(zip(lo, hi, strict=True)), init=init, maxiter=generations,
+        popsize=population, tol=0.0, atol=0.0, polish=False, seed=tp.seed,
+        vectorized=True, updating="deferred", mutation=(0.5, 1.0), recombination=0.7)
+    best = min(evals, key=lambda r: r["J"])
+    gains = {k: round_sig(v) for k, v in best["gains"].items()}
+    rec = evaluate(name, [gains], episodes, tp)[0]
+    on_bound = [k for k, i in zip(keys, range(len(keys)), strict=True)
+                if min(abs(math.log(gains[k]) - lo[i]), abs(math.log(gains[k]) - hi[i]))
+                <= BOUND_TOL * (hi[i] - lo[i])]
+    return {"controller": name, "gains": gains, "evaluations": len(evals),
+            "train": rec, "message": str(res.message), "nit": int(res.nit),
+            "history": history, "on_bound": on_bound, "box": box,
+            "best_unrounded": best["gains"]}
+
+
+def rho_report(gains: dict[str, float]) -> dict[str, Any]:
+    """ANFITSM-TDE's ρ (Eq. 33) on the paper scenario (Eq. 44): fraction of time at
+    ``rho_max`` (samples × actuators) and min/median/max before and after the fault onset."""
+    ctrl = make_controller("anfitsm", **gains)
+    sc = named_scenario("paper")
+    res = run_suite({"anfitsm": ctrl}, [sc], logs=("ctrl_state",), progress=False)
+    rho = res.logs["ctrl_state"]["anfitsm"][:, 0, 8:12]
+    L = SimConfig().sample_time
+    t = np.arange(rho.shape[0]) * L
+    ok = np.isfinite(rho).all(axis=1)
+    rho, t = rho[ok], t[ok]
+    cap = ctrl.params.rho_max
+    onset = min(f.onset for f in sc.faults)
+
+    def rng(x: np.ndarray) -> dict[str, float]:
+        return {"min": float(x.min()), "median": float(np.median(x)), "max": float(x.max())}
+
+    return {"rho_max": cap, "at_cap_fraction": float(np.mean(rho >= cap * (1 - 1e-12))),
+            "before_fault": rng(rho[t < onset]), "after_fault": rng(rho[t >= onset]),
+            "ITAE": float(res.itae[0, 0]),
+            "lost_at": None if np.isnan(res.loss_time[0, 0]) else float(res.loss_time[0, 0])}
+
+
+def tune_all(names: Sequence[str], quick: bool = False, tp: TuningParams | None = None,
+             log: Any = print) -> dict[str, Any]:
+    """The whole procedure for ``names``: tune on train, validate the chosen gains."""
     tp = tp or TuningParams()
-    sim = sim or SimConfig()
-    ctrls, rows, meta = {}, [], []
-    tune_sc, fault_sc = tuning_scenario(tp), named_scenario("paper")
-    for name, pts in grids.items():
-        for ov in pts:
-            key = _key(name, ov)
-            ctrls[key] = make_controller(name, nominal, sim, **ov)
-            for sc in (tune_sc, fault_sc):
-                rows.append(Row(key, sc))
-                meta.append((name, ov, sc.name))
-    log = rollout(ctrls, rows, nominal, sim, trajectory, progress="tuning sweep" if progress
-                  else False, log_states=False, record=("torque",))
-    out: dict[str, dict] = {}
-    for i, (name, ov, scn) in enumerate(meta):
-        eff = effort_measures(log.t, log.torque[:, i], sim.tau_max)
-        lost = int(log.lost_step[i])
-        steps = lost if lost >= 0 else len(log.t) - 1
-        rec = {
-            "ITAE": float(log.criteria[i, 0]), "ITASE": float(log.criteria[i, 1]),
-            "IASE": float(log.criteria[i, 2]),
-            "lost_at": (lost * sim.sample_time) if lost >= 0 else None,
-            "mean_dtau": float(np.max(eff["tv"]) / max(steps - 1, 1)),
-            "time_at_limit": float(np.max(eff["time_at_limit"])),
-            "rms": float(np.max(eff["rms"])),
-        }
-        key = _key(name, ov)
-        entry = out.setdefault(key, {"controller": name, "gains": ov})
-        entry["tuning" if scn == "tuning" else "paper"] = rec
-    return list(out.values())
-
-
-def admissible(rec: dict, tp: TuningParams) -> bool:
-    """Step 3 of the procedure."""
-    return (rec["lost_at"] is None and rec["time_at_limit"] == 0.0
-            and rec["mean_dtau"] <= tp.chatter_budget)
-
-
-def select(results: list[dict], tp: TuningParams | None = None) -> dict[str, dict]:
-    """Step 4: per controller, the admissible point of least ITAE (tuning scenario)."""
-    tp = tp or TuningParams()
-    chosen = {}
-    for name in dict.fromkeys(r["controller"] for r in results):
-        pts = [r for r in results if r["controller"] == name]
-        ok = [r for r in pts if admissible(r["tuning"], tp)]
-        if ok:
-            best = min(ok, key=lambda r: (r["tuning"]["ITAE"], r["tuning"]["mean_dtau"]))
-            chosen[name] = {"gains": best["gains"], "admissible": True}
-        else:
-            best = min(pts, key=lambda r: r["tuning"]["mean_dtau"])
-            chosen[name] = {"gains": best["gains"], "admissible": False}
-    return chosen
+    pop = tp.quick_population if quick else tp.population
+    gens = tp.quick_generations if quick else tp.generations
+    train = train_episodes(quick)
+    val = train_episodes(quick, split="validation") if quick else \
+        load_suite(check=False).select(split="validation", track="recoverable")
+    out: dict[str, Any] = {"procedure": dataclasses.asdict(tp), "quick": quick,
+                           "population": pop, "generations": gens,
+                           "train_episodes": [e.id for e in train],
+                           "validation_episodes": len(val), "controllers": {}}
+    for name in names:
+        t0 = time.perf_counter()
+        r = tune_one(name, train, tp, pop, gens)
+        r["validation"] = evaluate(name, [r["gains"]], val, tp)[0]
+        r["seconds"] = time.perf_counter() - t0
+        out["controllers"][name] = r
+        ok = "admissible" if r["train"]["admissible"] else "NOT admissible"
+        log(f"  {name:8s} {r['gains']}  evals {r['evaluations']}  train median ITAE "
+            f"{r['train']['median_ITAE']:.4g} ({ok})"
+            f"  validation {r['validation']['median_ITAE']:.4g} "
+            f"(lost {r['validation']['n_lost']}/{r['validation']['n']})"
+            f"{'  ON BOUND ' + str(r['on_bound']) if r['on_bound'] else ''}  "
+            f"{r['seconds']:.0f} s")
+    if "anfitsm" in out["controllers"]:
+        out["rho"] = rho_report(out["controllers"]["anfitsm"]["gains"])
+    return out
 
 
 def _fmt(x: float | None) -> str:
     if x is None:
         return "–"
-    if isinstance(x, float) and math.isnan(x):
-        return "nan"
-    return f"{x:.3g}"
+    return f"{x:.4g}"
 
 
-def sensitivity_markdown(results: list[dict], chosen: dict[str, dict], tp: TuningParams) -> str:
-    """The sensitivity table: every grid point, fault-free (tuning) and faulty (paper)."""
+def report_markdown(rep: dict[str, Any]) -> str:
+    """The tuning table, the convergence and ANFITSM-TDE's ρ figures."""
+    tp = rep["procedure"]
     lines = [
-        f"Tuning scenario: fault-free paper plant, noise σ_θ = {tp.noise_theta:g} rad, "
-        f"σ_θ̇ = {tp.noise_theta_dot:g} rad/s, seed {tp.seed}; chattering budget "
-        f"mean |Δτ| ≤ {tp.chatter_budget:g} N m per period. **bold** = chosen; "
-        "✗ = not admissible (lost, at the torque limit, or over the budget). "
-        "Paper columns: the faulty scenario (Eq. 44), not used for the choice; "
-        "\"lost\" = |e|∞ > 0.2 rad at that time (ITAE then counts only up to the loss).",
+        f"Differential evolution in log-gain space, population {rep['population']}, "
+        f"{rep['generations']} generations, no early stop, no polish: the same number of "
+        f"evaluations for every tuned controller; {len(rep['train_episodes'])} train "
+        f"episodes, {rep['validation_episodes']} validation episodes (recoverable track). "
+        f"Admissible: never lost, at the torque limit ≤ {tp['limit_fraction']:.0%} of any "
+        f"episode, mean |Δτ| ≤ {tp['chatter_budget']:g} N m × max(1, σ_θ̇ / "
+        f"{tp['noise_theta_dot']:g} rad/s) on every fault-free episode. ITAE is "
+        "ITAE* (a lost run charged at the error bound to the end).",
         "",
-        "| controller | gains | ok | ITAE | IASE | mean\\|Δτ\\| [N m] | paper ITAE | paper ITASE "
-        "| paper IASE | paper mean\\|Δτ\\| | paper t@limit [s] | paper lost at [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| controller | tuned gains | evaluations | train median ITAE | admissible (train) "
+        "| validation median ITAE | validation mean ITAE | validation lost | on box edge "
+        "| convergence (best J after each generation) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in results:
-        tu, pa = r["tuning"], r["paper"]
-        g = ", ".join(f"{k}={v:g}" for k, v in r["gains"].items()) or "Table II"
-        mark = chosen[r["controller"]]["gains"] == r["gains"]
-        if mark:
-            g = f"**{g}**"
-        ok = "✓" if admissible(tu, tp) else "✗"
+    for name, r in rep["controllers"].items():
+        g = ", ".join(f"{k}={v:.3g}" for k, v in r["gains"].items()) or "none (Table II)"
+        tr, va = r["train"], r["validation"]
+        hist = " → ".join(f"{h:.3g}" for h in r["history"][::max(1, len(r["history"]) // 4)])
+        if r["history"]:
+            hist += f" → {r['history'][-1]:.3g}"
         lines.append(
-            f"| {registry.label(r['controller'])} | {g} | {ok} | {_fmt(tu['ITAE'])} "
-            f"| {_fmt(tu['IASE'])} "
-            f"| {_fmt(tu['mean_dtau'])} | {_fmt(pa['ITAE'])} | {_fmt(pa['ITASE'])} "
-            f"| {_fmt(pa['IASE'])} | {_fmt(pa['mean_dtau'])} | {_fmt(pa['time_at_limit'])} "
-            f"| {_fmt(pa['lost_at'])} |"
-        )
+            f"| {registry.label(name)} | {g} | {r['evaluations']} | {_fmt(tr['median_ITAE'])} "
+            f"| {'yes' if tr['admissible'] else 'NO'} | {_fmt(va['median_ITAE'])} "
+            f"| {_fmt(va['mean_ITAE'])} | {va['n_lost']}/{va['n']} "
+            f"| {', '.join(r['on_bound']) or 'interior'} | {hist or r['message']} |")
+    if "rho" in rep:
+        rho = rep["rho"]
+        b, a = rho["before_fault"], rho["after_fault"]
+        lines += ["", f"ANFITSM-TDE's ρ (Eq. 33) on the paper scenario (Eq. 44, onset 1.5 s), "
+                  f"rho_max = {rho['rho_max']:g} 1/s (safety bound): at the cap "
+                  f"{rho['at_cap_fraction']:.2%} of the time (samples × actuators); before "
+                  f"the fault min/median/max {b['min']:.3g}/{b['median']:.3g}/{b['max']:.3g} "
+                  f"1/s, after {a['min']:.3g}/{a['median']:.3g}/{a['max']:.3g} 1/s; "
+                  f"paper-scenario ITAE {rho['ITAE']:.4g}."]
     return "\n".join(lines)
 
 
 def parameter_table() -> str:
     """Every controller/FDI/tuning parameter with its provenance (from params.py)."""
     return provenance_table(TDEControlParams(), JinParams(), SMCParams(), CTCParams(),
-                            FDIParams(), TuningParams())
+                            ISMCParams(), PIDCTCParams(), PIDParams(), FDIParams(),
+                            TuningParams())
 
 
 def _replace_block(text: str, tag: str, body: str) -> str:
@@ -182,40 +368,49 @@ def _replace_block(text: str, tag: str, body: str) -> str:
 
 
 def write_docs(path: Path, table: str) -> None:
-    """Replace the generated blocks (parameters, sensitivity) of docs/controllers.md."""
+    """Replace the generated blocks (parameters, tuning report) of docs/controllers.md."""
     text = path.read_text() if path.exists() else ""
     text = _replace_block(text, "parameters", parameter_table())
     path.write_text(_replace_block(text, "sensitivity", table))
 
 
+def stored_matches(name: str, gains: dict[str, float]) -> bool:
+    """Whether params.py holds ``gains`` for ``name`` (to 3 significant digits)."""
+    stored = registry.spec(name).stored()
+    return set(stored) == set(gains) and all(
+        math.isclose(stored[k], v, rel_tol=5e-3) for k, v in gains.items())
+
+
 def main(argv: list[str] | None = None) -> int:
+    """``python -m baselines.tuning``: run the procedure, write the report, compare with
+    params.py."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=Path("results/tuning"))
     ap.add_argument("--docs", type=Path, default=None,
-                    help="write the sensitivity table into this Markdown file's generated block")
+                    help="write the tuning report into this Markdown file's generated block")
     ap.add_argument("--controllers", nargs="*", default=list(registry.names()))
+    ap.add_argument("--quick", action="store_true",
+                    help="CI: 6 episodes, a population of 5 over 1 generation")
     args = ap.parse_args(argv)
     unknown = set(args.controllers) - set(registry.names())
     if unknown:
         ap.error(f"unknown controllers {sorted(unknown)}")
-    tp = TuningParams()
     t0 = time.perf_counter()
-    results = sweep({k: registry.spec(k).grid() for k in args.controllers}, tp=tp)
-    chosen = select(results, tp)
+    rep = tune_all(args.controllers, quick=args.quick)
+    rep["seconds"] = time.perf_counter() - t0
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "tuning.json").write_text(json.dumps(
-        {"procedure": dataclasses.asdict(tp), "results": results, "chosen": chosen}, indent=1))
-    table = sensitivity_markdown(results, chosen, tp)
-    (args.out / "sensitivity.md").write_text(table + "\n")
+    (args.out / "tuning.json").write_text(json.dumps(rep, indent=1))
+    table = report_markdown(rep)
+    (args.out / "tuning.md").write_text(table + "\n")
     if args.docs is not None:
         write_docs(args.docs, table)
-    stored = {n: registry.spec(n).stored() for n in args.controllers}
-    print(f"tuning sweep: {len(results)} gain sets in {time.perf_counter() - t0:.1f} s")
-    for name, c in chosen.items():
-        flag = "" if c["admissible"] else "  (NO admissible point: least chattering shown)"
-        same = stored.get(name) == {k: float(v) for k, v in c["gains"].items()}
-        print(f"  {name:8s} chosen {c['gains']}{flag}   params.py: "
-              f"{'up to date' if same else 'DIFFERS ' + str(stored.get(name))}")
+    print(f"tuning: {len(rep['controllers'])} controllers in {rep['seconds']:.0f} s")
+    for name, r in rep["controllers"].items():
+        state = "up to date" if stored_matches(name, r["gains"]) else \
+            f"DIFFERS (holds {registry.spec(name).stored()})"
+        print(f"  {name:8s} params.py: {state}")
+    if "rho" in rep:
+        print(f"  anfitsm rho at cap {rep['rho']['at_cap_fraction']:.2%} of the time")
     return 0
 
 

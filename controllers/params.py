@@ -47,10 +47,10 @@ class TDEControlParams:
     )
     rho0: float = param(0.0, "chosen: rho(0) = 0, the adaptation starts from nothing", "1/s")
     rho_max: float = param(
-        5.0,
-        "tuned: anti-windup cap on rho (Eq. 33 has none, docs/paper.md slip 8), by the "
-        "fair-tuning procedure (docs/controllers.md); rho > ~20 1/s excites the TDE loop "
-        "(time constant ~L lambda(M)/M~ ~ 30 ms) and the torque oscillates",
+        100.0,
+        "chosen: safety bound on rho (Eq. 33 has none, docs/paper.md slip 8), far above the "
+        "operating range of the tuned adaptation (peaks ~30 1/s, docs/controllers.md); "
+        "python -m baselines.tuning reports the fraction of time it binds",
         "1/s",
     )
     leak: float = param(
@@ -204,25 +204,30 @@ class FDIParams:
 
 @dataclass(frozen=True)
 class TuningParams:
-    """The one fair-tuning procedure applied to every controller (docs/controllers.md).
+    """The one fair-tuning procedure applied to every controller (:mod:`baselines.tuning`,
+    docs/controllers.md §Fair tuning).
 
-    Each controller's free gains (those the paper does not give) are swept on a grid on
-    the fault-free paper plant with sensor noise; the chosen point minimises ITAE
-    (Eq. 45) among the points that (a) are never lost, (b) never touch the torque limit
-    and (c) keep the mean step-to-step torque change of every actuator within
-    ``chatter_budget``.  The gains so chosen are stored in this section.
+    Every controller's free gains are searched by differential evolution in log-gain space
+    with the same budget (``population`` × (``generations`` + 1) evaluations) on the same
+    training episodes of the benchmark suite's train split; the chosen point minimises the
+    median ITAE (Eq. 45) among the points that on every training episode (a) are never
+    lost, (b) sit at the torque limit at most ``limit_fraction`` of the time and (c) on a
+    fault-free episode keep the mean step-to-step torque change of every actuator within
+    ``chatter_budget`` × max(1, σ_θ̇ / ``noise_theta_dot``).  The
+    gains so chosen are stored in this module.
     """
 
     noise_theta: float = param(
         1e-5,
-        "chosen: encoder-level angle noise, half the top of the random-scenario range "
-        "(schonflies_env.sim.scenario.RANDOM_RANGES); without noise no gain limit exists",
+        "chosen: encoder-level angle noise of tuning_scenario() (a fault-free check scenario), "
+        "half the top of the random-scenario range (schonflies_env.sim.scenario.RANDOM_RANGES)",
         "rad",
     )
     noise_theta_dot: float = param(
-        1e-3, "chosen: rate noise, half the top of the random-scenario range", "rad/s"
+        1e-3, "chosen: rate noise of tuning_scenario(), half the top of the random range; "
+        "the reference noise of chatter_budget (scaled by sigma/this above it)", "rad/s"
     )
-    seed: int = param(1, "chosen: noise seed of the tuning runs (deterministic)", "")
+    seed: int = param(1, "chosen: seed of the optimiser (Latin hypercube and mutation)", "")
     chatter_budget: float = param(
         0.03,
         "chosen: mean abs(tau_k - tau_(k-1)) <= 0.1 % of tau_max (0.03 N m) per control period "
@@ -230,12 +235,32 @@ class TuningParams:
         "current loop resolves, set before comparing controllers",
         "N m",
     )
+    limit_fraction: float = param(
+        0.01,
+        "chosen: at most 1 % of an episode (35 ms of 3.5 s) with an actuator at the torque "
+        "limit: a fault onset may saturate briefly, a loop that lives at the limit is out",
+        "",
+    )
+    population: int = param(
+        10, "chosen: differential-evolution population (Latin-hypercube start), every "
+        "controller; with generations = 4: 50 evaluations each, ~1 min per controller "
+        "(the whole run within ~10 min on 2 cores)", "")
+    generations: int = param(4, "chosen: differential-evolution generations after the "
+                             "initial population (no early stop)", "")
+    quick_population: int = param(5, "chosen: --quick (CI) population (scipy's minimum 5)", "")
+    quick_generations: int = param(1, "chosen: --quick (CI) generations", "")
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("noise_theta", "noise_theta_dot", "chatter_budget"),
-                        allow_zero=("noise_theta", "noise_theta_dot"))
+        _check_positive(self, ("noise_theta", "noise_theta_dot", "chatter_budget",
+                               "limit_fraction"),
+                        allow_zero=("noise_theta", "noise_theta_dot", "limit_fraction"))
         object.__setattr__(self, "seed", V.seed(self.seed, "TuningParams.seed",
                                                 ParameterError))
+        for name in ("population", "generations", "quick_population", "quick_generations"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < (5 if "population" in name else 1):
+                raise ParameterError(f"TuningParams.{name} must be an int >= "
+                                     f"{5 if 'population' in name else 1}, got {v!r}")
 
 
 # Residual RL: the default scale of a residual on each kind of base.
