@@ -79,14 +79,24 @@ def test_make_controller_and_env_base(pd) -> None:
     assert np.isfinite(r) and env.unwrapped.residual_scale == Controller.default_residual_scale
 
 
-def test_tuning_sweep_selects_a_registered_controller(pd) -> None:
+def test_tuning_takes_a_registered_compiled_controller() -> None:
+    """A registered controller built on a compiled law is tuned by the one procedure (a
+    Python-only law such as PD above runs in rollouts, not in the compiled tuning loop)."""
     from baselines import tuning
+    from controllers.pid import build as build_pid
 
-    res = tuning.sweep({"pd": pd.grid()}, trajectory=SHORT, progress=False)
-    assert [r["gains"] for r in res] == pd.grid()
-    chosen = tuning.select(res)
-    assert chosen["pd"]["gains"] in pd.grid()
-    assert "PD" in tuning.sensitivity_markdown(res, chosen, tuning.TuningParams())
+    def build_pdg(nominal=None, sim=None, **ov):
+        return build_pid(nominal, sim, ki=0.0, **ov)
+
+    register(ControllerSpec(name="pdg", label="PD + gravity", build=build_pdg,
+                            tuning={"kp": (100.0, 3000.0), "kd": (1.0, 30.0)},
+                            stored=lambda: {"kp": 1000.0, "kd": 10.0}))
+    try:
+        eps = tuning.train_episodes(quick=True)[:1]
+        r = tuning.tune_one("pdg", eps, tuning.TuningParams(), population=5, generations=0)
+        assert r["evaluations"] == 5 and set(r["gains"]) == {"kp", "kd"}
+    finally:
+        registry.unregister("pdg")
 
 
 def test_paper_tables_and_figures_include_it(pd, tmp_path: Path) -> None:
