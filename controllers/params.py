@@ -36,13 +36,18 @@ class TDEControlParams:
     r1: float = param(9.0, "Table II: r1 (odd), 1 < r1/r2 < 2", "")
     r2: float = param(7.0, "Table II: r2 (odd)", "")
     phi: float = param(1.5, "Table II: exponent phi of Eq. 29 (> r1/r2: nonsingular)", "")
-    vartheta: float = param(8e5, "Table II: normaliser vartheta of Eq. 33 (printed phi_i there)",
-                            "")
+    vartheta: float = param(
+        56.4,
+        "tuned: python -m baselines.tuning (differential evolution, 50 evaluations, 33 train "
+        "episodes; docs/controllers.md); Table II's 8e5 (printed phi_i in Eq. 33) makes the "
+        "equilibrium rho = sqrt(vartheta |S|) ~66-180 1/s, far beyond what the TDE loop "
+        "tolerates, so rho pinned to any cap",
+        "",
+    )
     gamma: float = param(
-        1e6,
-        "tuned: adaptation gain of Eq. 33 (not in the paper) by the fair-tuning procedure "
-        "(python -m baselines.tuning; docs/controllers.md); 1e4-1e6 give the same result "
-        "to 3 digits because rho sits at its cap",
+        234.0,
+        "tuned: adaptation gain of Eq. 33 (not in the paper), python -m baselines.tuning "
+        "(differential evolution, 50 evaluations, 33 train episodes; docs/controllers.md)",
         "",
     )
     rho0: float = param(0.0, "chosen: rho(0) = 0, the adaptation starts from nothing", "1/s")
@@ -84,8 +89,8 @@ class TDEControlParams:
 class JinParams:
     """The constant rho of Jin's TDC (Eq. 35 with rho = rho I, paper Section 6.1)."""
 
-    rho: float = param(5.0, "tuned: fair-tuning procedure (python -m baselines.tuning; "
-                    "docs/controllers.md)", "1/s")
+    rho: float = param(3.11, "tuned: python -m baselines.tuning (differential evolution, "
+                    "50 evaluations, 33 train episodes; docs/controllers.md)", "1/s")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("rho",), allow_zero=("rho",))
@@ -98,13 +103,13 @@ class SMCParams:
     s = e_dot + lam e;  tau = M^(Th_dd_d - lam e_dot) + C^ Th_dot + G^ - k sat(s / boundary).
     """
 
-    lam: float = param(20.0, "tuned: fair-tuning procedure (python -m baselines.tuning; "
-                    "docs/controllers.md)", "1/s")
-    k: float = param(30.0, "tuned: fair-tuning procedure (grid top: k = tau_max)", "N m")
+    lam: float = param(28.2, "tuned: python -m baselines.tuning (differential evolution, "
+                    "50 evaluations; no admissible point found: least violation)", "1/s")
+    k: float = param(28.4, "tuned: python -m baselines.tuning (as lam)", "N m")
     boundary: float = param(
-        2.0,
-        "tuned: fair-tuning procedure; boundary-layer width on s, k/boundary is the gain "
-        "inside the layer",
+        4.57,
+        "tuned: python -m baselines.tuning (as lam); boundary-layer width on s, k/boundary "
+        "is the gain inside the layer",
         "rad/s",
     )
 
@@ -116,8 +121,8 @@ class SMCParams:
 class CTCParams:
     """Computed-torque control on the nominal model: Kp = wn^2, Kd = 2 zeta wn."""
 
-    omega_n: float = param(20.0, "tuned: fair-tuning procedure (python -m baselines.tuning; "
-                        "docs/controllers.md)", "rad/s")
+    omega_n: float = param(35.7, "tuned: python -m baselines.tuning (differential evolution, "
+                        "50 evaluations; no admissible point found: least violation)", "rad/s")
     zeta: float = param(1.0, "chosen: critical damping of the nominal error dynamics", "")
 
     def __post_init__(self) -> None:
@@ -132,10 +137,10 @@ class ISMCParams:
     + G^ - k sat(s / boundary), int(e) frozen while the actuator saturates.
     """
 
-    lam: float = param(20.0, "chosen: SMC's lam (placeholder until tuned)", "1/s")
-    k: float = param(30.0, "chosen: SMC's k (placeholder until tuned)", "N m")
-    boundary: float = param(2.0, "chosen: SMC's boundary layer (placeholder until tuned)",
-                            "rad/s")
+    lam: float = param(6.37, "tuned: python -m baselines.tuning (differential evolution, "
+                    "50 evaluations, 33 train episodes; docs/controllers.md)", "1/s")
+    k: float = param(26.9, "tuned: python -m baselines.tuning (as lam)", "N m")
+    boundary: float = param(1.85, "tuned: python -m baselines.tuning (as lam)", "rad/s")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("lam", "k", "boundary"), allow_zero=("k",))
@@ -147,9 +152,9 @@ class PIDCTCParams:
     - Ki int(e) with the nominal error dynamics' poles at (s^2 + 2 zeta wn s + wn^2)(s + wi):
     Kd = 2 zeta wn + wi, Kp = wn^2 + 2 zeta wn wi, Ki = wn^2 wi."""
 
-    omega_n: float = param(20.0, "chosen: CTC's omega_n (placeholder until tuned)", "rad/s")
-    omega_i: float = param(5.0, "chosen: integral pole wn/4 (placeholder until tuned)",
-                           "rad/s")
+    omega_n: float = param(14.0, "tuned: python -m baselines.tuning (differential evolution, "
+                        "50 evaluations; no admissible point found: least violation)", "rad/s")
+    omega_i: float = param(5.34, "tuned: python -m baselines.tuning (as omega_n)", "rad/s")
     zeta: float = param(1.0, "chosen: critical damping, as CTC", "")
 
     def __post_init__(self) -> None:
@@ -161,9 +166,10 @@ class PIDParams:
     """Joint PID with gravity feed-forward (:mod:`controllers.pid`), the industrial
     controller: tau = G^(Th) - Kp e - Kd e_dot - Ki int(e)."""
 
-    kp: float = param(100.0, "chosen: placeholder until tuned", "N m/rad")
-    kd: float = param(2.0, "chosen: placeholder until tuned", "N m s/rad")
-    ki: float = param(500.0, "chosen: placeholder until tuned", "N m/(rad s)")
+    kp: float = param(643.0, "tuned: python -m baselines.tuning (differential evolution, "
+                      "50 evaluations, 33 train episodes; docs/controllers.md)", "N m/rad")
+    kd: float = param(17.0, "tuned: python -m baselines.tuning (as kp)", "N m s/rad")
+    ki: float = param(6.35, "tuned: python -m baselines.tuning (as kp)", "N m/(rad s)")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("kp", "kd", "ki"), allow_zero=("kd", "ki"))
