@@ -241,13 +241,21 @@ def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
     best = min(evals, key=lambda r: r["J"])
     gains = {k: round_sig(v) for k, v in best["gains"].items()}
     rec = evaluate(name, [gains], episodes, tp)[0]
-    on_bound = [k for k, i in zip(keys, range(len(keys)), strict=True)
-                if min(abs(math.log(gains[k]) - lo[i]), abs(math.log(gains[k]) - hi[i]))
-                <= BOUND_TOL * (hi[i] - lo[i])]
+    on_bound = edge_gains(gains, box)
     return {"controller": name, "gains": gains, "evaluations": len(evals),
             "train": rec, "message": str(res.message), "nit": int(res.nit),
             "history": history, "on_bound": on_bound, "box": box,
             "best_unrounded": best["gains"]}
+
+
+def edge_gains(gains: dict[str, float], box: dict[str, tuple[float, float]]) -> list[str]:
+    """The gains within ``BOUND_TOL`` of the log-width of their box's edge (or outside)."""
+    out = []
+    for k, (lo, hi) in box.items():
+        x, a, b = math.log(gains[k]), math.log(lo), math.log(hi)
+        if x <= a + BOUND_TOL * (b - a) or x >= b - BOUND_TOL * (b - a):
+            out.append(k)
+    return out
 
 
 def rho_report(gains: dict[str, float]) -> dict[str, Any]:

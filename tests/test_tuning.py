@@ -42,10 +42,17 @@ def test_quick_mode_runs_and_reports_every_edge_optimum(narrow) -> None:
     for r in c.values():
         assert set(r["on_bound"]) == _on_bound(r)  # never on an edge without saying so
         assert r["validation"]["n"] > 0
-    assert c["jin_narrow"]["on_bound"] == ["rho"]
     md = tuning.report_markdown(rep)
-    row = md.split("| Jin (narrow box) |")[1].split("\n")[0]
-    assert "| rho |" in row  # the on-box-edge column names the gain
+    for name, r in c.items():  # the table's edge column names every edge gain
+        row = md.split(f"| {registry.label(name)} |")[1].split("\n")[0]
+        assert (f"| {', '.join(r['on_bound'])} |" if r["on_bound"] else "| interior |") in row
+
+
+def test_edge_gains() -> None:
+    box = {"a": (1.0, 100.0), "b": (1.0, 100.0)}
+    assert tuning.edge_gains({"a": 100.0, "b": 10.0}, box) == ["a"]
+    assert tuning.edge_gains({"a": 1.04, "b": 99.0}, box) == ["a", "b"]
+    assert tuning.edge_gains({"a": 1.1, "b": 50.0}, box) == []
 
 
 def test_chatter_budget_scales_with_noise_and_skips_faults() -> None:
