@@ -12,7 +12,6 @@ import pytest
 import schonflies_env  # noqa: F401  (registers the environment)
 from baselines.rollout import Row, rollout
 from controllers import make_controller
-from controllers.params import TDEControlParams
 from controllers.registry import names
 from controllers.tdc import TDEController, sig
 from schonflies_env.robot.dynamics import forward_dynamics
@@ -38,7 +37,7 @@ def test_make_controller_names_and_errors():
         assert c.state_dim > 0
         assert c.initial_state(3).shape == (3, c.state_dim)
     with pytest.raises(ValueError, match="unknown controller"):
-        make_controller("pid")
+        make_controller("pd")
     with pytest.raises(ValueError, match="unknown override"):
         make_controller("ctc", rho=3.0)
     with pytest.raises(ValueError, match="constant rho"):
@@ -139,12 +138,15 @@ def test_tde_estimate_tracks_the_true_lumped_dynamics():
 def test_anti_windup_bounds_rho_when_the_fault_is_not_compensable():
     """With τ_max = 12 N m the Eq. 44 fault (~23 N m on actuator 2) cannot be compensated.
 
-    Eq. 33 as printed winds ρ up by orders of magnitude; with the cap and conditional
-    integration ρ stays at most ρ_max.  Both runs end cleanly (no NaN, no exception).
+    With Table II's ϑ = 8e5 (and γ = 1e6) Eq. 33 as printed winds ρ up by orders of
+    magnitude; with the cap and conditional integration ρ stays at most ρ_max.  Both runs
+    end cleanly (no NaN, no exception).
     """
     sim = SimConfig(tau_max=12.0)
-    ctrls = {"aw": make_controller("anfitsm", sim=sim),
-             "printed": make_controller("anfitsm", sim=sim, rho_max=np.inf, freeze=False)}
+    table2 = {"vartheta": 8e5, "gamma": 1e6, "rho_max": 5.0}
+    ctrls = {"aw": make_controller("anfitsm", sim=sim, **table2),
+             "printed": make_controller("anfitsm", sim=sim, **{**table2, "rho_max": np.inf},
+                                        freeze=False)}
     sc = dataclasses.replace(named_scenario("paper"), faults=paper_faults(onset=0.3))
     log = rollout(ctrls, [Row("aw", sc), Row("printed", sc)], sim=sim, trajectory=SHORT,
                   record=("torque",))
@@ -152,8 +154,8 @@ def test_anti_windup_bounds_rho_when_the_fault_is_not_compensable():
     rho_raw = np.nanmax(log.ctrl_state["printed"][:, 0, 8:12])
     assert np.nanmax(np.abs(log.torque)) <= sim.tau_max
     assert np.nanmax(np.abs(log.torque[:, 0, 1])) == sim.tau_max  # it did saturate
-    assert rho_aw <= TDEControlParams().rho_max
-    assert rho_raw > 20 * TDEControlParams().rho_max
+    assert rho_aw <= table2["rho_max"]
+    assert rho_raw > 20 * table2["rho_max"]
     for i, name in enumerate(("aw", "printed")):  # finite up to the end or to the loss
         end = log.lost_step[i] - 1 if log.lost_step[i] >= 0 else len(log.ctrl_state[name])
         assert end > 0

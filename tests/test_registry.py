@@ -61,7 +61,7 @@ def build_pd(nominal: RobotParams | None = None, sim: SimConfig | None = None,
 @pytest.fixture
 def pd():
     spec = register(ControllerSpec(name="pd", label="PD", build=build_pd, color="tab:brown",
-                                   tuning={"kp": [200.0, 400.0], "kd": [20.0]},
+                                   tuning={"kp": (200.0, 400.0), "kd": (10.0, 40.0)},
                                    stored=lambda: {"kp": 400.0, "kd": 20.0}))
     yield spec
     registry.unregister("pd")

@@ -115,7 +115,7 @@ def test_threaded_chunks_equal_one_thread() -> None:
     from baselines.runner import run_rows
 
     scs = scenarios() * 10
-    ctrls = [make_controller(n) for n in names()] * 8
+    ctrls = ([make_controller(n) for n in names()] * len(scs))[:len(scs)]
     one = run_rows(ctrls, scs, trajectory=SHORT, n_threads=1, logs=("torque",))
     two = run_rows(ctrls, scs, trajectory=SHORT, n_threads=2, logs=("torque",))
     np.testing.assert_array_equal(one.criteria, two.criteria)
