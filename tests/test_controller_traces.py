@@ -23,7 +23,8 @@ VARIANTS = {
     "anfitsm_printed": {"signs": "printed"},
     "anfitsm_slow": {"gamma": 300.0, "rho_max": float("inf"), "leak": 0.5},
 }
-CASES = [(n, n, {}) for n in ("anfitsm", "hsia", "jin", "smc", "ctc")] + [
+CASES = [(n, n, {}) for n in ("anfitsm", "hsia", "jin", "smc", "ctc", "ismc", "pidctc",
+                                "pid")] + [
     (key, "anfitsm", ov) for key, ov in VARIANTS.items()]
 
 
