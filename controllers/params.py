@@ -36,21 +36,26 @@ class TDEControlParams:
     r1: float = param(9.0, "Table II: r1 (odd), 1 < r1/r2 < 2", "")
     r2: float = param(7.0, "Table II: r2 (odd)", "")
     phi: float = param(1.5, "Table II: exponent phi of Eq. 29 (> r1/r2: nonsingular)", "")
-    vartheta: float = param(8e5, "Table II: normaliser vartheta of Eq. 33 (printed phi_i there)",
-                            "")
+    vartheta: float = param(
+        56.4,
+        "tuned: python -m baselines.tuning (differential evolution, 50 evaluations, 33 train "
+        "episodes; docs/controllers.md); Table II's 8e5 (printed phi_i in Eq. 33) makes the "
+        "equilibrium rho = sqrt(vartheta |S|) ~66-180 1/s, far beyond what the TDE loop "
+        "tolerates, so rho pinned to any cap",
+        "",
+    )
     gamma: float = param(
-        1e6,
-        "tuned: adaptation gain of Eq. 33 (not in the paper) by the fair-tuning procedure "
-        "(python -m baselines.tuning; docs/controllers.md); 1e4-1e6 give the same result "
-        "to 3 digits because rho sits at its cap",
+        234.0,
+        "tuned: adaptation gain of Eq. 33 (not in the paper), python -m baselines.tuning "
+        "(differential evolution, 50 evaluations, 33 train episodes; docs/controllers.md)",
         "",
     )
     rho0: float = param(0.0, "chosen: rho(0) = 0, the adaptation starts from nothing", "1/s")
     rho_max: float = param(
-        5.0,
-        "tuned: anti-windup cap on rho (Eq. 33 has none, docs/paper.md slip 8), by the "
-        "fair-tuning procedure (docs/controllers.md); rho > ~20 1/s excites the TDE loop "
-        "(time constant ~L lambda(M)/M~ ~ 30 ms) and the torque oscillates",
+        100.0,
+        "chosen: safety bound on rho (Eq. 33 has none, docs/paper.md slip 8), far above the "
+        "operating range of the tuned adaptation (peaks ~30 1/s, docs/controllers.md); "
+        "python -m baselines.tuning reports the fraction of time it binds",
         "1/s",
     )
     leak: float = param(
@@ -84,8 +89,8 @@ class TDEControlParams:
 class JinParams:
     """The constant rho of Jin's TDC (Eq. 35 with rho = rho I, paper Section 6.1)."""
 
-    rho: float = param(5.0, "tuned: fair-tuning procedure (python -m baselines.tuning; "
-                    "docs/controllers.md)", "1/s")
+    rho: float = param(3.11, "tuned: python -m baselines.tuning (differential evolution, "
+                    "50 evaluations, 33 train episodes; docs/controllers.md)", "1/s")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("rho",), allow_zero=("rho",))
@@ -98,13 +103,13 @@ class SMCParams:
     s = e_dot + lam e;  tau = M^(Th_dd_d - lam e_dot) + C^ Th_dot + G^ - k sat(s / boundary).
     """
 
-    lam: float = param(20.0, "tuned: fair-tuning procedure (python -m baselines.tuning; "
-                    "docs/controllers.md)", "1/s")
-    k: float = param(30.0, "tuned: fair-tuning procedure (grid top: k = tau_max)", "N m")
+    lam: float = param(28.2, "tuned: python -m baselines.tuning (differential evolution, "
+                    "50 evaluations; no admissible point found: least violation)", "1/s")
+    k: float = param(28.4, "tuned: python -m baselines.tuning (as lam)", "N m")
     boundary: float = param(
-        2.0,
-        "tuned: fair-tuning procedure; boundary-layer width on s, k/boundary is the gain "
-        "inside the layer",
+        4.57,
+        "tuned: python -m baselines.tuning (as lam); boundary-layer width on s, k/boundary "
+        "is the gain inside the layer",
         "rad/s",
     )
 
@@ -116,12 +121,58 @@ class SMCParams:
 class CTCParams:
     """Computed-torque control on the nominal model: Kp = wn^2, Kd = 2 zeta wn."""
 
-    omega_n: float = param(20.0, "tuned: fair-tuning procedure (python -m baselines.tuning; "
-                        "docs/controllers.md)", "rad/s")
+    omega_n: float = param(35.7, "tuned: python -m baselines.tuning (differential evolution, "
+                        "50 evaluations; no admissible point found: least violation)", "rad/s")
     zeta: float = param(1.0, "chosen: critical damping of the nominal error dynamics", "")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("omega_n", "zeta"))
+
+
+@dataclass(frozen=True)
+class ISMCParams:
+    """Integral SMC on the nominal model (baseline beyond the paper, :mod:`controllers.ismc`).
+
+    s = e_dot + 2 lam e + lam^2 int(e);  tau = M^(Th_dd_d - 2 lam e_dot - lam^2 e) + C^ Th_dot
+    + G^ - k sat(s / boundary), int(e) frozen while the actuator saturates.
+    """
+
+    lam: float = param(6.37, "tuned: python -m baselines.tuning (differential evolution, "
+                    "50 evaluations, 33 train episodes; docs/controllers.md)", "1/s")
+    k: float = param(26.9, "tuned: python -m baselines.tuning (as lam)", "N m")
+    boundary: float = param(1.85, "tuned: python -m baselines.tuning (as lam)", "rad/s")
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("lam", "k", "boundary"), allow_zero=("k",))
+
+
+@dataclass(frozen=True)
+class PIDCTCParams:
+    """CTC with integral action (:mod:`controllers.pidctc`): v = Th_dd_d - Kd e_dot - Kp e
+    - Ki int(e) with the nominal error dynamics' poles at (s^2 + 2 zeta wn s + wn^2)(s + wi):
+    Kd = 2 zeta wn + wi, Kp = wn^2 + 2 zeta wn wi, Ki = wn^2 wi."""
+
+    omega_n: float = param(14.0, "tuned: python -m baselines.tuning (differential evolution, "
+                        "50 evaluations; no admissible point found: least violation)", "rad/s")
+    omega_i: float = param(5.34, "tuned: python -m baselines.tuning (as omega_n)", "rad/s")
+    zeta: float = param(1.0, "chosen: critical damping, as CTC", "")
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("omega_n", "omega_i", "zeta"), allow_zero=("omega_i",))
+
+
+@dataclass(frozen=True)
+class PIDParams:
+    """Joint PID with gravity feed-forward (:mod:`controllers.pid`), the industrial
+    controller: tau = G^(Th) - Kp e - Kd e_dot - Ki int(e)."""
+
+    kp: float = param(643.0, "tuned: python -m baselines.tuning (differential evolution, "
+                      "50 evaluations, 33 train episodes; docs/controllers.md)", "N m/rad")
+    kd: float = param(17.0, "tuned: python -m baselines.tuning (as kp)", "N m s/rad")
+    ki: float = param(6.35, "tuned: python -m baselines.tuning (as kp)", "N m/(rad s)")
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("kp", "kd", "ki"), allow_zero=("kd", "ki"))
 
 
 @dataclass(frozen=True)
@@ -159,25 +210,30 @@ class FDIParams:
 
 @dataclass(frozen=True)
 class TuningParams:
-    """The one fair-tuning procedure applied to every controller (docs/controllers.md).
+    """The one fair-tuning procedure applied to every controller (:mod:`baselines.tuning`,
+    docs/controllers.md §Fair tuning).
 
-    Each controller's free gains (those the paper does not give) are swept on a grid on
-    the fault-free paper plant with sensor noise; the chosen point minimises ITAE
-    (Eq. 45) among the points that (a) are never lost, (b) never touch the torque limit
-    and (c) keep the mean step-to-step torque change of every actuator within
-    ``chatter_budget``.  The gains so chosen are stored in this section.
+    Every controller's free gains are searched by differential evolution in log-gain space
+    with the same budget (``population`` × (``generations`` + 1) evaluations) on the same
+    training episodes of the benchmark suite's train split; the chosen point minimises the
+    median ITAE (Eq. 45) among the points that on every training episode (a) are never
+    lost, (b) sit at the torque limit at most ``limit_fraction`` of the time and (c) on a
+    fault-free episode keep the mean step-to-step torque change of every actuator within
+    ``chatter_budget`` × max(1, σ_θ̇ / ``noise_theta_dot``).  The
+    gains so chosen are stored in this module.
     """
 
     noise_theta: float = param(
         1e-5,
-        "chosen: encoder-level angle noise, half the top of the random-scenario range "
-        "(schonflies_env.sim.scenario.RANDOM_RANGES); without noise no gain limit exists",
+        "chosen: encoder-level angle noise of tuning_scenario() (a fault-free check scenario), "
+        "half the top of the random-scenario range (schonflies_env.sim.scenario.RANDOM_RANGES)",
         "rad",
     )
     noise_theta_dot: float = param(
-        1e-3, "chosen: rate noise, half the top of the random-scenario range", "rad/s"
+        1e-3, "chosen: rate noise of tuning_scenario(), half the top of the random range; "
+        "the reference noise of chatter_budget (scaled by sigma/this above it)", "rad/s"
     )
-    seed: int = param(1, "chosen: noise seed of the tuning runs (deterministic)", "")
+    seed: int = param(1, "chosen: seed of the optimiser (Latin hypercube and mutation)", "")
     chatter_budget: float = param(
         0.03,
         "chosen: mean abs(tau_k - tau_(k-1)) <= 0.1 % of tau_max (0.03 N m) per control period "
@@ -185,12 +241,32 @@ class TuningParams:
         "current loop resolves, set before comparing controllers",
         "N m",
     )
+    limit_fraction: float = param(
+        0.01,
+        "chosen: at most 1 % of an episode (35 ms of 3.5 s) with an actuator at the torque "
+        "limit: a fault onset may saturate briefly, a loop that lives at the limit is out",
+        "",
+    )
+    population: int = param(
+        10, "chosen: differential-evolution population (Latin-hypercube start), every "
+        "controller; with generations = 4: 50 evaluations each, ~1 min per controller "
+        "(the whole run within ~10 min on 2 cores)", "")
+    generations: int = param(4, "chosen: differential-evolution generations after the "
+                             "initial population (no early stop)", "")
+    quick_population: int = param(5, "chosen: --quick (CI) population (scipy's minimum 5)", "")
+    quick_generations: int = param(1, "chosen: --quick (CI) generations", "")
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("noise_theta", "noise_theta_dot", "chatter_budget"),
-                        allow_zero=("noise_theta", "noise_theta_dot"))
+        _check_positive(self, ("noise_theta", "noise_theta_dot", "chatter_budget",
+                               "limit_fraction"),
+                        allow_zero=("noise_theta", "noise_theta_dot", "limit_fraction"))
         object.__setattr__(self, "seed", V.seed(self.seed, "TuningParams.seed",
                                                 ParameterError))
+        for name in ("population", "generations", "quick_population", "quick_generations"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < (5 if "population" in name else 1):
+                raise ParameterError(f"TuningParams.{name} must be an int >= "
+                                     f"{5 if 'population' in name else 1}, got {v!r}")
 
 
 # Residual RL: the default scale of a residual on each kind of base.

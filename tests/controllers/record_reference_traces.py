@@ -11,7 +11,9 @@ with the previous command at the torque limit on two actuators over a stretch (t
 anti-windup freeze of Eq. 33's gain).  Every controller is then replayed
 on the same sequences, all rows as one batch, with an episode restart half-way
 (``episode_start``), and its actions and memory are stored; so is the residual.  The file
-is the reference the compiled laws must reproduce (tests/controllers/test_controller_traces.py).
+was recorded at commit 48f56e3, while the laws were numpy code and the shipped gains those of
+``RECORDED`` in test_controller_traces.py; it is the reference the compiled laws must reproduce
+(re-running this script now records the compiled laws: not a reference any more).
 """
 
 from __future__ import annotations
