@@ -97,7 +97,7 @@ def _clip(x, lo, hi):
 
 @njit(**_kw_inline)
 def sig(x, a):
-    """Sign-preserving power sig(x)^a = |x|^a sign(x) of Eq. 29 (paper-notes.md, slip 3)."""
+    """Sign-preserving power sig(x)^a = |x|^a sign(x) of Eq. 29 (docs/paper.md, slip 3)."""
     return _sgn(x) * abs(x) ** a
 
 

@@ -1,4 +1,4 @@
-# Pilot config of docs/rl.md (issue 13): the residual.yml section with the suite objective
+# Pilot config of docs/rl.md: the residual.yml section with the suite objective
 # (suite v1 recoverable train split, paper path, rewards x 1/ITAE*_base); one seed measured.
 sac:
   n_timesteps: !!float 6e4
