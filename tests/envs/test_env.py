@@ -305,7 +305,7 @@ def test_bad_scenarios_fail_at_make_or_reset(tmp_path):
 
 def test_bad_arguments():
     for kw in ({"error_bound": 0.0}, {"reward_scale": -1.0}, {"effort_weight": np.nan},
-               {"base": "pid"}, {"agent_period": 0},
+               {"base": "no_such_controller"}, {"agent_period": 0},
                {"residual_scale": 0.3}):
         with pytest.raises(ValueError):
             make(**kw)
