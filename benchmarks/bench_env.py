@@ -137,9 +137,27 @@ def bench_single(acts: np.ndarray, repeats: int) -> dict[str, float]:
         assert done == bk.k_end, (done, bk.k_end)
         return bk.k_end, dt
 
+    from controllers import make_controller
+
+    ctrl = make_controller("anfitsm")
+    n_quick = len(acts)
+
+    def quick_start():
+        """The README's quick start: the controller's predict and gym.make's step."""
+        obs, _ = env.reset(seed=0)
+        state, step, predict = None, env.step, ctrl.predict
+        t0 = time.perf_counter()
+        for _ in range(n_quick):
+            a, state = predict(obs, state)
+            obs, _, term, trunc, _ = step(a)
+            if term or trunc:
+                break
+        return n_quick, time.perf_counter() - t0
+
     return {"gym.make": best_of(run(env), repeats), "unwrapped": best_of(run(raw), repeats),
             "EpisodeBatch.step": best_of(batch, repeats),
-            "compiled loop": best_of(kernel_only, repeats)}
+            "compiled loop": best_of(kernel_only, repeats),
+            "quick start (ANFITSM-TDE predict + gym.make step)": best_of(quick_start, repeats)}
 
 
 # ----------------------------------------------------------------------------- batch
@@ -168,8 +186,25 @@ def bench_batch(n: int, acts: np.ndarray, steps: int, repeats: int,
             b.step(a, k)
         return n * k * len(tiled), time.perf_counter() - t0
 
-    return {"vector env": best_of(via_vector_env, repeats),
-            "EpisodeBatch": best_of(via_batch, repeats), "threaded": b.threaded}
+    from controllers import make_controller
+
+    ctrl = make_controller("anfitsm")
+
+    def with_predict():
+        """ANFITSM-TDE's batched predict on every sub-environment, then the vector step."""
+        obs, _ = venv.reset(seed=0)
+        state = None
+        t0 = time.perf_counter()
+        for _ in tiled:
+            a, state = ctrl.predict(obs, state)
+            obs, *_ = venv.step(a)
+        return n * k * len(tiled), time.perf_counter() - t0
+
+    out = {"vector env": best_of(via_vector_env, repeats),
+           "EpisodeBatch": best_of(via_batch, repeats), "threaded": b.threaded}
+    if k == 1:
+        out["with predict"] = best_of(with_predict, repeats)
+    return out
 
 
 # ----------------------------------------------------------------------------- PPO
@@ -370,7 +405,8 @@ def main(argv: list[str] | None = None) -> int:
     for k, v in s.items():
         print(f"| {k} | {v:,.0f} | {v * L:.1f} | {yard.vs_mujoco_sim(v * L)} | "
               f"{yard.vs_pendulum(v)} |")
-    print()
+    qs = s["quick start (ANFITSM-TDE predict + gym.make step)"]
+    print(f"\nquick start / gym.make (same run): {qs / s['gym.make']:.0%}\n")
 
     print("## Batch (native vector env, same-step autoreset; threaded = numba prange over "
           "2 chunks; k = control periods per step, a torque agent holding its action)\n")
@@ -382,6 +418,7 @@ def main(argv: list[str] | None = None) -> int:
                (1024, None, 10))
     if q:
         configs = ((1, None, 1), (64, None, 1), (1024, None, 1), (1024, None, 10))
+    predict_rows: list[tuple[int, str, float, float]] = []
     for n, par, k in configs:
         steps = {1: 5000, 64: 2000, 1024: 300}[n] // (10 if q else 1) // k
         r = bench_batch(n, acts, steps, repeats, par, k)
@@ -391,6 +428,13 @@ def main(argv: list[str] | None = None) -> int:
         v = r["vector env"]
         print(f"| {n} | {k} | {mode} | {v:,.0f} | {v * L:.1f} | {yard.vs_mujoco_sim(v * L)} "
               f"| {yard.vs_pendulum(v)} | {r['EpisodeBatch']:,.0f} |")
+        if "with predict" in r:
+            predict_rows.append((n, mode, r["with predict"], v))
+    print("\nWith ANFITSM-TDE's batched predict before every vector step (same run):\n")
+    print("| N | kernel | steps/s with predict | of the vector env alone |")
+    print("|---:|:---:|---:|---:|")
+    for n, mode, w, v in predict_rows:
+        print(f"| {n} | {mode} | {w:,.0f} | {w / v:.0%} |")
     print()
 
     if not args.skip_profile:

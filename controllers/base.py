@@ -20,7 +20,9 @@ the memory a TDE controller needs.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from concurrent.futures import ThreadPoolExecutor
 
+import numba
 import numpy as np
 
 from controllers import kernels as CK
@@ -139,6 +141,19 @@ class NominalModel:
         return M, cqd, G, ~bad
 
 
+PARALLEL_MIN_ROWS = 256
+"""chosen: a batch of at least this many rows per thread is split over numba's threads (the
+laws release the GIL); below, handing work to a thread (~20 µs) costs more than the rows
+(~0.3-1 µs each)."""
+_POOL: list[ThreadPoolExecutor] = []
+
+
+def _pool() -> ThreadPoolExecutor:
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(max(1, numba.get_num_threads() - 1)))
+    return _POOL[0]
+
+
 class CompiledController(Controller):
     """A controller whose law is one of the compiled kernels of :mod:`controllers.kernels`.
 
@@ -158,6 +173,7 @@ class CompiledController(Controller):
         super().__init__(nominal, sim)
         self.nominal_array = self.nominal.as_array()  # the kernels' flat parameters
         self._ws = CK.new_scratch()
+        self._ws_threads: list[tuple] = []  # one scratch per thread of a split batch
         self._cap = 0  # size of the cached per-call buffers below
         cls = type(self)
         #: the compiled law is this controller's whole behaviour (a subclass that overrides
@@ -278,17 +294,44 @@ class CompiledController(Controller):
                 if start.shape != (n,):
                     raise ValueError(f"episode_start must have {n} entries, got {start.shape}")
         act = np.empty((n, 4))
-        if accel_offset is None:
-            CK.predict_rows(self.law_kind, obs, mem, start, self._init, self._g,
-                            self.nominal_array, self._ws, tau, act)
-        else:
+        off = None
+        if accel_offset is not None:
             off = np.ascontiguousarray(np.broadcast_to(
                 np.asarray(accel_offset, dtype=np.float64), (n, 4)))
             if not np.isfinite(off).all():
                 raise ValueError("accel_offset must be finite")
-            CK.predict_rows_accel(self.law_kind, obs, mem, start, self._init, self._g,
-                                  self.nominal_array, self._ws, off, tau, act)
+        self._rows(obs, mem, start, off, tau, act)
         return (act[0] if single else act), mem
+
+    def _rows(self, obs: np.ndarray, mem: np.ndarray, start: np.ndarray,
+              off: np.ndarray | None, tau: np.ndarray, act: np.ndarray) -> None:
+        """The law on every row: one compiled call, or contiguous chunks on numba's threads
+        for a large batch (rows are independent: the same bits either way)."""
+        n = obs.shape[0]
+        chunks = min(numba.get_num_threads(), n // PARALLEL_MIN_ROWS)
+        if chunks <= 1:
+            self._chunk(obs, mem, start, off, tau, act, self._ws)
+            return
+        while len(self._ws_threads) < chunks:
+            self._ws_threads.append(CK.new_scratch())
+        cut = [c * n // chunks for c in range(chunks + 1)]
+        parts = [(slice(cut[c], cut[c + 1]), self._ws_threads[c]) for c in range(chunks)]
+        futs = [_pool().submit(self._chunk, obs[s], mem[s], start[s],
+                               None if off is None else off[s], tau[s], act[s], ws)
+                for s, ws in parts[1:]]
+        s, ws = parts[0]
+        self._chunk(obs[s], mem[s], start[s], None if off is None else off[s], tau[s], act[s],
+                    ws)
+        for f in futs:
+            f.result()
+
+    def _chunk(self, obs, mem, start, off, tau, act, ws) -> None:
+        if off is None:
+            CK.predict_rows(self.law_kind, obs, mem, start, self._init, self._g,
+                            self.nominal_array, ws, tau, act)
+        else:
+            CK.predict_rows_accel(self.law_kind, obs, mem, start, self._init, self._g,
+                                  self.nominal_array, ws, off, tau, act)
 
 
 class ModelBasedController(CompiledController):

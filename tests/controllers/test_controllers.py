@@ -237,3 +237,21 @@ def test_sb3_evaluate_policy_accepts_every_analytic_controller():
         assert log.lost_step[i] == -1, name
         np.testing.assert_allclose(mean, -log.criteria[i, 0], rtol=1e-5, err_msg=name)
     env.close()
+
+
+@pytest.mark.parametrize("name", CONTROLLER_NAMES)
+def test_a_large_batch_split_over_threads_gives_the_same_bits(name, monkeypatch) -> None:
+    """predict splits a batch of >= 2 x PARALLEL_MIN_ROWS rows over numba's threads; the
+    rows are independent, so the result equals one call on the whole batch."""
+    import controllers.base as base
+
+    rng = np.random.default_rng(1)
+    obs = np.zeros((2 * base.PARALLEL_MIN_ROWS + 7, O.OBS_DIM))
+    obs[:, O.THETA] = [0.3, 0.5, 0.3, 0.02]
+    obs[:, O.THETA_D] = obs[:, O.THETA] + 1e-3 * rng.standard_normal((obs.shape[0], 4))
+    obs[:, O.THETA_DOT] = 1e-2 * rng.standard_normal((obs.shape[0], 4))
+    ctrl = make_controller(name)
+    split = ctrl.predict(obs)
+    monkeypatch.setattr(base, "PARALLEL_MIN_ROWS", 10**9)
+    whole = ctrl.predict(obs)
+    assert np.array_equal(split[0], whole[0]) and np.array_equal(split[1], whole[1])
