@@ -59,7 +59,8 @@ PATHS: dict[str, TrajectoryConfig] = {
     "low-psi": TrajectoryConfig(psi_start=0.72, psi_end=0.95, y0=0.03, z0=0.76),
 }
 """chosen: the default path (ψ 0.75→1.05, cond 7.5-8.5), a path on the upper ψ range
-(ψ 0.9→1.15, cond 6.0-7.0; the issue's "ψ 0.9→1.2" kept 0.05 rad inside WORKSPACE) and
+(ψ 0.9→1.15, cond 6.0-7.0; a path to ψ = 1.2 would touch the workspace edge: 1.15 keeps
+0.05 rad inside WORKSPACE) and
 one on the lower range, off the y = 0 plane and 2 cm higher (ψ 0.72→0.95, y = 0.03 m,
 z 0.71-0.76 m, cond 8.1-9.6): every ψ of WORKSPACE's [0.7, 1.2] is covered, all three
 well conditioned (measured, test_paths_inside_workspace_and_well_conditioned)."""

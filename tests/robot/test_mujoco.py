@@ -5,7 +5,7 @@ loops closed by connect equalities).  Two MuJoCo paths are compared with the pro
 
 * the rigid constraint solve from MuJoCo's own M, bias forces, constraint Jacobian and
   Jdot qvel ("kkt"): must agree with ``forward_dynamics`` to rounding (asserted <= 1e-6
-  relative as the issue asks; measured ~8e-13, proportional to the 1e-12 kg m^2 axial
+  relative as required; measured ~8e-13, proportional to the 1e-12 kg m^2 axial
   inertia MuJoCo needs on the point-mass links);
 * MuJoCo's own soft-constraint solver and ``mj_step`` with its RK4 ("mujoco").
 

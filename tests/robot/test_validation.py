@@ -225,7 +225,7 @@ def test_batch_api_refuses_bad_arrays(bad) -> None:
         kin.inverse_kinematics(P, bad)
 
 
-def test_issue_repro_reads_no_garbage() -> None:
+def test_mismatched_batch_shapes_read_no_garbage() -> None:
     X = np.array([[0, 0, .75, .9], [.05, .02, .72, 1.], [-.1, 0, .78, .8]])
     a = dyn.forward_dynamics(P, X, np.array([.1, -.2, .05, .3]), np.array([1., -2, .5, 3]))[1]
     b = dyn.forward_dynamics(P, X, np.tile([.1, -.2, .05, .3], (3, 1)),
