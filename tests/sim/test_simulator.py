@@ -192,3 +192,19 @@ def test_a_failing_robot_does_not_touch_its_neighbours():
     assert np.all(plant.status[1:] == K.OK)
     assert np.array_equal(plant.state[K.BLOCK], alone.state[0])
     assert np.array_equal(plant.state[1], plant.state[K.BLOCK])
+
+
+def test_a_noise_free_episode_after_a_noisy_one_measures_the_truth():
+    """A robot whose scenario changes from noisy to noise-free measures exactly its true
+    state at the next reset and step: no noise sample of the old stream is left over (the
+    plant once kept the last sample and added it to the next noise-free reset)."""
+    noisy = Scenario(name="noisy", noise_theta=1e-3, noise_theta_dot=1e-2, seed=3)
+    plant = Plant(RobotParams(), [noisy, named_scenario("nominal")])
+    plant.reset(HOME_POSE)
+    plant.step(np.tile(dyn.gravity_vector(RobotParams(), HOME_POSE), (2, 1)))
+    assert not np.array_equal(plant.meas[0], plant.true[0])
+    plant.set_scenario(0, named_scenario("nominal"))
+    meas = plant.reset(HOME_POSE)
+    assert np.array_equal(meas[0], plant.true[0]) and np.array_equal(meas[0], meas[1])
+    plant.step(np.tile(dyn.gravity_vector(RobotParams(), HOME_POSE), (2, 1)))
+    assert np.array_equal(plant.meas, plant.true)
