@@ -198,6 +198,17 @@ def nominal_model(p, th, thd, pose, ws, W):
 
 
 @njit(**_kw_inline)
+def model_or_hold(p, obs, mem, ws, W, tau):
+    """:func:`nominal_model` at the row's measured joints (FK warm start: the pose in mem[0:4]);
+    if it fails, the row holds its previous command τ_{t-L} and False is returned."""
+    if nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
+        return True
+    for i in range(4):
+        tau[i] = obs[21 + i]
+    return False
+
+
+@njit(**_kw_inline)
 def smc_row(obs, mem, g, p, ws, W, tau):
     """Boundary-layer SMC: τ = M̂ (Θ̈_d - λ ė) + Ĉ Θ̇ + Ĝ - k sat((ė + λ e) / Φ_b); a row
     whose model fails holds τ_{t-L}."""
@@ -208,9 +219,7 @@ def smc_row(obs, mem, g, p, ws, W, tau):
 def smc_row_accel(obs, mem, g, p, ws, W, off, tau):
     """:func:`smc_row` with the acceleration offset ``off`` added to its acceleration
     command: τ = M̂ (Θ̈_d - λ ė + off) + ..."""
-    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
-        for i in range(4):
-            tau[i] = obs[21 + i]
+    if not model_or_hold(p, obs, mem, ws, W, tau):
         return
     lam = g[G_LAM]
     M, v = ws[0], ws[3, 0]
@@ -236,9 +245,7 @@ def ctc_row_accel(obs, mem, g, p, ws, W, off, tau):
     """:func:`ctc_row` with the acceleration offset ``off`` added to its acceleration
     command: τ = M̂ (Θ̈_d - K_d ė - K_p e + off) + Ĉ Θ̇ + Ĝ (a decoupled acceleration
     through the nominal inertia, not a torque through the plant's)."""
-    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
-        for i in range(4):
-            tau[i] = obs[21 + i]
+    if not model_or_hold(p, obs, mem, ws, W, tau):
         return
     M, v = ws[0], ws[3, 0]
     for j in range(4):
@@ -267,9 +274,7 @@ def ismc_row(obs, mem, g, p, ws, W, off, tau):
     - k sat(s / Φ_b) (ṡ = 0 on the nominal model gives the equivalent control); ∫e by
     :func:`_integrate`; a row whose model fails holds τ_{t-L} (∫e not advanced).  ``off``:
     the acceleration offset added to the command's acceleration (as in SMC)."""
-    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
-        for i in range(4):
-            tau[i] = obs[21 + i]
+    if not model_or_hold(p, obs, mem, ws, W, tau):
         return
     lam = g[G_LAM]
     lam2 = lam * lam
@@ -291,9 +296,7 @@ def pidctc_row(obs, mem, g, p, ws, W, off, tau):
     """Computed torque with integral action: τ = M̂ (Θ̈_d - K_d ė - K_p e - K_i ∫e) + Ĉ Θ̇
     + Ĝ; ∫e by :func:`_integrate`; a row whose model fails holds τ_{t-L}.  ``off``: the
     acceleration offset added to the acceleration command (as in CTC)."""
-    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
-        for i in range(4):
-            tau[i] = obs[21 + i]
+    if not model_or_hold(p, obs, mem, ws, W, tau):
         return
     M, v = ws[0], ws[3, 0]
     for j in range(4):
@@ -311,9 +314,7 @@ def pid_row(obs, mem, g, p, ws, W, off, tau):
     of inertia or Coriolis terms); ∫e by :func:`_integrate`; a row whose model fails holds
     τ_{t-L}.  ``off``: an acceleration offset enters as the torque M̂ off (the nominal
     inertia, as in CTC)."""
-    if not nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
-        for i in range(4):
-            tau[i] = obs[21 + i]
+    if not model_or_hold(p, obs, mem, ws, W, tau):
         return
     for i in range(4):
         ie = _integrate(obs, mem, g, i)
