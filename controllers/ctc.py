@@ -10,15 +10,12 @@ It has no estimate of the fault or of the model error: that is the baseline's po
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any
-
 import numpy as np
 
 from controllers import kernels as CK
 from controllers.base import ModelBasedController
 from controllers.params import CTCParams
-from controllers.registry import ControllerSpec, register, split_overrides
+from controllers.registry import ControllerSpec, params_builder, register, stored_fields
 from schonflies_env.robot.params import RobotParams, SimConfig
 
 
@@ -51,15 +48,8 @@ class CTC(ModelBasedController):
 __all__ = ["CTC", "ModelBasedController"]
 
 
-def build(nominal: RobotParams | None = None, sim: SimConfig | None = None,
-          **overrides: Any) -> CTC:
-    """CTC with the shipped gains; overrides: CTCParams fields and ``initial_pose``."""
-    f, kw = split_overrides(CTCParams, overrides, ("initial_pose",))
-    return CTC(nominal, sim, dataclasses.replace(CTCParams(), **f), **kw)
-
-
 register(ControllerSpec(
-    name="ctc", label="CTC", build=build, color="tab:green",
+    name="ctc", label="CTC", build=params_builder(CTC, CTCParams), color="tab:green",
     tuning={"omega_n": (2.0, 300.0)},
-    stored=lambda: {"omega_n": CTCParams().omega_n}))
+    stored=stored_fields(CTCParams, ("omega_n",))))
 

@@ -13,15 +13,12 @@ boundary layer (tests/controllers/test_integral.py).
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any
-
 import numpy as np
 
 from controllers import kernels as CK
 from controllers.integral import IntegralModelController
 from controllers.params import ISMCParams
-from controllers.registry import ControllerSpec, register, split_overrides
+from controllers.registry import ControllerSpec, params_builder, register, stored_fields
 from schonflies_env.robot.params import RobotParams, SimConfig
 
 
@@ -42,21 +39,9 @@ class ISMC(IntegralModelController):
         return f"ISMC({self.params})"
 
 
-def build(nominal: RobotParams | None = None, sim: SimConfig | None = None,
-          **overrides: Any) -> ISMC:
-    """Integral SMC with the shipped gains; overrides: ISMCParams fields, ``initial_pose``."""
-    f, kw = split_overrides(ISMCParams, overrides, ("initial_pose",))
-    return ISMC(nominal, sim, dataclasses.replace(ISMCParams(), **f), **kw)
-
-
-def _stored() -> dict[str, float]:
-    s = ISMCParams()
-    return {"lam": s.lam, "k": s.k, "boundary": s.boundary}
-
-
 register(ControllerSpec(
-    name="ismc", label="Integral SMC", build=build, color="tab:cyan",
+    name="ismc", label="Integral SMC", build=params_builder(ISMC, ISMCParams), color="tab:cyan",
     tuning={"lam": [2.0, 100.0], "k": [0.5, 30.0], "boundary": [0.01, 10.0]},
-    stored=_stored, line_style=(0, (4, 2))))
+    stored=stored_fields(ISMCParams, ("lam", "k", "boundary")), line_style=(0, (4, 2))))
 
 __all__ = ["ISMC"]

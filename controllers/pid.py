@@ -9,15 +9,12 @@ e = Θ - Θ_d (measured), Ĝ of the nominal model (Eq. 16), ∫e by conditional 
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any
-
 import numpy as np
 
 from controllers import kernels as CK
 from controllers.integral import IntegralModelController
 from controllers.params import PIDParams
-from controllers.registry import ControllerSpec, register, split_overrides
+from controllers.registry import ControllerSpec, params_builder, register, stored_fields
 from schonflies_env.robot.params import RobotParams, SimConfig
 
 
@@ -38,21 +35,9 @@ class PID(IntegralModelController):
         return f"PID({self.params})"
 
 
-def build(nominal: RobotParams | None = None, sim: SimConfig | None = None,
-          **overrides: Any) -> PID:
-    """PID with the shipped gains; overrides: PIDParams fields, ``initial_pose``."""
-    f, kw = split_overrides(PIDParams, overrides, ("initial_pose",))
-    return PID(nominal, sim, dataclasses.replace(PIDParams(), **f), **kw)
-
-
-def _stored() -> dict[str, float]:
-    s = PIDParams()
-    return {"kp": s.kp, "kd": s.kd, "ki": s.ki}
-
-
 register(ControllerSpec(
-    name="pid", label="PID + gravity", build=build, color="tab:brown",
+    name="pid", label="PID + gravity", build=params_builder(PID, PIDParams), color="tab:brown",
     tuning={"kp": [1.0, 1e4], "kd": [0.01, 100.0], "ki": [1.0, 1e6]},
-    stored=_stored))
+    stored=stored_fields(PIDParams, ("kp", "kd", "ki"))))
 
 __all__ = ["PID"]

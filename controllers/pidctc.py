@@ -10,15 +10,12 @@ K_d = 2ζω_n + ω_i, K_p = ω_n² + 2ζω_n ω_i, K_i = ω_n² ω_i (ω_i = 0: 
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any
-
 import numpy as np
 
 from controllers import kernels as CK
 from controllers.integral import IntegralModelController
 from controllers.params import PIDCTCParams
-from controllers.registry import ControllerSpec, register, split_overrides
+from controllers.registry import ControllerSpec, params_builder, register, stored_fields
 from schonflies_env.robot.params import RobotParams, SimConfig
 
 
@@ -45,21 +42,9 @@ class PIDCTC(IntegralModelController):
         return f"PIDCTC({self.params})"
 
 
-def build(nominal: RobotParams | None = None, sim: SimConfig | None = None,
-          **overrides: Any) -> PIDCTC:
-    """PID-CTC with the shipped gains; overrides: PIDCTCParams fields, ``initial_pose``."""
-    f, kw = split_overrides(PIDCTCParams, overrides, ("initial_pose",))
-    return PIDCTC(nominal, sim, dataclasses.replace(PIDCTCParams(), **f), **kw)
-
-
-def _stored() -> dict[str, float]:
-    s = PIDCTCParams()
-    return {"omega_n": s.omega_n, "omega_i": s.omega_i}
-
-
 register(ControllerSpec(
-    name="pidctc", label="PID-CTC", build=build, color="tab:olive",
+    name="pidctc", label="PID-CTC", build=params_builder(PIDCTC, PIDCTCParams), color="tab:olive",
     tuning={"omega_n": [2.0, 200.0], "omega_i": [0.1, 200.0]},
-    stored=_stored, line_style=(0, (4, 2))))
+    stored=stored_fields(PIDCTCParams, ("omega_n", "omega_i")), line_style=(0, (4, 2))))
 
 __all__ = ["PIDCTC", "pidctc_gains"]

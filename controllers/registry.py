@@ -104,6 +104,25 @@ def make_controller(name: str, nominal: RobotParams | None = None, sim: SimConfi
     return spec(name).build(nominal, sim, **overrides)
 
 
+def params_builder(cls: type, params_cls: type,
+                   options: tuple[str, ...] = ("initial_pose",)) -> Builder:
+    """The usual ``build`` of a controller ``cls(nominal, sim, params, **options)``: the
+    shipped ``params_cls()`` with overrides that are its fields or constructor ``options``."""
+    def build(nominal: RobotParams | None = None, sim: SimConfig | None = None,
+              **overrides: Any) -> Controller:
+        f, kw = split_overrides(params_cls, overrides, options)
+        return cls(nominal, sim, dataclasses.replace(params_cls(), **f), **kw)
+
+    build.__doc__ = (f"{cls.__name__} with the shipped gains; overrides: "
+                     f"{params_cls.__name__} fields and {', '.join(options)}.")
+    return build
+
+
+def stored_fields(params_cls: type, names: tuple[str, ...]) -> Callable[[], dict[str, float]]:
+    """``ControllerSpec.stored`` for gains that are fields of the shipped ``params_cls()``."""
+    return lambda: {k: getattr(params_cls(), k) for k in names}
+
+
 def split_overrides(cls: type, overrides: Mapping[str, Any],
                     extra: tuple[str, ...] = ()) -> tuple[dict, dict]:
     """(fields of the dataclass ``cls``, constructor options in ``extra``) of ``overrides``.
@@ -123,5 +142,5 @@ def split_overrides(cls: type, overrides: Mapping[str, Any],
     return fields_, kwargs
 
 
-__all__ = ["ControllerSpec", "make_controller",
+__all__ = ["ControllerSpec", "params_builder", "stored_fields", "make_controller",
            "label", "names", "register", "spec", "split_overrides", "unregister"]

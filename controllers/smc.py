@@ -14,15 +14,12 @@ M̂, Ĉ Θ̇, Ĝ come from the plant's own dynamics code with the nominal parame
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any
-
 import numpy as np
 
 from controllers import kernels as CK
 from controllers.base import ModelBasedController
 from controllers.params import SMCParams
-from controllers.registry import ControllerSpec, register, split_overrides
+from controllers.registry import ControllerSpec, params_builder, register, stored_fields
 from schonflies_env.robot.params import RobotParams, SimConfig
 
 
@@ -53,20 +50,8 @@ class SMC(ModelBasedController):
 __all__ = ["SMC"]
 
 
-def build(nominal: RobotParams | None = None, sim: SimConfig | None = None,
-          **overrides: Any) -> SMC:
-    """SMC with the shipped gains; overrides: SMCParams fields and ``initial_pose``."""
-    f, kw = split_overrides(SMCParams, overrides, ("initial_pose",))
-    return SMC(nominal, sim, dataclasses.replace(SMCParams(), **f), **kw)
-
-
-def _stored() -> dict[str, float]:
-    s = SMCParams()
-    return {"lam": s.lam, "k": s.k, "boundary": s.boundary}
-
-
 register(ControllerSpec(
-    name="smc", label="SMC", build=build, color="tab:blue",
+    name="smc", label="SMC", build=params_builder(SMC, SMCParams), color="tab:blue",
     tuning={"lam": (2.0, 100.0), "k": (0.5, 30.0), "boundary": (0.01, 10.0)},
-    stored=_stored))
+    stored=stored_fields(SMCParams, ("lam", "k", "boundary"))))
 

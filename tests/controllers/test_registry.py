@@ -56,7 +56,7 @@ def test_tuning_takes_a_registered_compiled_controller() -> None:
     """A registered controller built on a compiled law is tuned by the one procedure (a
     Python-only law such as PD above runs in rollouts, not in the compiled tuning loop)."""
     from baselines import tuning
-    from controllers.pid import build as build_pid
+    build_pid = registry.spec("pid").build
 
     def build_pdg(nominal=None, sim=None, **ov):
         return build_pid(nominal, sim, ki=0.0, **ov)
