@@ -77,26 +77,38 @@ class Controller(ABC):
         single = np.ndim(observation) == 1
         obs = as_obs_batch(observation)
         n = obs.shape[0]
-        if isinstance(state, tuple):  # SB3 may hand back what we returned, as is
-            state = state[0] if len(state) == 1 else None
-        if state is None:
+        mem, start = self._memory(state, episode_start, n)
+        if mem is None:
             mem = self.initial_state(n)
-        else:
-            mem = np.array(state, dtype=np.float64, copy=True)
+        elif start is not None and start.any():
+            mem[start] = self.initial_state(int(start.sum()))
+        tau = self.torque(obs, mem)
+        action = np.clip(tau / self.sim.tau_max, -1.0, 1.0)
+        return (action[0] if single else action), mem
+
+    def _memory(self, state: np.ndarray | tuple | None, episode_start: object,
+                n: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """SB3's ``state``/``episode_start`` checked: (a private copy of the memory, or None
+        for fresh episodes; the (n,) rows to restart, or None)."""
+        if type(state) is tuple:  # SB3 may hand back what we returned, as is
+            state = state[0] if len(state) == 1 else None
+        mem = None
+        if state is not None:
+            if type(state) is np.ndarray and state.dtype == np.float64:
+                mem = state.copy()
+            else:
+                mem = np.array(state, dtype=np.float64)
             if mem.shape != (n, self.state_dim):
                 raise ValueError(
                     f"{type(self).__name__}: state must have shape ({n}, {self.state_dim}), "
                     f"got {mem.shape}"
                 )
+        start = None
         if episode_start is not None:
-            reset = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if reset.shape != (n,):
-                raise ValueError(f"episode_start must have {n} entries, got {reset.shape}")
-            if reset.any():
-                mem[reset] = self.initial_state(int(reset.sum()))
-        tau = self.torque(obs, mem)
-        action = np.clip(tau / self.sim.tau_max, -1.0, 1.0)
-        return (action[0] if single else action), mem
+            start = np.asarray(episode_start, dtype=np.bool_).reshape(-1)
+            if start.shape != (n,):
+                raise ValueError(f"episode_start must have {n} entries, got {start.shape}")
+        return mem, start
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
@@ -235,8 +247,7 @@ class CompiledController(Controller):
         _, no, _ = self._buffers(n)
         tau = np.empty((n, 4))
         act = np.empty((n, 4))
-        CK.predict_rows(self.law_kind, obs, state, no, self._init, self._g, self.nominal_array,
-                        self._ws, tau, act)
+        self._rows(obs, state, no, None, tau, act)
         return tau
 
     def predict(
@@ -272,27 +283,11 @@ class CompiledController(Controller):
             obs = obs.reshape(1, OBS_DIM)
         n = obs.shape[0]
         tau, no, everyone = self._buffers(n)
-        if type(state) is tuple:  # SB3 may hand back what we returned, as is
-            state = state[0] if len(state) == 1 else None
-        if state is None:
-            mem = np.empty((n, self.state_dim))
-            start = everyone
-        else:
-            if type(state) is np.ndarray and state.dtype == np.float64:
-                mem = state.copy()
-            else:
-                mem = np.array(state, dtype=np.float64)
-            if mem.shape != (n, self.state_dim):
-                raise ValueError(
-                    f"{type(self).__name__}: state must have shape ({n}, {self.state_dim}), "
-                    f"got {mem.shape}"
-                )
-            if episode_start is None:
-                start = no
-            else:
-                start = np.asarray(episode_start, dtype=np.bool_).reshape(-1)
-                if start.shape != (n,):
-                    raise ValueError(f"episode_start must have {n} entries, got {start.shape}")
+        mem, start = self._memory(state, episode_start, n)
+        if mem is None:
+            mem, start = np.empty((n, self.state_dim)), everyone
+        elif start is None:
+            start = no
         act = np.empty((n, 4))
         off = None
         if accel_offset is not None:

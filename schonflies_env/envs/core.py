@@ -412,13 +412,6 @@ class EnvCore:
                     lost=self.batch.terminated.copy())
         return info
 
-    def end_info(self, i: int) -> dict[str, float | bool]:
-        """ITAE, ITASE, IASE so far (without the termination charge) and lost of row
-        ``i``."""
-        itae, itase, iase = self.batch.criteria[i]
-        return {"ITAE": float(itae), "ITASE": float(itase), "IASE": float(iase),
-                "lost": bool(self.batch.terminated[i])}
-
     # Rendering -------------------------------------------------------------------------
     def render(self, i: int, alarm: np.ndarray | None = None) -> np.ndarray:
         """A (480, 640, 3) uint8 frame of episode ``i`` (see render.FrameRenderer); ``alarm``:
