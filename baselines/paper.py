@@ -399,66 +399,81 @@ def figures(log: RolloutLog, names: tuple[str, ...], fdi: dict, out: Path) -> li
     terr = {n: log.task_error[:, i] for n, i in ip.items()}
     sub = 5  # plot every 5th sample (1 ms) of smooth signals
 
+    jobs: list[tuple] = []
+
     def p(name: str) -> Path:
         paths.append(out / name)
         return out / name
 
-    plots.signals(p("paper_fig05_joints.png"), t, th, labels,
+    def job(fn, *args, **kwargs) -> None:
+        jobs.append((fn, args, kwargs))
+
+    job(plots.signals, p("paper_fig05_joints.png"), t, th, labels,
                    [f"{j} [rad]" for j in plots.JOINT_LABELS],
                    "Fig. 5: active joints (paper scenario)", tf, ref["theta_d"], step=sub)
-    plots.signals(p("paper_fig06_joint_errors.png"), t, err, labels,
+    job(plots.signals, p("paper_fig06_joint_errors.png"), t, err, labels,
                    [f"|e| {j} [rad]" for j in plots.JOINT_LABELS],
                    "Fig. 6: joint tracking errors |θ − θ_d| (paper scenario, log scale)", tf,
                    log_abs=True, step=sub)
     err_nf = {n: log.true[:, i, :4] - ref["theta_d"] for n, i in inf.items()}
-    plots.signals(p("paper_fig06_joint_errors_nofault.png"), t, err_nf, labels,
+    job(plots.signals, p("paper_fig06_joint_errors_nofault.png"), t, err_nf, labels,
                    [f"|e| {j} [rad]" for j in plots.JOINT_LABELS],
                    "Joint tracking errors without the fault (not in the paper, log scale)",
                    None, log_abs=True, step=sub)
-    plots.signals(p("paper_fig07_task.png"), t, X, labels, plots.TASK_LABELS,
+    job(plots.signals, p("paper_fig07_task.png"), t, X, labels, plots.TASK_LABELS,
                    "Fig. 7: end-effector trajectory (paper scenario)", tf, ref["X"], step=sub)
-    plots.signals(p("paper_fig08_task_errors.png"), t, terr, labels,
+    job(plots.signals, p("paper_fig08_task_errors.png"), t, terr, labels,
                    ["|e| " + s for s in plots.TASK_LABELS],
                    "Fig. 8: end-effector tracking errors (paper scenario, log scale)", tf,
                    log_abs=True, step=sub)
-    plots.path_3d(p("paper_fig09_path3d.png"), ref["X"][::sub], {n: v[::sub] for n, v in
+    job(plots.path_3d, p("paper_fig09_path3d.png"), ref["X"][::sub], {n: v[::sub] for n, v in
                    X.items()}, labels, "Fig. 9: end-effector path (x marks a lost run)")
     tau = {n: log.torque[:, i] for n, i in ip.items()}
     smax = log.sim.tau_max
-    plots.signals(p("paper_fig10_efforts.png"), t, tau, labels,
+    job(plots.signals, p("paper_fig10_efforts.png"), t, tau, labels,
                    [f"τ{k} [N m]" for k in range(1, 5)],
                    "Fig. 10: control efforts (saturated command, paper scenario)", tf,
                    hlines=(smax, -smax))
     if "anfitsm" in names:
         i = ip["anfitsm"]
         z = np.array(fdi["anfitsm"]["thresholds_clean"])
-        plots.residuals(p("paper_fig11_residuals.png"), t, None, log.residual[:, i], z,
+        job(plots.residuals, p("paper_fig11_residuals.png"), t, None, log.residual[:, i], z,
                          -log.fault_torque[:, i],
                          "Fig. 11: TDE residuals of ANFITSM-TDE, paper scenario "
                          "(threshold from its fault-free run)", tf)
         i = _row(log, "anfitsm", "paper_noisy")
         z = np.array(fdi["anfitsm"]["thresholds_noisy"])
-        plots.residuals(p("paper_fig11_residuals_noisy.png"), t, log.residual_raw[:, i],
+        job(plots.residuals, p("paper_fig11_residuals_noisy.png"), t, log.residual_raw[:, i],
                          log.residual[:, i], z, -log.fault_torque[:, i],
                          "TDE residuals with sensor noise (thresholds from 3 fault-free "
                          "noisy runs, unseen seed)", tf)
         rows = [_row(log, "anfitsm", f"act{j + 1}") for j in range(4)]
-        plots.isolation(p("paper_fdi_isolation.png"), t, [log.residual[:, r] for r in rows],
+        job(plots.isolation, p("paper_fdi_isolation.png"), t, [log.residual[:, r] for r in rows],
                          z, "Isolation: Eq. 44 on one actuator at a time (ANFITSM-TDE, noisy); "
                          "|residual| / threshold", tf)
-        rho = log.ctrl_state["anfitsm"][:, log.index("anfitsm").index(ip["anfitsm"]), 8:12]
-        plots.gain_trace(p("paper_rho.png"), t, rho, TDEControlParams().rho_max,
+        rho = rho_trace(log.rows[ip["anfitsm"]], log.sim)
+        job(plots.gain_trace, p("paper_rho.png"), t, rho, TDEControlParams().rho_max,
                           "Adaptive gain ρ of Eq. 33 (ANFITSM-TDE, paper scenario)", tf)
     vals = {c: {n: [results_crit(log, i, c) for i in (ip[n], inf[n])] for n in names}
             for c in CRITS}
     L = log.sim.sample_time
     lost = {n: [float(log.lost_step[i] * L) if log.lost_step[i] >= 0 else None
                 for i in (ip[n], inf[n])] for n in names}
-    plots.criteria_bars(p("paper_fig12_criteria.png"), vals, labels, lost,
+    job(plots.criteria_bars, p("paper_fig12_criteria.png"), vals, labels, lost,
                          ["with fault", "without fault"],
                          "Fig. 12: error criteria (joint space; a lost run has no bar: "
                          "\"lost at t s\")")
+    plots.draw(jobs)
     return paths
+
+
+def rho_trace(row: Row, sim: SimConfig) -> np.ndarray:
+    """ANFITSM-TDE's adaptive gain ρ (Eq. 33, memory columns 8-11) over one row's episode:
+    its own one-episode rollout (the same episode, deterministic), so that the comparison's
+    rollout need not log every controller's memory (a third of its 0.3 GB of logs)."""
+    one = rollout({"anfitsm": make_controller("anfitsm", sim=sim)}, [row], sim=sim,
+                  progress=False, record=(), log_states=True)
+    return one.ctrl_state["anfitsm"][:, 0, 8:12]
 
 
 def results_crit(log: RolloutLog, i: int, c: str) -> float:
@@ -474,7 +489,7 @@ def run(out: Path, names: tuple[str, ...] | None = None, progress: bool = True) 
     rows = experiment_rows(tp, names)
     log = rollout(ctrls, rows, sim=sim, progress="paper comparison" if progress else False,
                   record=("true", "torque", "delivered", "task_error"),
-                  residual=TDEResidual(sim=sim, params=fp))
+                  residual=TDEResidual(sim=sim, params=fp), log_states=False)
     results: dict = {}
     for i, r in enumerate(rows):
         m = row_metrics(log, i, sim, tp)

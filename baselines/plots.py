@@ -5,7 +5,10 @@ Each function takes what it plots (arrays, labels) and a path; none runs a simul
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import multiprocessing
+import os
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import matplotlib
@@ -13,6 +16,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import NullLocator  # noqa: E402
 
 from controllers import registry  # noqa: E402
 
@@ -31,13 +35,31 @@ JOINT_LABELS = [r"$\theta_1$", r"$\theta_2$", r"$\theta_3$", r"$\theta_4$"]
 TASK_LABELS = ["x [m]", "y [m]", "z [m]", r"$\psi$ [rad]"]
 
 
-def _finish(fig, path: Path, t_fault: float | None, axes) -> None:
+# Fixed margins per figure shape (fractions of the figure), instead of tight_layout: its
+# layout pass draws every tick label once more and was half of the figures' time.
+GRID_2X2 = {"left": 0.07, "right": 0.99, "bottom": 0.08, "top": 0.91, "wspace": 0.2,
+            "hspace": 0.08}
+GRID_4X4 = {"left": 0.075, "right": 0.99, "bottom": 0.065, "top": 0.9, "wspace": 0.06,
+            "hspace": 0.12}
+SINGLE = {"left": 0.085, "right": 0.985, "bottom": 0.14, "top": 0.9}
+ROW_OF_3 = {"left": 0.055, "right": 0.99, "bottom": 0.08, "top": 0.83, "wspace": 0.22}
+DPI = 110
+
+
+def _log_y(ax) -> None:
+    """Log y axis with major ticks only: the minor ticks of a log axis are ~30 tick artists per
+    panel and were most of the drawing time; the major grid still reads a decade."""
+    ax.set_yscale("log")
+    ax.yaxis.set_minor_locator(NullLocator())
+
+
+def _finish(fig, path: Path, t_fault: float | None, axes, margins: dict) -> None:
     for ax in np.ravel(axes):
         if t_fault is not None and ax.name != "3d":
             ax.axvline(t_fault, color="0.5", ls=":", lw=1)
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.subplots_adjust(**margins)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
 
@@ -76,14 +98,14 @@ def signals(
         for h in hlines:
             ax.axhline(h, color="k", lw=0.8, ls="-.")
         if log_abs:
-            ax.set_yscale("log")
+            _log_y(ax)
             ax.set_ylim(bottom=1e-6)
         ax.set_ylabel(ylabels[i])
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     axes[0, 0].legend(fontsize=8, loc="best")
     fig.suptitle(title)
-    _finish(fig, path, t_fault, axes)
+    _finish(fig, path, t_fault, axes, GRID_2X2)
 
 
 def path_3d(path: Path, desired: np.ndarray, poses: Mapping[str, np.ndarray],
@@ -106,8 +128,8 @@ def path_3d(path: Path, desired: np.ndarray, poses: Mapping[str, np.ndarray],
     ax.invert_zaxis()
     ax.legend(fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.02, top=0.95)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
 
@@ -132,7 +154,7 @@ def residuals(path: Path, t: np.ndarray, raw: np.ndarray | None, filt: np.ndarra
         ax.set_xlabel("t [s]")
     axes[0, 0].legend(fontsize=8, loc="lower left")
     fig.suptitle(title)
-    _finish(fig, path, t_fault, axes)
+    _finish(fig, path, t_fault, axes, GRID_2X2)
 
 
 def isolation(path: Path, t: np.ndarray, filt: Sequence[np.ndarray], thresholds: np.ndarray,
@@ -145,7 +167,7 @@ def isolation(path: Path, t: np.ndarray, filt: Sequence[np.ndarray], thresholds:
             ax.plot(t, np.abs(filt[j][:, i]) / thresholds[i], lw=0.8,
                     color="tab:red" if i == j else "tab:blue")
             ax.axhline(1.0, color="k", lw=0.8, ls="-.")
-            ax.set_yscale("log")
+            _log_y(ax)
             ax.set_ylim(1e-2, 1e2)
             if j == 0:
                 ax.set_title(f"residual {i + 1}", fontsize=9)
@@ -154,7 +176,7 @@ def isolation(path: Path, t: np.ndarray, filt: Sequence[np.ndarray], thresholds:
             if j == 3:
                 ax.set_xlabel("t [s]")
     fig.suptitle(title)
-    _finish(fig, path, t_fault, axes)
+    _finish(fig, path, t_fault, axes, GRID_4X4)
 
 
 def criteria_bars(path: Path, values: Mapping[str, Mapping[str, Sequence[float]]],
@@ -195,14 +217,14 @@ def criteria_bars(path: Path, values: Mapping[str, Mapping[str, Sequence[float]]
                         fontsize=7, color=color(name))
                 drawn.append((c, name, g, text))
         ax.set_xticks(x, groups)
-        ax.set_yscale("log")
+        _log_y(ax)
         ax.set_ylim(bottom=low)
         ax.set_title(c)
         ax.grid(alpha=0.3, axis="y")
     np.atleast_1d(axes)[0].legend(fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.subplots_adjust(**ROW_OF_3)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return drawn
 
@@ -219,4 +241,31 @@ def gain_trace(path: Path, t: np.ndarray, rho: np.ndarray, rho_max: float, title
     ax.set_ylabel(r"$\rho$ [1/s]")
     ax.legend(fontsize=8, ncol=5)
     ax.set_title(title)
-    _finish(fig, path, t_fault, ax)
+    _finish(fig, path, t_fault, ax, SINGLE)
+
+
+_JOBS: list[tuple[Callable, tuple, dict]] = []  # the forked workers' copy of draw()'s jobs
+
+
+def _run_job(i: int):
+    fn, args, kwargs = _JOBS[i]
+    return fn(*args, **kwargs)
+
+
+def draw(jobs: Sequence[tuple[Callable, tuple, dict]], workers: int | None = None) -> list:
+    """Run independent figure jobs ``(function, args, kwargs)``; returns their results in order.
+
+    Matplotlib draws on one core, so with ``fork`` available (Linux) the jobs run in
+    ``workers`` forked processes (default: one per core, at most one per job), which inherit
+    the jobs instead of unpickling them; elsewhere, or with one worker, one after the other
+    in this process.
+    """
+    workers = min(len(jobs), os.cpu_count() or 1) if workers is None else workers
+    if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+        return [fn(*args, **kwargs) for fn, args, kwargs in jobs]
+    _JOBS[:] = jobs
+    try:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as ex:
+            return list(ex.map(_run_job, range(len(jobs))))
+    finally:
+        _JOBS.clear()

@@ -161,7 +161,9 @@ def run_rows(
     kind, gains, pnom, mem = law_arrays(ctrls)
 
     def buf(name: str, dim: int) -> np.ndarray:
-        return np.full((kend + 1 if name in logs else 0, n, dim), np.nan)
+        # Not pre-filled: the loop writes every period an episode runs; _nan_tails marks
+        # the rest (a NaN pre-fill of the paper job's 0.3 GB of logs took 0.5-2.5 s).
+        return np.empty((kend + 1 if name in logs else 0, n, dim))
 
     lobs, ltrue = buf("obs", batch.obs.shape[1]), buf("true", 8)
     ltor, ldel, ltask = buf("torque", 4), buf("delivered", 4), buf("task_error", 4)
@@ -214,6 +216,7 @@ def run_rows(
         done += seg
     if pool is not None:
         pool.shutdown()
+    _nan_tails(lostk, (lobs, ltrue, ltor, ldel, ltask, lraw, lrf), lmem)
     out = {}
     for key, a in (("obs", lobs), ("true", ltrue), ("torque", ltor), ("delivered", ldel),
                    ("task_error", ltask), ("ctrl_state", lmem), ("residual_raw", lraw),
@@ -226,6 +229,20 @@ def run_rows(
                       criteria=batch.out[:, OUT_ITAE:OUT_IASE + 1].copy(), lost_step=lostk,
                       itae_star=-ret / batch.reward_scale,
                       status=status, tv=tv, at_limit=nlim, logs=out, sim=batch.sim)
+
+
+def _nan_tails(lostk: np.ndarray, logs: Sequence[np.ndarray], lmem: np.ndarray) -> None:
+    """NaN where :func:`~baselines.closed_loop.loop_chunk` wrote nothing: from the step at
+    which an episode was lost on, and the memory log's last row (the memory is logged
+    before each period's step, so it has no entry for the final state)."""
+    for j in np.flatnonzero(lostk >= 0):
+        for a in logs:
+            if a.shape[0]:
+                a[lostk[j]:, j] = np.nan
+        if lmem.shape[0]:
+            lmem[lostk[j]:, j] = np.nan
+    if lmem.shape[0]:
+        lmem[-1] = np.nan
 
 
 @dataclass
