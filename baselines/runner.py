@@ -43,7 +43,7 @@ from baselines.closed_loop import loop_chunk
 from controllers import kernels as CK
 from controllers.base import CompiledController, Controller
 from controllers.fdi import TDEResidual
-from schonflies_env.robot.compile_notice import is_cached, notice, refresh
+from schonflies_env.robot.compile_notice import notice, refresh
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.plant import NOISE_BLOCK
 from schonflies_env.sim.scenario import Scenario
@@ -54,7 +54,6 @@ from schonflies_env.task.episode import (
     RC_NONFINITE,
     RC_OK,
     EpisodeBatch,
-    episode_step_batch,
 )
 from schonflies_env.task.metrics import sample_time
 from schonflies_env.task.trajectory import TrajectoryConfig
@@ -64,7 +63,6 @@ LOGS = ("obs", "true", "torque", "delivered", "task_error", "ctrl_state", "resid
 
 
 LOOP_COMPILE_S = 6.0  # measured: the closed loop with the laws, cold (episode step cached)
-EPISODE_COMPILE_S = 17.0  # measured: the environment's episode step, cold
 LOOP_SOURCES = (Path(closed_loop.__file__), Path(episode.__file__), *CK.SOURCES)
 """Files whose code the cached closed loop holds (its cache is dropped when one changes)."""
 _REFRESHED: list[bool] = []
@@ -153,8 +151,7 @@ def run_rows(
                          f"generator), got {tuple(logs)}")
     if not _REFRESHED:
         _REFRESHED.append(refresh(loop_chunk, LOOP_SOURCES))
-    notice("closed-loop", [loop_chunk], LOOP_COMPILE_S
-           + (0.0 if is_cached(episode_step_batch) else EPISODE_COMPILE_S))
+    notice("closed-loop", [loop_chunk], LOOP_COMPILE_S)  # the environment says its own
     batch = EpisodeBatch(list(scenarios), nominal, sim, trajectory, error_bound, parallel=False)
     batch.reset(seeds=None if seeds is None else list(seeds))
     n, kend = batch.n, batch.k_end

@@ -99,8 +99,12 @@ def jdot_thetadot(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray) -
     check_regular(params, X)
     th = inverse_kinematics(params, X)
     thd = joint_velocity(params, X, Xd)
-    out = _joint_model(params, th, thd, X)
-    return out["jdot_thetadot"].reshape(*lead, 4)
+    out = np.empty((X.shape[0], 4))
+    status = np.empty(X.shape[0], dtype=np.int64)
+    K.jdot_thetadot_batch(params.as_array(), np.ascontiguousarray(X), np.ascontiguousarray(th),
+                          np.ascontiguousarray(thd), out, status)
+    raise_for_status(status, X, "jdot_thetadot")
+    return out.reshape(*lead, 4)
 
 
 def _at_pose(params: RobotParams, pose: np.ndarray, pose_dot: np.ndarray | None = None,

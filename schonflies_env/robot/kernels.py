@@ -647,8 +647,9 @@ def joint_model_at(p, X, th, thd, M, cqd, G, J, Jdqd):
 
 
 @njit(**_kw_inline)
-def joint_model_at_ws(p, X, th, thd, M, cqd, G, J, Jdqd, W):
-    """:func:`joint_model_at` in the caller's scratch W (no allocation)."""
+def velocity_maps_ws(p, X, th, thd, J, Jdqd, W):
+    """J = J_X^-1 J_θ (Eq. 7) and J̇ Θ̇ (the derivative of Eq. 7) at the pose X that matches
+    th, in the caller's scratch W; leaves cos θ_i in W[3][2].  Returns a status code."""
     A, T, w = W[0], W[1], W[2]
     V = W[3]
     ct, sn, b, q, col, Xd, e = V[2], V[3], V[4], V[5], V[6], V[7], V[8]
@@ -676,6 +677,16 @@ def joint_model_at_ws(p, X, th, thd, M, cqd, G, J, Jdqd, W):
     bias_terms(p, X, Xd, cps, sps, ct, sn, thd, w, q)
     if not solve4_into(A, q, Jdqd, T):
         return SINGULAR
+    return OK
+
+
+@njit(**_kw_inline)
+def joint_model_at_ws(p, X, th, thd, M, cqd, G, J, Jdqd, W):
+    """:func:`joint_model_at` in the caller's scratch W (no allocation)."""
+    st = velocity_maps_ws(p, X, th, thd, J, Jdqd, W)
+    if st != OK:
+        return st
+    ct = W[3][2]
     me, ieyy, ia = p[P_ME], p[P_IEYY], p[P_IA]
     for i in range(4):
         for k in range(4):
@@ -700,6 +711,17 @@ def joint_model_batch(p, TH, THD, X, M, CQD, G, J, JDQD, STATUS, solve_fk):
             STATUS[n] = joint_model(p, TH[n], THD[n], X[n], M[n], CQD[n], G[n], J[n], JDQD[n])
         else:
             STATUS[n] = joint_model_at(p, X[n], TH[n], THD[n], M[n], CQD[n], G[n], J[n], JDQD[n])
+
+
+@njit(**_kw)
+def jdot_thetadot_batch(p, X, TH, THD, JDQD, STATUS):
+    """J̇ Θ̇ over a batch of poses X with their joints TH and rates THD (the reference's
+    joint acceleration needs only this: a small kernel, compiled in a fraction of the time
+    of :func:`joint_model_batch`)."""
+    W = new_model_scratch()
+    J = np.empty((4, 4))
+    for n in range(X.shape[0]):
+        STATUS[n] = velocity_maps_ws(p, X[n], TH[n], THD[n], J, JDQD[n], W)
 
 
 @njit(**_kw)

@@ -36,13 +36,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import numba
 import numpy as np
 from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot.compile_notice import notice, refresh
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim import plant as plant_module
 from schonflies_env.sim.plant import NOISE_BLOCK, Plant, plant_period, take_noise
 from schonflies_env.sim.scenario import Scenario
 from schonflies_env.task import observation as O
@@ -265,6 +268,27 @@ def episode_step_batch_parallel(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY,
     return RC_OK
 
 
+SOURCES = (Path(__file__), Path(K.__file__), Path(plant_module.__file__), Path(O.__file__))
+"""Files whose compiled code the cached episode and plant kernels hold."""
+ENV_COMPILE_S = 10.0
+"""Measured: the reference table's and the episode step's kernels on a cold cache (2.4 + 8.4 s
+on the 2-core reference machine, idle)."""
+_PREPARED: list[bool] = []
+
+
+def _prepare_kernels() -> None:
+    """Once per process, before the first kernel call: drop caches that an edit of a file they
+    depend on has made stale (numba checks only a kernel's own file), and say when the
+    environment's kernels are about to compile."""
+    if _PREPARED:
+        return
+    _PREPARED.append(True)
+    for d in (episode_step_batch, episode_step_batch_parallel, plant_module.plant_step_batch,
+              plant_module.plant_step_batch_parallel):
+        refresh(d, SOURCES)
+    notice("environment", [episode_step_batch], ENV_COMPILE_S)
+
+
 class EpisodeBatch:
     """N episodes of the tracking task, stepped together.
 
@@ -305,6 +329,7 @@ class EpisodeBatch:
                              ("trajectory", trajectory, TrajectoryConfig)):
             if v is not None and not isinstance(v, cls):
                 raise TypeError(f"{name} must be a {cls.__name__}, got {type(v).__name__}")
+        _prepare_kernels()
         self.nominal = nominal or RobotParams()
         self.sim = sim or SimConfig()
         self.trajectory = trajectory or TrajectoryConfig()

@@ -41,3 +41,23 @@ def test_refresh_drops_a_stale_cache(tmp_path: Path) -> None:
     src.write_text("a = 2\n")
     assert cn.refresh(d, [src])  # a dependency changed: dropped
     assert not index.exists()
+
+
+def test_the_episode_kernels_cache_depends_on_every_file_they_compile_in() -> None:
+    """Every compiled function the episode module reaches (by name or through a module it
+    imports) lives in a file of episode.SOURCES, so editing it drops the stale cache."""
+    import sys
+    import types
+
+    from numba.core.registry import CPUDispatcher
+
+    from schonflies_env.task import episode
+
+    files = {Path(p).resolve() for p in episode.SOURCES}
+    reached = set()
+    for v in vars(episode).values():
+        members = vars(v).values() if isinstance(v, types.ModuleType) else [v]
+        for m in members:
+            if isinstance(m, CPUDispatcher) and m.py_func.__module__.startswith("schonflies"):
+                reached.add(Path(sys.modules[m.py_func.__module__].__file__).resolve())
+    assert reached and reached <= files, reached - files
