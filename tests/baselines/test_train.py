@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from baselines.rl.agents import ALGOS, make_env
+from baselines.rl.ship import ship
 
 ROOT = Path(__file__).resolve().parents[2]
 TRAIN = ROOT / "train.py"
@@ -160,4 +161,17 @@ def test_other_algorithms_run(tmp_path: Path, algo: str) -> None:
     p = run(["--algo", algo, "--base", "smc", "--timesteps", "256", "--config", str(cfg),
              "--out", str(out), "--no-progress"])
     assert p.returncode == 0, p.stderr[-3000:]
-    assert ALGOS[algo].load(out / "model.zip", device="cpu").num_timesteps >= 256
+    model = ALGOS[algo].load(out / "model.zip", device="cpu")
+    assert model.num_timesteps >= 256
+    # shipped (baselines.rl.ship): smaller, the same actions, the same run metadata
+    shipped = ship(out, tmp_path / "shipped")
+    assert shipped.stat().st_size < 0.8 * (out / "model.zip").stat().st_size
+    slim = ALGOS[algo].load(shipped, device="cpu")
+    env = make_env("smc", {"trajectory": SHORT_TRAJECTORY, "scenario": "random"})
+    obs, _ = env.reset(seed=5)
+    for _ in range(10):
+        a, _ = model.predict(obs, deterministic=True)
+        b, _ = slim.predict(obs, deterministic=True)
+        assert np.array_equal(a, b)
+        obs, *_ = env.step(a)
+    assert (tmp_path / "shipped" / "run.json").read_text() == (out / "run.json").read_text()

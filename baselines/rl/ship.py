@@ -1,0 +1,71 @@
+"""Copy a ``train.py`` run into the repository as a shipped agent, slimmed for evaluation.
+
+    python -m baselines.rl.ship runs/ppo_ctc_s0 baselines/rl/trained/ppo_ctc_s0
+
+Writes ``model.zip`` (the final model with its optimizers' state cleared: Adam keeps two
+moment buffers per weight, two thirds of a PPO file; actions are unchanged, and training
+resumed from a shipped model restarts those moments), ``run.json`` and ``evaluations.csv``
+(the validation curve).  The result is a run directory like any other:
+``python -m baselines.rl.leaderboard --agents baselines/rl/trained/*`` scores it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import torch
+
+from baselines.rl.agents import ALGOS
+
+SHIPPED = ("run.json", "evaluations.csv")
+
+
+def clear_optimizer_state(model) -> int:
+    """Empty the state of every optimizer the model holds (its policy's modules and the
+    algorithm's own, e.g. SAC's entropy optimizer); returns how many were cleared."""
+    seen: dict[int, torch.optim.Optimizer] = {}
+    holders = [model, *model.policy.modules()]
+    for h in holders:
+        for v in vars(h).values():
+            if isinstance(v, torch.optim.Optimizer):
+                seen[id(v)] = v
+    for opt in seen.values():
+        opt.state.clear()
+    return len(seen)
+
+
+def ship(run: Path, out: Path) -> Path:
+    """Write the slimmed agent of ``run`` to ``out`` (created); returns the model path."""
+    meta = json.loads((run / "run.json").read_text())
+    model = ALGOS[meta["algo"]].load(run / "model.zip", device="cpu")
+    clear_optimizer_state(model)
+    out.mkdir(parents=True, exist_ok=True)
+    model.save(out / "model.zip")
+    for name in SHIPPED:
+        if (run / name).exists():
+            shutil.copyfile(run / name, out / name)
+    return out / "model.zip"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The CLI (module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path, help="a train.py run directory")
+    ap.add_argument("out", type=Path, help="the shipped agent's directory")
+    args = ap.parse_args(argv)
+    if not (args.run / "run.json").exists() or not (args.run / "model.zip").exists():
+        print(f"error: {args.run} is not a finished train.py run (run.json, model.zip)",
+              file=sys.stderr)
+        return 2
+    path = ship(args.run, args.out)
+    before = (args.run / "model.zip").stat().st_size
+    print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB, was {before / 1e3:.0f} kB)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
