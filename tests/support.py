@@ -71,3 +71,21 @@ def d_dtheta(f, theta: np.ndarray, h: float = 1e-6) -> np.ndarray:
         d[k] = h
         cols.append((f(theta + d) - f(theta - d)) / (2 * h))
     return np.stack(cols, axis=-1)
+
+
+def config_section(algo: str, trajectory: dict | None = None) -> dict:
+    """``algo``'s section of the default training config, moved to random scenarios on
+    ``trajectory`` (the default recipe trains on the suite's full-length paper path, too
+    long for a test): the suite objective and its normalisation are dropped."""
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(__file__).resolve().parents[1] / "baselines" / "rl" / "configs" / "residual.yml"
+    sec = yaml.safe_load(path.read_text())[algo]
+    sec.pop("reward_normalisation", None)
+    sec.pop("suite_path", None)
+    sec["env_kwargs"]["scenario"] = "random"
+    if trajectory is not None:
+        sec["env_kwargs"]["trajectory"] = dict(trajectory)
+    return sec

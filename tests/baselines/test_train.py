@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from support import config_section
 
 from baselines.rl.agents import ALGOS, make_env
 from baselines.rl.ship import ship
@@ -27,12 +28,10 @@ SHORT_TRAJECTORY = {"motion_time": 0.3, "dwell_start": 0.05, "dwell_end": 0.05}
 
 def tiny_config(path: Path) -> Path:
     """The default config's SAC section on a short reference with a small network."""
-    doc = yaml.safe_load((ROOT / "baselines" / "rl" / "configs" / "residual.yml").read_text())
-    sec = doc["sac"]
+    sec = config_section("sac", SHORT_TRAJECTORY)
     sec.update(n_envs=1, learning_starts=100, batch_size=64, buffer_size=10_000,
                eval_freq=1_000, eval_scenarios=1, checkpoint_freq=250)
     sec["policy_kwargs"]["net_arch"] = [16, 16]
-    sec["env_kwargs"]["trajectory"] = SHORT_TRAJECTORY
     path.write_text(yaml.safe_dump({"sac": sec}))
     return path
 
@@ -52,11 +51,13 @@ def test_default_command_writes_a_loadable_model(tmp_path: Path) -> None:
     meta = json.loads((out / "run.json").read_text())
     assert meta["algo"] == "sac" and meta["base"] == "anfitsm" and meta["seed"] == 0
     assert meta["timesteps_done"] == 2000
-    assert meta["env_kwargs"]["scenario"] == "random"
+    assert meta["env_kwargs"]["scenario"] == "suite-train-recoverable"  # the recipe
+    assert meta["env_kwargs"]["injection"] == "acceleration"  # its anfitsm entry
+    assert len(meta["base_itae"]) == 60
     assert re.fullmatch(r"[0-9a-f]{40}", meta["git"]["commit"] or "")
     model = ALGOS["sac"].load(out / "model.zip", device="cpu")
     assert model.num_timesteps == 2000
-    env = make_env("anfitsm", meta["env_kwargs"])
+    env = make_env("anfitsm", {**meta["env_kwargs"], "scenario": "random"})
     obs, _ = env.reset(seed=1)
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (4,) and np.isfinite(action).all()
@@ -146,15 +147,13 @@ def test_bad_input_is_refused(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("algo", ["td3", "ppo"])
 def test_other_algorithms_run(tmp_path: Path, algo: str) -> None:
-    doc = yaml.safe_load((ROOT / "baselines" / "rl" / "configs" / "residual.yml").read_text())
-    sec = doc[algo]
+    sec = config_section(algo, SHORT_TRAJECTORY)
     sec.update(n_envs=2, eval_freq=10_000, eval_scenarios=1, checkpoint_freq=10_000)
     if algo == "ppo":
         sec.update(n_steps=64, batch_size=64, n_epochs=1)
     else:
         sec.update(learning_starts=50, batch_size=32)
     sec["policy_kwargs"]["net_arch"] = [16, 16]
-    sec["env_kwargs"]["trajectory"] = SHORT_TRAJECTORY
     cfg = tmp_path / "c.yml"
     cfg.write_text(yaml.safe_dump({algo: sec}))
     out = tmp_path / "run"

@@ -13,7 +13,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
-from support import PD, SHORT, PDParams
+from support import PD, SHORT, PDParams, config_section
 
 import schonflies_env  # noqa: F401  (registers the environment)
 from controllers import registry
@@ -85,12 +85,10 @@ def test_paper_tables_and_figures_include_it(pd, tmp_path: Path) -> None:
 def test_train_accepts_it_as_base(pd, tmp_path: Path) -> None:
     from baselines.rl import train
 
-    doc = yaml.safe_load((ROOT / "baselines" / "rl" / "configs" / "residual.yml").read_text())
-    sec = doc["ppo"]
+    sec = config_section("ppo", dataclasses.asdict(SHORT))
     sec.update(n_envs=1, n_steps=64, batch_size=64, n_epochs=1, eval_freq=10_000,
                eval_scenarios=1)
     sec["policy_kwargs"]["net_arch"] = [8, 8]
-    sec["env_kwargs"]["trajectory"] = dataclasses.asdict(SHORT)
     cfg = tmp_path / "c.yml"
     cfg.write_text(yaml.safe_dump({"ppo": sec}))
     out = tmp_path / "run"

@@ -18,8 +18,8 @@
 # policy_kwargs: features_extractor_class as "module:Class", activation_fn by name.
 # Every choice, and the pilot runs behind it, is in docs/rl.md ("Hyperparameters").
 
-ppo:  # the algorithm of the real runs (docs/rl.md: why PPO, not SAC/TD3)
-  n_timesteps: !!float 2e6
+ppo:  # the headline recipe (docs/rl.md "Headline agents": 3 seeds per base)
+  n_timesteps: !!float 1e6   # ~7-8 min of one core here; validation still improving at 1M
   policy: MlpPolicy
   n_envs: 8
   n_steps: 875          # half an episode (1750 agent steps) per env: 7000 steps per update
@@ -37,31 +37,34 @@ ppo:  # the algorithm of the real runs (docs/rl.md: why PPO, not SAC/TD3)
     features_extractor_class: baselines.rl.agents:ResidualFeatures
   residual_init:
     zero_action: true
+  reward_normalisation: base_itae   # every training scenario weighs the same (docs/rl.md)
+  suite_path: paper
   env_kwargs:
-    scenario: random
+    scenario: suite-train-recoverable
     agent_period: 10      # 2 ms (the environment's default)
     residual_scale: 0.3   # ±9 N m (the environment's default)
-    reward_scale: 100.0   # per-step rewards ~1e-3..1e-1, a loss at the start ~ -490
+    reward_scale: 100.0
   per_base:
     anfitsm:
       env_kwargs:
-        residual_scale: 0.001   # ±0.03 N m: on a TDE base r acts as the acceleration r / M~
-  eval_freq: 112000
-  eval_scenarios: 6
-  checkpoint_freq: 112000
+        injection: acceleration   # v <- v + α a_RL inside Eq. 35 (rad/s², independent of M~)
+        residual_scale: 10.0      # ±10 rad/s²
+  eval_freq: 100000
+  eval_scenarios: 8
+  checkpoint_freq: 200000
 
-sac:
-  n_timesteps: !!float 4e5
+sac:  # the SAC recipe of the headline comparison (docs/rl.md: SAC vs PPO)
+  n_timesteps: !!float 6e4
   policy: MlpPolicy
   n_envs: 4
   learning_rate: !!float 1e-4
-  buffer_size: 400000
+  buffer_size: 100000
   batch_size: 256
   gamma: 0.98
   tau: 0.005
   train_freq: 1
   gradient_steps: 1
-  learning_starts: 10000  # warm-up on the (zero) policy, not uniform actions (agents.py)
+  learning_starts: 5000   # warm-up on the (zero) policy, not uniform actions (agents.py)
   ent_coef: 0.001
   policy_kwargs:
     net_arch: [128, 128]
@@ -69,18 +72,21 @@ sac:
   residual_init:
     zero_action: true
     log_std: -1.5
+  reward_normalisation: base_itae
+  suite_path: paper
   env_kwargs:
-    scenario: random
+    scenario: suite-train-recoverable
     agent_period: 10
     residual_scale: 0.3
     reward_scale: 100.0
   per_base:
     anfitsm:
       env_kwargs:
-        residual_scale: 0.001
+        injection: acceleration
+        residual_scale: 10.0
   eval_freq: 20000
-  eval_scenarios: 6
-  checkpoint_freq: 20000
+  eval_scenarios: 8
+  checkpoint_freq: 60000
 
 td3:
   n_timesteps: !!float 4e5
