@@ -13,7 +13,8 @@ all scenarios of a policy in one batched vector environment.
 
 Statistics: :func:`baselines.stats.summarise` against the base (median ITAE* with a
 bootstrap 95 % CI, paired median ratio with CI, paired win rate, sign test).  Written:
-``leaderboard.md`` (one table per agent) and ``records.json`` (every episode).
+``leaderboard.md`` (one table per agent), ``records.json`` (every episode) and
+``learning_curves.png`` (each run's validation curve, :func:`baselines.score.plot_curves`).
 """
 
 from __future__ import annotations
@@ -134,7 +135,12 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "records.json").write_text(json.dumps(
         [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
           for k, v in r.items()} for r in allrec], indent=1) + "\n")
-    print(f"wrote {args.out / 'leaderboard.md'}")
+    runs = [r for r in args.agents if (r / "evaluations.csv").is_file()]
+    if runs:
+        from baselines.score import plot_curves
+
+        plot_curves(runs, [], args.out / "learning_curves.png")
+    print(f"wrote {args.out / 'leaderboard.md'}" + (" and learning_curves.png" if runs else ""))
     return 0
 
 

@@ -382,13 +382,13 @@ class EnvCore:
         else:
             self.agents.action[0] = V.action(action, None)
         self.agents.step()
-        self.elapsed += 1
+        self.elapsed[0] += 1  # a scalar update: `elapsed += 1` on the (1,) array costs 0.7 µs
         b = self.batch
         row = b.out[0].copy()
         fl = b.flags[0]
         terminated = bool(fl[FL_TERM])
         truncated = bool(fl[FL_TRUNC]) or (self.max_episode_steps is not None and not terminated
-                                           and int(self.elapsed[0]) >= self.max_episode_steps)
+                                           and self.elapsed[0] >= self.max_episode_steps)
         info = {"torque": row[OUT_TORQUE], "fault_torque": row[OUT_FAULT],
                 "fault_active": row[OUT_ACTIVE] != 0.0, "task_error": row[OUT_TASK],
                 "ITAE": float(row[OUT_ITAE]), "ITASE": float(row[OUT_ITASE]),
