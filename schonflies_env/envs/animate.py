@@ -88,6 +88,7 @@ def record_episode(env: gym.Env, policy: Any, path: str | Path, every: int | Non
     frames: list[np.ndarray] = [core.render(0)]
     t_sim = t_draw = 0.0
     state, start, done, steps = None, True, False, 0
+    since = np.full(4, np.nan)  # first alarm time per actuator, seen at every step
     while not done:
         t0 = time.perf_counter()
         action, state = _act(policy, obs, state, start)
@@ -98,11 +99,13 @@ def record_episode(env: gym.Env, policy: Any, path: str | Path, every: int | Non
         elif alarm is not None:
             flags = np.asarray(alarm[min(steps, len(alarm) - 1)], bool)
         steps += 1
+        if flags is not None:
+            since[flags & np.isnan(since)] = steps * core.dt
         start, done = False, bool(term or trunc)
         t1 = time.perf_counter()
         t_sim += t1 - t0
         if steps % every == 0 or done:
-            frames.append(core.render(0, flags))
+            frames.append(core.render(0, flags, None if flags is None else since))
             t_draw += time.perf_counter() - t1
     t0 = time.perf_counter()
     if path.suffix.lower() == ".gif":

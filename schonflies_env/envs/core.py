@@ -413,9 +413,10 @@ class EnvCore:
         return info
 
     # Rendering -------------------------------------------------------------------------
-    def render(self, i: int, alarm: np.ndarray | None = None) -> np.ndarray:
+    def render(self, i: int, alarm: np.ndarray | None = None,
+               alarm_since: np.ndarray | None = None) -> np.ndarray:
         """A (480, 640, 3) uint8 frame of episode ``i`` (see render.FrameRenderer); ``alarm``:
-        the FDI's (4,) flags now, if any."""
+        the FDI's (4,) flags now, if any; ``alarm_since``: each actuator's first alarm time."""
         from schonflies_env.envs.render import FrameRenderer
 
         b = self.batch
@@ -426,7 +427,7 @@ class EnvCore:
         obs = b.obs[i]
         return self._fig.frame(b.plant.state[i, :4], k, k * self.sim.sample_time,
                                b.scenarios[i], b.fault_active[i],
-                               obs[O.THETA] - obs[O.THETA_D], alarm)
+                               obs[O.THETA] - obs[O.THETA_D], alarm, alarm_since)
 
     def close(self) -> None:
         self._fig = None

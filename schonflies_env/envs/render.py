@@ -169,7 +169,8 @@ class FrameRenderer:
 
     def frame(self, pose: np.ndarray, k: int, t: float, scenario: Any,
               fault_active: np.ndarray, joint_error: np.ndarray,
-              alarm: np.ndarray | None = None) -> np.ndarray:
+              alarm: np.ndarray | None = None,
+              alarm_since: np.ndarray | None = None) -> np.ndarray:
         """One (480, 640, 3) uint8 frame.
 
         :param pose: the true pose (x, y, z, ψ); ``k``: the reference's sample; ``t`` [s].
@@ -177,6 +178,9 @@ class FrameRenderer:
         :param fault_active: (4,) ground truth, actuator i's fault has begun.
         :param joint_error: (4,) measured Θ − Θ_d [rad] (history kept until t goes back).
         :param alarm: (4,) FDI flags now, or None (no FDI shown).
+        :param alarm_since: (4,) time [s] of each actuator's first alarm (NaN: none yet), as
+            the caller saw it step by step; None: the first frame that shows the flag (a
+            time rounded to the frames, and an alarm between two frames is missed).
         """
         if self._hist_t and t < self._hist_t[-1]:  # a new episode
             self._hist_t, self._hist_e = [], []
@@ -190,8 +194,11 @@ class FrameRenderer:
         self.platform.set_data_3d(*_up(np.vstack([C, C[:1]])))
         active = np.asarray(fault_active, bool)
         flags = np.zeros(4, bool) if alarm is None else np.asarray(alarm, bool)
-        new = flags & np.isnan(self._alarm_t)
-        self._alarm_t[new] = t
+        if alarm_since is not None:
+            self._alarm_t[:] = np.asarray(alarm_since, float)
+        else:
+            new = flags & np.isnan(self._alarm_t)
+            self._alarm_t[new] = t
         faults = {f.actuator: f for f in scenario.faults}
         hist_t = np.asarray(self._hist_t)
         hist_e = np.maximum(np.asarray(self._hist_e), 1e-3)

@@ -41,6 +41,22 @@ def test_record_episode_writes_a_gif_at_the_documented_speed(tmp_path):
     assert fast["every"] == 83
 
 
+def test_alarm_times_are_the_steps_not_the_frames(tmp_path):
+    """Two alarms between the same two frames keep their own times (steps 600 and 650 of
+    0.2 ms; frames every 167 steps)."""
+    pytest.importorskip("imageio.v2")
+    env = gym.make("SchonfliesFTC-v0", scenario=BIAS, trajectory=SHORT,
+                   render_mode="rgb_array")
+    alarms = np.zeros((1500, 4), bool)
+    alarms[599:, 1] = True  # flags of step 600 (index 599: the 600th step)
+    alarms[649:660, 3] = True  # a short alarm that no frame shows
+    record_episode(env, pd, tmp_path / "ep.gif", alarm=alarms, seed=0)
+    r = env.unwrapped.core._fig  # noqa: SLF001  (the renderer's artists)
+    assert "FDI 0.120s" in r.status[1].get_text()
+    assert "FDI 0.130s" in r.status[3].get_text()
+    assert "FDI" not in r.status[0].get_text()
+
+
 def test_frames_show_the_faulty_arm_and_the_flag():
     env = gym.make("SchonfliesFTC-v0", scenario=BIAS, trajectory=SHORT,
                    render_mode="rgb_array")
