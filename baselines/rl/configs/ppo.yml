@@ -8,7 +8,7 @@
 # the registered variant's random scenarios (train.py also offers the suite's recoverable
 # train split with the base-ITAE reward normalisation) and uses its own evaluation callback.
 SchonfliesFTC-Residual-CTC-v0: &ppo
-  n_timesteps: !!float 2e6
+  n_timesteps: !!float 1e6
   policy: MlpPolicy
   n_envs: 8
   n_steps: 875
