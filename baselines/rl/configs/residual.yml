@@ -53,18 +53,18 @@ ppo:  # the headline recipe (docs/rl.md "Headline agents": 3 seeds per base)
   eval_scenarios: 8
   checkpoint_freq: 200000
 
-sac:  # the SAC recipe of the headline comparison (docs/rl.md: SAC vs PPO)
-  n_timesteps: !!float 6e4
+sac:  # the SAC recipe of the headline comparison (docs/rl.md: SAC vs PPO, 3 settings tried)
+  n_timesteps: !!float 1.2e5   # the CPU time of the PPO recipe's 1M steps (~260-290 s here)
   policy: MlpPolicy
   n_envs: 4
-  learning_rate: !!float 1e-4
+  learning_rate: !!float 3e-5  # 1e-4 degraded the base; 3e-5 and a longer warm-up did best
   buffer_size: 100000
   batch_size: 256
   gamma: 0.98
   tau: 0.005
   train_freq: 1
   gradient_steps: 1
-  learning_starts: 5000   # warm-up on the (zero) policy, not uniform actions (agents.py)
+  learning_starts: 20000  # warm-up on the (zero) policy, not uniform actions (agents.py)
   ent_coef: 0.001
   policy_kwargs:
     net_arch: [128, 128]
@@ -86,7 +86,7 @@ sac:  # the SAC recipe of the headline comparison (docs/rl.md: SAC vs PPO)
         residual_scale: 10.0
   eval_freq: 20000
   eval_scenarios: 8
-  checkpoint_freq: 60000
+  checkpoint_freq: 120000
 
 td3:
   n_timesteps: !!float 4e5
