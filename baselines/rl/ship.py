@@ -4,8 +4,9 @@
 
 Writes ``model.zip`` (the final model with its optimizers' state cleared: Adam keeps two
 moment buffers per weight, two thirds of a PPO file; actions are unchanged, and training
-resumed from a shipped model restarts those moments), ``run.json`` and ``evaluations.csv``
-(the validation curve).  The result is a run directory like any other:
+resumed from a shipped model restarts those moments), ``run.json`` (plus ``shipped_from``,
+the run's directory name; a config file given by an absolute path keeps only its name) and
+``evaluations.csv`` (the validation curve).  The result is a run directory like any other:
 ``python -m baselines.rl.leaderboard --agents baselines/rl/trained/*`` scores it.
 """
 
@@ -20,9 +21,6 @@ from pathlib import Path
 import torch
 
 from baselines.rl.agents import ALGOS
-
-SHIPPED = ("run.json", "evaluations.csv")
-
 
 def clear_optimizer_state(model) -> int:
     """Empty the state of every optimizer the model holds (its policy's modules and the
@@ -45,9 +43,15 @@ def ship(run: Path, out: Path) -> Path:
     clear_optimizer_state(model)
     out.mkdir(parents=True, exist_ok=True)
     model.save(out / "model.zip")
-    for name in SHIPPED:
-        if (run / name).exists():
-            shutil.copyfile(run / name, out / name)
+    if (run / "evaluations.csv").exists():
+        shutil.copyfile(run / "evaluations.csv", out / "evaluations.csv")
+    # run.json as it was, but a config file outside the repository keeps only its name (the
+    # whole section it held is in "config")
+    cf = Path(str(meta.get("config_file", "")))
+    if cf.is_absolute():
+        meta["config_file"] = cf.name
+    meta["shipped_from"] = run.name
+    (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
     return out / "model.zip"
 
 

@@ -173,4 +173,6 @@ def test_other_algorithms_run(tmp_path: Path, algo: str) -> None:
         b, _ = slim.predict(obs, deterministic=True)
         assert np.array_equal(a, b)
         obs, *_ = env.step(a)
-    assert (tmp_path / "shipped" / "run.json").read_text() == (out / "run.json").read_text()
+    meta = json.loads((out / "run.json").read_text())
+    assert json.loads((tmp_path / "shipped" / "run.json").read_text()) == {
+        **meta, "config_file": Path(meta["config_file"]).name, "shipped_from": "run"}
