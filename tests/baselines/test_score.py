@@ -84,6 +84,7 @@ def _fake_run(tmp_path: Path, base: str) -> Path:
     sec = train.load_config(train.DEFAULT_CONFIG, "sac", base)
     sec["policy_kwargs"]["net_arch"] = [8, 8]
     sec["env_kwargs"]["trajectory"] = SHORT
+    sec["env_kwargs"]["scenario"] = "random"  # this held-out suite's training scenarios
     env = train.make_train_env(base, sec["env_kwargs"], 1, 0)
     model = train.build_model("sac", sec, env, 0, out)
     model.save(out / "model.zip")
