@@ -22,6 +22,7 @@ import torch
 
 from baselines.rl.agents import ALGOS
 
+
 def clear_optimizer_state(model) -> int:
     """Empty the state of every optimizer the model holds (its policy's modules and the
     algorithm's own, e.g. SAC's entropy optimizer); returns how many were cleared."""
