@@ -13,7 +13,8 @@ all scenarios of a policy in one batched vector environment.
 
 Statistics: :func:`baselines.stats.summarise` against the base (median ITAE* with a
 bootstrap 95 % CI, paired median ratio with CI, paired win rate, sign test).  Written:
-``leaderboard.md`` (one table per agent), ``records.json`` (every episode) and
+``leaderboard.md`` (one table per agent), ``records.json`` (every episode, with the RMS
+of the agent's residual) and
 ``learning_curves.png`` (each run's validation curve, :func:`baselines.score.plot_curves`).
 """
 
@@ -60,14 +61,20 @@ def run_batch(policy: Any, base: str, env_kwargs: dict[str, Any],
     venv = SchonfliesFTCVectorEnv(n, base=base, **kw)
     obs, _ = venv.reset(seed=[int(e.seed) for e in episodes])
     ret = np.zeros(n)
+    sq = np.zeros(n)  # sum over agent steps of the mean squared residual
     steps = np.zeros(n, dtype=int)
     done = np.zeros(n, dtype=bool)
     out: list[dict[str, Any]] = [{} for _ in range(n)]
-    dt = venv.core.dt
+    core = venv.core
+    torque = core.injection == "torque"
+    unit = core.residual_scale * (core.sim.tau_max if torque else 1.0)
+    dt = core.dt
     while not done.all():
         action, _ = policy.predict(obs, deterministic=True)
-        obs, r, term, trunc, info = venv.step(np.asarray(action, dtype=np.float64))
+        a = np.asarray(action, dtype=np.float64)
         live = ~done
+        sq[live] += np.mean((unit * np.clip(a[live], -1.0, 1.0)) ** 2, axis=1)
+        obs, r, term, trunc, info = venv.step(a)
         ret[live] += r[live]
         steps[live] += 1
         ended = live & (term | trunc)
@@ -77,14 +84,19 @@ def run_batch(policy: Any, base: str, env_kwargs: dict[str, Any],
             out[i] = {"itae_charged": -ret[i] / c if lost else float(fi["ITAE"][i]),
                       "ITAE": float(fi["ITAE"][i]), "ITASE": float(fi["ITASE"][i]),
                       "IASE": float(fi["IASE"][i]), "lost": lost,
-                      "t_end": float(steps[i] * dt)}
+                      "t_end": float(steps[i] * dt),
+                      "residual_rms": float(np.sqrt(sq[i] / steps[i])),
+                      "residual_unit": "N m" if torque else "rad/s^2"}
         done |= ended
     venv.close()
     return out
 
 
-def score_run(run: Path, which: str, episodes_n: int | None) -> tuple[str, list[EpisodeRecord]]:
-    """Records of the base alone and of the agent of ``run`` (``which``: final | best)."""
+def score_run(run: Path, which: str, episodes_n: int | None
+              ) -> tuple[str, list[EpisodeRecord], list[dict[str, Any]]]:
+    """Records of the base alone and of the agent of ``run`` (``which``: final | best), and
+    per record the RMS of the deterministic residual over the episode (its unit: N m for
+    the torque injection, rad/s² for the acceleration one; 0 for the base alone)."""
     meta = json.loads((run / "run.json").read_text())
     algo, base = meta["algo"], meta["base"]
     sec = meta["config"]
@@ -96,14 +108,16 @@ def score_run(run: Path, which: str, episodes_n: int | None) -> tuple[str, list[
                              device="cpu")
     base_name = f"{base} alone"
     agent_name = f"{base} + {algo} ({run.name}, {which})"
-    records = []
+    records, residual = [], []
     for name, pol in ((base_name, BaseAlone()), (agent_name, model)):
         for e, r in zip(eps, run_batch(pol, base, env_kwargs, eps), strict=True):
             records.append(EpisodeRecord(
                 policy=name, scenario=e.id, track="recoverable", itae=r["itae_charged"],
                 lost=r["lost"], loss_time=r["t_end"] if r["lost"] else None,
                 itase=r["ITASE"], iase=r["IASE"]))
-    return base_name, records
+            residual.append({"residual_rms": r["residual_rms"],
+                             "residual_unit": r["residual_unit"]})
+    return base_name, records, residual
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -118,8 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     md, allrec = [], []
     for run in args.agents:
-        base_name, recs = score_run(run, args.which, args.n)
-        allrec += [r.__dict__ | {"run": str(run)} for r in recs]
+        base_name, recs, residual = score_run(run, args.which, args.n)
+        allrec += [r.__dict__ | x | {"run": str(run)}
+                   for r, x in zip(recs, residual, strict=True)]
         s = summarise(recs, base_name)
         md.append(f"## {run.name}\n\n{leaderboard_markdown(s)}\n")
         for ps in s.policies:
