@@ -20,7 +20,6 @@ the memory a TDE controller needs.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from concurrent.futures import ThreadPoolExecutor
 
 import numba
 import numpy as np
@@ -154,16 +153,10 @@ class NominalModel:
 
 
 PARALLEL_MIN_ROWS = 256
-"""chosen: a batch of at least this many rows per thread is split over numba's threads (the
-laws release the GIL); below, handing work to a thread (~20 µs) costs more than the rows
-(~0.3-1 µs each)."""
-_POOL: list[ThreadPoolExecutor] = []
-
-
-def _pool() -> ThreadPoolExecutor:
-    if not _POOL:
-        _POOL.append(ThreadPoolExecutor(max(1, numba.get_num_threads() - 1)))
-    return _POOL[0]
+"""chosen: a batch of at least this many rows per thread is split over numba's threads
+(:func:`controllers.kernels.predict_rows_parallel`); below, starting the parallel region
+costs more than the rows save (~0.3-1 µs each)."""
+_NO_OFFSET = np.zeros((0, 4))
 
 
 class CompiledController(Controller):
@@ -185,7 +178,6 @@ class CompiledController(Controller):
         super().__init__(nominal, sim)
         self.nominal_array = self.nominal.as_array()  # the kernels' flat parameters
         self._ws = CK.new_scratch()
-        self._ws_threads: list[tuple] = []  # one scratch per thread of a split batch
         self._cap = 0  # size of the cached per-call buffers below
         cls = type(self)
         #: the compiled law is this controller's whole behaviour (a subclass that overrides
@@ -229,7 +221,9 @@ class CompiledController(Controller):
         if n > self._cap:
             if not CompiledController._warm:
                 CompiledController._warm = True
-                refresh(CK.predict_rows, CK.SOURCES)
+                for kernel in (CK.predict_rows, CK.predict_rows_accel,
+                               CK.predict_rows_parallel):
+                    refresh(kernel, CK.SOURCES)
                 notice("controller", [CK.predict_rows], CONTROLLER_COMPILE_S)
             self._cap = max(n, 2 * self._cap)
             self._tau = np.empty((self._cap, 4))
@@ -307,18 +301,11 @@ class CompiledController(Controller):
         if chunks <= 1:
             self._chunk(obs, mem, start, off, tau, act, self._ws)
             return
-        while len(self._ws_threads) < chunks:
-            self._ws_threads.append(CK.new_scratch())
-        cut = [c * n // chunks for c in range(chunks + 1)]
-        parts = [(slice(cut[c], cut[c + 1]), self._ws_threads[c]) for c in range(chunks)]
-        futs = [_pool().submit(self._chunk, obs[s], mem[s], start[s],
-                               None if off is None else off[s], tau[s], act[s], ws)
-                for s, ws in parts[1:]]
-        s, ws = parts[0]
-        self._chunk(obs[s], mem[s], start[s], None if off is None else off[s], tau[s], act[s],
-                    ws)
-        for f in futs:
-            f.result()
+        # one parallel region (2.4x the serial speed at N = 1024 on 2 cores; a Python thread
+        # pool handing each thread a chunk reached 1.3x)
+        CK.predict_rows_parallel(self.law_kind, obs, mem, start, self._init, self._g,
+                                 self.nominal_array, _NO_OFFSET if off is None else off, tau,
+                                 act, chunks)
 
     def _chunk(self, obs, mem, start, off, tau, act, ws) -> None:
         if off is None:

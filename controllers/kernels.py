@@ -30,7 +30,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
 from schonflies_env.robot.params import HOME_POSE
@@ -380,6 +380,24 @@ def predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, OFF, TAU, ACT):
                 MEM[n, c] = INIT[c]
         law_row_accel(kind, OBS[n], MEM[n], g, p, ws, W, OFF[n], TAU[n])
         action_row(TAU[n], g, ACT[n])
+
+
+@njit(parallel=True, **_kw)
+def predict_rows_parallel(kind, OBS, MEM, START, INIT, g, p, OFF, TAU, ACT, n_chunks):
+    """:func:`predict_rows` (OFF with no rows) or :func:`predict_rows_accel` in ``n_chunks``
+    contiguous chunks on numba's threads, each with its own scratch: the same bits as one
+    serial call (rows are independent)."""
+    n = OBS.shape[0]
+    for c in prange(n_chunks):
+        lo = c * n // n_chunks
+        hi = (c + 1) * n // n_chunks
+        ws = new_scratch()
+        if OFF.shape[0] == 0:
+            predict_rows(kind, OBS[lo:hi], MEM[lo:hi], START[lo:hi], INIT, g, p, ws,
+                         TAU[lo:hi], ACT[lo:hi])
+        else:
+            predict_rows_accel(kind, OBS[lo:hi], MEM[lo:hi], START[lo:hi], INIT, g, p, ws,
+                               OFF[lo:hi], TAU[lo:hi], ACT[lo:hi])
 
 
 @njit(**_kw_inline)
