@@ -63,7 +63,8 @@ LOGS = ("obs", "true", "torque", "delivered", "task_error", "ctrl_state", "resid
 
 
 LOOP_COMPILE_S = 6.0  # measured: the closed loop with the laws, cold (episode step cached)
-LOOP_SOURCES = (Path(closed_loop.__file__), Path(episode.__file__), *CK.SOURCES)
+LOOP_SOURCES = tuple(dict.fromkeys((Path(closed_loop.__file__), *episode.SOURCES,
+                                    *CK.SOURCES)))
 """Files whose code the cached closed loop holds (its cache is dropped when one changes)."""
 _REFRESHED: list[bool] = []
 PARALLEL_MIN = 16

@@ -43,21 +43,41 @@ def test_refresh_drops_a_stale_cache(tmp_path: Path) -> None:
     assert not index.exists()
 
 
-def test_the_episode_kernels_cache_depends_on_every_file_they_compile_in() -> None:
-    """Every compiled function the episode module reaches (by name or through a module it
-    imports) lives in a file of episode.SOURCES, so editing it drops the stale cache."""
+def _files_reached(module) -> set[Path]:
+    """The files of the project's compiled functions a module reaches by name or through a
+    module it imports, and, transitively, those that those functions' modules reach."""
     import sys
     import types
 
     from numba.core.registry import CPUDispatcher
 
+    seen: set[str] = set()
+    todo = [module.__name__]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        for v in vars(sys.modules[name]).values():
+            members = vars(v).values() if isinstance(v, types.ModuleType) else [v]
+            for m in members:
+                mod = getattr(getattr(m, "py_func", None), "__module__", "")
+                if isinstance(m, CPUDispatcher) and mod.split(".")[0] in (
+                        "schonflies_env", "controllers", "baselines"):
+                    todo.append(mod)
+    return {Path(sys.modules[n].__file__).resolve() for n in seen}
+
+
+def test_cached_kernels_depend_on_every_file_they_compile_in() -> None:
+    """The episode step's, the closed loop's and the controllers' cache stamps cover every
+    file of compiled code their modules reach, so editing one of them drops the stale cache
+    (numba itself checks only the kernel's own file)."""
+    from baselines import closed_loop, runner
+    from controllers import kernels as CK
     from schonflies_env.task import episode
 
-    files = {Path(p).resolve() for p in episode.SOURCES}
-    reached = set()
-    for v in vars(episode).values():
-        members = vars(v).values() if isinstance(v, types.ModuleType) else [v]
-        for m in members:
-            if isinstance(m, CPUDispatcher) and m.py_func.__module__.startswith("schonflies"):
-                reached.add(Path(sys.modules[m.py_func.__module__].__file__).resolve())
-    assert reached and reached <= files, reached - files
+    for module, sources in ((episode, episode.SOURCES), (closed_loop, runner.LOOP_SOURCES),
+                            (CK, CK.SOURCES)):
+        reached = _files_reached(module)
+        files = {Path(p).resolve() for p in sources}
+        assert reached and reached <= files, (module.__name__, reached - files)
