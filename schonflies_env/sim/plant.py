@@ -16,6 +16,7 @@ whichever drives the plant.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -23,6 +24,7 @@ from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
 from schonflies_env.robot import validation as V
+from schonflies_env.robot.compile_notice import refresh
 from schonflies_env.robot.errors import SingularPoseError, UnreachablePoseError
 from schonflies_env.robot.kinematics import as_batch, check_regular
 from schonflies_env.robot.params import RobotParams, SimConfig
@@ -99,6 +101,20 @@ def plant_step_batch_parallel(P, S, JS, TAU, KIDX, L, F, FEXT, NBLK, NPOS, NOISY
                     MEAS, TOUT, STATUS, T, NOISE, ws)
 
 
+SOURCES = (Path(__file__), Path(K.__file__))
+"""Files whose compiled code the cached plant kernels hold."""
+_PREPARED: list[bool] = []
+
+
+def _prepare_kernels() -> None:
+    """Once per process, before the first kernel call: drop the plant kernels' caches that
+    an edit of a file they depend on has made stale (numba checks only a kernel's own file)."""
+    if not _PREPARED:
+        _PREPARED.append(True)
+        for d in (plant_step_batch, plant_step_batch_parallel):
+            refresh(d, SOURCES)
+
+
 class Plant:
     """N robots, each with its own scenario (faults, uncertainty, noise stream).
 
@@ -127,6 +143,7 @@ class Plant:
         V.instance(nominal, RobotParams, "nominal")
         V.instance(config, SimConfig, "config", optional=True)
         V.optional_flag(parallel, "parallel", TypeError)
+        _prepare_kernels()
         self.nominal = nominal
         self.config = config or SimConfig()
         self.n = len(scenarios)

@@ -268,8 +268,9 @@ def episode_step_batch_parallel(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY,
     return RC_OK
 
 
-SOURCES = (Path(__file__), Path(K.__file__), Path(plant_module.__file__), Path(O.__file__))
-"""Files whose compiled code the cached episode and plant kernels hold."""
+SOURCES = tuple(dict.fromkeys((Path(__file__), *plant_module.SOURCES, Path(O.__file__))))
+"""Files whose compiled code the cached episode kernels hold (the plant's own kernels are
+refreshed by :class:`~schonflies_env.sim.plant.Plant`)."""
 ENV_COMPILE_S = 10.0
 """Measured: the reference table's and the episode step's kernels on a cold cache (2.4 + 8.4 s
 on the 2-core reference machine, idle)."""
@@ -283,8 +284,7 @@ def _prepare_kernels() -> None:
     if _PREPARED:
         return
     _PREPARED.append(True)
-    for d in (episode_step_batch, episode_step_batch_parallel, plant_module.plant_step_batch,
-              plant_module.plant_step_batch_parallel):
+    for d in (episode_step_batch, episode_step_batch_parallel):
         refresh(d, SOURCES)
     notice("environment", [episode_step_batch], ENV_COMPILE_S)
 

@@ -69,15 +69,16 @@ def _files_reached(module) -> set[Path]:
 
 
 def test_cached_kernels_depend_on_every_file_they_compile_in() -> None:
-    """The episode step's, the closed loop's and the controllers' cache stamps cover every
-    file of compiled code their modules reach, so editing one of them drops the stale cache
-    (numba itself checks only the kernel's own file)."""
+    """The plant's, the episode step's, the closed loop's and the controllers' cache stamps
+    cover every file of compiled code their modules reach, so editing one of them drops the
+    stale cache (numba itself checks only the kernel's own file)."""
     from baselines import closed_loop, runner
     from controllers import kernels as CK
+    from schonflies_env.sim import plant
     from schonflies_env.task import episode
 
-    for module, sources in ((episode, episode.SOURCES), (closed_loop, runner.LOOP_SOURCES),
-                            (CK, CK.SOURCES)):
+    for module, sources in ((plant, plant.SOURCES), (episode, episode.SOURCES),
+                            (closed_loop, runner.LOOP_SOURCES), (CK, CK.SOURCES)):
         reached = _files_reached(module)
         files = {Path(p).resolve() for p in sources}
         assert reached and reached <= files, (module.__name__, reached - files)
