@@ -4,7 +4,7 @@ function is keyed on its file, so editing the runner's Python leaves this one ca
 Per control period of each episode of a chunk: the episode's compiled law
 (:func:`controllers.kernels.law_row`: ANFITSM-TDE Eqs. 29, 33-35, Hsia, Jin, SMC, CTC), then
 the environment's own compiled step
-(:func:`schonflies_env.task.episode.episode_step_batch`: plant, Eq. 45 sums, termination),
+(:func:`schonflies_env.task.episode.episode_step_ws`: plant, Eq. 45 sums, termination),
 then the effort measures, the TDE residual of Eq. 42 and the logs.
 """
 
@@ -22,7 +22,8 @@ from schonflies_env.task.episode import (
     OUT_PERIODS,
     OUT_REWARD,
     RC_OK,
-    episode_step_batch,
+    episode_step_ws,
+    new_step_scratch,
 )
 
 LIMIT_FRACTION = 1.0 - 1e-12  # |τ| >= τ_max (1 - 1e-12): at the limit (as metrics.effort_measures)
@@ -43,7 +44,7 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, 
     KIND[j] with gains GAINS[j], nominal parameters PNOM[j] and memory MEM[j]; the
     residual generator (gains RG, nominal RP, memory RMEM[j]) if ``use_res``.  Each period
     evaluates every running episode's law, then steps the chunk with the environment's own
-    compiled step (:func:`~schonflies_env.task.episode.episode_step_batch`, one period,
+    compiled step (:func:`~schonflies_env.task.episode.episode_step_ws`, one period,
     ended episodes skipped).  Accumulates, per period whose episode was not lost there, the
     total variation TV and the count NLIM of samples at the limit of the saturated command
     (TPREV: the previous one); LOSTK[j] = the step at which it was lost; RET[j] sums the
@@ -59,8 +60,9 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, 
     filt = np.empty(4)
     lim = CFG[CFG_TAU_MAX] * LIMIT_FRACTION
     block = NBLK.shape[1]
+    TC, T, NOISE, A2, RSUM, DONE, ews = new_step_scratch(n_env)  # once, not per period
     # Non-literal (int64, bool) arguments: the environment's compiled signature of
-    # episode_step_batch, loaded from its cache, not a second specialisation.
+    # episode_step_ws, loaded from its cache, not a second specialisation.
     one = np.int64(1)
     skip_ended = n_env >= 0
     for _ in range(periods):
@@ -83,8 +85,9 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, 
                 k = KIDX[j]
                 for c in range(MEM.shape[1]):
                     LMEM[k, base + j, c] = MEM[j, c]
-        rc = episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS,
-                                OUT, FLAGS, REF, CFG, one, skip_ended)
+        rc = episode_step_ws(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS,
+                             OUT, FLAGS, REF, CFG, one, skip_ended, TC, T, NOISE, A2, RSUM, DONE,
+                             ews)
         if rc != RC_OK:
             return rc
         for j in range(n_env):

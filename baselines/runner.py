@@ -8,7 +8,7 @@
 Per control period of every episode the loop evaluates the episode's compiled law
 (:func:`controllers.kernels.law_row`: ANFITSM-TDE Eqs. 29, 33-35, Hsia, Jin, SMC, CTC) on
 its observation, then steps the plant, the Eq. 45 sums and the termination rule with the
-environment's own compiled step (:func:`schonflies_env.task.episode.episode_step_batch`,
+environment's own compiled step (:func:`schonflies_env.task.episode.episode_step_ws`,
 which runs ``_pre``/``_block``/``_post``; imported and called from the loop, so the machine
 code is the very one ``env.step`` runs and it loads from the environment's cache: the
 loop itself compiles in seconds), and optionally the TDE residual of Eq. 42

@@ -179,6 +179,7 @@ class CompiledController(Controller):
         self.nominal_array = self.nominal.as_array()  # the kernels' flat parameters
         self._ws = CK.new_scratch()
         self._cap = 0  # size of the cached per-call buffers below
+        self._last_n = -1  # batch size of the views in self._last
         cls = type(self)
         #: the compiled law is this controller's whole behaviour (a subclass that overrides
         #: ``torque`` or ``initial_state`` runs through the generic ``Controller.predict``)
@@ -218,6 +219,8 @@ class CompiledController(Controller):
         return np.tile(self._init, (n, 1))
 
     def _buffers(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if n == self._last_n:  # the same batch size as the last call: the same views
+            return self._last
         if n > self._cap:
             if not CompiledController._warm:
                 CompiledController._warm = True
@@ -229,7 +232,8 @@ class CompiledController(Controller):
             self._tau = np.empty((self._cap, 4))
             self._no = np.zeros(self._cap, dtype=np.bool_)
             self._all = np.ones(self._cap, dtype=np.bool_)
-        return self._tau[:n], self._no[:n], self._all[:n]
+        self._last_n, self._last = n, (self._tau[:n], self._no[:n], self._all[:n])
+        return self._last
 
     def torque(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
         obs = np.ascontiguousarray(obs, dtype=np.float64)
@@ -297,7 +301,9 @@ class CompiledController(Controller):
         """The law on every row: one compiled call, or contiguous chunks on numba's threads
         for a large batch (rows are independent: the same bits either way)."""
         n = obs.shape[0]
-        chunks = min(numba.get_num_threads(), n // PARALLEL_MIN_ROWS)
+        # (asking numba for its thread count costs more than a small batch's law)
+        chunks = 1 if n < 2 * PARALLEL_MIN_ROWS else min(numba.get_num_threads(),
+                                                         n // PARALLEL_MIN_ROWS)
         if chunks <= 1:
             self._chunk(obs, mem, start, off, tau, act, self._ws)
             return

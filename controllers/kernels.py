@@ -434,7 +434,7 @@ def residual_rows(OBS, MEM, g, p, ws, RAW, FILT):
         residual_row(OBS[n], MEM[n], g, p, ws, W, RAW[n], FILT[n])
 
 
-SOURCES = (Path(__file__), Path(K.__file__))
+SOURCES = (Path(__file__), *K.SOURCES)
 """Files whose code the kernels of this module hold (for the cache stamp)."""
 
 __all__ = ["KIND_CTC", "KIND_ISMC", "KIND_PID", "KIND_PIDCTC", "KIND_SMC", "KIND_TDE",

@@ -377,24 +377,26 @@ class EnvCore:
         before anything moves); anything else goes through the validation layer.  The info
         is built from one copy of the batch's output row.
         """
+        ag = self.agents
         if type(action) is np.ndarray and action.shape == (4,) and action.dtype.kind == "f":
-            self.agents.action[0] = action
+            ag.action[0] = action
         else:
-            self.agents.action[0] = V.action(action, None)
-        self.agents.step()
-        self.elapsed[0] += 1  # a scalar update: `elapsed += 1` on the (1,) array costs 0.7 µs
+            ag.action[0] = V.action(action, None)
+        ag.step()
+        elapsed = self.elapsed
+        elapsed[0] += 1  # a scalar update: `elapsed += 1` on the (1,) array costs 0.7 µs
         b = self.batch
         row = b.out[0].copy()
-        fl = b.flags[0]
-        terminated = bool(fl[FL_TERM])
-        truncated = bool(fl[FL_TRUNC]) or (self.max_episode_steps is not None and not terminated
-                                           and self.elapsed[0] >= self.max_episode_steps)
+        fl = b.flags[0].tolist()
+        terminated = fl[FL_TERM] != 0
+        truncated = fl[FL_TRUNC] != 0 or (self.max_episode_steps is not None and not terminated
+                                   and elapsed[0] >= self.max_episode_steps)
+        # OUT_ACTIVE holds exactly 0.0 or 1.0: astype is `!= 0.0` at half the cost
         info = {"torque": row[OUT_TORQUE], "fault_torque": row[OUT_FAULT],
-                "fault_active": row[OUT_ACTIVE] != 0.0, "task_error": row[OUT_TASK],
+                "fault_active": row[OUT_ACTIVE].astype(np.bool_), "task_error": row[OUT_TASK],
                 "ITAE": float(row[OUT_ITAE]), "ITASE": float(row[OUT_ITASE]),
                 "IASE": float(row[OUT_IASE]), "lost": terminated}
-        return self.agents.obs[0].copy(), float(self.agents.reward[0]), terminated, truncated, \
-            info
+        return ag.obs[0].copy(), float(ag.reward[0]), terminated, truncated, info
 
     def physics_info(self) -> dict[str, np.ndarray]:
         """The physics of every row's last period (copies): torque, fault_torque,

@@ -31,10 +31,13 @@ which needs no matrix inverse but one 4x4 Cholesky solve.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit
 
+from schonflies_env.robot import array_table
+from schonflies_env.robot.array_table import view1, view2, view3
 from schonflies_env.robot.params import (
     FK_MAX_ITER,
     FK_TOL,
@@ -267,6 +270,9 @@ def joint_state(p, s, th, thd):
 # the block's columns j is branch-free so that it compiles to SIMD; one robot is a block
 # of one.  Columns are independent: a robot's result does not depend on its neighbours.
 # ---------------------------------------------------------------------------------------
+SOURCES = (Path(__file__), Path(array_table.__file__))
+"""Files whose compiled code these kernels hold (for the cache stamps of their callers)."""
+
 BLOCK = 64
 """Robots per block (the scratch fits the L1/L2 cache)."""
 
@@ -300,6 +306,48 @@ def new_block(nb):
         np.zeros(nb),  # 17 CPS: cos psi
         np.zeros(nb),  # 18 SPS: sin psi
     )
+
+
+BLOCK_DTYPES = (*(np.float64,) * 12, np.int64, np.int64, np.float64, np.bool_,
+                *(np.float64,) * 3)
+"""dtypes of :func:`new_block`'s arrays, in slot order (for an array table of them)."""
+
+
+@njit(**_kw_inline)
+def block_from_table(T, i):
+    """The scratch tuple of :func:`new_block`, viewed from rows i .. i+18 of an array table
+    (:mod:`schonflies_env.robot.array_table`) that holds a :func:`new_block`'s arrays."""
+    f8, i8 = np.float64, np.int64
+    return (view2(T, i, f8), view2(T, i + 1, f8), view2(T, i + 2, f8), view2(T, i + 3, f8),
+            view2(T, i + 4, f8), view2(T, i + 5, f8), view2(T, i + 6, f8), view2(T, i + 7, f8),
+            view2(T, i + 8, f8), view3(T, i + 9, f8), view2(T, i + 10, f8),
+            view2(T, i + 11, f8), view1(T, i + 12, i8), view1(T, i + 13, i8),
+            view2(T, i + 14, f8), view1(T, i + 15, np.bool_), view2(T, i + 16, f8),
+            view1(T, i + 17, f8), view1(T, i + 18, f8))
+
+
+@njit(**_kw_inline)
+def clear_block(ws):
+    """Zero a block's scratch, so that reused scratch starts as a :func:`new_block` does."""
+    ws[0].fill(0.0)
+    ws[1].fill(0.0)
+    ws[2].fill(0.0)
+    ws[3].fill(0.0)
+    ws[4].fill(0.0)
+    ws[5].fill(0.0)
+    ws[6].fill(0.0)
+    ws[7].fill(0.0)
+    ws[8].fill(0.0)
+    ws[9].fill(0.0)
+    ws[10].fill(0.0)
+    ws[11].fill(0.0)
+    ws[12].fill(0)
+    ws[13].fill(0)
+    ws[14].fill(0.0)
+    ws[15].fill(False)
+    ws[16].fill(0.0)
+    ws[17].fill(0.0)
+    ws[18].fill(0.0)
 
 
 @njit(**_kw_inline)

@@ -101,7 +101,7 @@ def plant_step_batch_parallel(P, S, JS, TAU, KIDX, L, F, FEXT, NBLK, NPOS, NOISY
                     MEAS, TOUT, STATUS, T, NOISE, ws)
 
 
-SOURCES = (Path(__file__), Path(K.__file__))
+SOURCES = (Path(__file__), *K.SOURCES)
 """Files whose compiled code the cached plant kernels hold."""
 _PREPARED: list[bool] = []
 

@@ -43,6 +43,7 @@ import numpy as np
 from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot.array_table import ArrayTable, view1, view2, view3
 from schonflies_env.robot.compile_notice import notice, refresh
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim import plant as plant_module
@@ -230,16 +231,24 @@ def _scratch(n_env):
 
 
 @njit(**_kw)
-def episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, OUT,
-                       FLAGS, REF, CFG, periods, skip_ended):
-    """``periods`` control periods of every episode (serial, block by block).  Returns
-    RC_OK, or a code from :func:`_validate` before anything changed."""
+def new_step_scratch(n_env):
+    """The scratch :func:`episode_step_ws` needs for n_env episodes: (TC, T, NOISE, A2, RSUM,
+    DONE, block scratch), allocated once by a caller that steps many times."""
+    TC, T, NOISE, A2, RSUM, DONE = _scratch(n_env)
+    return TC, T, NOISE, A2, RSUM, DONE, K.new_block(min(K.BLOCK, n_env))
+
+
+@njit(**_kw)
+def episode_step_ws(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, OUT, FLAGS,
+                    REF, CFG, periods, skip_ended, TC, T, NOISE, A2, RSUM, DONE, ws):
+    """``periods`` control periods of every episode (serial, block by block), on the caller's
+    scratch (:func:`new_step_scratch`).  Returns RC_OK, or a code from :func:`_validate`
+    before anything changed."""
     bad = _validate(ACT, FLAGS, NPOS, NOISY, periods, skip_ended, NBLK.shape[1])
     if bad:
         return bad
+    K.clear_block(ws)  # as fresh as a new block: reused scratch changes no bit
     n_env = S.shape[0]
-    TC, T, NOISE, A2, RSUM, DONE = _scratch(n_env)
-    ws = K.new_block(min(K.BLOCK, n_env))
     for n0 in range(0, n_env, K.BLOCK):
         nb = min(K.BLOCK, n_env - n0)
         _block(n0, nb, P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, OBS, OUT, FLAGS,
@@ -247,10 +256,36 @@ def episode_step_batch(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PS
     return RC_OK
 
 
+STEP_DTYPES = (np.float64, np.float64, np.float64, np.float64, np.int64, np.float64,
+               np.float64, np.float64, np.int64, np.bool_, np.float64, np.int64, np.float64,
+               np.float64, np.int64, np.float64, np.float64,  # P .. CFG
+               np.float64, np.float64, np.float64, np.float64, np.float64, np.int64,  # TC .. DONE
+               *K.BLOCK_DTYPES)
+"""dtypes of the rows of :func:`episode_step_table`'s table, in its order."""
+
+
+@njit(**_kw)
+def episode_step_table(TAB, periods, skip_ended):
+    """:func:`episode_step_ws` with its 42 arrays given as one array table
+    (:mod:`schonflies_env.robot.array_table`, dtypes :data:`STEP_DTYPES`): a single
+    environment's step hands over one array instead of 17, and allocates nothing."""
+    f8, i8, b1 = np.float64, np.int64, np.bool_
+    ws = K.block_from_table(TAB, 23)
+    return episode_step_ws(
+        view2(TAB, 0, f8), view2(TAB, 1, f8), view2(TAB, 2, f8), view2(TAB, 3, f8),
+        view1(TAB, 4, i8), view3(TAB, 5, f8), view2(TAB, 6, f8), view3(TAB, 7, f8),
+        view1(TAB, 8, i8), view1(TAB, 9, b1), view2(TAB, 10, f8), view1(TAB, 11, i8),
+        view2(TAB, 12, f8), view2(TAB, 13, f8), view2(TAB, 14, i8), view2(TAB, 15, f8),
+        view1(TAB, 16, f8), periods, skip_ended,
+        view2(TAB, 17, f8), view1(TAB, 18, f8), view2(TAB, 19, f8), view1(TAB, 20, f8),
+        view1(TAB, 21, f8), view1(TAB, 22, i8), ws)
+
+
 @njit(parallel=True, **_kw)
 def episode_step_batch_parallel(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS,
                                 OUT, FLAGS, REF, CFG, periods, skip_ended, n_chunks):
-    """episode_step_batch over threads, one contiguous chunk of episodes each."""
+    """:func:`episode_step_ws` over threads, one contiguous chunk of episodes each (with its
+    own scratch)."""
     bad = _validate(ACT, FLAGS, NPOS, NOISY, periods, skip_ended, NBLK.shape[1])
     if bad:
         return bad
@@ -284,9 +319,9 @@ def _prepare_kernels() -> None:
     if _PREPARED:
         return
     _PREPARED.append(True)
-    for d in (episode_step_batch, episode_step_batch_parallel):
+    for d in (new_step_scratch, episode_step_ws, episode_step_table, episode_step_batch_parallel):
         refresh(d, SOURCES)
-    notice("environment", [episode_step_batch], ENV_COMPILE_S)
+    notice("environment", [episode_step_table], ENV_COMPILE_S)
 
 
 class EpisodeBatch:
@@ -383,17 +418,22 @@ class EpisodeBatch:
         self._args = (p.params, p.state, p.true, self.action, self.k, p.faults, p.wrench,
                       p.noise_blocks, p.noise_pos, p.noisy, p.torque, p.status, self.obs,
                       self.out, self.flags, self.ref, self.cfg)
+        # The serial step's arrays and its scratch as one table (what a single env hands
+        # over per step); the table holds them, so they outlive it.
+        scratch = new_step_scratch(self.n)
+        self._table = ArrayTable((*self._args, *scratch[:6], *scratch[6]), STEP_DTYPES)
+        self._tab = self._table.table
 
     @property
     def kernel_args(self) -> tuple:
-        """The arrays :func:`episode_step_batch` takes before ``periods`` (P .. CFG), bound
+        """The arrays :func:`episode_step_ws` takes before ``periods`` (P .. CFG), bound
         once: for drivers that call the compiled step themselves (the suite runner)."""
         return self._args
 
     def __getstate__(self) -> dict:
         """Pickled without the derived reference table (MBs): rebuilt on unpickling."""
         state = self.__dict__.copy()
-        for k in ("reference", "ref", "_args"):
+        for k in ("reference", "ref", "_args", "_table", "_tab"):
             state.pop(k)
         return state
 
@@ -520,7 +560,7 @@ class EpisodeBatch:
         elif self._parallel:
             bad = episode_step_batch_parallel(*self._args, periods, skip_ended, self._threads)
         else:
-            bad = episode_step_batch(*self._args, periods, skip_ended)
+            bad = episode_step_table(self._tab, periods, skip_ended)
         if bad:
             self._fail(bad, periods, skip_ended)
 
@@ -541,7 +581,7 @@ class EpisodeBatch:
         if threaded:
             bad = episode_step_batch_parallel(*self._args, periods, skip_ended, self._threads)
         else:
-            bad = episode_step_batch(*self._args, periods, skip_ended)
+            bad = episode_step_table(self._tab, periods, skip_ended)
         dt = (time.perf_counter() - t0) / periods
         if probe:
             self._probe_best = min(self._probe_best, dt)

@@ -34,3 +34,21 @@ def test_bad_reset_index_is_rejected(batch, index):
     with pytest.raises(ValueError, match="index"):
         batch.reset(index=index)
     assert np.array_equal(batch.k, k)
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copy_steps_its_own_arrays(batch, how):
+    """The serial step reaches its arrays through a table of addresses: a copy must build
+    its own, so stepping it leaves the original untouched."""
+    import copy
+    import pickle
+
+    batch.step(np.full((3, 4), 0.01))
+    twin = copy.deepcopy(batch) if how == "deepcopy" else pickle.loads(pickle.dumps(batch))
+    state, obs, out = batch.plant.state.copy(), batch.obs.copy(), batch.out.copy()
+    twin.step(np.full((3, 4), -0.02), periods=5)
+    assert np.array_equal(batch.plant.state, state) and np.array_equal(batch.obs, obs)
+    assert np.array_equal(batch.out, out) and not np.array_equal(twin.plant.state, state)
+    batch.step(np.full((3, 4), -0.02), periods=5)  # and the original steps as the copy did
+    assert np.array_equal(batch.plant.state, twin.plant.state)
+    assert np.array_equal(batch.out, twin.out)

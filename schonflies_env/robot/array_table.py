@@ -1,0 +1,82 @@
+"""Many arrays as one argument of a compiled call: a table of their addresses and extents.
+
+numba unboxes every array argument of a call from Python (~55 ns each on the reference
+machine), and a kernel that one environment calls once per control period takes 17 arrays
+and needs 25 of scratch: more than a microsecond of a ~6 µs step went to handing them over
+and allocating the scratch.  The caller instead builds, once, an int64 table (one row per
+array: address, then its extents) and passes that; the kernel rebuilds each array as a view
+(:func:`view1`, :func:`view2`, :func:`view3`, no copy, no allocation) with the same numba
+type as the unboxed array, so the code it calls is the same compiled code.
+
+Safety: the views carry no reference to their memory, so the arrays must outlive the table.
+The owner keeps the arrays themselves beside it (:class:`ArrayTable` holds them) and builds
+a new table whenever it binds new arrays; :func:`build` accepts only C-contiguous arrays of
+the dtypes the kernel expects, so a view can never read past its array.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numba import carray, njit, types
+from numba.extending import intrinsic
+
+_kw = {"cache": True, "nogil": True, "error_model": "numpy"}
+TABLE_COLS = 4  # address, then up to three extents
+
+
+@intrinsic
+def _pointer(typingctx, address, dtype):  # noqa: ARG001 - numba's intrinsic signature
+    """The int64 ``address`` as a typed data pointer (CPointer(dtype))."""
+    ty = dtype.dtype
+    sig = types.CPointer(ty)(address, dtype)
+
+    def codegen(context, builder, signature, args):  # noqa: ARG001
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(ty)))
+
+    return sig, codegen
+
+
+@njit(inline="always", **_kw)
+def view1(T, i, dtype):
+    """Row i of table T as a 1-d C array of ``dtype``."""
+    return carray(_pointer(T[i, 0], dtype), (T[i, 1],))
+
+
+@njit(inline="always", **_kw)
+def view2(T, i, dtype):
+    """Row i of table T as a 2-d C array of ``dtype``."""
+    return carray(_pointer(T[i, 0], dtype), (T[i, 1], T[i, 2]))
+
+
+@njit(inline="always", **_kw)
+def view3(T, i, dtype):
+    """Row i of table T as a 3-d C array of ``dtype``."""
+    return carray(_pointer(T[i, 0], dtype), (T[i, 1], T[i, 2], T[i, 3]))
+
+
+class ArrayTable:
+    """The table of ``arrays`` (in order), holding the arrays so that they outlive it.
+
+    :param arrays: C-contiguous arrays of at most three dimensions.
+    :param dtypes: the dtype the kernel reads each one as (checked).
+    """
+
+    def __init__(self, arrays: Sequence[np.ndarray], dtypes: Sequence[np.dtype | type]) -> None:
+        if len(arrays) != len(dtypes):
+            raise ValueError(f"{len(arrays)} arrays but {len(dtypes)} dtypes")
+        table = np.zeros((len(arrays), TABLE_COLS), dtype=np.int64)
+        for i, (a, dt) in enumerate(zip(arrays, dtypes, strict=True)):
+            if type(a) is not np.ndarray or a.dtype != np.dtype(dt) or a.ndim > 3 \
+                    or not a.flags.c_contiguous:
+                raise TypeError(f"array {i}: a C-contiguous {np.dtype(dt)} array of at most "
+                                f"3 dimensions expected, got {getattr(a, 'dtype', type(a))} "
+                                f"{getattr(a, 'shape', '')}")
+            table[i, 0] = a.ctypes.data
+            table[i, 1:1 + a.ndim] = a.shape
+        self.arrays = tuple(arrays)  # keeps the memory the table points to alive
+        self.table = table
+
+
+__all__ = ["TABLE_COLS", "ArrayTable", "view1", "view2", "view3"]

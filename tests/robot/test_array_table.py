@@ -1,0 +1,42 @@
+"""The array table: one argument for many arrays, views of exactly those arrays."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+
+from schonflies_env.robot.array_table import ArrayTable, view1, view2, view3
+
+
+@njit(cache=False)
+def _bump(T):
+    a, b, c = view2(T, 0, np.float64), view1(T, 1, np.int64), view3(T, 2, np.float64)
+    d = view1(T, 3, np.bool_)
+    a[1, 2] += 1.0
+    b[-1] += 7
+    c[1, 0, 1] = a.shape[0] * 10 + a.shape[1]
+    d[0] = not d[0]
+    return a.sum() + b.sum() + c.size + d.size
+
+
+def test_views_write_the_arrays_themselves() -> None:
+    a, b = np.zeros((2, 3)), np.arange(4, dtype=np.int64)
+    c, d = np.zeros((2, 2, 2)), np.zeros(5, dtype=np.bool_)
+    t = ArrayTable((a, b, c, d), (np.float64, np.int64, np.float64, np.bool_))
+    assert _bump(t.table) == 1.0 + (0 + 1 + 2 + 10) + 8 + 5
+    assert a[1, 2] == 1.0 and b[-1] == 10 and c[1, 0, 1] == 23.0 and d[0]
+    assert t.arrays[0] is a  # the table holds its arrays (they outlive it)
+
+
+@pytest.mark.parametrize("bad, dtype", [
+    (np.zeros((3, 4))[:, ::2], np.float64),  # not C-contiguous
+    (np.zeros((2, 2)), np.int64),  # not the dtype the kernel reads
+    (np.zeros((1, 1, 1, 1)), np.float64),  # four dimensions
+    ([0.0, 1.0], np.float64),  # not an ndarray
+])
+def test_the_table_refuses_what_a_view_could_misread(bad, dtype) -> None:
+    with pytest.raises(TypeError, match="C-contiguous"):
+        ArrayTable((bad,), (dtype,))
+    with pytest.raises(ValueError, match="dtypes"):
+        ArrayTable((np.zeros(2),), ())
