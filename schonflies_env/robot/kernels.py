@@ -327,30 +327,6 @@ def block_from_table(T, i):
 
 
 @njit(**_kw_inline)
-def clear_block(ws):
-    """Zero a block's scratch, so that reused scratch starts as a :func:`new_block` does."""
-    ws[0].fill(0.0)
-    ws[1].fill(0.0)
-    ws[2].fill(0.0)
-    ws[3].fill(0.0)
-    ws[4].fill(0.0)
-    ws[5].fill(0.0)
-    ws[6].fill(0.0)
-    ws[7].fill(0.0)
-    ws[8].fill(0.0)
-    ws[9].fill(0.0)
-    ws[10].fill(0.0)
-    ws[11].fill(0.0)
-    ws[12].fill(0)
-    ws[13].fill(0)
-    ws[14].fill(0.0)
-    ws[15].fill(False)
-    ws[16].fill(0.0)
-    ws[17].fill(0.0)
-    ws[18].fill(0.0)
-
-
-@njit(**_kw_inline)
 def arm_in_block(Pb, S, CPS, SPS, i, j):
     """Arm i of block column j: IK and rows (arm_ik, arm_row) and the column's status."""
     l1, l2, l3, l4, l5 = Pb[P_L1, j], Pb[P_L2, j], Pb[P_L3, j], Pb[P_L4, j], Pb[P_L5, j]

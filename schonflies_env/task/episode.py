@@ -243,11 +243,15 @@ def episode_step_ws(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, 
                     REF, CFG, periods, skip_ended, TC, T, NOISE, A2, RSUM, DONE, ws):
     """``periods`` control periods of every episode (serial, block by block), on the caller's
     scratch (:func:`new_step_scratch`).  Returns RC_OK, or a code from :func:`_validate`
-    before anything changed."""
+    before anything changed.
+
+    The scratch carries nothing from one period (or block) to the next: every kernel writes
+    a slot before it reads it, as it always did between the periods and blocks of one call,
+    so reused scratch gives the bits of fresh scratch (the threaded kernel allocates per
+    call: tests/envs/test_vector_env.py compares the two)."""
     bad = _validate(ACT, FLAGS, NPOS, NOISY, periods, skip_ended, NBLK.shape[1])
     if bad:
         return bad
-    K.clear_block(ws)  # as fresh as a new block: reused scratch changes no bit
     n_env = S.shape[0]
     for n0 in range(0, n_env, K.BLOCK):
         nb = min(K.BLOCK, n_env - n0)
