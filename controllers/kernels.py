@@ -33,6 +33,7 @@ import numpy as np
 from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot.array_table import unowned2
 from schonflies_env.robot.params import HOME_POSE
 
 _kw = {"cache": True, "nogil": True, "error_model": "numpy"}
@@ -66,6 +67,7 @@ MAX_STATE = 13  # widest controller memory (the suite runner's memory rows)
 _HOME = np.ascontiguousarray(HOME_POSE, dtype=np.float64)
 _ZERO4 = np.zeros(4)
 """The acceleration offset of the laws run without one (x + 0.0 == x: bit for bit)."""
+_NO_ROWS = np.zeros((0, 4))  # OFF of predict_rows_accel run without offsets
 
 
 @njit(**_kw)
@@ -356,30 +358,43 @@ def action_row(tau, g, act):
         act[i] = _clip(tau[i] / tau_max, -1.0, 1.0)
 
 
+@njit(**_kw_inline)
+def _restart(n, START, MEM, INIT):
+    """Row n of the memory restarts from INIT where START[n] is set."""
+    if START[n]:
+        for c in range(INIT.shape[0]):
+            MEM[n, c] = INIT[c]
+
+
 @njit(**_kw)
 def predict_rows(kind, OBS, MEM, START, INIT, g, p, ws, TAU, ACT):
     """One control period of the law ``kind`` on every row: rows with START set restart
     from the memory row INIT; writes the torque TAU and the action ACT (N, 4)."""
-    W = K.new_model_scratch()
-    for n in range(OBS.shape[0]):
-        if START[n]:
-            for c in range(INIT.shape[0]):
-                MEM[n, c] = INIT[c]
-        law_row(kind, OBS[n], MEM[n], g, p, ws, W, TAU[n])
-        action_row(TAU[n], g, ACT[n])
+    predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, _NO_ROWS, TAU, ACT)
 
 
 @njit(**_kw)
 def predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, OFF, TAU, ACT):
     """:func:`predict_rows` with the acceleration offset row OFF[n] (N, 4) [rad/s²] inside
-    every row's law (:func:`law_row_accel`)."""
+    every row's law (:func:`law_row_accel`); OFF with no rows: none (the law alone)."""
+    # Row views of arrays without reference counts, and the TDE laws (model-free, a few
+    # dozen flops and 16 pow per row) in a loop of their own, not behind the per-row
+    # dispatch: together 29 % of the serial law at N = 1024, the same bits.
+    O, M, T, A = unowned2(OBS), unowned2(MEM), unowned2(TAU), unowned2(ACT)
+    F = unowned2(OFF)
+    has_off = F.shape[0] > 0
+    Z = np.zeros(4)  # the offset of a law run without one (x + 0.0 == x, as _ZERO4)
+    if kind == KIND_TDE:
+        for n in range(O.shape[0]):
+            _restart(n, START, M, INIT)
+            tde_row_accel(O[n], M[n], g, F[n] if has_off else Z, T[n])
+            action_row(T[n], g, A[n])
+        return
     W = K.new_model_scratch()
-    for n in range(OBS.shape[0]):
-        if START[n]:
-            for c in range(INIT.shape[0]):
-                MEM[n, c] = INIT[c]
-        law_row_accel(kind, OBS[n], MEM[n], g, p, ws, W, OFF[n], TAU[n])
-        action_row(TAU[n], g, ACT[n])
+    for n in range(O.shape[0]):
+        _restart(n, START, M, INIT)
+        law_row_accel(kind, O[n], M[n], g, p, ws, W, F[n] if has_off else Z, T[n])
+        action_row(T[n], g, A[n])
 
 
 @njit(parallel=True, **_kw)
@@ -392,12 +407,8 @@ def predict_rows_parallel(kind, OBS, MEM, START, INIT, g, p, OFF, TAU, ACT, n_ch
         lo = c * n // n_chunks
         hi = (c + 1) * n // n_chunks
         ws = new_scratch()
-        if OFF.shape[0] == 0:
-            predict_rows(kind, OBS[lo:hi], MEM[lo:hi], START[lo:hi], INIT, g, p, ws,
-                         TAU[lo:hi], ACT[lo:hi])
-        else:
-            predict_rows_accel(kind, OBS[lo:hi], MEM[lo:hi], START[lo:hi], INIT, g, p, ws,
-                               OFF[lo:hi], TAU[lo:hi], ACT[lo:hi])
+        predict_rows_accel(kind, OBS[lo:hi], MEM[lo:hi], START[lo:hi], INIT, g, p, ws,
+                           OFF[lo:hi] if OFF.shape[0] > 0 else OFF, TAU[lo:hi], ACT[lo:hi])
 
 
 @njit(**_kw_inline)

@@ -56,6 +56,19 @@ def view3(T, i, dtype):
     return carray(_pointer(T[i, 0], dtype), (T[i, 1], T[i, 2], T[i, 3]))
 
 
+@njit(inline="always", **_kw)
+def unowned2(A):
+    """A view of the C-contiguous 2-d float64 array A that carries no reference count.
+
+    Every row view ``A[n]`` of an ordinary array increments and decrements its reference
+    count (two atomic operations); in a loop over 1024 rows of a cheap law that was a tenth
+    of its time.  The caller holds A for as long as the view is used.
+    """
+    if not A.flags.c_contiguous:
+        raise ValueError("unowned2 needs a C-contiguous array")
+    return carray(_pointer(np.int64(A.ctypes.data), np.float64), A.shape)
+
+
 class ArrayTable:
     """The table of ``arrays`` (in order), holding the arrays so that they outlive it.
 
@@ -79,4 +92,4 @@ class ArrayTable:
         self.table = table
 
 
-__all__ = ["TABLE_COLS", "ArrayTable", "view1", "view2", "view3"]
+__all__ = ["TABLE_COLS", "ArrayTable", "unowned2", "view1", "view2", "view3"]

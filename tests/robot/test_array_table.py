@@ -40,3 +40,16 @@ def test_the_table_refuses_what_a_view_could_misread(bad, dtype) -> None:
         ArrayTable((bad,), (dtype,))
     with pytest.raises(ValueError, match="dtypes"):
         ArrayTable((np.zeros(2),), ())
+
+
+def test_unowned_views_refuse_a_strided_array() -> None:
+    from schonflies_env.robot.array_table import unowned2
+
+    @njit(cache=False)
+    def first(A):
+        return unowned2(A)[0, 0]
+
+    a = np.arange(12.0).reshape(3, 4)
+    assert first(a) == 0.0
+    with pytest.raises(ValueError, match="C-contiguous"):
+        first(a[:, ::2])
