@@ -383,14 +383,16 @@ class EnvCore:
         else:
             ag.action[0] = V.action(action, None)
         ag.step()
-        elapsed = self.elapsed
-        elapsed[0] += 1  # a scalar update: `elapsed += 1` on the (1,) array costs 0.7 µs
         b = self.batch
         row = b.out[0].copy()
         fl = b.flags[0].tolist()
         terminated = fl[FL_TERM] != 0
-        truncated = fl[FL_TRUNC] != 0 or (self.max_episode_steps is not None and not terminated
-                                   and elapsed[0] >= self.max_episode_steps)
+        truncated = fl[FL_TRUNC] != 0
+        limit = self.max_episode_steps
+        if limit is not None:  # (the count is read only against a limit)
+            elapsed = self.elapsed
+            elapsed[0] += 1  # a scalar update: `elapsed += 1` on the (1,) array costs 0.7 µs
+            truncated = truncated or (not terminated and elapsed[0] >= limit)
         # OUT_ACTIVE holds exactly 0.0 or 1.0: astype is `!= 0.0` at half the cost
         info = {"torque": row[OUT_TORQUE], "fault_torque": row[OUT_FAULT],
                 "fault_active": row[OUT_ACTIVE].astype(np.bool_), "task_error": row[OUT_TASK],

@@ -5,7 +5,7 @@ machine), and a kernel that one environment calls once per control period takes 
 and needs 25 of scratch: more than a microsecond of a ~6 µs step went to handing them over
 and allocating the scratch.  The caller instead builds, once, an int64 table (one row per
 array: address, then its extents) and passes that; the kernel rebuilds each array as a view
-(:func:`view1`, :func:`view2`, :func:`view3`, no copy, no allocation) with the same numba
+(:func:`f8_2d` and its siblings, no copy, no allocation) with the same numba
 type as the unboxed array, so the code it calls is the same compiled code.
 
 Safety: the views carry no reference to their memory, so the arrays must outlive the table.
@@ -38,22 +38,43 @@ def _pointer(typingctx, address, dtype):  # noqa: ARG001 - numba's intrinsic sig
     return sig, codegen
 
 
-@njit(inline="always", **_kw)
-def view1(T, i, dtype):
-    """Row i of table T as a 1-d C array of ``dtype``."""
-    return carray(_pointer(T[i, 0], dtype), (T[i, 1],))
+# One view function per dtype and rank, each with its signature declared: compiled once
+# (an undeclared one would be specialised again for every literal row index it is called
+# with: seconds of compilation for a table of 42 rows).
+@njit("float64[::1](int64[:, ::1], int64)", **_kw)
+def f8_1d(T, i):
+    """Row i of table T as a 1-d C float64 array."""
+    return carray(_pointer(T[i, 0], np.float64), (T[i, 1],))
 
 
-@njit(inline="always", **_kw)
-def view2(T, i, dtype):
-    """Row i of table T as a 2-d C array of ``dtype``."""
-    return carray(_pointer(T[i, 0], dtype), (T[i, 1], T[i, 2]))
+@njit("float64[:, ::1](int64[:, ::1], int64)", **_kw)
+def f8_2d(T, i):
+    """Row i of table T as a 2-d C float64 array."""
+    return carray(_pointer(T[i, 0], np.float64), (T[i, 1], T[i, 2]))
 
 
-@njit(inline="always", **_kw)
-def view3(T, i, dtype):
-    """Row i of table T as a 3-d C array of ``dtype``."""
-    return carray(_pointer(T[i, 0], dtype), (T[i, 1], T[i, 2], T[i, 3]))
+@njit("float64[:, :, ::1](int64[:, ::1], int64)", **_kw)
+def f8_3d(T, i):
+    """Row i of table T as a 3-d C float64 array."""
+    return carray(_pointer(T[i, 0], np.float64), (T[i, 1], T[i, 2], T[i, 3]))
+
+
+@njit("int64[::1](int64[:, ::1], int64)", **_kw)
+def i8_1d(T, i):
+    """Row i of table T as a 1-d C int64 array."""
+    return carray(_pointer(T[i, 0], np.int64), (T[i, 1],))
+
+
+@njit("int64[:, ::1](int64[:, ::1], int64)", **_kw)
+def i8_2d(T, i):
+    """Row i of table T as a 2-d C int64 array."""
+    return carray(_pointer(T[i, 0], np.int64), (T[i, 1], T[i, 2]))
+
+
+@njit("boolean[::1](int64[:, ::1], int64)", **_kw)
+def b1_1d(T, i):
+    """Row i of table T as a 1-d C bool array."""
+    return carray(_pointer(T[i, 0], np.bool_), (T[i, 1],))
 
 
 @njit(inline="always", **_kw)
@@ -92,4 +113,5 @@ class ArrayTable:
         self.table = table
 
 
-__all__ = ["TABLE_COLS", "ArrayTable", "unowned2", "view1", "view2", "view3"]
+__all__ = ["TABLE_COLS", "ArrayTable", "b1_1d", "f8_1d", "f8_2d", "f8_3d", "i8_1d", "i8_2d",
+           "unowned2"]

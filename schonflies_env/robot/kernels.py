@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from schonflies_env.robot import array_table
-from schonflies_env.robot.array_table import view1, view2, view3
+from schonflies_env.robot.array_table import b1_1d, f8_1d, f8_2d, f8_3d, i8_1d
 from schonflies_env.robot.params import (
     FK_MAX_ITER,
     FK_TOL,
@@ -317,13 +317,11 @@ BLOCK_DTYPES = (*(np.float64,) * 12, np.int64, np.int64, np.float64, np.bool_,
 def block_from_table(T, i):
     """The scratch tuple of :func:`new_block`, viewed from rows i .. i+18 of an array table
     (:mod:`schonflies_env.robot.array_table`) that holds a :func:`new_block`'s arrays."""
-    f8, i8 = np.float64, np.int64
-    return (view2(T, i, f8), view2(T, i + 1, f8), view2(T, i + 2, f8), view2(T, i + 3, f8),
-            view2(T, i + 4, f8), view2(T, i + 5, f8), view2(T, i + 6, f8), view2(T, i + 7, f8),
-            view2(T, i + 8, f8), view3(T, i + 9, f8), view2(T, i + 10, f8),
-            view2(T, i + 11, f8), view1(T, i + 12, i8), view1(T, i + 13, i8),
-            view2(T, i + 14, f8), view1(T, i + 15, np.bool_), view2(T, i + 16, f8),
-            view1(T, i + 17, f8), view1(T, i + 18, f8))
+    return (f8_2d(T, i), f8_2d(T, i + 1), f8_2d(T, i + 2), f8_2d(T, i + 3), f8_2d(T, i + 4),
+            f8_2d(T, i + 5), f8_2d(T, i + 6), f8_2d(T, i + 7), f8_2d(T, i + 8),
+            f8_3d(T, i + 9), f8_2d(T, i + 10), f8_2d(T, i + 11), i8_1d(T, i + 12),
+            i8_1d(T, i + 13), f8_2d(T, i + 14), b1_1d(T, i + 15), f8_2d(T, i + 16),
+            f8_1d(T, i + 17), f8_1d(T, i + 18))
 
 
 @njit(**_kw_inline)

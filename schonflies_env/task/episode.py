@@ -43,7 +43,7 @@ import numpy as np
 from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
-from schonflies_env.robot.array_table import ArrayTable, view1, view2, view3
+from schonflies_env.robot.array_table import ArrayTable, b1_1d, f8_1d, f8_2d, f8_3d, i8_1d, i8_2d
 from schonflies_env.robot.compile_notice import notice, refresh
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim import plant as plant_module
@@ -238,7 +238,7 @@ def new_step_scratch(n_env):
     return TC, T, NOISE, A2, RSUM, DONE, K.new_block(min(K.BLOCK, n_env))
 
 
-@njit(**_kw)
+@njit(inline="always", **_kw)
 def episode_step_ws(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, OUT, FLAGS,
                     REF, CFG, periods, skip_ended, TC, T, NOISE, A2, RSUM, DONE, ws):
     """``periods`` control periods of every episode (serial, block by block), on the caller's
@@ -273,16 +273,14 @@ def episode_step_table(TAB, periods, skip_ended):
     """:func:`episode_step_ws` with its 42 arrays given as one array table
     (:mod:`schonflies_env.robot.array_table`, dtypes :data:`STEP_DTYPES`): a single
     environment's step hands over one array instead of 17, and allocates nothing."""
-    f8, i8, b1 = np.float64, np.int64, np.bool_
     ws = K.block_from_table(TAB, 23)
     return episode_step_ws(
-        view2(TAB, 0, f8), view2(TAB, 1, f8), view2(TAB, 2, f8), view2(TAB, 3, f8),
-        view1(TAB, 4, i8), view3(TAB, 5, f8), view2(TAB, 6, f8), view3(TAB, 7, f8),
-        view1(TAB, 8, i8), view1(TAB, 9, b1), view2(TAB, 10, f8), view1(TAB, 11, i8),
-        view2(TAB, 12, f8), view2(TAB, 13, f8), view2(TAB, 14, i8), view2(TAB, 15, f8),
-        view1(TAB, 16, f8), periods, skip_ended,
-        view2(TAB, 17, f8), view1(TAB, 18, f8), view2(TAB, 19, f8), view1(TAB, 20, f8),
-        view1(TAB, 21, f8), view1(TAB, 22, i8), ws)
+        f8_2d(TAB, 0), f8_2d(TAB, 1), f8_2d(TAB, 2), f8_2d(TAB, 3), i8_1d(TAB, 4),
+        f8_3d(TAB, 5), f8_2d(TAB, 6), f8_3d(TAB, 7), i8_1d(TAB, 8), b1_1d(TAB, 9),
+        f8_2d(TAB, 10), i8_1d(TAB, 11), f8_2d(TAB, 12), f8_2d(TAB, 13), i8_2d(TAB, 14),
+        f8_2d(TAB, 15), f8_1d(TAB, 16), periods, skip_ended,
+        f8_2d(TAB, 17), f8_1d(TAB, 18), f8_2d(TAB, 19), f8_1d(TAB, 20), f8_1d(TAB, 21),
+        i8_1d(TAB, 22), ws)
 
 
 @njit(parallel=True, **_kw)

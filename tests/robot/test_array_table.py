@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from numba import njit
 
-from schonflies_env.robot.array_table import ArrayTable, view1, view2, view3
+from schonflies_env.robot.array_table import ArrayTable, b1_1d, f8_2d, f8_3d, i8_1d
 
 
 @njit(cache=False)
 def _bump(T):
-    a, b, c = view2(T, 0, np.float64), view1(T, 1, np.int64), view3(T, 2, np.float64)
-    d = view1(T, 3, np.bool_)
+    a, b, c = f8_2d(T, 0), i8_1d(T, 1), f8_3d(T, 2)
+    d = b1_1d(T, 3)
     a[1, 2] += 1.0
     b[-1] += 7
     c[1, 0, 1] = a.shape[0] * 10 + a.shape[1]
