@@ -22,8 +22,8 @@ from schonflies_env.task.episode import (
     OUT_PERIODS,
     OUT_REWARD,
     RC_OK,
+    episode_scratch,
     episode_step_ws,
-    new_step_scratch,
 )
 
 LIMIT_FRACTION = 1.0 - 1e-12  # |τ| >= τ_max (1 - 1e-12): at the limit (as metrics.effort_measures)
@@ -60,7 +60,8 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, 
     filt = np.empty(4)
     lim = CFG[CFG_TAU_MAX] * LIMIT_FRACTION
     block = NBLK.shape[1]
-    TC, T, NOISE, A2, RSUM, DONE, ews = new_step_scratch(n_env)  # once, not per period
+    TC, T, NOISE, A2, RSUM, DONE = episode_scratch(n_env)  # once, not per period
+    ews = K.new_block(min(K.BLOCK, n_env))
     # Non-literal (int64, bool) arguments: the environment's compiled signature of
     # episode_step_ws, loaded from its cache, not a second specialisation.
     one = np.int64(1)

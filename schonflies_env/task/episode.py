@@ -224,26 +224,20 @@ def _validate(ACT, FLAGS, NPOS, NOISY, periods, skip_ended, block):
 
 
 @njit(**_kw)
-def _scratch(n_env):
-    """Per-call scratch: command, time, noise, effort, reward sum, periods."""
+def episode_scratch(n_env):
+    """The per-episode scratch of :func:`episode_step_ws`: command TC, time T, noise NOISE,
+    effort A2, reward sum RSUM, periods DONE; with a block's (``K.new_block(min(K.BLOCK,
+    n_env))``) all the scratch it needs, allocated once by a caller that steps many times."""
     return (np.empty((n_env, 4)), np.empty(n_env), np.empty((n_env, 8)), np.empty(n_env),
             np.empty(n_env), np.empty(n_env, dtype=np.int64))
-
-
-@njit(**_kw)
-def new_step_scratch(n_env):
-    """The scratch :func:`episode_step_ws` needs for n_env episodes: (TC, T, NOISE, A2, RSUM,
-    DONE, block scratch), allocated once by a caller that steps many times."""
-    TC, T, NOISE, A2, RSUM, DONE = _scratch(n_env)
-    return TC, T, NOISE, A2, RSUM, DONE, K.new_block(min(K.BLOCK, n_env))
 
 
 @njit(inline="always", **_kw)
 def episode_step_ws(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, OUT, FLAGS,
                     REF, CFG, periods, skip_ended, TC, T, NOISE, A2, RSUM, DONE, ws):
     """``periods`` control periods of every episode (serial, block by block), on the caller's
-    scratch (:func:`new_step_scratch`).  Returns RC_OK, or a code from :func:`_validate`
-    before anything changed.
+    scratch (:func:`episode_scratch` and a block's).  Returns RC_OK, or a code from
+    :func:`_validate` before anything changed.
 
     The scratch carries nothing from one period (or block) to the next: every kernel writes
     a slot before it reads it, as it always did between the periods and blocks of one call,
@@ -293,7 +287,7 @@ def episode_step_batch_parallel(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY,
         return bad
     n_env = S.shape[0]
     n_chunks = max(1, min(n_chunks, n_env))
-    TC, T, NOISE, A2, RSUM, DONE = _scratch(n_env)
+    TC, T, NOISE, A2, RSUM, DONE = episode_scratch(n_env)
     for c in prange(n_chunks):
         lo = c * n_env // n_chunks
         hi = (c + 1) * n_env // n_chunks
@@ -308,9 +302,9 @@ def episode_step_batch_parallel(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY,
 SOURCES = tuple(dict.fromkeys((Path(__file__), *plant_module.SOURCES, Path(O.__file__))))
 """Files whose compiled code the cached episode kernels hold (the plant's own kernels are
 refreshed by :class:`~schonflies_env.sim.plant.Plant`)."""
-ENV_COMPILE_S = 10.0
-"""Measured: the reference table's and the episode step's kernels on a cold cache (2.4 + 8.4 s
-on the 2-core reference machine, idle)."""
+ENV_COMPILE_S = 12.0
+"""Measured: the scratch's, the reference table's and the episode step's kernels on a cold
+cache (3.3 + 8.3 s on the 2-core reference machine, idle)."""
 _PREPARED: list[bool] = []
 
 
@@ -321,7 +315,7 @@ def _prepare_kernels() -> None:
     if _PREPARED:
         return
     _PREPARED.append(True)
-    for d in (new_step_scratch, episode_step_ws, episode_step_table, episode_step_batch_parallel):
+    for d in (episode_scratch, episode_step_table, episode_step_batch_parallel):
         refresh(d, SOURCES)
     notice("environment", [episode_step_table], ENV_COMPILE_S)
 
@@ -422,8 +416,8 @@ class EpisodeBatch:
                       self.out, self.flags, self.ref, self.cfg)
         # The serial step's arrays and its scratch as one table (what a single env hands
         # over per step); the table holds them, so they outlive it.
-        scratch = new_step_scratch(self.n)
-        self._table = ArrayTable((*self._args, *scratch[:6], *scratch[6]), STEP_DTYPES)
+        scratch = (*episode_scratch(self.n), *K.new_block(min(K.BLOCK, self.n)))
+        self._table = ArrayTable((*self._args, *scratch), STEP_DTYPES)
         self._tab = self._table.table
 
     @property
