@@ -15,6 +15,7 @@ from numba import njit
 
 from controllers import kernels as CK
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot.array_table import unowned
 from schonflies_env.task.episode import (
     CFG_TAU_MAX,
     FL_TERM,
@@ -52,6 +53,17 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, 
     of the whole batch (first dimension 0: not logged) are written at [step, base + j].
     Returns RC_OK, or an error code (the plant has not been stepped in that period).
     """
+    # Views without reference counts of everything the per-row loops touch (the caller
+    # holds the arrays): no row view or kernel call pays two atomic operations.
+    P, S, JS, ACT, KIDX, F, FEXT = (unowned(P), unowned(S), unowned(JS), unowned(ACT),
+                                    unowned(KIDX), unowned(F), unowned(FEXT))
+    NBLK, NPOS, NOISY, TOUT, PST, OBS = (unowned(NBLK), unowned(NPOS), unowned(NOISY),
+                                         unowned(TOUT), unowned(PST), unowned(OBS))
+    OUT, FLAGS, REF, CFG = unowned(OUT), unowned(FLAGS), unowned(REF), unowned(CFG)
+    KIND, GAINS, PNOM, MEM, RMEM = (unowned(KIND), unowned(GAINS), unowned(PNOM), unowned(MEM),
+                                    unowned(RMEM))
+    TPREV, TV, NLIM, LOSTK, RET = (unowned(TPREV), unowned(TV), unowned(NLIM), unowned(LOSTK),
+                                   unowned(RET))
     n_env = S.shape[0]
     cws = CK.new_scratch()
     W = K.new_model_scratch()

@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
-from schonflies_env.robot.array_table import unowned2
+from schonflies_env.robot.array_table import unowned
 from schonflies_env.robot.params import HOME_POSE
 
 _kw = {"cache": True, "nogil": True, "error_model": "numpy"}
@@ -380,8 +380,8 @@ def predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, OFF, TAU, ACT):
     # Row views of arrays without reference counts, and the TDE laws (model-free, a few
     # dozen flops and 16 pow per row) in a loop of their own, not behind the per-row
     # dispatch: together 29 % of the serial law at N = 1024, the same bits.
-    O, M, T, A = unowned2(OBS), unowned2(MEM), unowned2(TAU), unowned2(ACT)
-    F = unowned2(OFF)
+    O, M, T, A = unowned(OBS), unowned(MEM), unowned(TAU), unowned(ACT)
+    F = unowned(OFF)
     has_off = F.shape[0] > 0
     Z = np.zeros(4)  # the offset of a law run without one (x + 0.0 == x, as _ZERO4)
     if kind == KIND_TDE:

@@ -8,6 +8,9 @@ array: address, then its extents) and passes that; the kernel rebuilds each arra
 (:func:`f8_2d` and its siblings, no copy, no allocation) with the same numba
 type as the unboxed array, so the code it calls is the same compiled code.
 
+:func:`unowned` gives the same kind of view of an array a kernel already holds (an argument),
+for hot loops that take row views: those then cost no reference counting.
+
 Safety: the views carry no reference to their memory, so the arrays must outlive the table.
 The owner keeps the arrays themselves beside it (:class:`ArrayTable` holds them) and builds
 a new table whenever it binds new arrays; :func:`build` accepts only C-contiguous arrays of
@@ -77,17 +80,17 @@ def b1_1d(T, i):
     return carray(_pointer(T[i, 0], np.bool_), (T[i, 1],))
 
 
-@njit(inline="always", **_kw)
-def unowned2(A):
-    """A view of the C-contiguous 2-d float64 array A that carries no reference count.
+@njit(**_kw)
+def unowned(A):
+    """A view of the C-contiguous array A that carries no reference count.
 
     Every row view ``A[n]`` of an ordinary array increments and decrements its reference
     count (two atomic operations); in a loop over 1024 rows of a cheap law that was a tenth
     of its time.  The caller holds A for as long as the view is used.
     """
     if not A.flags.c_contiguous:
-        raise ValueError("unowned2 needs a C-contiguous array")
-    return carray(_pointer(np.int64(A.ctypes.data), np.float64), A.shape)
+        raise ValueError("unowned needs a C-contiguous array")
+    return carray(_pointer(np.int64(A.ctypes.data), A.dtype), A.shape)
 
 
 class ArrayTable:
@@ -114,4 +117,4 @@ class ArrayTable:
 
 
 __all__ = ["TABLE_COLS", "ArrayTable", "b1_1d", "f8_1d", "f8_2d", "f8_3d", "i8_1d", "i8_2d",
-           "unowned2"]
+           "unowned"]

@@ -43,11 +43,11 @@ def test_the_table_refuses_what_a_view_could_misread(bad, dtype) -> None:
 
 
 def test_unowned_views_refuse_a_strided_array() -> None:
-    from schonflies_env.robot.array_table import unowned2
+    from schonflies_env.robot.array_table import unowned
 
     @njit(cache=False)
     def first(A):
-        return unowned2(A)[0, 0]
+        return unowned(A)[0, 0]
 
     a = np.arange(12.0).reshape(3, 4)
     assert first(a) == 0.0
