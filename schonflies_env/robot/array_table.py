@@ -2,8 +2,9 @@
 
 numba unboxes every array argument of a call from Python (~55 ns each on the reference
 machine), and a kernel that one environment calls once per control period takes 17 arrays
-and needs 25 of scratch: more than a microsecond of a ~6 µs step went to handing them over
-and allocating the scratch.  The caller instead builds, once, an int64 table (one row per
+and needs 25 of scratch: handing them over, allocating the scratch and counting references
+to it took half of the call (one single-environment step from Python: 6.1 µs before the
+table, 3.3 µs with it, the same bits).  The caller instead builds, once, an int64 table (one row per
 array: address, then its extents) and passes that; the kernel rebuilds each array as a view
 (:func:`f8_2d` and its siblings, no copy, no allocation) with the same numba
 type as the unboxed array, so the code it calls is the same compiled code.
@@ -13,7 +14,7 @@ for hot loops that take row views: those then cost no reference counting.
 
 Safety: the views carry no reference to their memory, so the arrays must outlive the table.
 The owner keeps the arrays themselves beside it (:class:`ArrayTable` holds them) and builds
-a new table whenever it binds new arrays; :func:`build` accepts only C-contiguous arrays of
+a new table whenever it binds new arrays; :class:`ArrayTable` accepts only C-contiguous arrays of
 the dtypes the kernel expects, so a view can never read past its array.
 """
 
