@@ -3,8 +3,8 @@
 numba unboxes every array argument of a call from Python (~55 ns each on the reference
 machine), and a kernel that one environment calls once per control period takes 17 arrays
 and needs 25 of scratch: handing them over, allocating the scratch and counting references
-to it took half of the call (one single-environment step from Python: 6.1 µs before the
-table, 3.3 µs with it, the same bits).  The caller instead builds, once, an int64 table (one row per
+to it took most of the call (one single-environment step from Python: 6.1 µs before the
+table, 2.3 µs with it, the same bits).  The caller instead builds, once, an int64 table (one row per
 array: address, then its extents) and passes that; the kernel rebuilds each array as a view
 (:func:`f8_2d` and its siblings, no copy, no allocation) with the same numba
 type as the unboxed array, so the code it calls is the same compiled code.
