@@ -156,7 +156,6 @@ PARALLEL_MIN_ROWS = 256
 """chosen: a batch of at least this many rows per thread is split over numba's threads
 (:func:`controllers.kernels.predict_rows_parallel`); below, starting the parallel region
 costs more than the rows save (~0.3-1 µs each)."""
-_NO_OFFSET = np.zeros((0, 4))
 
 
 class CompiledController(Controller):
@@ -310,7 +309,7 @@ class CompiledController(Controller):
         # one parallel region (2.4x the serial speed at N = 1024 on 2 cores; a Python thread
         # pool handing each thread a chunk reached 1.3x)
         CK.predict_rows_parallel(self.law_kind, obs, mem, start, self._init, self._g,
-                                 self.nominal_array, _NO_OFFSET if off is None else off, tau,
+                                 self.nominal_array, CK.NO_OFFSET if off is None else off, tau,
                                  act, chunks)
 
     def _chunk(self, obs, mem, start, off, tau, act, ws) -> None:

@@ -67,7 +67,8 @@ MAX_STATE = 13  # widest controller memory (the suite runner's memory rows)
 _HOME = np.ascontiguousarray(HOME_POSE, dtype=np.float64)
 _ZERO4 = np.zeros(4)
 """The acceleration offset of the laws run without one (x + 0.0 == x: bit for bit)."""
-_NO_ROWS = np.zeros((0, 4))  # OFF of predict_rows_accel run without offsets
+NO_OFFSET = np.zeros((0, 4))
+"""OFF of :func:`predict_rows_accel` and :func:`predict_rows_parallel` run without offsets."""
 
 
 @njit(**_kw)
@@ -370,7 +371,7 @@ def _restart(n, START, MEM, INIT):
 def predict_rows(kind, OBS, MEM, START, INIT, g, p, ws, TAU, ACT):
     """One control period of the law ``kind`` on every row: rows with START set restart
     from the memory row INIT; writes the torque TAU and the action ACT (N, 4)."""
-    predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, _NO_ROWS, TAU, ACT)
+    predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, NO_OFFSET, TAU, ACT)
 
 
 @njit(**_kw)
@@ -449,6 +450,6 @@ SOURCES = (Path(__file__), *K.SOURCES)
 """Files whose code the kernels of this module hold (for the cache stamp)."""
 
 __all__ = ["KIND_CTC", "KIND_ISMC", "KIND_PID", "KIND_PIDCTC", "KIND_SMC", "KIND_TDE",
-           "N_GAINS", "law_row", "law_row_accel", "new_scratch", "predict_rows",
+           "NO_OFFSET", "N_GAINS", "law_row", "law_row_accel", "new_scratch", "predict_rows",
            "predict_rows_accel", "residual_row", "residual_rows", "sig", "sig_array",
            "tde_estimate_rows"]
