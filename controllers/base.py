@@ -223,10 +223,9 @@ class CompiledController(Controller):
         if n > self._cap:
             if not CompiledController._warm:
                 CompiledController._warm = True
-                for kernel in (CK.predict_rows, CK.predict_rows_accel,
-                               CK.predict_rows_parallel):
+                for kernel in (CK.predict_rows_accel, CK.predict_rows_parallel):
                     refresh(kernel, CK.SOURCES)
-                notice("controller", [CK.predict_rows], CONTROLLER_COMPILE_S)
+                notice("controller", [CK.predict_rows_accel], CONTROLLER_COMPILE_S)
             self._cap = max(n, 2 * self._cap)
             self._tau = np.empty((self._cap, 4))
             self._no = np.zeros(self._cap, dtype=np.bool_)
@@ -303,22 +302,15 @@ class CompiledController(Controller):
         # (asking numba for its thread count costs more than a small batch's law)
         chunks = 1 if n < 2 * PARALLEL_MIN_ROWS else min(numba.get_num_threads(),
                                                          n // PARALLEL_MIN_ROWS)
+        off = CK.NO_OFFSET if off is None else off
         if chunks <= 1:
-            self._chunk(obs, mem, start, off, tau, act, self._ws)
+            CK.predict_rows_accel(self.law_kind, obs, mem, start, self._init, self._g,
+                                  self.nominal_array, self._ws, off, tau, act)
             return
-        # one parallel region (2.4x the serial speed at N = 1024 on 2 cores; a Python thread
+        # one parallel region (1.9x the serial law at N = 1024 on 2 cores; a Python thread
         # pool handing each thread a chunk reached 1.3x)
         CK.predict_rows_parallel(self.law_kind, obs, mem, start, self._init, self._g,
-                                 self.nominal_array, CK.NO_OFFSET if off is None else off, tau,
-                                 act, chunks)
-
-    def _chunk(self, obs, mem, start, off, tau, act, ws) -> None:
-        if off is None:
-            CK.predict_rows(self.law_kind, obs, mem, start, self._init, self._g,
-                            self.nominal_array, ws, tau, act)
-        else:
-            CK.predict_rows_accel(self.law_kind, obs, mem, start, self._init, self._g,
-                                  self.nominal_array, ws, off, tau, act)
+                                 self.nominal_array, off, tau, act, chunks)
 
 
 class ModelBasedController(CompiledController):

@@ -2,7 +2,7 @@
 FDI residual, batched over rows (one environment is a batch of one).
 
 Each law is a scalar-row function, inlined into its callers: the SB3 ``predict`` kernel
-(:func:`predict_rows`), the residual kernel (:func:`residual_rows`) and the suite runner's
+(:func:`predict_rows_accel`), the residual kernel (:func:`residual_rows`) and the suite runner's
 closed loop (:mod:`baselines.runner`), so the environment, a batch and a whole experiment
 run the same arithmetic.  A law reads one observation row (layout of
 :mod:`schonflies_env.task.observation`), updates its memory row in place and writes the
@@ -368,16 +368,11 @@ def _restart(n, START, MEM, INIT):
 
 
 @njit(**_kw)
-def predict_rows(kind, OBS, MEM, START, INIT, g, p, ws, TAU, ACT):
-    """One control period of the law ``kind`` on every row: rows with START set restart
-    from the memory row INIT; writes the torque TAU and the action ACT (N, 4)."""
-    predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, NO_OFFSET, TAU, ACT)
-
-
-@njit(**_kw)
 def predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, OFF, TAU, ACT):
-    """:func:`predict_rows` with the acceleration offset row OFF[n] (N, 4) [rad/s²] inside
-    every row's law (:func:`law_row_accel`); OFF with no rows: none (the law alone)."""
+    """One control period of the law ``kind`` on every row: rows with START set restart
+    from the memory row INIT; writes the torque TAU and the action ACT (N, 4).  OFF[n]
+    (N, 4) [rad/s²] is added to each row's acceleration command (:func:`law_row_accel`);
+    OFF with no rows (:data:`NO_OFFSET`): the law alone."""
     # Row views of arrays without reference counts, and the TDE laws (model-free, a few
     # dozen flops and 16 pow per row) in a loop of their own, not behind the per-row
     # dispatch: together 29 % of the serial law at N = 1024, the same bits.
@@ -400,9 +395,9 @@ def predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, OFF, TAU, ACT):
 
 @njit(parallel=True, **_kw)
 def predict_rows_parallel(kind, OBS, MEM, START, INIT, g, p, OFF, TAU, ACT, n_chunks):
-    """:func:`predict_rows` (OFF with no rows) or :func:`predict_rows_accel` in ``n_chunks``
-    contiguous chunks on numba's threads, each with its own scratch: the same bits as one
-    serial call (rows are independent)."""
+    """One call of :func:`predict_rows_accel` per contiguous chunk of rows, ``n_chunks`` of
+    them on numba's threads, each with its own scratch: the same bits as one serial call
+    (rows are independent)."""
     n = OBS.shape[0]
     for c in prange(n_chunks):
         lo = c * n // n_chunks
@@ -450,6 +445,6 @@ SOURCES = (Path(__file__), *K.SOURCES)
 """Files whose code the kernels of this module hold (for the cache stamp)."""
 
 __all__ = ["KIND_CTC", "KIND_ISMC", "KIND_PID", "KIND_PIDCTC", "KIND_SMC", "KIND_TDE",
-           "NO_OFFSET", "N_GAINS", "law_row", "law_row_accel", "new_scratch", "predict_rows",
-           "predict_rows_accel", "residual_row", "residual_rows", "sig", "sig_array",
-           "tde_estimate_rows"]
+           "NO_OFFSET", "N_GAINS", "law_row", "law_row_accel", "new_scratch",
+           "predict_rows_accel", "predict_rows_parallel", "residual_row", "residual_rows",
+           "sig", "sig_array", "tde_estimate_rows"]
