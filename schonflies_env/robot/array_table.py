@@ -4,18 +4,18 @@ numba unboxes every array argument of a call from Python (~55 ns each on the ref
 machine), and a kernel that one environment calls once per control period takes 17 arrays
 and needs 25 of scratch: handing them over, allocating the scratch and counting references
 to it took most of the call (one single-environment step from Python: 6.1 µs before the
-table, 2.3 µs with it, the same bits).  The caller instead builds, once, an int64 table (one row per
-array: address, then its extents) and passes that; the kernel rebuilds each array as a view
-(:func:`f8_2d` and its siblings, no copy, no allocation) with the same numba
-type as the unboxed array, so the code it calls is the same compiled code.
+table, 2.3 µs with it, the same bits).  The caller instead builds, once, an int64 table (one
+row per array: address, then its extents) and passes that; the kernel rebuilds each array as
+a view (:func:`f8_2d` and its siblings, no copy, no allocation) with the same numba type as
+the unboxed array, so the code it calls is the same compiled code.
 
 :func:`unowned` gives the same kind of view of an array a kernel already holds (an argument),
 for hot loops that take row views: those then cost no reference counting.
 
 Safety: the views carry no reference to their memory, so the arrays must outlive the table.
 The owner keeps the arrays themselves beside it (:class:`ArrayTable` holds them) and builds
-a new table whenever it binds new arrays; :class:`ArrayTable` accepts only C-contiguous arrays of
-the dtypes the kernel expects, so a view can never read past its array.
+a new table whenever it binds new arrays; :class:`ArrayTable` accepts only C-contiguous arrays
+of the dtype and rank the kernel's view reads, so a view can never read past its array.
 """
 
 from __future__ import annotations
@@ -98,18 +98,20 @@ class ArrayTable:
     """The table of ``arrays`` (in order), holding the arrays so that they outlive it.
 
     :param arrays: C-contiguous arrays of at most three dimensions.
-    :param dtypes: the dtype the kernel reads each one as (checked).
+    :param layout: (dtype, ndim) of each, as the kernel's view function reads it (checked:
+        a view of another dtype or rank would misread the array).
     """
 
-    def __init__(self, arrays: Sequence[np.ndarray], dtypes: Sequence[np.dtype | type]) -> None:
-        if len(arrays) != len(dtypes):
-            raise ValueError(f"{len(arrays)} arrays but {len(dtypes)} dtypes")
+    def __init__(self, arrays: Sequence[np.ndarray],
+                 layout: Sequence[tuple[np.dtype | type, int]]) -> None:
+        if len(arrays) != len(layout):
+            raise ValueError(f"{len(arrays)} arrays but a layout of {len(layout)}")
         table = np.zeros((len(arrays), TABLE_COLS), dtype=np.int64)
-        for i, (a, dt) in enumerate(zip(arrays, dtypes, strict=True)):
-            if type(a) is not np.ndarray or a.dtype != np.dtype(dt) or a.ndim > 3 \
-                    or not a.flags.c_contiguous:
-                raise TypeError(f"array {i}: a C-contiguous {np.dtype(dt)} array of at most "
-                                f"3 dimensions expected, got {getattr(a, 'dtype', type(a))} "
+        for i, (a, (dt, ndim)) in enumerate(zip(arrays, layout, strict=True)):
+            if type(a) is not np.ndarray or a.dtype != np.dtype(dt) or a.ndim != ndim \
+                    or ndim > TABLE_COLS - 1 or not a.flags.c_contiguous:
+                raise TypeError(f"array {i}: a C-contiguous {ndim}-d {np.dtype(dt)} array "
+                                f"expected, got {getattr(a, 'dtype', type(a))} "
                                 f"{getattr(a, 'shape', '')}")
             table[i, 0] = a.ctypes.data
             table[i, 1:1 + a.ndim] = a.shape

@@ -308,9 +308,11 @@ def new_block(nb):
     )
 
 
-BLOCK_DTYPES = (*(np.float64,) * 12, np.int64, np.int64, np.float64, np.bool_,
-                *(np.float64,) * 3)
-"""dtypes of :func:`new_block`'s arrays, in slot order (for an array table of them)."""
+BLOCK_LAYOUT = (*((np.float64, 2),) * 9, (np.float64, 3), (np.float64, 2), (np.float64, 2),
+                (np.int64, 1), (np.int64, 1), (np.float64, 2), (np.bool_, 1), (np.float64, 2),
+                (np.float64, 1), (np.float64, 1))
+"""(dtype, ndim) of :func:`new_block`'s arrays in slot order, as :func:`block_from_table`
+views them (the array table checks them)."""
 
 
 @njit(**_kw_inline)

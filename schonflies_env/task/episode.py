@@ -254,18 +254,20 @@ def episode_step_ws(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, 
     return RC_OK
 
 
-STEP_DTYPES = (np.float64, np.float64, np.float64, np.float64, np.int64, np.float64,
-               np.float64, np.float64, np.int64, np.bool_, np.float64, np.int64, np.float64,
-               np.float64, np.int64, np.float64, np.float64,  # P .. CFG
-               np.float64, np.float64, np.float64, np.float64, np.float64, np.int64,  # TC .. DONE
-               *K.BLOCK_DTYPES)
-"""dtypes of the rows of :func:`episode_step_table`'s table, in its order."""
+_F1, _F2, _F3 = (np.float64, 1), (np.float64, 2), (np.float64, 3)
+_I1, _I2, _B1 = (np.int64, 1), (np.int64, 2), (np.bool_, 1)
+STEP_LAYOUT = (_F2, _F2, _F2, _F2, _I1, _F3, _F2, _F3, _I1, _B1, _F2, _I1, _F2, _F2, _I2, _F2,
+               _F1,  # P .. CFG
+               _F2, _F1, _F2, _F1, _F1, _I1,  # TC .. DONE
+               *K.BLOCK_LAYOUT)
+"""(dtype, ndim) of the rows of :func:`episode_step_table`'s table, in its order (the views
+it takes them with)."""
 
 
 @njit(**_kw)
 def episode_step_table(TAB, periods, skip_ended):
     """:func:`episode_step_ws` with its 42 arrays given as one array table
-    (:mod:`schonflies_env.robot.array_table`, dtypes :data:`STEP_DTYPES`): a single
+    (:mod:`schonflies_env.robot.array_table`, layout :data:`STEP_LAYOUT`): a single
     environment's step hands over one array instead of 17, and allocates nothing."""
     ws = K.block_from_table(TAB, 23)
     return episode_step_ws(
@@ -302,22 +304,33 @@ def episode_step_batch_parallel(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY,
 SOURCES = tuple(dict.fromkeys((Path(__file__), *plant_module.SOURCES, Path(O.__file__))))
 """Files whose compiled code the cached episode kernels hold (the plant's own kernels are
 refreshed by :class:`~schonflies_env.sim.plant.Plant`)."""
-ENV_COMPILE_S = 12.0
-"""Measured: the scratch's, the reference table's and the episode step's kernels on a cold
-cache (3.3 + 8.3 s on the 2-core reference machine, idle)."""
+ENV_COMPILE_S = 8.5
+"""Measured: the episode step's kernel on a cold cache (8.2-8.4 s on the 2-core reference
+machine, idle; the batch's own small kernels, ~3 s, compile before it, at construction)."""
 _PREPARED: list[bool] = []
 
 
 def _prepare_kernels() -> None:
     """Once per process, before the first kernel call: drop caches that an edit of a file they
-    depend on has made stale (numba checks only a kernel's own file), and say when the
-    environment's kernels are about to compile."""
+    depend on has made stale (numba checks only a kernel's own file)."""
     if _PREPARED:
         return
     _PREPARED.append(True)
     for d in (episode_scratch, episode_step_table, episode_step_batch_parallel):
         refresh(d, SOURCES)
+
+
+def _first_serial_step(tab: np.ndarray, periods: int, skip_ended: bool) -> int:
+    """The first serial step of the process: say when the step is about to compile (a
+    process that builds batches but steps them elsewhere, as the suite runner's closed loop,
+    hears nothing), then step; later calls go straight to the kernel."""
+    global _serial_step
     notice("environment", [episode_step_table], ENV_COMPILE_S)
+    _serial_step = episode_step_table
+    return episode_step_table(tab, periods, skip_ended)
+
+
+_serial_step = _first_serial_step
 
 
 class EpisodeBatch:
@@ -417,7 +430,7 @@ class EpisodeBatch:
         # The serial step's arrays and its scratch as one table (what a single env hands
         # over per step); the table holds them, so they outlive it.
         scratch = (*episode_scratch(self.n), *K.new_block(min(K.BLOCK, self.n)))
-        self._table = ArrayTable((*self._args, *scratch), STEP_DTYPES)
+        self._table = ArrayTable((*self._args, *scratch), STEP_LAYOUT)
         self._tab = self._table.table
 
     @property
@@ -556,7 +569,7 @@ class EpisodeBatch:
         elif self._parallel:
             bad = episode_step_batch_parallel(*self._args, periods, skip_ended, self._threads)
         else:
-            bad = episode_step_table(self._tab, periods, skip_ended)
+            bad = _serial_step(self._tab, periods, skip_ended)
         if bad:
             self._fail(bad, periods, skip_ended)
 
@@ -577,7 +590,7 @@ class EpisodeBatch:
         if threaded:
             bad = episode_step_batch_parallel(*self._args, periods, skip_ended, self._threads)
         else:
-            bad = episode_step_table(self._tab, periods, skip_ended)
+            bad = _serial_step(self._tab, periods, skip_ended)
         dt = (time.perf_counter() - t0) / periods
         if probe:
             self._probe_best = min(self._probe_best, dt)

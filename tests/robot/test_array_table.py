@@ -23,22 +23,23 @@ def _bump(T):
 def test_views_write_the_arrays_themselves() -> None:
     a, b = np.zeros((2, 3)), np.arange(4, dtype=np.int64)
     c, d = np.zeros((2, 2, 2)), np.zeros(5, dtype=np.bool_)
-    t = ArrayTable((a, b, c, d), (np.float64, np.int64, np.float64, np.bool_))
+    t = ArrayTable((a, b, c, d), ((np.float64, 2), (np.int64, 1), (np.float64, 3), (np.bool_, 1)))
     assert _bump(t.table) == 1.0 + (0 + 1 + 2 + 10) + 8 + 5
     assert a[1, 2] == 1.0 and b[-1] == 10 and c[1, 0, 1] == 23.0 and d[0]
     assert t.arrays[0] is a  # the table holds its arrays (they outlive it)
 
 
-@pytest.mark.parametrize("bad, dtype", [
-    (np.zeros((3, 4))[:, ::2], np.float64),  # not C-contiguous
-    (np.zeros((2, 2)), np.int64),  # not the dtype the kernel reads
-    (np.zeros((1, 1, 1, 1)), np.float64),  # four dimensions
-    ([0.0, 1.0], np.float64),  # not an ndarray
+@pytest.mark.parametrize("bad, layout", [
+    (np.zeros((3, 4))[:, ::2], (np.float64, 2)),  # not C-contiguous
+    (np.zeros((2, 2)), (np.int64, 2)),  # not the dtype the kernel reads
+    (np.zeros((2, 2)), (np.float64, 1)),  # not the rank the kernel reads
+    (np.zeros((1, 1, 1, 1)), (np.float64, 4)),  # four dimensions
+    ([0.0, 1.0], (np.float64, 1)),  # not an ndarray
 ])
-def test_the_table_refuses_what_a_view_could_misread(bad, dtype) -> None:
+def test_the_table_refuses_what_a_view_could_misread(bad, layout) -> None:
     with pytest.raises(TypeError, match="C-contiguous"):
-        ArrayTable((bad,), (dtype,))
-    with pytest.raises(ValueError, match="dtypes"):
+        ArrayTable((bad,), (layout,))
+    with pytest.raises(ValueError, match="layout"):
         ArrayTable((np.zeros(2),), ())
 
 
