@@ -74,8 +74,9 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, 
     block = NBLK.shape[1]
     TC, T, NOISE, A2, RSUM, DONE = episode_scratch(n_env)  # once, not per period
     ews = K.new_block(min(K.BLOCK, n_env))
-    # Non-literal (int64, bool) arguments: the environment's compiled signature of
-    # episode_step_ws, loaded from its cache, not a second specialisation.
+    # Non-literal (int64, bool) arguments: the step's body is inlined here, and its compiled
+    # callees (_validate) keep the signature the environment uses instead of compiling a
+    # specialisation for the literals.
     one = np.int64(1)
     skip_ended = n_env >= 0
     for _ in range(periods):

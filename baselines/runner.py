@@ -9,9 +9,8 @@ Per control period of every episode the loop evaluates the episode's compiled la
 (:func:`controllers.kernels.law_row`: ANFITSM-TDE Eqs. 29, 33-35, Hsia, Jin, SMC, CTC) on
 its observation, then steps the plant, the Eq. 45 sums and the termination rule with the
 environment's own compiled step (:func:`schonflies_env.task.episode.episode_step_ws`,
-which runs ``_pre``/``_block``/``_post``; imported and called from the loop, so the machine
-code is the very one ``env.step`` runs and it loads from the environment's cache: the
-loop itself compiles in seconds), and optionally the TDE residual of Eq. 42
+which runs ``_pre``/``_block``/``_post``; inlined into the loop, so the loop runs the very
+source ``env.step`` runs, on the same scratch layout), and optionally the TDE residual of Eq. 42
 (:func:`controllers.kernels.residual_row`).  From :data:`PARALLEL_MIN` episodes per
 thread the batch is cut into contiguous chunks, one per thread, each run by
 :func:`loop_chunk`, which releases the GIL (``nogil``).  Threads, not a numba ``prange``
@@ -62,7 +61,9 @@ LOGS = ("obs", "true", "torque", "delivered", "task_error", "ctrl_state", "resid
 """Per-period logs :func:`run_rows` can keep (``residual`` needs a residual generator)."""
 
 
-LOOP_COMPILE_S = 6.0  # measured: the closed loop with the laws, cold (episode step cached)
+LOOP_COMPILE_S = 22.0
+"""Measured: the closed loop with the laws and the inlined episode step, on a cold cache
+(21.6 s on the 2-core reference machine, idle)."""
 LOOP_SOURCES = tuple(dict.fromkeys((Path(closed_loop.__file__), *episode.SOURCES,
                                     *CK.SOURCES)))
 """Files whose code the cached closed loop holds (its cache is dropped when one changes)."""
@@ -152,7 +153,7 @@ def run_rows(
                          f"generator), got {tuple(logs)}")
     if not _REFRESHED:
         _REFRESHED.append(refresh(loop_chunk, LOOP_SOURCES))
-    notice("closed-loop", [loop_chunk], LOOP_COMPILE_S)  # the environment says its own
+    notice("closed-loop", [loop_chunk], LOOP_COMPILE_S)
     batch = EpisodeBatch(list(scenarios), nominal, sim, trajectory, error_bound, parallel=False)
     batch.reset(seeds=None if seeds is None else list(seeds))
     n, kend = batch.n, batch.k_end
