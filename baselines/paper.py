@@ -409,31 +409,31 @@ def figures(log: RolloutLog, names: tuple[str, ...], fdi: dict, out: Path) -> li
         jobs.append((fn, args, kwargs))
 
     job(plots.signals, p("paper_fig05_joints.png"), t, th, labels,
-                   [f"{j} [rad]" for j in plots.JOINT_LABELS],
-                   "Fig. 5: active joints (paper scenario)", tf, ref["theta_d"], step=sub)
+        [f"{j} [rad]" for j in plots.JOINT_LABELS],
+        "Fig. 5: active joints (paper scenario)", tf, ref["theta_d"], step=sub)
     job(plots.signals, p("paper_fig06_joint_errors.png"), t, err, labels,
-                   [f"|e| {j} [rad]" for j in plots.JOINT_LABELS],
-                   "Fig. 6: joint tracking errors |θ − θ_d| (paper scenario, log scale)", tf,
-                   log_abs=True, step=sub)
+        [f"|e| {j} [rad]" for j in plots.JOINT_LABELS],
+        "Fig. 6: joint tracking errors |θ − θ_d| (paper scenario, log scale)", tf,
+        log_abs=True, step=sub)
     err_nf = {n: log.true[:, i, :4] - ref["theta_d"] for n, i in inf.items()}
     job(plots.signals, p("paper_fig06_joint_errors_nofault.png"), t, err_nf, labels,
-                   [f"|e| {j} [rad]" for j in plots.JOINT_LABELS],
-                   "Joint tracking errors without the fault (not in the paper, log scale)",
-                   None, log_abs=True, step=sub)
+        [f"|e| {j} [rad]" for j in plots.JOINT_LABELS],
+        "Joint tracking errors without the fault (not in the paper, log scale)",
+        None, log_abs=True, step=sub)
     job(plots.signals, p("paper_fig07_task.png"), t, X, labels, plots.TASK_LABELS,
-                   "Fig. 7: end-effector trajectory (paper scenario)", tf, ref["X"], step=sub)
+        "Fig. 7: end-effector trajectory (paper scenario)", tf, ref["X"], step=sub)
     job(plots.signals, p("paper_fig08_task_errors.png"), t, terr, labels,
-                   ["|e| " + s for s in plots.TASK_LABELS],
-                   "Fig. 8: end-effector tracking errors (paper scenario, log scale)", tf,
-                   log_abs=True, step=sub)
+        ["|e| " + s for s in plots.TASK_LABELS],
+        "Fig. 8: end-effector tracking errors (paper scenario, log scale)", tf,
+        log_abs=True, step=sub)
     job(plots.path_3d, p("paper_fig09_path3d.png"), ref["X"][::sub], {n: v[::sub] for n, v in
-                   X.items()}, labels, "Fig. 9: end-effector path (x marks a lost run)")
+        X.items()}, labels, "Fig. 9: end-effector path (x marks a lost run)")
     tau = {n: log.torque[:, i] for n, i in ip.items()}
     smax = log.sim.tau_max
     job(plots.signals, p("paper_fig10_efforts.png"), t, tau, labels,
-                   [f"τ{k} [N m]" for k in range(1, 5)],
-                   "Fig. 10: control efforts (saturated command, paper scenario)", tf,
-                   hlines=(smax, -smax))
+        [f"τ{k} [N m]" for k in range(1, 5)],
+        "Fig. 10: control efforts (saturated command, paper scenario)", tf,
+        hlines=(smax, -smax))
     if "anfitsm" in names:
         i = ip["anfitsm"]
         z = np.array(fdi["anfitsm"]["thresholds_clean"])
@@ -460,9 +460,9 @@ def figures(log: RolloutLog, names: tuple[str, ...], fdi: dict, out: Path) -> li
     lost = {n: [float(log.lost_step[i] * L) if log.lost_step[i] >= 0 else None
                 for i in (ip[n], inf[n])] for n in names}
     job(plots.criteria_bars, p("paper_fig12_criteria.png"), vals, labels, lost,
-                         ["with fault", "without fault"],
-                         "Fig. 12: error criteria (joint space; a lost run has no bar: "
-                         "\"lost at t s\")")
+        ["with fault", "without fault"],
+        "Fig. 12: error criteria (joint space; a lost run has no bar: "
+        "\"lost at t s\")")
     plots.draw(jobs)
     return paths
 
