@@ -143,13 +143,15 @@ def bench_single(acts: np.ndarray, repeats: int) -> dict[str, float]:
     n_quick = len(acts)
 
     def quick_start():
-        """The README's quick start: the controller's predict and gym.make's step."""
+        """The README's quick start loop, as written there: the controller's predict (with
+        ``episode_start``) and gym.make's step."""
         obs, _ = env.reset(seed=0)
-        state, step, predict = None, env.step, ctrl.predict
+        state, start, step, predict = None, True, env.step, ctrl.predict
         t0 = time.perf_counter()
         for _ in range(n_quick):
-            a, state = predict(obs, state)
+            a, state = predict(obs, state=state, episode_start=[start])
             obs, _, term, trunc, _ = step(a)
+            start = False
             if term or trunc:
                 break
         return n_quick, time.perf_counter() - t0

@@ -27,10 +27,17 @@ import numpy as np
 from controllers import kernels as CK
 from controllers.params import RESIDUAL_ACCEL_SCALE_MODEL, RESIDUAL_SCALE_TORQUE
 from schonflies_env.robot import kernels as K
+from schonflies_env.robot.array_table import ArrayTable, entry_point
 from schonflies_env.robot.compile_notice import notice, refresh
 from schonflies_env.robot.dynamics import joint_model_rows
 from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
 from schonflies_env.task.observation import OBS_DIM, as_obs_batch
+
+_OBS1 = (OBS_DIM,)
+_F8 = np.dtype(np.float64)  # (`dtype is _F8`: a native float64 array; `==` costs 0.1 µs)
+_B1 = np.dtype(np.bool_)
+_ONE = (1,)
+_FLAGS = (bool, np.bool_, int)  # one episode_start flag, as the general path reads it
 
 CONTROLLER_COMPILE_S = 5.0
 """Measured: the control laws' kernel (with the nominal model) compiles in ~5 s cold."""
@@ -179,12 +186,18 @@ class CompiledController(Controller):
         self._ws = CK.new_scratch()
         self._cap = 0  # size of the cached per-call buffers below
         self._last_n = -1  # batch size of the views in self._last
+        self._one: tuple | None = None  # the single-observation path (built at first use)
         cls = type(self)
         #: the compiled law is this controller's whole behaviour (a subclass that overrides
         #: ``torque`` or ``initial_state`` runs through the generic ``Controller.predict``)
         self.is_compiled_law = (self.law_kind >= 0
                                 and cls.torque is CompiledController.torque
                                 and cls.initial_state is CompiledController.initial_state)
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_one"] = None  # an array table (addresses): built again on first use
+        return state
 
     @property
     def default_accel_scale(self) -> float:
@@ -223,9 +236,11 @@ class CompiledController(Controller):
         if n > self._cap:
             if not CompiledController._warm:
                 CompiledController._warm = True
-                for kernel in (CK.predict_rows_accel, CK.predict_rows_parallel):
+                for kernel in (CK.predict_rows_accel, CK.predict_rows_parallel,
+                               CK.predict_table):
                     refresh(kernel, CK.SOURCES)
-                notice("controller", [CK.predict_rows_accel], CONTROLLER_COMPILE_S)
+                notice("controller", [CK.predict_rows_accel, CK.predict_table],
+                       CONTROLLER_COMPILE_S)
             self._cap = max(n, 2 * self._cap)
             self._tau = np.empty((self._cap, 4))
             self._no = np.zeros(self._cap, dtype=np.bool_)
@@ -267,6 +282,11 @@ class CompiledController(Controller):
                 raise ValueError(f"{type(self).__name__} overrides the compiled law: it takes "
                                  "no accel_offset")
             return super().predict(observation, state, episode_start, deterministic)
+        if accel_offset is None and type(observation) is np.ndarray \
+                and observation.shape == _OBS1 and observation.dtype is _F8:
+            out = self._predict_one(observation, state, episode_start)
+            if out is not None:
+                return out
         obs = observation
         if type(obs) is not np.ndarray or obs.dtype != np.float64 or \
                 not obs.flags.c_contiguous:
@@ -293,6 +313,47 @@ class CompiledController(Controller):
                 raise ValueError("accel_offset must be finite")
         self._rows(obs, mem, start, off, tau, act)
         return (act[0] if single else act), mem
+
+    def _predict_one(self, observation: np.ndarray, state: object,
+                     episode_start: object) -> tuple[np.ndarray, np.ndarray] | None:
+        """``predict`` of one float64 observation whose ``state`` is None or a (1, state_dim)
+        float64 array and ``episode_start`` None or one bool (as a list, tuple or (1,)
+        array): the single environment's loop.  One compiled call through an array table
+        on buffers kept from call to call (the same law, the same bits as the batched path:
+        tests/controllers/test_predict_rows.py); None where the arguments are of another
+        kind (the general path checks them)."""
+        kind = type(episode_start)
+        if episode_start is None:
+            fresh = False
+        elif (kind is list or kind is tuple) and len(episode_start) == 1 \
+                and type(episode_start[0]) in _FLAGS:
+            fresh = bool(episode_start[0])
+        elif kind is np.ndarray and episode_start.shape == _ONE and episode_start.dtype is _B1:
+            fresh = bool(episode_start[0])
+        else:
+            return None
+        one = self._one or self._single()
+        if state is None:
+            fresh = True
+        elif not (type(state) is np.ndarray and state.shape == one[1] and state.dtype is _F8):
+            return None
+        else:
+            one[3][...] = state
+        one[2][...] = observation
+        one[0](one[6], self.law_kind, fresh)
+        return one[4].copy(), one[3].copy()
+
+    def _single(self) -> tuple:
+        """The buffers of :meth:`_predict_one` and their table: (entry point, memory shape,
+        observation row, memory, action row, table arrays, table)."""
+        self._buffers(1)  # the compile notice, once
+        obs, mem = np.zeros((1, OBS_DIM)), np.zeros((1, self.state_dim))
+        start, tau, act = np.zeros(1, dtype=np.bool_), np.zeros((1, 4)), np.zeros((1, 4))
+        table = ArrayTable((obs, mem, start, self._init, self._g, self.nominal_array, self._ws,
+                            CK.NO_OFFSET, tau, act), CK.PREDICT_LAYOUT)
+        entry = entry_point(CK.predict_table, table.table, self.law_kind, True)
+        self._one = (entry, mem.shape, obs[0], mem, act[0], table, table.table)
+        return self._one
 
     def _rows(self, obs: np.ndarray, mem: np.ndarray, start: np.ndarray,
               off: np.ndarray | None, tau: np.ndarray, act: np.ndarray) -> None:

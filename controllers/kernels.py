@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
-from schonflies_env.robot.array_table import unowned
+from schonflies_env.robot.array_table import b1_1d, f8_1d, f8_2d, f8_3d, unowned
 from schonflies_env.robot.params import HOME_POSE
 
 _kw = {"cache": True, "nogil": True, "error_model": "numpy"}
@@ -393,6 +393,25 @@ def predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, OFF, TAU, ACT):
         action_row(T[n], g, A[n])
 
 
+_F1, _F2, _F3, _B1 = (np.float64, 1), (np.float64, 2), (np.float64, 3), (np.bool_, 1)
+PREDICT_LAYOUT = (_F2, _F2, _B1, _F1, _F1, _F1, _F3, _F2, _F2, _F2)
+"""(dtype, ndim) of the rows of :func:`predict_table`'s table: the arguments OBS .. ACT of
+:func:`predict_rows_accel`, in its order."""
+
+
+@njit(**_kw)
+def predict_table(TAB, kind, fresh):
+    """:func:`predict_rows_accel` on one row, its 10 arrays given as one array table
+    (:mod:`schonflies_env.robot.array_table`, layout :data:`PREDICT_LAYOUT`; the caller keeps
+    the buffers): the single-observation ``predict`` hands over one array instead of 10.
+    ``fresh``: the row restarts from INIT (START[0] is set to it)."""
+    START = b1_1d(TAB, 2)
+    START[0] = fresh
+    predict_rows_accel(kind, f8_2d(TAB, 0), f8_2d(TAB, 1), START, f8_1d(TAB, 3),
+                       f8_1d(TAB, 4), f8_1d(TAB, 5), f8_3d(TAB, 6), f8_2d(TAB, 7),
+                       f8_2d(TAB, 8), f8_2d(TAB, 9))
+
+
 @njit(parallel=True, **_kw)
 def predict_rows_parallel(kind, OBS, MEM, START, INIT, g, p, OFF, TAU, ACT, n_chunks):
     """One call of :func:`predict_rows_accel` per contiguous chunk of rows, ``n_chunks`` of
@@ -445,6 +464,6 @@ SOURCES = (Path(__file__), *K.SOURCES)
 """Files whose code the kernels of this module hold (for the cache stamp)."""
 
 __all__ = ["KIND_CTC", "KIND_ISMC", "KIND_PID", "KIND_PIDCTC", "KIND_SMC", "KIND_TDE",
-           "NO_OFFSET", "N_GAINS", "law_row", "law_row_accel", "new_scratch",
-           "predict_rows_accel", "predict_rows_parallel", "residual_row", "residual_rows",
-           "sig", "sig_array", "tde_estimate_rows"]
+           "NO_OFFSET", "N_GAINS", "PREDICT_LAYOUT", "law_row", "law_row_accel", "new_scratch",
+           "predict_rows_accel", "predict_rows_parallel", "predict_table", "residual_row",
+           "residual_rows", "sig", "sig_array", "tde_estimate_rows"]

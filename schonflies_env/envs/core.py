@@ -32,9 +32,9 @@ from schonflies_env.sim.faults import fault_table
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec, resolve_scenario
 from schonflies_env.task import observation as O
 from schonflies_env.task.episode import (
+    FL_ACTIVE,
     FL_TERM,
     FL_TRUNC,
-    OUT_ACTIVE,
     OUT_FAULT,
     OUT_IASE,
     OUT_ITAE,
@@ -49,6 +49,15 @@ RESET_OPTIONS = ("scenario",)
 RESET_INFO_KEYS = ("scenario", "faults")
 PER_ENV_ATTRS = ("scenario", "scenario_spec", "np_random", "np_random_seed")
 """Attributes with one value per sub-environment (get_attr of the vector envs)."""
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+ACTIVE_FLAGS = tuple(_read_only(np.array([(m >> i) & 1 for i in range(4)], dtype=np.bool_))
+                     for m in range(16))
+"""The (4,) fault_active flags of each FLAGS[:, FL_ACTIVE] bit mask (copied into an info:
+a third of the cost of converting OUT_ACTIVE's floats)."""
 PHYSICS_INFO_KEYS = ("torque", "fault_torque", "fault_active", "task_error")
 END_INFO_KEYS = ("ITAE", "ITASE", "IASE", "lost")
 STEP_INFO_KEYS = PHYSICS_INFO_KEYS + END_INFO_KEYS
@@ -210,15 +219,24 @@ class EnvCore:
         self.max_episode_steps = max_episode_steps
         self.elapsed = np.zeros(n, dtype=np.int64)  # agent steps of each running episode
         self._fig: Any = None
+        self._bind_rows()
+
+    def _bind_rows(self) -> None:
+        """Row 0's views that :meth:`step_single` reads and writes (taken once: a view costs
+        ~60 ns a step; every buffer lives as long as the batch)."""
+        ag, b = self.agents, self.batch
+        self._row0 = (ag.action[0], b.out[0], b.flags[0], ag.obs[0], ag.reward)
 
     # Copies --------------------------------------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_fig"] = None  # the renderer's matplotlib figure: made again on demand
+        del state["_row0"]  # views: a pickled view would come back a frozen copy
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self._bind_rows()
 
     # What both environments expose ------------------------------------------------------
     @property
@@ -377,15 +395,14 @@ class EnvCore:
         before anything moves); anything else goes through the validation layer.  The info
         is built from one copy of the batch's output row.
         """
-        ag = self.agents
+        act0, out0, flags0, obs0, reward = self._row0
         if type(action) is np.ndarray and action.shape == (4,) and action.dtype.kind == "f":
-            ag.action[0] = action
+            act0[...] = action  # (`[...]`: 70 ns less than `[:]`)
         else:
-            ag.action[0] = V.action(action, None)
-        ag.step()
-        b = self.batch
-        row = b.out[0].copy()
-        fl = b.flags[0].tolist()
+            act0[...] = V.action(action, None)
+        self.agents.step()
+        row = out0.copy()
+        fl = flags0.tolist()
         terminated = fl[FL_TERM] != 0
         truncated = fl[FL_TRUNC] != 0
         limit = self.max_episode_steps
@@ -393,12 +410,11 @@ class EnvCore:
             elapsed = self.elapsed
             elapsed[0] += 1  # a scalar update: `elapsed += 1` on the (1,) array costs 0.7 µs
             truncated = truncated or (not terminated and elapsed[0] >= limit)
-        # OUT_ACTIVE holds exactly 0.0 or 1.0: astype is `!= 0.0` at half the cost
         info = {"torque": row[OUT_TORQUE], "fault_torque": row[OUT_FAULT],
-                "fault_active": row[OUT_ACTIVE].astype(np.bool_), "task_error": row[OUT_TASK],
-                "ITAE": float(row[OUT_ITAE]), "ITASE": float(row[OUT_ITASE]),
-                "IASE": float(row[OUT_IASE]), "lost": terminated}
-        return ag.obs[0].copy(), float(ag.reward[0]), terminated, truncated, info
+                "fault_active": ACTIVE_FLAGS[fl[FL_ACTIVE]].copy(), "task_error": row[OUT_TASK],
+                "ITAE": row.item(OUT_ITAE), "ITASE": row.item(OUT_ITASE),
+                "IASE": row.item(OUT_IASE), "lost": terminated}
+        return obs0.copy(), reward.item(0), terminated, truncated, info
 
     def physics_info(self) -> dict[str, np.ndarray]:
         """The physics of every row's last period (copies): torque, fault_torque,

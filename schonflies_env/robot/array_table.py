@@ -21,7 +21,9 @@ of the dtype and rank the kernel's view reads, so a view can never read past its
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
+import numba
 import numpy as np
 from numba import carray, njit, types
 from numba.extending import intrinsic
@@ -94,6 +96,14 @@ def unowned(A):
     return carray(_pointer(np.int64(A.ctypes.data), A.dtype), A.shape)
 
 
+def entry_point(kernel: Any, *args: Any) -> Any:
+    """The compiled entry point of ``kernel`` (a numba dispatcher) for exactly the types of
+    ``args`` (numba's ``Dispatcher.compile``: loaded from the cache or compiled, not run).
+    Calling it skips the dispatcher's type resolution, ~0.13 µs of a table kernel's call;
+    the caller must pass arguments of those types (a table, and scalars it has checked)."""
+    return kernel.compile(tuple(numba.typeof(a) for a in args))
+
+
 class ArrayTable:
     """The table of ``arrays`` (in order), holding the arrays so that they outlive it.
 
@@ -119,5 +129,5 @@ class ArrayTable:
         self.table = table
 
 
-__all__ = ["TABLE_COLS", "ArrayTable", "b1_1d", "f8_1d", "f8_2d", "f8_3d", "i8_1d", "i8_2d",
-           "unowned"]
+__all__ = ["TABLE_COLS", "ArrayTable", "b1_1d", "entry_point", "f8_1d", "f8_2d", "f8_3d",
+           "i8_1d", "i8_2d", "unowned"]

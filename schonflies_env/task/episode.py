@@ -43,7 +43,16 @@ import numpy as np
 from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
-from schonflies_env.robot.array_table import ArrayTable, b1_1d, f8_1d, f8_2d, f8_3d, i8_1d, i8_2d
+from schonflies_env.robot.array_table import (
+    ArrayTable,
+    b1_1d,
+    entry_point,
+    f8_1d,
+    f8_2d,
+    f8_3d,
+    i8_1d,
+    i8_2d,
+)
 from schonflies_env.robot.compile_notice import notice, refresh
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim import plant as plant_module
@@ -79,8 +88,10 @@ REF_X0 = 12
 # Columns of the scalar configuration CFG.
 CFG_TAU_MAX, CFG_H, CFG_NSUB, CFG_L, CFG_K_END, CFG_ERR_BOUND, CFG_SCALE, CFG_EFFORT = range(8)
 CFG_DIM = 8
-# Columns of FLAGS: plant status, terminated, truncated.
-FL_STATUS, FL_TERM, FL_TRUNC = 0, 1, 2
+# Columns of FLAGS: plant status, terminated, truncated, and the OUT_ACTIVE flags as bits
+# (bit i: actuator i's fault had begun; what a single environment's info reads).
+FL_STATUS, FL_TERM, FL_TRUNC, FL_ACTIVE = 0, 1, 2, 3
+FL_DIM = 4
 
 AUTO_MIN_EPISODES = 64
 """From this many episodes on, ``parallel=None`` lets the batch pick its kernel."""
@@ -134,12 +145,16 @@ def _post(n, st, S, JS, KIDX, F, TOUT, OBS, OUT, FLAGS, REF, CFG, T, A2):
         e1 += ae
         e2 += e * e
         einf = max(einf, ae)
+    active = 0
     for j in range(4):
         OUT[n, OUT_TASK0 + j] = S[n, j] - REF[k, REF_X0 + j]
         OUT[n, OUT_TORQUE0 + j] = TOUT[n, j]
         OUT[n, OUT_FAULT0 + j] = TOUT[n, j] - TOUT[n, 4 + j]
-        fk = F[n, j, K.FK_KIND]
-        OUT[n, OUT_ACTIVE0 + j] = 1.0 if (fk != K.F_NONE and t0 >= F[n, j, K.FK_ONSET]) else 0.0
+        on = F[n, j, K.FK_KIND] != K.F_NONE and t0 >= F[n, j, K.FK_ONSET]
+        OUT[n, OUT_ACTIVE0 + j] = 1.0 if on else 0.0
+        if on:
+            active |= 1 << j
+    FLAGS[n, FL_ACTIVE] = active
     lost = st != K.OK or not (einf <= err_bound)
     if lost:
         # Charge this step and every remaining one at the bound (or worse, if worse).
@@ -323,11 +338,13 @@ def _prepare_kernels() -> None:
 def _first_serial_step(tab: np.ndarray, periods: int, skip_ended: bool) -> int:
     """The first serial step of the process: say when the step is about to compile (a
     process that builds batches but steps them elsewhere, as the suite runner's closed loop,
-    hears nothing), then step; later calls go straight to the kernel."""
+    hears nothing), then step; later calls go straight to the kernel's compiled entry point
+    (:func:`~schonflies_env.robot.array_table.entry_point`: :meth:`EpisodeBatch.step` has
+    checked that ``periods`` is an int; ``skip_ended`` is a bool)."""
     global _serial_step
     notice("environment", [episode_step_table], ENV_COMPILE_S)
-    _serial_step = episode_step_table
-    return episode_step_table(tab, periods, skip_ended)
+    _serial_step = entry_point(episode_step_table, tab, periods, skip_ended)
+    return _serial_step(tab, periods, skip_ended)
 
 
 _serial_step = _first_serial_step
@@ -390,7 +407,7 @@ class EpisodeBatch:
         self.k_end = len(ref["t"]) - 1
         self.k = self.plant.step_count  # shared: the plant's clock is the episode's
         self.out = np.zeros((n, OUT_DIM))
-        self.flags = np.zeros((n, 3), dtype=np.int64)
+        self.flags = np.zeros((n, FL_DIM), dtype=np.int64)
         self.flags[:, FL_TRUNC] = 1  # not started: reset() first
         self.action = np.zeros((n, 4))  # the held action of the next step()
         self.cfg = np.zeros(CFG_DIM)

@@ -55,3 +55,35 @@ def test_batched_law_equals_the_per_row_law(name) -> None:
                 assert np.array_equal(x, y, equal_nan=True), (name, k)
         mem = outs[0][0]
         obs, *_ = venv.step(outs[0][2])
+
+
+@pytest.mark.parametrize("name", ["anfitsm", "hsia", "smc", "ctc", "ismc", "pidctc", "pid"])
+def test_single_observation_path_equals_the_batched_path(name) -> None:
+    """predict of one (25,) observation (the array-table path) against predict of the same
+    observation as a (1, 25) batch: the same actions and memories, bit for bit, through
+    fresh starts (state None), restarts in every form episode_start takes, and a
+    non-contiguous observation; the caller's state is never written."""
+    single, batch = make_controller(name), make_controller(name)
+    venv = SchonfliesFTCVectorEnv(1, scenario="random", trajectory=SHORT)
+    obs, _ = venv.reset(seed=5)
+    s1 = s2 = None
+    starts = {7: [True], 13: (True,), 19: np.array([True]), 23: [np.True_], 29: [1]}
+    wide = np.zeros((2, 25))
+    for k in range(36):
+        o = obs[0]
+        if k == 31:  # a strided row: the path copies it into its buffer
+            wide[:, :] = o
+            o = wide.T.copy().T[0]
+        es = starts.get(k, [False] if k % 2 else None)
+        if k == 11:
+            s1 = s2 = None
+        before = None if s1 is None else s1.copy()
+        a1, n1 = single.predict(o, s1, es)
+        a2, n2 = batch.predict(o[None, :], s2, None if es is None else np.asarray(es, bool))
+        assert a1.shape == (4,) and n1.shape == n2.shape
+        assert np.array_equal(a1, a2[0]) and np.array_equal(n1, n2), (name, k)
+        if before is not None:
+            assert np.array_equal(s1, before)  # the caller's state is not written
+        assert n1 is not s1 and not np.shares_memory(a1, n1)
+        s1, s2 = n1, n2
+        obs, *_ = venv.step(a1[None, :])
