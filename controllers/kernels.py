@@ -154,10 +154,14 @@ def tde_row_accel(obs, mem, g, off, tau):
         ie = mem[4 + i] + L * e
         mem[4 + i] = ie
         ae = abs(e)
-        # four powers, as the numpy reference: |e|^a = |e| |e|^(a-1) would save two but
-        # differ in the last bit, which a chattering closed loop amplifies
-        s = (ed + g[G_2MU] * e + g[G_MU2] * ie + g[G_C1] * sig(e, g[G_A1])
-             + g[G_C2] * sig(e, g[G_PHI]))
+        # two powers, not four: sig(e)^a = sign(e) |e| |e|^(a-1), 0 at e = 0 since a - 1 > 0
+        # and φ - 1 > 0 (params.py checks); the numpy reference took |e|^a, an ulp away
+        # (tests/controllers/test_controller_traces.py), at half the law's cost
+        pa = ae ** g[G_A1M1]
+        pp = ae ** g[G_PHIM1]
+        sg = _sgn(e)
+        s = (ed + g[G_2MU] * e + g[G_MU2] * ie + g[G_C1] * (sg * (ae * pa))
+             + g[G_C2] * (sg * (ae * pp)))
         rho = mem[8 + i]
         if g[G_GAMMA] > 0.0:
             abs_s = abs(s)
@@ -167,8 +171,8 @@ def tde_row_accel(obs, mem, g, off, tau):
                 d_rho = 0.0
             rho = _clip(rho + L * d_rho, 0.0, g[G_RHO_MAX])
             mem[8 + i] = rho
-        fb = (g[G_2MU] * ed + g[G_MU2] * e + g[G_A1C1] * ae ** g[G_A1M1] * ed
-              + g[G_C2PHI] * ae ** g[G_PHIM1] * ed + rho * s)
+        fb = (g[G_2MU] * ed + g[G_MU2] * e + g[G_A1C1] * pa * ed
+              + g[G_C2PHI] * pp * ed + rho * s)
         tau[i] = h_hat + g[G_MBAR] * ((obs[16 + i] + g[G_FB] * fb) + off[i])
         mem[i] = thd
     mem[12] = 1.0
