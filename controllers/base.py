@@ -39,8 +39,10 @@ _B1 = np.dtype(np.bool_)
 _ONE = (1,)
 _FLAGS = (bool, np.bool_, int)  # one episode_start flag, as the general path reads it
 
-CONTROLLER_COMPILE_S = 5.0
-"""Measured: the control laws' kernel (with the nominal model) compiles in ~5 s cold."""
+CONTROLLER_COMPILE_S = 10.0
+"""Measured: a controller's first ``predict`` on a cold cache, 9.9 s on the 2-core reference
+machine, idle (the laws' kernel with the nominal model 9.5 s of it, the single-observation
+table kernel 0.4 s)."""
 
 
 class Controller(ABC):

@@ -4,7 +4,7 @@ numba compiles a kernel on its first call and, with ``cache=True``, stores the m
 code next to the source (``__pycache__/*.nbi, *.nbc``); later runs load it in
 milliseconds.  A cold first run can spend tens of seconds compiling without a word, so
 the project's entry points call :func:`notice` before the first call of a family, e.g.
-"schonflies_env: compiling the controller kernels once (~5 s); later runs load them from
+"schonflies_env: compiling the controller kernels once (~10 s); later runs load them from
 the cache".  It prints only when some kernel of the family is neither in memory nor in
 numba's cache index (a best effort: numba's cache internals are read defensively, an
 unreadable cache counts as cached and prints nothing).
