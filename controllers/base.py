@@ -228,6 +228,7 @@ class CompiledController(Controller):
             g[k] = v
         self._g = g
         self._init = np.ascontiguousarray(init, dtype=np.float64)
+        self._one = None  # its table points at the arrays above: built again on first use
 
     def initial_state(self, n: int) -> np.ndarray:
         return np.tile(self._init, (n, 1))
@@ -334,16 +335,17 @@ class CompiledController(Controller):
             fresh = bool(episode_start[0])
         else:
             return None
-        one = self._one or self._single()
+        entry, mem_shape, obs1, mem1, act1, _, table = self._one or self._single()
         if state is None:
             fresh = True
-        elif not (type(state) is np.ndarray and state.shape == one[1] and state.dtype is _F8):
+        elif not (type(state) is np.ndarray and state.shape == mem_shape
+                  and state.dtype is _F8):
             return None
         else:
-            one[3][...] = state
-        one[2][...] = observation
-        one[0](one[6], self.law_kind, fresh)
-        return one[4].copy(), one[3].copy()
+            mem1[...] = state
+        obs1[...] = observation
+        entry(table, self.law_kind, fresh)
+        return act1.copy(), mem1.copy()
 
     def _single(self) -> tuple:
         """The buffers of :meth:`_predict_one` and their table: (entry point, memory shape,

@@ -49,6 +49,8 @@ RESET_OPTIONS = ("scenario",)
 RESET_INFO_KEYS = ("scenario", "faults")
 PER_ENV_ATTRS = ("scenario", "scenario_spec", "np_random", "np_random_seed")
 """Attributes with one value per sub-environment (get_attr of the vector envs)."""
+
+
 def _read_only(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a

@@ -69,6 +69,7 @@ def test_single_observation_path_equals_the_batched_path(name) -> None:
     s1 = s2 = None
     starts = {7: [True], 13: (True,), 19: np.array([True]), 23: [np.True_], 29: [1]}
     wide = np.zeros((2, 25))
+    last = None
     for k in range(36):
         o = obs[0]
         if k == 31:  # a strided row: the path copies it into its buffer
@@ -85,5 +86,8 @@ def test_single_observation_path_equals_the_batched_path(name) -> None:
         if before is not None:
             assert np.array_equal(s1, before)  # the caller's state is not written
         assert n1 is not s1 and not np.shares_memory(a1, n1)
+        if last is not None:  # what the last call returned is the caller's: not written
+            assert np.array_equal(last[0], last[1]) and np.array_equal(last[2], last[3])
+        last = (a1, a1.copy(), n1, n1.copy())
         s1, s2 = n1, n2
         obs, *_ = venv.step(a1[None, :])
