@@ -58,8 +58,8 @@ def _read_only(a: np.ndarray) -> np.ndarray:
 
 ACTIVE_FLAGS = tuple(_read_only(np.array([(m >> i) & 1 for i in range(4)], dtype=np.bool_))
                      for m in range(16))
-"""The (4,) fault_active flags of each FLAGS[:, FL_ACTIVE] bit mask (copied into an info:
-a third of the cost of converting OUT_ACTIVE's floats)."""
+"""The (4,) fault_active flags of each FLAGS[:, FL_ACTIVE] bit mask (what a single env's info
+copies: a third of the cost of building them from the mask or from floats)."""
 PHYSICS_INFO_KEYS = ("torque", "fault_torque", "fault_active", "task_error")
 END_INFO_KEYS = ("ITAE", "ITASE", "IASE", "lost")
 STEP_INFO_KEYS = PHYSICS_INFO_KEYS + END_INFO_KEYS

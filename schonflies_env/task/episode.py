@@ -71,14 +71,11 @@ OUT_REWARD, OUT_ITAE, OUT_ITASE, OUT_IASE = 0, 1, 2, 3
 OUT_TASK0 = 4  # 𝒳 - 𝒳_d at the current instant (4)
 OUT_TORQUE0 = 8  # saturated command τ of the last period [N m] (4)
 OUT_FAULT0 = 12  # Φ = commanded - delivered torque of the last period [N m] (4)
-OUT_ACTIVE0 = 16  # 1 where actuator i's fault had begun (t >= onset) (4)
-OUT_PERIODS = 20  # control periods stepped by the last call
-OUT_DIM = 21
+OUT_PERIODS = 16  # control periods stepped by the last call
+OUT_DIM = 17
 OUT_TASK = slice(OUT_TASK0, OUT_TASK0 + 4)
 OUT_TORQUE = slice(OUT_TORQUE0, OUT_TORQUE0 + 4)
 OUT_FAULT = slice(OUT_FAULT0, OUT_FAULT0 + 4)
-OUT_ACTIVE = slice(OUT_ACTIVE0, OUT_ACTIVE0 + 4)
-OUT_INFO = slice(OUT_TASK0, OUT_ACTIVE0 + 4)  # what the environments copy into ``info``
 
 # Columns of the per-sample reference table REF: [Θ_d, Θ̇_d, Θ̈_d] in the observation's
 # order (12 columns), then the task-space reference 𝒳_d (4).
@@ -88,10 +85,11 @@ REF_X0 = 12
 # Columns of the scalar configuration CFG.
 CFG_TAU_MAX, CFG_H, CFG_NSUB, CFG_L, CFG_K_END, CFG_ERR_BOUND, CFG_SCALE, CFG_EFFORT = range(8)
 CFG_DIM = 8
-# Columns of FLAGS: plant status, terminated, truncated, and the OUT_ACTIVE flags as bits
-# (bit i: actuator i's fault had begun; what a single environment's info reads).
+# Columns of FLAGS: plant status, terminated, truncated, and which faults have begun as bits
+# (bit i: actuator i's fault had begun at the last period's start, t >= onset).
 FL_STATUS, FL_TERM, FL_TRUNC, FL_ACTIVE = 0, 1, 2, 3
 FL_DIM = 4
+_BITS = 1 << np.arange(4)  # FL_ACTIVE's bit of each actuator
 
 AUTO_MIN_EPISODES = 64
 """From this many episodes on, ``parallel=None`` lets the batch pick its kernel."""
@@ -150,9 +148,7 @@ def _post(n, st, S, JS, KIDX, F, TOUT, OBS, OUT, FLAGS, REF, CFG, T, A2):
         OUT[n, OUT_TASK0 + j] = S[n, j] - REF[k, REF_X0 + j]
         OUT[n, OUT_TORQUE0 + j] = TOUT[n, j]
         OUT[n, OUT_FAULT0 + j] = TOUT[n, j] - TOUT[n, 4 + j]
-        on = F[n, j, K.FK_KIND] != K.F_NONE and t0 >= F[n, j, K.FK_ONSET]
-        OUT[n, OUT_ACTIVE0 + j] = 1.0 if on else 0.0
-        if on:
+        if F[n, j, K.FK_KIND] != K.F_NONE and t0 >= F[n, j, K.FK_ONSET]:
             active |= 1 << j
     FLAGS[n, FL_ACTIVE] = active
     lost = st != K.OK or not (einf <= err_bound)
@@ -497,7 +493,7 @@ class EpisodeBatch:
     @property
     def fault_active(self) -> np.ndarray:
         """(N, 4) whether actuator i's fault had begun at the last period's start."""
-        return self.out[:, OUT_ACTIVE] != 0.0
+        return (self.flags[:, FL_ACTIVE:FL_ACTIVE + 1] & _BITS) != 0
 
     @property
     def terminated(self) -> np.ndarray:
