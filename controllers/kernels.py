@@ -33,7 +33,17 @@ import numpy as np
 from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
-from schonflies_env.robot.array_table import b1_1d, f8_1d, f8_2d, f8_3d, unowned
+from schonflies_env.robot.array_table import (
+    B1_1D,
+    F8_1D,
+    F8_2D,
+    F8_3D,
+    b1_1d,
+    f8_1d,
+    f8_2d,
+    f8_3d,
+    unowned,
+)
 from schonflies_env.robot.params import HOME_POSE
 
 _kw = {"cache": True, "nogil": True, "error_model": "numpy"}
@@ -378,8 +388,9 @@ def predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, OFF, TAU, ACT):
     (N, 4) [rad/s²] is added to each row's acceleration command (:func:`law_row_accel`);
     OFF with no rows (:data:`NO_OFFSET`): the law alone."""
     # Row views of arrays without reference counts, and the TDE laws (model-free, a few
-    # dozen flops and 16 pow per row) in a loop of their own, not behind the per-row
-    # dispatch: together 29 % of the serial law at N = 1024, the same bits.
+    # dozen flops and 8 pow per row) in a loop of their own, not behind the per-row
+    # dispatch (together 29 % of the serial law at N = 1024 when they were made, the same
+    # bits).
     O, M, T, A = unowned(OBS), unowned(MEM), unowned(TAU), unowned(ACT)
     F = unowned(OFF)
     has_off = F.shape[0] > 0
@@ -397,8 +408,7 @@ def predict_rows_accel(kind, OBS, MEM, START, INIT, g, p, ws, OFF, TAU, ACT):
         action_row(T[n], g, A[n])
 
 
-_F1, _F2, _F3, _B1 = (np.float64, 1), (np.float64, 2), (np.float64, 3), (np.bool_, 1)
-PREDICT_LAYOUT = (_F2, _F2, _B1, _F1, _F1, _F1, _F3, _F2, _F2, _F2)
+PREDICT_LAYOUT = (F8_2D, F8_2D, B1_1D, F8_1D, F8_1D, F8_1D, F8_3D, F8_2D, F8_2D, F8_2D)
 """(dtype, ndim) of the rows of :func:`predict_table`'s table: the arguments OBS .. ACT of
 :func:`predict_rows_accel`, in its order."""
 

@@ -31,6 +31,10 @@ from numba.extending import intrinsic
 _kw = {"cache": True, "nogil": True, "error_model": "numpy"}
 TABLE_COLS = 4  # address, then up to three extents
 
+# A table's layout entries, (dtype, ndim): one per view function below.
+F8_1D, F8_2D, F8_3D = (np.float64, 1), (np.float64, 2), (np.float64, 3)
+I8_1D, I8_2D, B1_1D = (np.int64, 1), (np.int64, 2), (np.bool_, 1)
+
 
 @intrinsic
 def _pointer(typingctx, address, dtype):  # noqa: ARG001 - numba's intrinsic signature
@@ -129,5 +133,5 @@ class ArrayTable:
         self.table = table
 
 
-__all__ = ["TABLE_COLS", "ArrayTable", "b1_1d", "entry_point", "f8_1d", "f8_2d", "f8_3d",
-           "i8_1d", "i8_2d", "unowned"]
+__all__ = ["B1_1D", "F8_1D", "F8_2D", "F8_3D", "I8_1D", "I8_2D", "TABLE_COLS", "ArrayTable",
+           "b1_1d", "entry_point", "f8_1d", "f8_2d", "f8_3d", "i8_1d", "i8_2d", "unowned"]

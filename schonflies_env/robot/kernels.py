@@ -308,9 +308,9 @@ def new_block(nb):
     )
 
 
-BLOCK_LAYOUT = (*((np.float64, 2),) * 9, (np.float64, 3), (np.float64, 2), (np.float64, 2),
-                (np.int64, 1), (np.int64, 1), (np.float64, 2), (np.bool_, 1), (np.float64, 2),
-                (np.float64, 1), (np.float64, 1))
+BLOCK_LAYOUT = (*(array_table.F8_2D,) * 9, array_table.F8_3D, array_table.F8_2D,
+                array_table.F8_2D, array_table.I8_1D, array_table.I8_1D, array_table.F8_2D,
+                array_table.B1_1D, array_table.F8_2D, array_table.F8_1D, array_table.F8_1D)
 """(dtype, ndim) of :func:`new_block`'s arrays in slot order, as :func:`block_from_table`
 views them (the array table checks them)."""
 

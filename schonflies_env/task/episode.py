@@ -44,6 +44,12 @@ from numba import njit, prange
 
 from schonflies_env.robot import kernels as K
 from schonflies_env.robot.array_table import (
+    B1_1D,
+    F8_1D,
+    F8_2D,
+    F8_3D,
+    I8_1D,
+    I8_2D,
     ArrayTable,
     b1_1d,
     entry_point,
@@ -265,11 +271,9 @@ def episode_step_ws(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, 
     return RC_OK
 
 
-_F1, _F2, _F3 = (np.float64, 1), (np.float64, 2), (np.float64, 3)
-_I1, _I2, _B1 = (np.int64, 1), (np.int64, 2), (np.bool_, 1)
-STEP_LAYOUT = (_F2, _F2, _F2, _F2, _I1, _F3, _F2, _F3, _I1, _B1, _F2, _I1, _F2, _F2, _I2, _F2,
-               _F1,  # P .. CFG
-               _F2, _F1, _F2, _F1, _F1, _I1,  # TC .. DONE
+STEP_LAYOUT = (F8_2D, F8_2D, F8_2D, F8_2D, I8_1D, F8_3D, F8_2D, F8_3D, I8_1D, B1_1D, F8_2D,
+               I8_1D, F8_2D, F8_2D, I8_2D, F8_2D, F8_1D,  # P .. CFG
+               F8_2D, F8_1D, F8_2D, F8_1D, F8_1D, I8_1D,  # TC .. DONE
                *K.BLOCK_LAYOUT)
 """(dtype, ndim) of the rows of :func:`episode_step_table`'s table, in its order (the views
 it takes them with)."""
