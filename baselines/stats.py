@@ -1,6 +1,7 @@
 """Per-episode statistics of a scored suite: leaderboards with bootstrap confidence intervals.
 
-Input is long format, one :class:`EpisodeRecord` per (policy, scenario, track): the
+Input is long format, one :class:`~baselines.engine.records.EpisodeRecord` (the evaluation
+engine's one record type) per (policy, scenario, track), failed episodes left out: the
 policy's ITAE* on that scenario (the ITAE with the termination charge, lower is better),
 whether and when it lost the robot, and the other criteria.  Two tracks are scored:
 
@@ -33,51 +34,14 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-TRACKS = ("recoverable", "unrecoverable")
-"""The two tracks of the suite: faults a controller can ride out, and faults it cannot."""
+from baselines.engine.records import TRACKS, EpisodeRecord, scored
+
 REL_TOL = 1e-9
 """Default relative tolerance below which two ITAE* values are a tie (as in baselines.score)."""
 
 # Independent random streams per (seed, policy, statistic): adding or removing a policy does
 # not change the intervals of the others.
 _STREAM_MEDIAN, _STREAM_MEAN, _STREAM_DIFF, _STREAM_RATIO = range(4)
-
-
-@dataclass(frozen=True)
-class EpisodeRecord:
-    """One scored episode of one policy on one scenario.
-
-    :param policy: policy name (controller or agent).
-    :param scenario: scenario identifier; pairs policies in :func:`summarise`.
-    :param track: ``"recoverable"`` or ``"unrecoverable"``.
-    :param itae: ITAE* (a lost run's ITAE with the termination charge), finite, >= 0.
-    :param lost: whether the episode ended by losing the robot.
-    :param loss_time: time of loss in s for a lost run, ``None`` otherwise.
-    :param itase: ITASE of the episode.
-    :param iase: IASE of the episode.
-    """
-
-    policy: str
-    scenario: str
-    track: str
-    itae: float
-    lost: bool
-    loss_time: float | None
-    itase: float
-    iase: float
-
-    def __post_init__(self) -> None:
-        if self.track not in TRACKS:
-            raise ValueError(f"track must be one of {TRACKS}, got {self.track!r}")
-        if not (math.isfinite(self.itae) and self.itae >= 0):
-            raise ValueError(f"itae must be finite and >= 0, got {self.itae!r} "
-                             f"({self.policy}, {self.scenario})")
-        if self.lost and (self.loss_time is None or not math.isfinite(self.loss_time)):
-            raise ValueError(f"a lost run needs a finite loss_time "
-                             f"({self.policy}, {self.scenario})")
-        if not self.lost and self.loss_time is not None:
-            raise ValueError(f"loss_time given for a run that was not lost "
-                             f"({self.policy}, {self.scenario})")
 
 
 @dataclass(frozen=True)
@@ -464,7 +428,7 @@ def _group(records: Iterable[EpisodeRecord], track: str) -> dict[str, dict[str, 
         raise ValueError(f"track must be one of {TRACKS}, got {track!r}")
     groups: dict[str, dict[str, EpisodeRecord]] = {}
     duplicates: list[str] = []
-    for r in records:
+    for r in scored(records):
         if r.track != track:
             continue
         by_scenario = groups.setdefault(r.policy, {})
@@ -521,11 +485,11 @@ def summarise(records: Iterable[EpisodeRecord], baseline: str, track: str = "rec
                          "track: " + "; ".join(problems))
 
     kw = dict(n_resamples=n_resamples, confidence=confidence)
-    b = np.array([groups[baseline][s].itae for s in scenarios])
+    b = np.array([groups[baseline][s].itae_star for s in scenarios])
     out = []
     for policy, by_scenario in sorted(groups.items()):
         recs = [by_scenario[s] for s in scenarios]
-        x = np.array([r.itae for r in recs])
+        x = np.array([r.itae_star for r in recs])
         comparison = None
         if policy != baseline:
             wins, ties, losses = win_counts(x, b, rel_tol)
@@ -564,7 +528,7 @@ def unrecoverable_summary(records: Iterable[EpisodeRecord],
     out = []
     for policy, by_scenario in groups.items():
         recs = list(by_scenario.values())
-        t = np.array([r.loss_time if r.lost else math.inf for r in recs], dtype=float)
+        t = np.array([r.lost_at if r.lost else math.inf for r in recs], dtype=float)
         n_lost = int(np.sum(np.isfinite(t)))
         out.append(LossSummary(policy=policy, n=len(recs), n_lost=n_lost,
                                never_lost=wilson_ci(len(recs) - n_lost, len(recs), confidence),
@@ -736,7 +700,7 @@ def scenario_table_markdown(records: Iterable[EpisodeRecord], track: str = "reco
         cells = []
         for p in cols:
             r = groups.get(p, {}).get(sc)
-            cells.append("—" if r is None else format_cell(r.itae, r.lost, r.loss_time))
+            cells.append("—" if r is None else format_cell(r.itae_star, r.lost, r.lost_at))
         lines.append(f"| {sc} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -757,9 +721,9 @@ def box_data(records: Iterable[EpisodeRecord],
     rows = []
     for policy, by_scenario in groups.items():
         recs = [by_scenario[s] for s in sorted(by_scenario)]
-        finished = np.array([r.itae for r in recs if not r.lost], dtype=float)
-        lost = np.array([r.loss_time for r in recs if r.lost], dtype=float)
-        rows.append((float(np.median([r.itae for r in recs])), policy, finished, lost))
+        finished = np.array([r.itae_star for r in recs if not r.lost], dtype=float)
+        lost = np.array([r.lost_at for r in recs if r.lost], dtype=float)
+        rows.append((float(np.median([r.itae_star for r in recs])), policy, finished, lost))
     rows.sort(key=lambda row: (row[0], row[1]))
     return [(policy, finished, lost) for _, policy, finished, lost in rows]
 

@@ -38,11 +38,19 @@ import numpy as np
 
 from baselines import stats
 from baselines.benchmark import fdi as fdi_bench
-from baselines.benchmark.scoring import episode_records, group_of, state_at_loss
-from baselines.benchmark.suite import PATHS, Suite, SuiteEpisode, load_suite
-from baselines.runner import run_suite
+from baselines.benchmark.suite import Suite, SuiteEpisode, group_of, load_suite, suite_sha256
+from baselines.engine import (
+    EpisodeRecord,
+    Policy,
+    PolicyError,
+    evaluate,
+    resolve_policies,
+    resolve_policy,
+    scored,
+    write_records,
+)
+from baselines.engine.provenance import provenance
 from controllers import registry
-from controllers.registry import make_controller
 
 BASELINE = "anfitsm"
 """The controller every other is paired against (the paper's method)."""
@@ -64,52 +72,10 @@ def scored_episodes(suite: Suite, quick: bool = False) -> list[SuiteEpisode]:
     return out
 
 
-def run_controllers(episodes: Sequence[SuiteEpisode], names: Sequence[str],
-                    progress: bool = True) -> tuple[list[stats.EpisodeRecord], dict[str, Any]]:
-    """Every controller on every episode, grouped by path.
-
-    :returns: (records, state at the loss per lost unrecoverable record ``"policy|id" ->
-        dict``, and under ``"effort"`` per recoverable record (mean |Δτ| [N m], time at
-        the torque limit [s]) as the tuning procedure measures them).
-    """
-    labels = {n: registry.label(n) for n in names}
-    ctrls = {n: make_controller(n) for n in names}
-    by_path: dict[str, list[SuiteEpisode]] = {}
-    for e in episodes:
-        by_path.setdefault(e.path, []).append(e)
-    records: list[stats.EpisodeRecord] = []
-    rest: dict[str, Any] = {}
-    effort: dict[str, tuple[float, float]] = {}
-    for path, eps in by_path.items():
-        traj = PATHS[path]
-        for track in ("recoverable", "unrecoverable"):
-            sub = [e for e in eps if e.track == track]
-            if not sub:
-                continue
-            desc = f"{path}/{track}" if progress else False
-            if track == "recoverable":
-                res = run_suite(ctrls, [e.scenario for e in sub], trajectory=traj,
-                                progress=desc)
-                records += episode_records(res, sub, labels)
-                for i, n in enumerate(res.controllers):
-                    for j, e in enumerate(sub):
-                        effort[f"{labels[n]}|{e.id}"] = (float(res.mean_dtau[i, j]),
-                                                         float(res.time_at_limit[i, j]))
-                continue
-            # unrecoverable: one controller at a time, keeping the true state for the loss
-            for n, c in ctrls.items():
-                res = run_suite({n: c}, [e.scenario for e in sub], trajectory=traj,
-                                progress=f"{desc} {n}" if progress else False, logs=("true",))
-                recs = episode_records(res, sub, labels)
-                records += recs
-                ke, speed = state_at_loss(res.logs["true"][n])
-                for j, r in enumerate(recs):
-                    if r.lost:
-                        rest[f"{r.policy}|{r.scenario}"] = {
-                            "kinetic_energy": None if math.isnan(ke[j]) else float(ke[j]),
-                            "peak_speed": None if math.isnan(speed[j]) else float(speed[j])}
-    rest["effort"] = effort
-    return records, rest
+def run_policies(episodes: Sequence[SuiteEpisode], policies: Sequence[Any],
+                 progress: bool = True, executor: Any = None) -> list[EpisodeRecord]:
+    """Every policy on every episode through the evaluation engine."""
+    return evaluate(episodes, policies, executor=executor, progress=progress)
 
 
 def _interval_md(iv: stats.Interval, digits: int = 3) -> str:
@@ -118,17 +84,16 @@ def _interval_md(iv: stats.Interval, digits: int = 3) -> str:
                                             f"{f(iv.high, digits)}]")
 
 
-def rest_summary(records: Sequence[stats.EpisodeRecord], rest: dict[str, Any],
-                 n_resamples: int) -> list[dict[str, Any]]:
+def rest_summary(records: Sequence[EpisodeRecord], n_resamples: int) -> list[dict[str, Any]]:
     """Per policy on the unrecoverable track: median kinetic energy and peak joint speed at
-    the loss (percentile bootstrap 95 % CIs) over its lost runs."""
+    the loss (percentile bootstrap 95 % CIs) over its lost runs (the records' ``at_loss``)."""
     out = []
-    for policy in sorted({r.policy for r in records if r.track == "unrecoverable"}):
-        lost = [rest[f"{r.policy}|{r.scenario}"] for r in records
-                if r.track == "unrecoverable" and r.policy == policy and r.lost]
+    unrec = [r for r in scored(records) if r.track == "unrecoverable"]
+    for policy in sorted({r.policy for r in unrec}):
+        lost = [r.at_loss or {} for r in unrec if r.policy == policy and r.lost]
         row: dict[str, Any] = {"policy": policy, "lost": len(lost)}
         for key in ("kinetic_energy", "peak_speed"):
-            v = np.array([d[key] for d in lost if d[key] is not None], dtype=float)
+            v = np.array([d[key] for d in lost if d.get(key) is not None], dtype=float)
             row[key] = (None if not len(v) else
                         stats.median_ci(v, n_resamples=n_resamples).__dict__)
         out.append(row)
@@ -148,21 +113,20 @@ def _rest_markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def unrecoverable_plot(records: Sequence[stats.EpisodeRecord], rest: dict[str, Any],
-                       path: Path) -> Path:
+def unrecoverable_plot(records: Sequence[EpisodeRecord], path: Path) -> Path:
     """Time to loss and kinetic energy at the loss per policy (unrecoverable track)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    pol = sorted({r.policy for r in records if r.track == "unrecoverable"})
+    pol = sorted({r.policy for r in scored(records) if r.track == "unrecoverable"})
     fig = Figure(figsize=(max(6.0, 1.6 * len(pol) + 3), 4.0))
     FigureCanvasAgg(fig)
     ax1, ax2 = fig.subplots(1, 2)
     times, energy, never = [], [], []
     for p in pol:
-        rs = [r for r in records if r.track == "unrecoverable" and r.policy == p]
-        times.append([r.loss_time for r in rs if r.lost] or [math.nan])
-        energy.append([rest[f"{p}|{r.scenario}"]["kinetic_energy"] or math.nan
+        rs = [r for r in scored(records) if r.track == "unrecoverable" and r.policy == p]
+        times.append([r.lost_at for r in rs if r.lost] or [math.nan])
+        energy.append([(r.at_loss or {}).get("kinetic_energy") or math.nan
                        for r in rs if r.lost] or [math.nan])
         never.append(sum(not r.lost for r in rs))
     pos = np.arange(1, len(pol) + 1)
@@ -185,104 +149,156 @@ def unrecoverable_plot(records: Sequence[stats.EpisodeRecord], rest: dict[str, A
     return path
 
 
-def write_report(records: list[stats.EpisodeRecord], rest: dict[str, Any],
-                 episodes: Sequence[SuiteEpisode], out: Path, n_resamples: int,
-                 meta: dict[str, Any]) -> dict[str, Any]:
-    """leaderboard.md/.json, episodes.md and the plots from the records."""
-    out.mkdir(parents=True, exist_ok=True)
-    base = registry.label(BASELINE)
-    summ = stats.summarise(records, base, "recoverable", n_resamples=n_resamples)
+def effort_rows(records: Sequence[EpisodeRecord], pols: Sequence[str],
+                n_resamples: int) -> list[dict[str, Any]]:
+    """Per policy on the recoverable track: median chatter (mean |Δτ|, worst actuator) with
+    CI, episodes with any time at the limit, and episodes over their chatter budget (the
+    fault-free ones, where the budget applies)."""
+    rows = []
+    rec = [r for r in scored(records) if r.track == "recoverable"]
+    for pol in pols:
+        rs = [r for r in rec if r.policy == pol]
+        if not rs:
+            continue
+        judged = [r for r in rs if math.isfinite(r.chatter_budget)]
+        rows.append({
+            "policy": pol, "episodes": len(rs),
+            "chatter_median": asdict(stats.median_ci([r.chatter for r in rs],
+                                                     n_resamples=n_resamples)),
+            "at_limit": sum(r.saturation_share > 0 for r in rs),
+            "over_budget": sum(r.chatter > r.chatter_budget for r in judged),
+            "judged": len(judged)})
+    return rows
+
+
+def _effort_markdown(rows: list[dict[str, Any]]) -> list[str]:
+    lines = ["## Effort on the recoverable track", "",
+             "Median over episodes [95 % percentile-bootstrap CI] of the chattering measure "
+             "mean |Δτ| (worst actuator, N m per period), the episodes with any time at the "
+             "torque limit, and the fault-free episodes whose mean |Δτ| exceeds their "
+             "(noise-scaled) chattering budget.", "",
+             "| policy | median mean\\|Δτ\\| [N m] | episodes at the limit | over the "
+             "chatter budget |", "|---|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| {r['policy']} | {_interval_md(stats.Interval(**r['chatter_median']))}"
+                     f" | {r['at_limit']}/{r['episodes']} | {r['over_budget']}/{r['judged']} |")
+    return lines + [""]
+
+
+def _summaries(records: Sequence[EpisodeRecord], episodes: Sequence[SuiteEpisode],
+               baseline: str, n_resamples: int) -> tuple[Any, dict[str, Any]]:
+    """(the recoverable track's summary, per fault kind)."""
+    summ = stats.summarise(records, baseline, "recoverable", n_resamples=n_resamples)
     groups = {e.id: group_of(e) for e in episodes}
     kinds = sorted({groups[e.id] for e in episodes if e.track == "recoverable"})
-    per_kind = {}
-    for k in kinds:
-        recs = [r for r in records if groups[r.scenario] == k]
-        per_kind[k] = stats.summarise(recs, base, "recoverable", n_resamples=n_resamples)
-    unrec = [r for r in records if r.track == "unrecoverable"]
-    loss = stats.unrecoverable_summary(unrec) if unrec else None
-    rest_rows = rest_summary(records, rest, n_resamples) if unrec else []
+    per_kind = {k: stats.summarise([r for r in records if groups[r.scenario] == k], baseline,
+                                   "recoverable", n_resamples=n_resamples) for k in kinds}
+    return summ, per_kind
 
+
+def _intro(meta: dict[str, Any], episodes: Sequence[SuiteEpisode], n_resamples: int) -> list[str]:
+    n_rec = sum(e.track == "recoverable" for e in episodes)
+    return [f"# Benchmark leaderboard (suite {meta['suite']}, test split"
+            f"{', --quick subset' if meta['quick'] else ''})", "",
+            f"{n_rec} recoverable and {len(episodes) - n_rec} unrecoverable held-out episodes; "
+            f"policies: {', '.join(meta['controllers'])}; paired against {meta['baseline']}. "
+            "ITAE* = ITAE of Eq. 45 with the termination charge: a lost run is charged at the "
+            "error bound from the loss to the end (the environment's return), so a lost run "
+            "enters the statistics as a large ITAE*, never as its partial integral. Median "
+            f"CIs: percentile bootstrap; mean CIs: BCa bootstrap ({n_resamples} resamples); "
+            "Δmedian: paired percentile bootstrap of median(policy) − median(baseline); win "
+            "rate: Wilson score interval; sign test: exact, two-sided, ties dropped.", ""]
+
+
+def write_report(records: list[EpisodeRecord], episodes: Sequence[SuiteEpisode], out: Path,
+                 n_resamples: int, meta: dict[str, Any]) -> dict[str, Any]:
+    """leaderboard.md/.json, episodes.md and the plots from the records."""
+    out.mkdir(parents=True, exist_ok=True)
+    base = meta["baseline"]
+    summ, per_kind = _summaries(records, episodes, base, n_resamples)
+    unrec = [r for r in scored(records) if r.track == "unrecoverable"]
+    loss = stats.unrecoverable_summary(unrec) if unrec else None
+    rest_rows = rest_summary(records, n_resamples) if unrec else []
+    pols = [r["policy"] for r in stats.leaderboard_json(summ)["rows"]]  # ranked
+    eff = effort_rows(records, pols, n_resamples)
+    failed = [r for r in records if r.failed]
     doc = {"meta": meta, "itae_star": "ITAE with the termination charge "
-           "(the environment's -return, baselines.runner.SuiteResult.itae_star)",
+           "(the environment's -return; baselines.engine.records)",
            "recoverable": stats.leaderboard_json(summ),
            "per_kind": {k: stats.leaderboard_json(s) for k, s in per_kind.items()},
            "unrecoverable": {"time_to_loss": None if loss is None else loss.to_dict(),
-                             "state_at_loss": rest_rows}}
+                             "state_at_loss": rest_rows},
+           "effort": {r["policy"]: r for r in eff},
+           "failed": [{"policy": r.policy, "scenario": r.scenario, "failure": r.failure}
+                      for r in failed]}
     (out / "leaderboard.json").write_text(json.dumps(doc, indent=1))
-
-    pols = [r["policy"] for r in stats.leaderboard_json(summ)["rows"]]  # ranked
-    n_rec = sum(e.track == "recoverable" for e in episodes)
-    lines = [f"# Benchmark leaderboard (suite {meta['suite']}, test split"
-             f"{', --quick subset' if meta['quick'] else ''})", "",
-             f"{n_rec} recoverable and {len(episodes) - n_rec} unrecoverable held-out episodes; "
-             f"controllers: {', '.join(meta['controllers'])} (registered gains). ITAE* = ITAE "
-             "of Eq. 45 with the termination charge: a lost run is charged at the error bound "
-             "from the loss to the end (the environment's return), so a lost run enters the "
-             "statistics as a large ITAE*, never as its partial integral. Median CIs: "
-             f"percentile bootstrap; mean CIs: BCa bootstrap ({n_resamples} resamples); "
-             "Δmedian: paired percentile bootstrap of median(policy) − median(baseline); win "
-             "rate: Wilson score interval; sign test: exact, two-sided, ties dropped.", "",
-             "## Recoverable track (the main score)", "", stats.leaderboard_markdown(summ),
-             "## Per fault kind (recoverable track)", ""]
-    for k, s in per_kind.items():
-        lines += [f"### {k}", "", stats.leaderboard_markdown(s)]
-    eff = rest.get("effort", {})
-    if eff:
-        lines += ["## Effort on the recoverable track", "",
-                  "Median over episodes [95 % percentile-bootstrap CI] of the tuning "
-                  "procedure's chattering measure mean |Δτ| (worst actuator, N m per period) "
-                  "and the fraction of episodes with any time at the torque limit.", "",
-                  "| policy | median mean\\|Δτ\\| [N m] | episodes at the limit |",
-                  "|---|---:|---:|"]
-        doc["effort"] = {}
-        for pol in pols:
-            v = [x for k, x in eff.items() if k.split("|")[0] == pol]
-            if not v:
-                continue
-            md = stats.median_ci([a for a, _ in v], n_resamples=n_resamples)
-            lim = sum(b > 0 for _, b in v)
-            doc["effort"][pol] = {"mean_dtau_median": asdict(md), "at_limit": lim,
-                                  "episodes": len(v)}
-            lines.append(f"| {pol} | {_interval_md(md)} | {lim}/{len(v)} |")
-        lines.append("")
-        (out / "leaderboard.json").write_text(json.dumps(doc, indent=1))
+    lines = _intro(meta, episodes, n_resamples) + [
+        "## Recoverable track (the main score)", "", stats.leaderboard_markdown(summ),
+        "## Per fault kind (recoverable track)", ""]
+    for k, sm in per_kind.items():
+        lines += [f"### {k}", "", stats.leaderboard_markdown(sm)]
+    lines += _effort_markdown(eff)
     if loss is not None:
         lines += ["## Unrecoverable track", "", stats.unrecoverable_markdown(loss),
                   _rest_markdown(rest_rows)]
-    lines += ["Per-episode cells: `episodes.md`. Figures: `box_recoverable.png`, "
-              "`box_<kind>.png`, `unrecoverable.png`.", ""]
+    if failed:
+        lines += ["## Failed episodes (left out of every statistic)", ""] + [
+            f"- {r.policy} on {r.scenario}: {r.failure}" for r in failed] + [""]
+    lines += ["Per-episode cells: `episodes.md`; every record: `records.jsonl` "
+              "(docs/records.md). Figures: `box_recoverable.png`, `box_<kind>.png`, "
+              "`unrecoverable.png`.", ""]
     (out / "leaderboard.md").write_text("\n".join(lines))
-
     ep_md = ["# Every episode (ITAE*, or \"lost at t s\")", ""]
     for track in ("recoverable", "unrecoverable"):
-        if any(r.track == track for r in records):
-            ep_md += [f"## {track}", "", stats.scenario_table_markdown(records, track, pols)]
+        if any(r.track == track for r in scored(records)):
+            ep_md += [f"## {track}", "", stats.scenario_table_markdown(scored(records), track,
+                                                                       pols)]
     (out / "episodes.md").write_text("\n".join(ep_md))
-
-    stats.box_plot(records, out / "box_recoverable.png", "recoverable")
-    for k in kinds:
-        stats.box_plot([r for r in records if groups[r.scenario] == k], out / f"box_{k}.png",
-                       "recoverable")
+    stats.box_plot(scored(records), out / "box_recoverable.png", "recoverable")
+    groups = {e.id: group_of(e) for e in episodes}
+    for k in per_kind:
+        stats.box_plot([r for r in scored(records) if groups[r.scenario] == k],
+                       out / f"box_{k}.png", "recoverable")
     if unrec:
-        unrecoverable_plot(records, rest, out / "unrecoverable.png")
+        unrecoverable_plot(records, out / "unrecoverable.png")
     return doc
 
 
-def run(out: Path, quick: bool = False, names: Sequence[str] | None = None,
-        progress: bool = True, fdi: bool = True) -> dict[str, Any]:
-    """The whole benchmark (controllers, then FDI); returns the leaderboard's JSON."""
+def pick_baseline(policies: Sequence[Policy], baseline: str | None) -> tuple[list[Policy], str]:
+    """(the policies, with the baseline added if it is not among them; its name).  Default:
+    :data:`BASELINE` if it runs, else the first policy."""
+    pols = list(policies)
+    if baseline is None:
+        named = [p for p in pols if p.spec == BASELINE]
+        return pols, (named[0].name if named else pols[0].name)
+    for p in pols:
+        if baseline in (p.spec, p.name):
+            return pols, p.name
+    extra = resolve_policy(baseline)
+    if extra.name in {p.name for p in pols}:
+        raise ValueError(f"--baseline {baseline!r} resolves to {extra.name!r}, the name of "
+                         "another policy of the run")
+    return pols + [extra], extra.name
+
+
+def run(out: Path, quick: bool = False, names: Sequence[Any] | None = None,
+        progress: bool = True, fdi: bool = True, baseline: str | None = None,
+        executor: Any = None) -> dict[str, Any]:
+    """The whole benchmark (policies, then FDI); returns the leaderboard's JSON."""
     t0 = time.perf_counter()
     suite = load_suite(check=not quick)
-    names = tuple(registry.names() if names is None else names)
-    if BASELINE not in names:
-        raise ValueError(f"the benchmark pairs every controller against {BASELINE!r}")
+    policies = resolve_policies(list(registry.names() if names is None else names))
+    policies, base = pick_baseline(policies, baseline)
     episodes = scored_episodes(suite, quick)
-    records, rest = run_controllers(episodes, names, progress)
+    records = run_policies(episodes, policies, progress, executor)
     t_run = time.perf_counter() - t0
-    meta = {"suite": suite.version, "split": "test", "quick": quick,
-            "controllers": [registry.label(n) for n in names], "episodes": len(episodes),
-            "run_s": round(t_run, 1)}
-    doc = write_report(records, rest, episodes, out, N_RESAMPLES[quick], meta)
+    meta = {"suite": suite.version, "suite_version": suite.version,
+            "suite_sha256": suite_sha256(), "split": "test", "quick": quick,
+            "controllers": [p.name for p in policies], "baseline": base,
+            "policies": [p.describe() for p in policies], "episodes": len(episodes),
+            "run_s": round(t_run, 1), **provenance(getattr(executor, "name", "local"))}
+    write_records(out, records, meta)
+    doc = write_report(records, episodes, out, N_RESAMPLES[quick], meta)
     if fdi:
         fdi_bench.run(suite, out, quick=quick, progress=progress)
     doc["meta"]["total_s"] = round(time.perf_counter() - t0, 1)
@@ -295,8 +311,12 @@ def main(argv: list[str] | None = None) -> int:
                                  "per-kind tables, unrecoverable track, FDI benchmark.")
     ap.add_argument("--out", type=Path, default=Path("results/benchmark"))
     ap.add_argument("--quick", action="store_true", help="a small subset (CI)")
-    ap.add_argument("--controllers", nargs="+", default=None,
-                    help="a subset of the registered controllers (default: all)")
+    ap.add_argument("--controllers", nargs="+", default=None, metavar="POLICY",
+                    help="policies: registered names, package.module:Object, SB3 .zip files "
+                    "or train.py run directories (default: every registered controller)")
+    ap.add_argument("--baseline", default=None,
+                    help=f"the policy every other is paired against (default {BASELINE!r} "
+                    "if it runs, else the first policy)")
     ap.add_argument("--no-fdi", action="store_true", help="skip the FDI benchmark")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--write", action="store_true",
@@ -306,10 +326,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.write or args.counts:
         from baselines.benchmark.suite import main as suite_main
         return suite_main(["--write"] if args.write else [])
-    doc = run(args.out, args.quick, args.controllers, not args.no_progress, not args.no_fdi)
+    try:
+        doc = run(args.out, args.quick, args.controllers, not args.no_progress,
+                  not args.no_fdi, args.baseline)
+    except (PolicyError, ValueError) as err:
+        ap.error(str(err))
     print((args.out / "leaderboard.md").read_text().split("## Per fault kind")[0])
     print(f"wrote {args.out} in {doc['meta']['total_s']} s")
     return 0
 
 
-__all__ = ["BASELINE", "main", "run", "run_controllers", "scored_episodes", "write_report"]
+__all__ = ["BASELINE", "main", "pick_baseline", "run", "run_policies", "scored_episodes",
+           "write_report"]

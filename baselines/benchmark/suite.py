@@ -147,6 +147,12 @@ class SuiteEpisode:
         return cls(**d)
 
 
+def group_of(ep: SuiteEpisode) -> str:
+    """The fault-kind group of an episode in the per-kind tables: its fault kind, ``combo``
+    for two faults, ``paper`` for Eq. 44, ``none`` for fault-free/uncertainty/noise."""
+    return "combo" if ep.family == "combo" else ep.kind
+
+
 @dataclass(frozen=True)
 class Suite:
     """The episodes of one suite version, with the queries a runner needs."""
@@ -315,6 +321,13 @@ def check_suite(data: dict[str, Any], generated: Suite | None = None) -> None:
         fa, fb = a.pop("feasibility", None), b.pop("feasibility")
         if a != b or not _close(fa, fb):
             raise ScenarioError(f"suite episode {b['id']} differs from the generator")
+
+
+def suite_sha256(path: str | Path = SUITE_FILE) -> str:
+    """SHA-256 of the suite file as shipped (the records' provenance)."""
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def load_suite(path: str | Path = SUITE_FILE, check: bool = True) -> Suite:

@@ -422,6 +422,9 @@ class EpisodeBatch:
         self._bind_args()
         self._threads = numba.get_num_threads()
         self._auto = parallel is None and self.n >= AUTO_MIN_EPISODES
+        #: callables ``meter(batch)`` run after every successful :meth:`step` (the
+        #: evaluation engine's per-period effort measures on the Python path)
+        self.meters: list = []
         self._parallel = bool(parallel)  # auto starts serial
         self._calls = 0
         self._cost = math.inf  # recent seconds per period of the kernel in use
@@ -588,7 +591,11 @@ class EpisodeBatch:
         else:
             bad = _serial_step(self._tab, periods, skip_ended)
         if bad:
-            self._fail(bad, periods, skip_ended)
+            self._fail(bad, periods, skip_ended)  # a refill steps again (meters run there)
+            return
+        if self.meters:
+            for m in self.meters:
+                m(self, periods)
 
     def _step_auto(self, periods: int, skip_ended: bool) -> int:
         """The kernel that is faster now.  On a shared machine a thread of the team may

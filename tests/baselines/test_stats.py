@@ -257,7 +257,7 @@ def test_same_seed_same_summary_other_seed_other_intervals() -> None:
 
 def test_adding_a_policy_leaves_the_others_unchanged() -> None:
     recs = _suite()
-    extra = [replace(r, policy="pid", itae=r.itae * 1.1) for r in recs if r.policy == "smc"]
+    extra = [replace(r, policy="pid", itae_star=r.itae_star * 1.1) for r in recs if r.policy == "smc"]
     a = summarise(recs, "anfitsm", n_resamples=499)
     b = summarise(recs + extra, "anfitsm", n_resamples=499)
     assert {p.policy: p for p in a.policies}.items() <= {p.policy: p for p in b.policies}.items()
@@ -322,7 +322,7 @@ def test_worse_run_never_improves_the_standing(recs: list[EpisodeRecord], pick: 
     others = [i for i, r in enumerate(recs) if r.policy != "p0"]
     i = others[pick % len(others)]
     worse = list(recs)
-    worse[i] = replace(recs[i], itae=recs[i].itae * factor)
+    worse[i] = replace(recs[i], itae_star=recs[i].itae_star * factor)
     a = {p.policy: p for p in summarise(recs, "p0", n_resamples=99).policies}
     b = {p.policy: p for p in summarise(worse, "p0", n_resamples=99).policies}
     pol = recs[i].policy
@@ -341,7 +341,7 @@ def test_win_counts_antisymmetric(p: list[float], data: st.DataObject) -> None:
 # --------------------------------------------------------------------------- tables
 
 
-@given(itae=st.floats(0.0, 1e9), t=st.floats(0.0, 1e4))
+@given(itae_star=st.floats(0.0, 1e9), t=st.floats(0.0, 1e4))
 def test_format_cell_lost_is_never_a_number(itae: float, t: float) -> None:
     cell = format_cell(itae, True, t)
     assert cell == f"lost at {t:.3f} s"
@@ -385,8 +385,8 @@ def test_scenario_table_shows_lost_runs_as_lost() -> None:
     md = scenario_table_markdown(recs)
     for r in recs:
         if r.lost:
-            assert f"lost at {r.loss_time:.3f} s" in md
-            assert format_number(r.itae, 4) not in md
+            assert f"lost at {r.lost_at:.3f} s" in md
+            assert format_number(r.itae_star, 4) not in md
 
 
 def test_unrecoverable_summary() -> None:
@@ -414,14 +414,14 @@ def test_unrecoverable_summary() -> None:
 def test_box_data_keeps_lost_runs_out_of_the_boxes() -> None:
     recs = _suite()
     data = {p: (f, lost) for p, f, lost in box_data(recs)}
-    lost_itae = {r.itae for r in recs if r.lost}
+    lost_itae = {r.itae_star for r in recs if r.lost}
     finished, lost = data["ctc"]
     assert len(lost) == 5 and len(finished) == 20
     assert not lost_itae & set(finished.tolist())
 
 
 def test_box_plot_writes_png(tmp_path: Path) -> None:
-    recs = _suite() + [replace(r, policy="all_lost", lost=True, loss_time=1.0)
+    recs = _suite() + [replace(r, policy="all_lost", lost=True, lost_at=1.0)
                        for r in _suite() if r.policy == "smc"]
     out = box_plot(recs, tmp_path / "box.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,121 @@
+"""The evaluation engine: suite episodes x policies -> one record per episode.
+
+    from baselines.engine import evaluate
+    from baselines.benchmark.suite import load_suite
+    records = evaluate(load_suite().select(split="test"), ["anfitsm", "mypkg.ctrl:MyPD",
+                                                          "runs/ppo_ctc_s0"])
+
+Every score of the project comes from here (the benchmark, the tuning, the RL leaderboard,
+``baselines.score`` and the training callbacks).  The work is cut into chunks of one policy
+on at most :data:`CHUNK` episodes of one path, handed to an executor's ``map`` (in-process by
+default; :mod:`baselines.engine.executors`); a chunk's records depend only on its policy and
+episodes, never on the worker, so any executor gives the same records in the same order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from tqdm import tqdm
+
+from baselines.engine.loop import COMPILED_BATCH, run_compiled, run_vector
+from baselines.engine.policies import Policy, resolve_policies
+from baselines.engine.records import EpisodeRecord
+
+CHUNK = COMPILED_BATCH
+"""Episodes per chunk (a task of a few seconds for a compiled law, more for Python)."""
+
+
+def _episode(e: Any) -> Any:
+    """A SuiteEpisode from itself or its dict (what travels to a worker)."""
+    from baselines.benchmark.suite import SuiteEpisode
+
+    return e if isinstance(e, SuiteEpisode) else SuiteEpisode.from_dict(e)
+
+
+def run_chunk(payload: dict[str, Any]) -> list[EpisodeRecord]:
+    """The records of one chunk: ``{"policy": spec or Policy, "episodes": [...], "task":
+    bool}``; a module-level function so that any executor can ship it."""
+    from baselines.benchmark.suite import PATHS
+
+    pol = payload["policy"]
+    p = pol if isinstance(pol, Policy) else resolve_policies([pol])[0]
+    if payload.get("name"):
+        p.name = payload["name"]
+    eps = [_episode(e) for e in payload["episodes"]]
+    traj = PATHS[eps[0].path]
+    task = bool(payload.get("task", True))
+    if p.kind == "compiled":
+        return run_compiled([p], eps, traj, task)
+    return run_vector(p, eps, traj, task)
+
+
+class LocalExecutor:
+    """The in-process executor: a plain loop (imports nothing)."""
+
+    name = "local"
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any],
+            desc: str | None = None) -> list[Any]:
+        bar = tqdm(items, desc=desc or "chunks", unit="chunk", disable=desc is False,
+                   leave=False)
+        return [fn(x) for x in bar]
+
+
+def chunks(policies: Sequence[Policy], episodes: Sequence[Any], task: bool = True,
+           portable: bool = False) -> list[dict[str, Any]]:
+    """The payloads of :func:`run_chunk`: per policy, per path, runs of <= CHUNK episodes
+    (a Python policy's episodes of one path in one batch: one ``predict`` per step for
+    all).  ``portable``: specs and episode dicts only (for executors that pickle)."""
+    by_path: dict[tuple[str, str], list[Any]] = {}
+    for e in episodes:  # one path per batch; the tracks apart (only the unrecoverable
+        by_path.setdefault((e.path, e.track), []).append(e)  # ones log the state at a loss)
+    out = []
+    for p in policies:
+        size = CHUNK if p.kind == "compiled" else max(len(v) for v in by_path.values())
+        for eps in by_path.values():
+            for lo in range(0, len(eps), size):
+                part = eps[lo:lo + size]
+                out.append({"policy": p.spec if portable else p, "name": p.name,
+                            "episodes": [e.to_dict() for e in part] if portable else part,
+                            "task": task})
+    return out
+
+
+def evaluate(episodes: Sequence[Any], policies: Sequence[Any], executor: Any = None,
+             task: bool = True, progress: bool = True) -> list[EpisodeRecord]:
+    """Every policy on every suite episode, one deterministic episode each.
+
+    :param episodes: :class:`~baselines.benchmark.suite.SuiteEpisode` (or their dicts).
+    :param policies: specs or :class:`Policy` objects (:mod:`baselines.engine.policies`).
+    :param executor: an object with ``map(fn, items, desc)`` (default in-process).
+    :param task: also the task-space criteria (a task-error log per compiled batch).
+    :returns: records, policy by policy, each policy's in the order of ``episodes`` grouped
+        by path (paths in order of first appearance).
+    """
+    eps = [_episode(e) for e in episodes]
+    if not eps:
+        raise ValueError("evaluate needs at least one suite episode")
+    pols = [p if isinstance(p, Policy) else None for p in policies]
+    todo = [s for s, p in zip(policies, pols, strict=True) if p is None]
+    resolved = iter(resolve_policies(todo)) if todo else iter(())
+    pols = [p if p is not None else next(resolved) for p in pols]
+    if not pols:
+        raise ValueError("evaluate needs at least one policy")
+    names = [p.name for p in pols]
+    if len(set(names)) != len(names):
+        raise ValueError(f"policy names must be unique, got {names}")
+    ex = executor or LocalExecutor()
+    portable = getattr(ex, "name", "local") != "local"
+    if portable:
+        bad = [p.spec for p in pols if p.spec.startswith("<") or " object at " in p.spec]
+        if bad:
+            raise ValueError(f"policies given as objects cannot travel to {ex.name} workers: "
+                             f"{bad}; give a registered name, module:Object or a path")
+    parts = ex.map(run_chunk, chunks(pols, eps, task, portable),
+                   desc="evaluate" if progress else False)
+    return [r for part in parts for r in part]
+
+
+__all__ = ["CHUNK", "LocalExecutor", "chunks", "evaluate", "run_chunk"]

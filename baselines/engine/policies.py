@@ -1,0 +1,225 @@
+"""Policies: whatever a user names becomes one batched policy the engine can run.
+
+A policy spec is one of
+
+* a registered controller's name (``"anfitsm"``; third-party packages register through
+  the entry-point group ``schonflies_ftc.controllers``, :func:`controllers.registry.names`);
+* ``"package.module:Object"``: a :class:`~controllers.base.Controller` subclass (built with
+  its defaults), a controller or any object with SB3's ``predict(obs, state,
+  episode_start, deterministic)``, or a function of no arguments returning one;
+* a path: an SB3 ``.zip`` or a ``train.py`` run directory (its ``run.json`` gives the
+  algorithm, the base controller and the environment the agent was trained on, so a
+  residual agent runs on its base);
+* in Python, the object itself (a controller, an SB3 model, anything with ``predict``).
+
+:func:`resolve_policy` turns it into a :class:`Policy`: ``kind`` says how it runs
+(:data:`baselines.engine.records.KINDS`): a compiled law in the compiled closed loop (the
+fast path), everything else on the native vector environment with one ``predict`` per
+agent step for the whole batch (:mod:`baselines.engine.loop`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from controllers import registry
+from controllers.base import Controller
+from schonflies_env.task import observation as O
+
+SB3_ALGOS = ("ppo", "sac", "td3", "a2c", "ddpg")
+"""SB3 algorithms tried, in order, for a ``.zip`` without a ``run.json`` beside it."""
+ENV_KEYS = ("agent_period", "residual_scale", "injection", "reward_scale", "effort_weight",
+            "error_bound")
+"""Environment arguments of a trained agent's run that its episodes are scored with (the
+scenario and the path come from the suite episode)."""
+
+
+class PolicyError(ValueError):
+    """A policy spec that cannot be run (the message says what is wrong and why)."""
+
+
+@dataclass
+class Policy:
+    """One resolved policy.
+
+    :param name: display name in records and tables.
+    :param spec: what the user gave (a name, ``module:Object``, a path, or a repr).
+    :param kind: ``compiled`` | ``python`` | ``sb3`` | ``residual``.
+    :param obj: the controller, or the object with ``predict``.
+    :param env_kwargs: vector-env arguments (``base`` and ``agent_period`` for agents).
+    :param run_dir: a trained agent's run directory (learning curves), else None.
+    :param base: a residual agent's base controller name.
+    """
+
+    name: str
+    spec: str
+    kind: str
+    obj: Any
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    run_dir: Path | None = None
+    base: str | None = None
+
+    @property
+    def reward_scale(self) -> float:
+        return float(self.env_kwargs.get("reward_scale", 1.0))
+
+    def describe(self) -> dict[str, Any]:
+        """What meta.json says of the policy."""
+        return {"name": self.name, "spec": self.spec, "kind": self.kind, "base": self.base,
+                "run_dir": None if self.run_dir is None else str(self.run_dir),
+                "env_kwargs": {k: v for k, v in self.env_kwargs.items()
+                               if isinstance(v, (int, float, str, bool))}}
+
+
+def is_compiled(ctrl: object) -> bool:
+    """Whether ``ctrl`` runs in the compiled closed loop (one of controllers.kernels' laws)."""
+    from controllers.base import CompiledController
+
+    return isinstance(ctrl, CompiledController) and ctrl.is_compiled_law
+
+
+def _has_predict(obj: object) -> bool:
+    return callable(getattr(obj, "predict", None))
+
+
+def _from_object(obj: Any, spec: str, name: str | None) -> Policy:
+    """A policy of an object already in memory."""
+    if inspect.isclass(obj):
+        if issubclass(obj, Controller):
+            try:
+                obj = obj()
+            except TypeError as err:
+                raise PolicyError(f"{spec}: {obj.__name__}() cannot be built with no "
+                                  f"arguments ({err}); export an instance or a factory") from None
+        else:
+            raise PolicyError(f"{spec}: {obj.__name__} is a class but not a "
+                              "controllers.base.Controller subclass")
+    elif inspect.isfunction(obj) and not _has_predict(obj):
+        obj = obj()
+    if isinstance(obj, Controller):
+        kind = "compiled" if is_compiled(obj) else "python"
+        return Policy(name or type(obj).__name__, spec, kind, obj)
+    if not _has_predict(obj):
+        raise PolicyError(f"{spec}: {type(obj).__name__} has neither predict(obs, state, "
+                          "episode_start, deterministic) nor torque(obs, state); a policy "
+                          "needs SB3's predict or must subclass controllers.base.Controller")
+    space = getattr(obj, "observation_space", None)
+    if space is not None and tuple(getattr(space, "shape", ())) != (O.OBS_DIM,):
+        raise PolicyError(f"{spec}: the agent's observation space {space.shape} does not "
+                          f"match the torque environment's ({O.OBS_DIM},); a residual agent "
+                          "needs its train.py run directory (run.json names its base)")
+    kind = "sb3" if space is not None else "python"
+    return Policy(name or type(obj).__name__, spec, kind, obj)
+
+
+def _load_sb3(zip_path: Path, algo: str | None) -> Any:
+    """An SB3 model from a zip (``algo`` from run.json, else each of SB3_ALGOS in turn)."""
+    import zipfile
+
+    if not zipfile.is_zipfile(zip_path):
+        raise PolicyError(f"{zip_path}: not an SB3 model (.zip saved by model.save)")
+    import stable_baselines3 as sb3
+
+    from baselines.rl.agents import ALGOS
+
+    classes = {**{a: getattr(sb3, a.upper()) for a in SB3_ALGOS}, **ALGOS}
+    order = [algo] if algo else list(SB3_ALGOS)
+    errors = []
+    for a in order:
+        if a not in classes:
+            raise PolicyError(f"{zip_path}: unknown algorithm {a!r} in run.json")
+        try:
+            return classes[a].load(zip_path, device="cpu")
+        except Exception as err:  # noqa: BLE001 - try the next algorithm
+            errors.append(f"{a}: {type(err).__name__}")
+    raise PolicyError(f"{zip_path}: not an SB3 model this project can load ({'; '.join(errors)})")
+
+
+def _from_path(path: Path, spec: str, name: str | None) -> Policy:
+    run_dir = path if path.is_dir() else path.parent
+    zip_path = path / "model.zip" if path.is_dir() else path
+    if path.is_dir() and not zip_path.is_file():
+        raise PolicyError(f"{spec}: directory without model.zip (a train.py run directory "
+                          "holds model.zip and run.json)")
+    if zip_path.suffix != ".zip":
+        raise PolicyError(f"{spec}: not an SB3 zip (expected a .zip saved by model.save, or "
+                          "a train.py run directory)")
+    meta_file = run_dir / "run.json"
+    meta = json.loads(meta_file.read_text()) if meta_file.is_file() else {}
+    model = _load_sb3(zip_path, meta.get("algo"))
+    base = meta.get("base")
+    algo = str(meta.get("algo", type(model).__name__)).upper()
+    if base in (None, "none"):
+        pol = _from_object(model, spec, name or f"{algo} ({run_dir.name})")
+        pol.run_dir = run_dir if meta else None
+        return pol
+    kw = dict((meta.get("config") or {}).get("env_kwargs") or meta.get("env_kwargs") or {})
+    env_kwargs = {k: kw[k] for k in ENV_KEYS if k in kw}
+    env_kwargs["base"] = base
+    want = O.OBS_DIM + 4
+    shape = tuple(model.observation_space.shape)
+    if shape != (want,):
+        raise PolicyError(f"{spec}: the agent's observation space {shape} does not match "
+                          f"the residual environment's ({want},) on base {base!r}")
+    label = registry.label(base) if base in registry.names() else base
+    return Policy(name or f"{label} + {algo} ({run_dir.name})", spec, "residual", model,
+                  env_kwargs, run_dir, base)
+
+
+def _import(spec: str) -> Any:
+    module, _, attr = spec.partition(":")
+    try:
+        obj: Any = importlib.import_module(module)
+    except ImportError as err:
+        raise PolicyError(f"{spec}: cannot import {module!r} ({err})") from None
+    for part in attr.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise PolicyError(f"{spec}: module {module!r} has no {attr!r}") from None
+    return obj
+
+
+def resolve_policy(spec: Any, name: str | None = None) -> Policy:
+    """The :class:`Policy` of one spec (module docstring).
+
+    :raises PolicyError: nothing by that name, an object that is not a policy, a path that
+        is not an SB3 zip or run directory, an agent whose observation space does not match.
+    """
+    if not isinstance(spec, (str, Path)):
+        return _from_object(spec, repr(spec), name)
+    s = str(spec)
+    if isinstance(spec, str) and s in registry.names():
+        return _from_object(registry.make_controller(s), s, name or registry.label(s))
+    if ":" in s and not Path(s).exists():
+        pol = _from_object(_import(s), s, name)
+        pol.spec = s
+        return pol
+    path = Path(s)
+    if path.exists():
+        return _from_path(path, s, name)
+    raise PolicyError(f"{s!r} is neither a registered controller ({', '.join(registry.names())}),"
+                      " a 'package.module:Object' nor an existing path")
+
+
+def resolve_policies(specs: list[Any]) -> list[Policy]:
+    """:func:`resolve_policy` of each, their names made unique (``name #2``...)."""
+    out: list[Policy] = []
+    seen: dict[str, int] = {}
+    for s in specs:
+        p = resolve_policy(s)
+        n = seen.get(p.name, 0)
+        seen[p.name] = n + 1
+        if n:
+            p.name = f"{p.name} #{n + 1}"
+        out.append(p)
+    return out
+
+
+__all__ = ["ENV_KEYS", "Policy", "PolicyError", "is_compiled", "resolve_policies",
+           "resolve_policy"]
