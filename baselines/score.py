@@ -33,8 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.rl.agents import ALGOS, EpisodeResult, make_env, score_policy
-from baselines.suite import HELDOUT_SEED0, SuiteEntry, heldout_suite
+from baselines.benchmark.suite import SuiteEpisode
+from baselines.engine.records import EpisodeRecord
+from baselines.rl.agents import ALGOS, make_env, score_policy
+from baselines.suite import HELDOUT_SEED0, describe, heldout_suite
 from controllers import registry
 from controllers.registry import make_controller
 
@@ -56,7 +58,7 @@ class Policy:
     env_base: str
     env_kwargs: dict[str, Any]
     meta: dict[str, Any] = field(default_factory=dict)
-    results: list[EpisodeResult] = field(default_factory=list)
+    results: list[EpisodeRecord] = field(default_factory=list)
 
 
 def load_agent(run_dir: Path, which: str = "final") -> Policy:
@@ -99,15 +101,14 @@ def _shared(policies: Sequence[Policy]) -> dict[str, Any]:
     return shared or {}
 
 
-def score(policies: Sequence[Policy], suite: Sequence[SuiteEntry],
+def score(policies: Sequence[Policy], suite: Sequence[SuiteEpisode],
           progress: bool = True) -> None:
     """Fill ``policy.results`` (one episode per suite entry, deterministic)."""
     for p in policies:
         t0 = time.perf_counter()
         env_kwargs = {k: v for k, v in p.env_kwargs.items() if k != "scenario"}
         env = make_env(p.env_base, env_kwargs)
-        p.results = score_policy(p.predictor, env, suite,
-                                 float(env_kwargs.get("reward_scale", 1.0)))
+        p.results = score_policy(p.predictor, env, suite, name=p.label)
         env.close()
         if progress:
             print(f"  {p.label:28s} {time.perf_counter() - t0:6.1f} s", flush=True)
@@ -116,8 +117,8 @@ def score(policies: Sequence[Policy], suite: Sequence[SuiteEntry],
 # --------------------------------------------------------------------------------------
 # outputs
 # --------------------------------------------------------------------------------------
-def _fmt(r: EpisodeResult) -> str:
-    return f"{r.itae_charged:.4g} (lost {r.t_end:.2f} s)" if r.lost else f"{r.itae_charged:.4g}"
+def _fmt(r: EpisodeRecord) -> str:
+    return f"{r.itae_star:.4g} (lost {r.lost_at:.2f} s)" if r.lost else f"{r.itae_star:.4g}"
 
 
 def pairs(policies: Sequence[Policy]) -> list[tuple[Policy, Policy]]:
@@ -130,7 +131,7 @@ def summary_rows(policies: Sequence[Policy]) -> list[dict[str, Any]]:
     base_of = {a.name: b for a, b in pairs(policies)}
     rows = []
     for p in policies:
-        c = np.array([r.itae_charged for r in p.results])
+        c = np.array([r.itae_star for r in p.results])
         fin = [r.itae for r in p.results if not r.lost]
         row = {"policy": p.label, "mean ITAE*": float(c.mean()),
                "median ITAE*": float(np.median(c)),
@@ -138,7 +139,7 @@ def summary_rows(policies: Sequence[Policy]) -> list[dict[str, Any]]:
                "lost": f"{sum(r.lost for r in p.results)}/{len(p.results)}"}
         b = base_of.get(p.name)
         if b is not None:
-            bc = np.array([r.itae_charged for r in b.results])
+            bc = np.array([r.itae_star for r in b.results])
             tol = REL_TOL * bc  # rounding of the scaled return is not a difference
             row["vs base: better/worse"] = \
                 f"{int((c < bc - tol).sum())}/{int((c > bc + tol).sum())}"
@@ -147,7 +148,7 @@ def summary_rows(policies: Sequence[Policy]) -> list[dict[str, Any]]:
     return rows
 
 
-def write_outputs(policies: Sequence[Policy], suite: Sequence[SuiteEntry], out: Path) -> None:
+def write_outputs(policies: Sequence[Policy], suite: Sequence[SuiteEpisode], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     with (out / "heldout.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -155,12 +156,12 @@ def write_outputs(policies: Sequence[Policy], suite: Sequence[SuiteEntry], out: 
                     "lost", "t_end", "ITAE_charged"])
         for p in policies:
             for r in p.results:
-                w.writerow([p.label, p.kind, p.base, r.label, r.seed, f"{r.itae:.8g}",
-                            f"{r.itase:.8g}", f"{r.iase:.8g}", r.lost, f"{r.t_end:.4f}",
-                            f"{r.itae_charged:.8g}"])
+                w.writerow([p.label, p.kind, p.base, r.scenario, r.seed, f"{r.itae:.8g}",
+                            f"{r.itase:.8g}", f"{r.iase:.8g}", r.lost, f"{r.lost_at or 0.0:.4f}",
+                            f"{r.itae_star:.8g}"])
     summ = summary_rows(policies)
     doc = {
-        "suite": [{"label": e.label, "seed": e.seed, "faults": e.describe(),
+        "suite": [{"label": e.id, "seed": e.seed, "faults": describe(e),
                    "scenario": e.scenario.to_dict()} for e in suite],
         "policies": [{"label": p.label, "kind": p.kind, "base": p.base,
                       "env_kwargs": {k: repr(v) if not isinstance(v, (int, float, str))
@@ -168,7 +169,7 @@ def write_outputs(policies: Sequence[Policy], suite: Sequence[SuiteEntry], out: 
                       "run": {k: p.meta.get(k) for k in ("algo", "seed", "timesteps",
                                                          "num_timesteps", "wall_s", "cpu_s",
                                                          "model_file", "git")},
-                      "results": [r.as_dict() for r in p.results]} for p in policies],
+                      "results": [r.to_dict() for r in p.results]} for p in policies],
         "summary": summ,
     }
     (out / "heldout.json").write_text(json.dumps(doc, indent=2) + "\n")
@@ -180,13 +181,13 @@ def write_outputs(policies: Sequence[Policy], suite: Sequence[SuiteEntry], out: 
         plot_curves(sorted(runs), policies, out / "learning_curves.png")
 
 
-def markdown(policies: Sequence[Policy], suite: Sequence[SuiteEntry],
+def markdown(policies: Sequence[Policy], suite: Sequence[SuiteEpisode],
              summ: list[dict[str, Any]]) -> str:
-    seeds = [e.seed for e in suite if e.seed is not None]
+    seeds = [e.seed for e in suite if e.id != "paper"]
     lines = [
         f"Held-out suite: {len(seeds)} random scenarios, generator seeds "
         f"{min(seeds)}-{max(seeds)} (HELDOUT_SEED0 = {HELDOUT_SEED0} + i), "
-        + ("and the paper scenario (Eq. 44 at 1.5 s). " if any(e.seed is None for e in suite)
+        + ("and the paper scenario (Eq. 44 at 1.5 s). " if any(e.id == "paper" for e in suite)
            else "")
         + "ITAE* = ITAE with the termination charge (-return / reward_scale), rad s²; "
         "one deterministic episode per policy and scenario.",
@@ -206,7 +207,7 @@ def markdown(policies: Sequence[Policy], suite: Sequence[SuiteEntry],
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
     for i, e in enumerate(suite):
-        cells = [e.label, str(e.seed) if e.seed is not None else "-", e.describe()]
+        cells = [e.id, str(e.seed) if e.seed is not None else "-", describe(e)]
         cells += [_fmt(p.results[i]) for p in policies]
         lines.append("| " + " | ".join(cells) + " |")
     agents = [p for p in policies if p.kind == "agent"]
@@ -237,8 +238,8 @@ def plot(policies: Sequence[Policy], path: Path) -> None:
     fig, axes = plt.subplots(1, n + 1, figsize=(4.4 * (n + 1), 4.2), squeeze=False)
     axes = axes[0]
     for ax, (a, b) in zip(axes[:n], pr, strict=False):
-        x = np.array([r.itae_charged for r in b.results])
-        y = np.array([r.itae_charged for r in a.results])
+        x = np.array([r.itae_star for r in b.results])
+        y = np.array([r.itae_star for r in a.results])
         lost_a = np.array([r.lost for r in a.results])
         lost_b = np.array([r.lost for r in b.results])
         lo, hi = min(x.min(), y.min()) / 2, max(x.max(), y.max()) * 2
@@ -249,7 +250,7 @@ def plot(policies: Sequence[Policy], path: Path) -> None:
                               (lost_a & lost_b, "x", "both lost")):
             if mask.any():
                 ax.scatter(x[mask], y[mask], marker=mk, s=30, label=lab)
-        paper = [i for i, r in enumerate(a.results) if r.label == "paper"]
+        paper = [i for i, r in enumerate(a.results) if r.scenario == "paper"]
         for i in paper:
             ax.annotate("paper", (x[i], y[i]), fontsize=7, xytext=(4, -8),
                         textcoords="offset points")
@@ -266,7 +267,7 @@ def plot(policies: Sequence[Policy], path: Path) -> None:
     if not pr:
         axes[0].set_visible(False)
     ax = axes[-1]
-    med = [np.median([r.itae_charged for r in p.results]) for p in policies]
+    med = [np.median([r.itae_star for r in p.results]) for p in policies]
     lost = [sum(r.lost for r in p.results) for p in policies]
     colors = ["tab:blue" if p.kind == "controller" else "tab:orange" for p in policies]
     ypos = np.arange(len(policies))

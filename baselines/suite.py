@@ -33,10 +33,9 @@ How disjointness is guaranteed:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from baselines.benchmark.suite import SuiteEpisode
 from schonflies_env.sim.scenario import Scenario, named_scenario, random_scenario
 
 TRAIN_SEED_END = 100_000
@@ -53,23 +52,22 @@ DEFAULT_VALIDATION = 4
 """chosen: 4 validation scenarios per evaluation: a few seconds every ``eval_freq``."""
 
 
-@dataclass(frozen=True)
-class SuiteEntry:
-    """One scenario of a suite with the seed it was drawn from (None: a named scenario)."""
+def describe(ep: SuiteEpisode) -> str:
+    """Short text of an episode's faults, e.g. ``"a1 bias +5.2 @1.3s; a3 stuck"``."""
+    if not ep.scenario.faults:
+        return "no fault"
+    return "; ".join(f"a{f.actuator + 1} {f.kind} {f.magnitude:+.2g} @{f.onset:.2f}s"
+                     for f in ep.scenario.faults)
 
-    label: str
-    scenario: Scenario
-    seed: int | None
-    reset_seed: int
 
-    def describe(self) -> str:
-        """Short text of the scenario's faults, e.g. ``"a1 bias +5.2 @1.3s; a3 stuck"``."""
-        if not self.scenario.faults:
-            return "no fault"
-        parts = []
-        for f in self.scenario.faults:
-            parts.append(f"a{f.actuator + 1} {f.kind} {f.magnitude:+.2g} @{f.onset:.2f}s")
-        return "; ".join(parts)
+def random_episode(label: str, scenario: Scenario, seed: int, split: str) -> SuiteEpisode:
+    """A scenario of these seeded suites as a suite episode (the engine's one episode type):
+    the recoverable track on the paper path, tagged ``family="random"``."""
+    kinds = sorted({f.kind for f in scenario.faults})
+    return SuiteEpisode(id=label, split=split, family="random",
+                        kind="+".join(kinds) if kinds else "none", level=None, magnitude=None,
+                        onset=None, path="paper", track="recoverable", seed=int(seed),
+                        scenario=scenario, feasibility={})
 
 
 def scenario_from_seed(seed: int, label: str) -> Scenario:
@@ -77,27 +75,29 @@ def scenario_from_seed(seed: int, label: str) -> Scenario:
     return random_scenario(np.random.default_rng(seed), name=label)
 
 
-def heldout_suite(n: int = DEFAULT_HELDOUT, paper: bool = True) -> list[SuiteEntry]:
+def heldout_suite(n: int = DEFAULT_HELDOUT, paper: bool = True) -> list[SuiteEpisode]:
     """The held-out test suite: ``n`` random scenarios (seeds ``HELDOUT_SEED0 + i``) and,
     if ``paper``, the paper scenario (Eq. 44 at 1.5 s with +5 % mass, 0.1 kg payload)."""
     if n < 0:
         raise ValueError(f"n must be >= 0, got {n}")
-    out = [SuiteEntry(f"heldout-{i:02d}", scenario_from_seed(HELDOUT_SEED0 + i,
-                                                             f"heldout-{i:02d}"),
-                      HELDOUT_SEED0 + i, HELDOUT_SEED0 + i) for i in range(n)]
+    out = [random_episode(f"heldout-{i:02d}", scenario_from_seed(HELDOUT_SEED0 + i,
+                                                                 f"heldout-{i:02d}"),
+                          HELDOUT_SEED0 + i, "heldout") for i in range(n)]
     if paper:
-        out.append(SuiteEntry("paper", named_scenario("paper"), None, HELDOUT_SEED0 - 1))
+        out.append(random_episode("paper", named_scenario("paper"), HELDOUT_SEED0 - 1,
+                                  "heldout"))
     if not out:
         raise ValueError("an empty suite")
     return out
 
 
-def validation_suite(n: int = DEFAULT_VALIDATION) -> list[SuiteEntry]:
+def validation_suite(n: int = DEFAULT_VALIDATION) -> list[SuiteEpisode]:
     """The validation scenarios of training-time evaluation (seeds ``VALIDATION_SEED0 + i``)."""
     if not 1 <= n <= VALIDATION_MAX:
         raise ValueError(f"n must lie in [1, {VALIDATION_MAX}], got {n}")
-    return [SuiteEntry(f"val-{i:02d}", scenario_from_seed(VALIDATION_SEED0 + i, f"val-{i:02d}"),
-                       VALIDATION_SEED0 + i, VALIDATION_SEED0 + i) for i in range(n)]
+    return [random_episode(f"val-{i:02d}", scenario_from_seed(VALIDATION_SEED0 + i,
+                                                              f"val-{i:02d}"),
+                           VALIDATION_SEED0 + i, "validation") for i in range(n)]
 
 
 def check_training_seed(seed: int, n_envs: int) -> None:
@@ -128,7 +128,8 @@ __all__ = [
     "HELDOUT_SEED0",
     "TRAIN_SEED_END",
     "VALIDATION_SEED0",
-    "SuiteEntry",
+    "describe",
+    "random_episode",
     "check_training_seed",
     "heldout_suite",
     "scenario_from_seed",

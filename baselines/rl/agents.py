@@ -7,17 +7,16 @@ Shared by ``train.py`` (training, the evaluation callback) and :mod:`baselines.s
   policy (an SB3 features extractor), so a saved model consumes the environment's own
   observation and needs no wrapper to be replayed.
 * :func:`env_kwargs_from_config` — YAML ``env_kwargs`` to ``gym.make`` keyword arguments.
-* :func:`run_episode` / :func:`score_policy` — one deterministic episode per suite entry
-  for anything with SB3's ``predict`` (an SB3 model or an analytic
-  :class:`~controllers.base.Controller`), reporting ITAE, ITASE, IASE from ``info`` at the
-  episode's end (unscaled, Eq. 45) and the return's ITAE with the termination charge.
+* :func:`score_policy` — one deterministic episode per suite episode for anything with
+  SB3's ``predict`` on the environment an agent was trained on, through the evaluation
+  engine's one vector loop (:func:`baselines.engine.loop.run_vector`): the engine's
+  records (ITAE* with the termination charge, Eq. 45 criteria, chatter).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -29,7 +28,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 import schonflies_env  # noqa: F401  (registers the environment)
-from baselines.suite import SuiteEntry
+from baselines.engine.loop import run_vector
+from baselines.engine.policies import Policy
+from baselines.engine.records import EpisodeRecord
 from schonflies_env import ENV_ID
 from schonflies_env.envs.residual import BaseAlone
 from schonflies_env.robot.params import ERROR_BOUND as DEFAULT_ERROR_BOUND
@@ -151,62 +152,34 @@ def make_env(base: str, env_kwargs: dict[str, Any] | None = None, **override: An
     return gym.make(ENV_ID, base=base, **kw)
 
 
-@dataclass(frozen=True)
-class EpisodeResult:
-    """One scored episode (criteria of Eq. 45 from ``info`` at the end, unscaled)."""
-
-    label: str
-    seed: int | None
-    itae: float
-    itase: float
-    iase: float
-    lost: bool
-    t_end: float
-    itae_charged: float  # -return / reward_scale: ITAE + the termination charge
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"scenario": self.label, "seed": self.seed, "ITAE": self.itae,
-                "ITASE": self.itase, "IASE": self.iase, "lost": self.lost,
-                "t_end": self.t_end, "ITAE_charged": self.itae_charged}
+def env_policy(policy: Any, env: gym.Env, name: str = "agent") -> Policy:
+    """``policy`` (SB3's ``predict``) as the engine's :class:`~baselines.engine.Policy` on
+    the environment ``env`` was made with (its base, agent period, residual scale,
+    injection, reward scale and error bound)."""
+    core = env.unwrapped.core
+    ag = core.agents
+    kw: dict[str, Any] = {"reward_scale": float(core.batch.reward_scale),
+                          "error_bound": float(core.batch.error_bound)}
+    if ag.base is not None:
+        kw.update(base=ag.base, agent_period=ag.agent_period,
+                  residual_scale=ag.residual_scale, injection=ag.injection)
+    return Policy(name, name, "residual" if ag.base is not None else "python", policy, kw)
 
 
-def run_episode(policy: Any, env: gym.Env, entry: SuiteEntry, reward_scale: float = 1.0,
-                deterministic: bool = True) -> EpisodeResult:
-    """One episode of ``policy`` (SB3's ``predict``) on ``env`` in ``entry``'s scenario.
-
-    :param reward_scale: the ``reward_scale`` ``env`` was made with (to unscale the return).
-    """
-    obs, _ = env.reset(seed=entry.reset_seed, options={"scenario": entry.scenario})
-    state, start = None, np.ones(1, dtype=bool)
-    ret, steps = 0.0, 0
-    while True:
-        action, state = policy.predict(obs, state=state, episode_start=start,
-                                       deterministic=deterministic)
-        start = np.zeros(1, dtype=bool)
-        obs, reward, terminated, truncated, info = env.step(action)
-        ret += float(reward)
-        steps += 1
-        if terminated or truncated:
-            break
-    lost = bool(info["lost"])
-    # A finished episode's return is -reward_scale ITAE: report ITAE itself (no rounding of
-    # the scaled sum); a lost one's also holds the termination charge.
-    charged = -ret / float(reward_scale) if lost else float(info["ITAE"])
-    return EpisodeResult(entry.label, entry.seed, info["ITAE"], info["ITASE"], info["IASE"],
-                         lost, steps * env.unwrapped.dt, charged)
+def score_policy(policy: Any, env: gym.Env, episodes: Sequence[Any],
+                 name: str = "agent") -> list[EpisodeRecord]:
+    """One deterministic episode of ``policy`` per suite episode on ``env``'s environment
+    (its reference too), all in one batch of the evaluation engine's vector loop (records:
+    ITAE* with the termination charge, ...)."""
+    return run_vector(env_policy(policy, env, name), list(episodes),
+                      env.unwrapped.core.batch.trajectory)
 
 
-def score_policy(policy: Any, env: gym.Env, entries: Sequence[SuiteEntry],
-                 reward_scale: float = 1.0, deterministic: bool = True) -> list[EpisodeResult]:
-    """:func:`run_episode` on every entry."""
-    return [run_episode(policy, env, e, reward_scale, deterministic) for e in entries]
-
-
-def summary(results: Sequence[EpisodeResult]) -> dict[str, float]:
-    """Mean ITAE (finished episodes), mean charged ITAE (all), number lost."""
+def summary(results: Sequence[EpisodeRecord]) -> dict[str, float]:
+    """Mean ITAE* (all), mean ITAE (finished episodes), number lost."""
     done = [r.itae for r in results if not r.lost]
     return {
-        "mean_itae_charged": float(np.mean([r.itae_charged for r in results])),
+        "mean_itae_charged": float(np.mean([r.itae_star for r in results])),
         "mean_itae_finished": float(np.mean(done)) if done else math.nan,
         "n_lost": int(sum(r.lost for r in results)),
         "n": len(results),
@@ -216,11 +189,10 @@ def summary(results: Sequence[EpisodeResult]) -> dict[str, float]:
 __all__ = [
     "ALGOS",
     "BaseAlone",
-    "EpisodeResult",
+    "env_policy",
     "ResidualFeatures",
     "env_kwargs_from_config",
     "make_env",
-    "run_episode",
     "score_policy",
     "summary",
 ]

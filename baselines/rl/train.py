@@ -49,8 +49,15 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.logger import Logger, make_output_format
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
-from baselines.rl.agents import ALGOS, env_kwargs_from_config, make_env, score_policy, summary
-from baselines.suite import SuiteEntry, check_training_seed, validation_suite
+from baselines.rl.agents import (
+    ALGOS,
+    BaseAlone,
+    env_kwargs_from_config,
+    make_env,
+    score_policy,
+    summary,
+)
+from baselines.suite import check_training_seed, validation_suite
 from controllers import registry
 from schonflies_env import ENV_ID
 from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
@@ -184,33 +191,25 @@ def suite_scenarios(split: str, path: str = "paper") -> list[Any]:
     return load_suite().select(split=split, track="recoverable", path=path)
 
 
-def suite_entries(episodes: list[Any], n: int) -> list[SuiteEntry]:
-    """``n`` episodes spread evenly over the list (it is ordered by family), as suite
-    entries for the evaluation callback (reset seed = the episode's generator seed)."""
+def suite_entries(episodes: list[Any], n: int) -> list[Any]:
+    """``n`` episodes spread evenly over the list (it is ordered by family), for the
+    evaluation callback."""
     idx = np.unique(np.linspace(0, len(episodes) - 1, min(n, len(episodes))).round().astype(int))
-    return [SuiteEntry(episodes[i].id, episodes[i].scenario, episodes[i].seed,
-                       episodes[i].seed) for i in idx]
+    return [episodes[i] for i in idx]
 
 
-def base_itae(base: str, env_kwargs: dict[str, Any], scenarios: list[Any]) -> np.ndarray:
-    """ITAE* (termination charge included) of the base alone on every scenario: one
-    batched run of the residual environment with a zero residual (bit for bit the base's
-    own episodes), reward_scale 1."""
-    from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
+def base_itae(base: str, env_kwargs: dict[str, Any], episodes: list[Any]) -> np.ndarray:
+    """ITAE* (termination charge included) of the base alone on every suite episode, on the
+    residual environment with a zero residual (bit for bit the base's own episodes),
+    through the evaluation engine's vector loop."""
+    from baselines.engine.loop import run_vector
+    from baselines.engine.policies import Policy
 
     kw = env_kwargs_from_config(env_kwargs)
-    kw.update(scenario=list(scenarios), reward_scale=1.0)
-    venv = SchonfliesFTCVectorEnv(len(scenarios), base=base, **kw)
-    venv.reset(seed=0)
-    ret = np.zeros(len(scenarios))
-    done = np.zeros(len(scenarios), dtype=bool)
-    zero = np.zeros((len(scenarios), 4))
-    while not done.all():
-        _, r, term, trunc, _ = venv.step(zero)
-        ret += np.where(done, 0.0, r)
-        done |= term | trunc
-    venv.close()
-    return -ret
+    traj = kw.pop("trajectory")
+    env = {k: v for k, v in kw.items() if k not in ("scenario", "reward_scale", "base")}
+    pol = Policy(f"{base} alone", base, "residual", BaseAlone(), {**env, "base": base})
+    return np.array([r.itae_star for r in run_vector(pol, list(episodes), traj, task=False)])
 
 
 class ScenarioRewardScale(VecEnvWrapper):
@@ -337,7 +336,7 @@ class ITAEEvalCallback(BaseCallback):
 
     def _evaluate(self) -> None:
         t0 = time.perf_counter()
-        res = score_policy(self.model, self.eval_env, self.entries, self.reward_scale)
+        res = score_policy(self.model, self.eval_env, self.entries)
         s = summary(res)
         for k, v in s.items():
             self.logger.record(f"eval/{k}", v)
@@ -348,7 +347,7 @@ class ITAEEvalCallback(BaseCallback):
                 w.writerow(["timesteps", "mean_itae_charged", "mean_itae_finished", "n_lost",
                             "n", "per_scenario_itae_charged"])
             w.writerow([self.num_timesteps, s["mean_itae_charged"], s["mean_itae_finished"],
-                        s["n_lost"], s["n"], " ".join(f"{r.itae_charged:.6g}" for r in res)])
+                        s["n_lost"], s["n"], " ".join(f"{r.itae_star:.6g}" for r in res)])
         if s["mean_itae_charged"] < self.best:
             self.best = s["mean_itae_charged"]
             self.model.save(self.out / "best_model.zip")
@@ -591,7 +590,7 @@ def _main(argv: list[str] | None = None) -> int:
             with _setup("environment arguments (env_kwargs)"):
                 itae = base_itae(args.base, {**env_kwargs, "trajectory": traj,
                                              "scenario": "paper"},
-                                 [e.scenario for e in train_eps])
+                                 train_eps)
             c = float(env_kwargs.get("reward_scale", 1.0))
             weights = {e.scenario.name: 1.0 / max(float(v), ITAE_FLOOR)
                        for e, v in zip(train_eps, itae, strict=True)}

@@ -1,4 +1,4 @@
-"""The benchmark run (baselines/benchmark/run.py, scoring.py, fdi.py): ITAE* is the
+"""The benchmark run (baselines/benchmark/run.py, fdi.py): ITAE* is the
 environment's return, a lost run reads "lost at t s" in every cell, the leaderboard has
 medians with CIs and win rates for every registered controller, and no FDI threshold is
 calibrated on a scored run."""
@@ -17,7 +17,7 @@ from support import SHORT
 
 from baselines import stats
 from baselines.benchmark import fdi as fdi_bench
-from baselines.benchmark.run import BASELINE, run_controllers, write_report
+from baselines.benchmark.run import BASELINE, run_policies, write_report
 from baselines.benchmark.suite import load_suite
 from controllers import registry
 from controllers.registry import make_controller
@@ -67,10 +67,11 @@ def report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list, list]:
     eps = [by_id[i] for i in ("v1-test-0000", "v1-test-0012", "v1-test-0018")]
     eps += suite.select(split="test", track="unrecoverable", path="paper")[:2]
     names = registry.names()
-    records, rest = run_controllers(eps, names, progress=False)
+    records = run_policies(eps, list(names), progress=False)
     out = tmp_path_factory.mktemp("bench")
-    write_report(records, rest, eps, out, 199, {"suite": "v1", "quick": True,
-                                                "controllers": list(names)})
+    write_report(records, eps, out, 199, {"suite": "v1", "quick": True,
+                                          "controllers": [registry.label(n) for n in names],
+                                          "baseline": registry.label(BASELINE)})
     return out, records, eps
 
 
@@ -101,10 +102,10 @@ def test_every_lost_cell_reads_lost_at(report) -> None:
     for r in records:
         cell = cells[(r.policy, r.scenario)]
         if r.lost:
-            assert cell == f"lost at {r.loss_time:.3f} s", (r, cell)
+            assert cell == f"lost at {r.lost_at:.3f} s", (r, cell)
         else:
             assert not cell.startswith("lost")
-            assert float(cell) == pytest.approx(r.itae, rel=1e-3)
+            assert float(cell) == pytest.approx(r.itae_star, rel=1e-3)
     # no figure shows a lost run as a value: the boxes hold finished runs only
     for _, finished, lost_t in stats.box_data(records, "recoverable"):
         assert all(np.isfinite(finished)) and all(np.isfinite(lost_t))

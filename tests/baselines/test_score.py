@@ -38,7 +38,7 @@ def test_suites_are_seeded_and_reproducible() -> None:
     a, b = heldout_suite(5), heldout_suite(5)
     assert [_key(e.scenario) for e in a] == [_key(e.scenario) for e in b]
     assert [e.seed for e in a[:5]] == list(range(HELDOUT_SEED0, HELDOUT_SEED0 + 5))
-    assert a[-1].label == "paper" and a[-1].scenario.faults[0].kind == "paper"
+    assert a[-1].id == "paper" and a[-1].scenario.faults[0].kind == "paper"
     assert [e.seed for e in validation_suite(3)] == [VALIDATION_SEED0 + i for i in range(3)]
 
 

@@ -223,7 +223,7 @@ def test_paired_helpers_refuse_unequal_lengths() -> None:
 def test_record_validation() -> None:
     with pytest.raises(ValueError, match="track"):
         EpisodeRecord("p", "s", "easy", 1.0, False, None, 0.0, 0.0)
-    with pytest.raises(ValueError, match="loss_time"):
+    with pytest.raises(ValueError, match="lost_at"):
         EpisodeRecord("p", "s", "recoverable", 1.0, True, None, 0.0, 0.0)
     with pytest.raises(ValueError, match="not lost"):
         EpisodeRecord("p", "s", "recoverable", 1.0, False, 2.0, 0.0, 0.0)
@@ -341,7 +341,7 @@ def test_win_counts_antisymmetric(p: list[float], data: st.DataObject) -> None:
 # --------------------------------------------------------------------------- tables
 
 
-@given(itae_star=st.floats(0.0, 1e9), t=st.floats(0.0, 1e4))
+@given(itae=st.floats(0.0, 1e9), t=st.floats(0.0, 1e4))
 def test_format_cell_lost_is_never_a_number(itae: float, t: float) -> None:
     cell = format_cell(itae, True, t)
     assert cell == f"lost at {t:.3f} s"
