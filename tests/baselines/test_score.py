@@ -106,7 +106,8 @@ def test_score_pairs_agents_with_their_base(tmp_path: Path) -> None:
         by.setdefault(r["policy"], []).append(r)
     agent = [k for k in by if "+" in k][0]
     assert [r["scenario"] for r in by[agent]] == ["heldout-00", "heldout-01", "paper"]
-    assert [r["seed"] for r in by[agent]] == [str(HELDOUT_SEED0), str(HELDOUT_SEED0 + 1), ""]
+    assert [r["seed"] for r in by[agent]] == [str(HELDOUT_SEED0), str(HELDOUT_SEED0 + 1),
+                                          str(HELDOUT_SEED0 - 1)]
     # Zero residual: bit for bit the base's episodes (same scenarios, same environment).
     for a, b in zip(by[agent], by["CTC"], strict=True):
         for k in ("ITAE", "ITASE", "IASE", "lost", "ITAE_charged"):
@@ -116,7 +117,8 @@ def test_score_pairs_agents_with_their_base(tmp_path: Path) -> None:
     assert "0/0" in md  # better/worse than its base on no scenario
     assert (out / "heldout.png").stat().st_size > 10_000
     doc = json.loads((out / "heldout.json").read_text())
-    assert [e["seed"] for e in doc["suite"]] == [HELDOUT_SEED0, HELDOUT_SEED0 + 1, None]
+    assert [e["seed"] for e in doc["suite"]] == [HELDOUT_SEED0, HELDOUT_SEED0 + 1,
+                                                HELDOUT_SEED0 - 1]
 
 
 def test_score_refuses_agents_trained_elsewhere(tmp_path: Path) -> None:
