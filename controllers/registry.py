@@ -56,6 +56,38 @@ class ControllerSpec:
 
 
 _REGISTRY: dict[str, ControllerSpec] = {}
+ENTRY_POINT_GROUP = "schonflies_ftc.controllers"
+"""Third-party packages register controllers here: an entry point of this group names a
+:class:`ControllerSpec` (or a function returning one, or a list of them), e.g. in the
+package's pyproject.toml ``[project.entry-points."schonflies_ftc.controllers"]
+mypd = "mypkg.ctrl:SPEC"``; ``pip install`` puts it in the registry, no edit here."""
+_PLUGINS_LOADED: list[bool] = []
+
+
+def load_plugins() -> list[str]:
+    """Register every installed entry point of :data:`ENTRY_POINT_GROUP` once; returns
+    the names added.  A broken plugin raises with the entry point named."""
+    if _PLUGINS_LOADED:
+        return []
+    _PLUGINS_LOADED.append(True)
+    from importlib.metadata import entry_points
+
+    added = []
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            obj = ep.load()
+            specs = obj() if callable(obj) and not isinstance(obj, ControllerSpec) else obj
+        except Exception as err:
+            raise RuntimeError(f"controller plugin {ep.name!r} ({ep.value}) failed to load: "
+                               f"{type(err).__name__}: {err}") from err
+        for sp in specs if isinstance(specs, (list, tuple)) else [specs]:
+            if not isinstance(sp, ControllerSpec):
+                raise TypeError(f"controller plugin {ep.name!r} ({ep.value}) gave "
+                                f"{type(sp).__name__}, expected a ControllerSpec")
+            if sp.name not in _REGISTRY:
+                register(sp)
+                added.append(sp.name)
+    return added
 
 
 def register(spec: ControllerSpec, replace: bool = False) -> ControllerSpec:
@@ -78,12 +110,14 @@ def unregister(name: str) -> None:
 
 
 def names() -> tuple[str, ...]:
-    """The registered controllers, in registration order."""
+    """The registered controllers, in registration order (installed plugins last)."""
+    load_plugins()
     return tuple(_REGISTRY)
 
 
 def spec(name: str) -> ControllerSpec:
     """:raises ValueError: unknown name (the message lists the known ones)."""
+    load_plugins()
     try:
         return _REGISTRY[name]
     except (KeyError, TypeError):
@@ -142,5 +176,6 @@ def split_overrides(cls: type, overrides: Mapping[str, Any],
     return fields_, kwargs
 
 
-__all__ = ["ControllerSpec", "params_builder", "stored_fields", "make_controller",
-           "label", "names", "register", "spec", "split_overrides", "unregister"]
+__all__ = ["ENTRY_POINT_GROUP", "ControllerSpec", "label", "load_plugins", "make_controller",
+           "names", "params_builder", "register", "spec", "split_overrides", "stored_fields",
+           "unregister"]
