@@ -1,5 +1,9 @@
 """Wall time of run_suite: every registered controller x 100 random scenarios x one full
-episode (3.5 s, 17,500 control periods), in the compiled closed loop.
+episode (3.5 s, 17,500 control periods), in the compiled closed loop; then the evaluation
+engine on suite v1 (every episode; --quick: every 40th): a Python PD controller (the
+generic path: one ``predict`` per period for the batch) against the compiled PID law on the
+same episodes (target <= 3x), and the engine's compiled path against the plain runner
+(``run_suite`` without the engine's records, as before the engine; target ~1x).
 
     python benchmarks/bench_suite.py [--scenarios 100] [--variants] [--quick]
 
@@ -19,9 +23,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages
 
+from baselines.benchmark.suite import PATHS, load_suite
+from baselines.engine import evaluate
 from baselines.runner import run_suite
+from controllers.base import Controller
 from controllers.registry import make_controller, names
 from schonflies_env.sim.scenario import random_scenario
+from schonflies_env.task import observation as O
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,7 +55,45 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(ctrls)} controllers ({', '.join(ctrls)}) x {len(scs)} random scenarios "
           f"({noisy} noisy) = {n_ep} episodes: {dt:.1f} s ({lost} lost); "
           f"load average {os.getloadavg()[0]:.2f}")
+    engine_table(40 if args.quick else 1)
     return 0
+
+
+class PD(Controller):
+    """Joint PD on the measured state (the generic Python path)."""
+
+    def initial_state(self, n: int) -> np.ndarray:
+        return np.zeros((n, 0))
+
+    def torque(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
+        return 400.0 * (obs[:, O.THETA_D] - obs[:, O.THETA]) + \
+            8.0 * (obs[:, O.THETA_DOT_D] - obs[:, O.THETA_DOT])
+
+
+def engine_table(stride: int) -> None:
+    """The engine's paths on suite v1's episodes, times measured in this run."""
+    eps = list(load_suite(check=False).episodes)[::stride]
+    evaluate(eps[:3], ["pid", PD()], progress=False)  # compile / load the kernels first
+    rows = []
+    t0 = time.perf_counter()
+    by_path: dict[str, list] = {}
+    for e in eps:
+        by_path.setdefault(e.path, []).append(e)
+    for path, sub in by_path.items():
+        run_suite({"pid": make_controller("pid")}, [e.scenario for e in sub],
+                  trajectory=PATHS[path], progress=False)
+    t_plain = time.perf_counter() - t0
+    for label, pol in (("compiled PID (engine)", "pid"), ("Python PD (engine)", PD())):
+        t0 = time.perf_counter()
+        evaluate(eps, [pol], progress=False)
+        rows.append((label, time.perf_counter() - t0))
+    print(f"\nengine on suite v1, {len(eps)} episodes (every {stride}th), load average "
+          f"{os.getloadavg()[0]:.2f}")
+    print("| path | wall [s] | ratio to the compiled PID (engine) | ratio to the plain runner |")
+    print("|---|---:|---:|---:|")
+    print(f"| plain runner (run_suite, PID) | {t_plain:.1f} | {t_plain / rows[0][1]:.2f} | 1.00 |")
+    for label, t in rows:
+        print(f"| {label} | {t:.1f} | {t / rows[0][1]:.2f} | {t / t_plain:.2f} |")
 
 
 if __name__ == "__main__":
