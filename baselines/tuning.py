@@ -55,6 +55,8 @@ from scipy.optimize import differential_evolution
 from scipy.stats import qmc
 
 from baselines.benchmark.suite import PATHS, SuiteEpisode, load_suite
+from baselines.engine import evaluate as engine_evaluate
+from baselines.engine import resolve_policy
 from baselines.runner import run_suite
 from controllers import registry
 from controllers.params import (
@@ -69,7 +71,7 @@ from controllers.params import (
     TuningParams,
 )
 from controllers.registry import make_controller
-from schonflies_env.robot.params import ERROR_BOUND, SimConfig, provenance_table
+from schonflies_env.robot.params import SimConfig, provenance_table
 from schonflies_env.sim.scenario import Scenario, named_scenario
 
 PENALTY = 10.0
@@ -123,55 +125,29 @@ def train_episodes(quick: bool = False, split: str = "train") -> list[SuiteEpiso
     return out
 
 
-def itae_star(itae: float, loss_time: float | None, duration: float,
-              error_bound: float = ERROR_BOUND) -> float:
-    """ITAE with the environment's termination charge (schonflies_env.task.episode): a run
-    lost at t is charged |e|_1 = 4 · error_bound from t to the end, i.e.
-    + 4 e_b (T² - t²)/2 (the sum's continuous form)."""
-    if loss_time is None:
-        return itae
-    return itae + 4.0 * error_bound * (duration**2 - loss_time**2) / 2.0
-
-
 def evaluate(name: str, gain_sets: Sequence[dict[str, float]], episodes: Sequence[SuiteEpisode],
              tp: TuningParams, progress: bool = False) -> list[dict[str, Any]]:
-    """Every gain set of controller ``name`` on every episode (one run_suite call per path).
+    """Every gain set of controller ``name`` on every episode, through the evaluation
+    engine (a compiled law in the compiled loop, a Python controller on the vector env).
 
-    :returns: per gain set: median and mean ITAE, lost count, the worst episode's fraction
-        of time at the torque limit and mean |Δτ|, ``admissible`` and the objective ``J``.
+    :returns: per gain set: median and mean ITAE* (the engine's: the environment's return),
+        lost count, the worst episode's fraction of time at the torque limit and mean |Δτ|,
+        ``admissible`` and the objective ``J``.
     """
-    ctrls = {f"{name}#{i}": make_controller(name, **g) for i, g in enumerate(gain_sets)}
-    n = len(gain_sets)
-    by_path: dict[str, list[SuiteEpisode]] = {}
-    for e in episodes:
-        by_path.setdefault(e.path, []).append(e)
-    itae = np.zeros((n, 0))
-    lost = np.zeros((n, 0), dtype=bool)
-    tal = np.zeros((n, 0))
-    mdt = np.zeros((n, 0))
-    chat = np.zeros((n, 0))
-    for path, eps in by_path.items():
-        traj = PATHS[path]
-        res = run_suite(ctrls, [e.scenario for e in eps], trajectory=traj, progress=progress)
-        duration = traj.duration
-        lt = res.loss_time
-        star = np.array([[itae_star(float(res.itae[i, j]),
-                                    None if np.isnan(lt[i, j]) else float(lt[i, j]),
-                                    duration) for j in range(lt.shape[1])]
-                         for i in range(n)])
-        itae = np.concatenate([itae, star], axis=1)
-        lost = np.concatenate([lost, ~np.isnan(lt)], axis=1)
-        tal = np.concatenate([tal, res.time_at_limit / duration], axis=1)
-        mdt = np.concatenate([mdt, res.mean_dtau], axis=1)
-        budget = np.array([chatter_budget(e.scenario, tp) for e in eps])
-        chat = np.concatenate([chat, res.mean_dtau / budget], axis=1)
+    pols = [resolve_policy(make_controller(name, **g), name=f"{name}#{i}")
+            for i, g in enumerate(gain_sets)]
+    recs = engine_evaluate(episodes, pols, task=False, progress=progress)
     out = []
-    for i, g in enumerate(gain_sets):
-        rec = {"gains": dict(g), "median_ITAE": float(np.median(itae[i])),
-               "mean_ITAE": float(np.mean(itae[i])), "n": int(itae.shape[1]),
-               "n_lost": int(lost[i].sum()), "max_limit_fraction": float(tal[i].max()),
-               "max_mean_dtau": float(mdt[i].max()),
-               "max_chatter_ratio": float(np.nan_to_num(chat[i], nan=0.0).max())}
+    for p, g in zip(pols, gain_sets, strict=True):
+        rs = [r for r in recs if r.policy == p.name]
+        itae = np.array([r.itae_star for r in rs])
+        chat = np.array([r.chatter / r.chatter_budget for r in rs])
+        rec = {"gains": dict(g), "median_ITAE": float(np.median(itae)),
+               "mean_ITAE": float(np.mean(itae)), "n": len(rs),
+               "n_lost": int(sum(r.lost for r in rs)),
+               "max_limit_fraction": float(max(r.saturation_share for r in rs)),
+               "max_mean_dtau": float(max(r.chatter for r in rs)),
+               "max_chatter_ratio": float(np.nan_to_num(chat, nan=0.0).max())}
         rec["admissible"] = admissible(rec, tp)
         viol = (rec["n_lost"] / rec["n"] + max(0.0, rec["max_limit_fraction"]
                                                / tp.limit_fraction - 1.0)
@@ -180,18 +156,6 @@ def evaluate(name: str, gain_sets: Sequence[dict[str, float]], episodes: Sequenc
             PENALTY + min(viol, 100.0) + min(rec["median_ITAE"], 100.0)
         out.append(rec)
     return out
-
-
-def chatter_budget(sc: Scenario, tp: TuningParams) -> float:
-    """The chattering budget of one episode: ``chatter_budget`` × max(1, σ_θ̇ /
-    ``noise_theta_dot``) on a fault-free episode (the budget was set at that rate noise, and
-    a loop's noise-driven ripple grows linearly with σ_θ̇: Hsia's TDC, with no free gain,
-    ripples 0.035 N m at σ_θ̇ = 2e-3 and 0.088 N m at 5e-3); NaN (not judged) on an
-    episode with a fault, whose torque must move to compensate it (an intermittent 24 N m
-    fault toggling ~40 times needs ~0.06 N m per period of any controller that tracks)."""
-    if sc.faults:
-        return math.nan
-    return tp.chatter_budget * max(1.0, sc.noise_theta_dot / tp.noise_theta_dot)
 
 
 def admissible(rec: dict[str, Any], tp: TuningParams) -> bool:

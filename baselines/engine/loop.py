@@ -29,6 +29,8 @@ from baselines.closed_loop import LIMIT_FRACTION
 from baselines.engine.loss_state import state_at_loss
 from baselines.engine.policies import Policy
 from baselines.engine.records import EpisodeRecord
+from baselines.engine.rules import chatter_budget
+from controllers.params import TuningParams
 from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 from schonflies_env.robot.params import SimConfig
 from schonflies_env.task.episode import FL_TERM, FL_TRUNC, OUT_PERIODS, EpisodeBatch
@@ -49,9 +51,6 @@ def tags(ep: Any) -> dict[str, Any]:
 
 
 def _budget(ep: Any) -> float:
-    from baselines.tuning import chatter_budget
-    from controllers.params import TuningParams
-
     return chatter_budget(ep.scenario, TuningParams())
 
 

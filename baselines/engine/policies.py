@@ -125,9 +125,9 @@ def _load_sb3(zip_path: Path, algo: str | None) -> Any:
         raise PolicyError(f"{zip_path}: not an SB3 model (.zip saved by model.save)")
     import stable_baselines3 as sb3
 
-    from baselines.rl.agents import ALGOS
-
-    classes = {**{a: getattr(sb3, a.upper()) for a in SB3_ALGOS}, **ALGOS}
+    # SB3's own classes load the project's residual agents too (ResidualSAC/TD3 differ only
+    # in training; their features extractor is imported by name from the zip).
+    classes = {a: getattr(sb3, a.upper()) for a in SB3_ALGOS}
     order = [algo] if algo else list(SB3_ALGOS)
     errors = []
     for a in order:
