@@ -29,6 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from baselines import plots
+from baselines.benchmark.suite import SuiteEpisode
+from baselines.engine import EpisodeRecord, evaluate, resolve_policy, write_records
+from baselines.engine.provenance import provenance
 from baselines.rollout import RolloutLog, Row, rollout
 from controllers import registry
 from controllers.fdi import TDEResidual, alarms, calibrate_thresholds, fdi_metrics
@@ -156,13 +159,16 @@ def _rank(results: dict, names: tuple[str, ...], scen: str, crit: str) -> list[s
     return sorted(names, key=key)
 
 
-def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...]) -> list[dict]:
-    """One verdict per claim of the paper (Section 7), from the measured numbers."""
+def _total(results: dict, n: str, s: str, c: str) -> float:
+    return results[n][s]["criteria"]["joint"][c]["total"]
+
+
+def _v_ranking(results: dict, three: tuple[str, ...]) -> list[dict]:
+    """Claims 1, 1b and 2: the ranking under the fault and where the gap is largest."""
     out = []
-    three = tuple(n for n in PAPER_THREE if n in names)
 
     def crit(n: str, s: str, c: str) -> float:
-        return results[n][s]["criteria"]["joint"][c]["total"]
+        return _total(results, n, s, c)
 
     # 1. ranking on all three criteria under the fault.
     ranks = {c: _rank(results, three, "paper", c) for c in CRITS}
@@ -199,6 +205,12 @@ def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...])
         out.append({"claim": "the largest difference is on IASE (Fig. 12)",
                     "measured": "no completed baseline run to compare with",
                     "verdict": "not testable"})
+    return out
+
+
+def _v_effort(results: dict, tp: TuningParams, names: tuple[str, ...]) -> list[dict]:
+    """Claims 3 and 3b: bounded, fluctuation-free commands; no SMC chattering."""
+    out = []
     # 3. bounded, fluctuation-free control.
     a = results["anfitsm"]
     parts, ok = [], True
@@ -230,6 +242,12 @@ def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...])
                         "with a thin boundary layer chatters: see the sensitivity table)",
             "verdict": "reproduced" if less else "not reproduced",
         })
+    return out
+
+
+def _v_fdi(fdi: dict) -> list[dict]:
+    """Claim 4: detection at the fault and isolation."""
+    out = []
     # 4. detection and isolation at the fault.
     f = fdi["anfitsm"]
     det = []
@@ -262,6 +280,16 @@ def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...])
             "verdict": "reproduced" if all(a == 1.0 for a in acc) else
             ("partly reproduced" if np.mean(acc) >= 0.75 else "not reproduced"),
         })
+    return out
+
+
+def _v_extra(results: dict, three: tuple[str, ...], names: tuple[str, ...]) -> list[dict]:
+    """Claim 5 (CTC before the fault) and the TDE family beyond the paper."""
+    out = []
+
+    def crit(n: str, s: str, c: str) -> float:
+        return _total(results, n, s, c)
+
     # 5. CTC poor even before the fault.
     if "ctc" in names:
         r = _rank(results, three, "paper_nofault", "ITAE")
@@ -288,6 +316,13 @@ def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...])
             "verdict": "information",
         })
     return out
+
+
+def verdicts(results: dict, fdi: dict, tp: TuningParams, names: tuple[str, ...]) -> list[dict]:
+    """One verdict per claim of the paper (Section 7), from the measured numbers."""
+    three = tuple(n for n in PAPER_THREE if n in names)
+    return (_v_ranking(results, three) + _v_effort(results, tp, names) + _v_fdi(fdi)
+            + _v_extra(results, three, names))
 
 
 # ----------------------------------------------------------------------------- output
@@ -384,6 +419,30 @@ def markdown(results: dict, fdi: dict, verdict_list: list[dict], names: tuple[st
     return "\n".join(lines)
 
 
+def _anfitsm_figures(log: RolloutLog, fdi: dict, ip_anfitsm: int, p, job) -> None:
+    """Fig. 11 (residuals, clean and noisy), the isolation grid and the adaptive gain ρ."""
+    t, tf = log.t, PAPER_FAULT_ONSET
+    i = ip_anfitsm
+    z = np.array(fdi["anfitsm"]["thresholds_clean"])
+    job(plots.residuals, p("paper_fig11_residuals.png"), t, None, log.residual[:, i], z,
+                     -log.fault_torque[:, i],
+                     "Fig. 11: TDE residuals of ANFITSM-TDE, paper scenario "
+                     "(threshold from its fault-free run)", tf)
+    i = _row(log, "anfitsm", "paper_noisy")
+    z = np.array(fdi["anfitsm"]["thresholds_noisy"])
+    job(plots.residuals, p("paper_fig11_residuals_noisy.png"), t, log.residual_raw[:, i],
+                     log.residual[:, i], z, -log.fault_torque[:, i],
+                     "TDE residuals with sensor noise (thresholds from 3 fault-free "
+                     "noisy runs, unseen seed)", tf)
+    rows = [_row(log, "anfitsm", f"act{j + 1}") for j in range(4)]
+    job(plots.isolation, p("paper_fdi_isolation.png"), t, [log.residual[:, r] for r in rows],
+                     z, "Isolation: Eq. 44 on one actuator at a time (ANFITSM-TDE, noisy); "
+                     "|residual| / threshold", tf)
+    rho = rho_trace(log.rows[ip_anfitsm], log.sim)
+    job(plots.gain_trace, p("paper_rho.png"), t, rho, TDEControlParams().rho_max,
+                      "Adaptive gain ρ of Eq. 33 (ANFITSM-TDE, paper scenario)", tf)
+
+
 def figures(log: RolloutLog, names: tuple[str, ...], fdi: dict, out: Path) -> list[Path]:
     """Equivalents of Figs. 5-12 (+ the adaptive gain and the isolation grid)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -435,25 +494,7 @@ def figures(log: RolloutLog, names: tuple[str, ...], fdi: dict, out: Path) -> li
         "Fig. 10: control efforts (saturated command, paper scenario)", tf,
         hlines=(smax, -smax))
     if "anfitsm" in names:
-        i = ip["anfitsm"]
-        z = np.array(fdi["anfitsm"]["thresholds_clean"])
-        job(plots.residuals, p("paper_fig11_residuals.png"), t, None, log.residual[:, i], z,
-                         -log.fault_torque[:, i],
-                         "Fig. 11: TDE residuals of ANFITSM-TDE, paper scenario "
-                         "(threshold from its fault-free run)", tf)
-        i = _row(log, "anfitsm", "paper_noisy")
-        z = np.array(fdi["anfitsm"]["thresholds_noisy"])
-        job(plots.residuals, p("paper_fig11_residuals_noisy.png"), t, log.residual_raw[:, i],
-                         log.residual[:, i], z, -log.fault_torque[:, i],
-                         "TDE residuals with sensor noise (thresholds from 3 fault-free "
-                         "noisy runs, unseen seed)", tf)
-        rows = [_row(log, "anfitsm", f"act{j + 1}") for j in range(4)]
-        job(plots.isolation, p("paper_fdi_isolation.png"), t, [log.residual[:, r] for r in rows],
-                         z, "Isolation: Eq. 44 on one actuator at a time (ANFITSM-TDE, noisy); "
-                         "|residual| / threshold", tf)
-        rho = rho_trace(log.rows[ip["anfitsm"]], log.sim)
-        job(plots.gain_trace, p("paper_rho.png"), t, rho, TDEControlParams().rho_max,
-                          "Adaptive gain ρ of Eq. 33 (ANFITSM-TDE, paper scenario)", tf)
+        _anfitsm_figures(log, fdi, ip["anfitsm"], p, job)
     vals = {c: {n: [results_crit(log, i, c) for i in (ip[n], inf[n])] for n in names}
             for c in CRITS}
     L = log.sim.sample_time
@@ -480,6 +521,25 @@ def results_crit(log: RolloutLog, i: int, c: str) -> float:
     return float(log.criteria[i, CRITS.index(c)])
 
 
+def row_episode(row: Row) -> SuiteEpisode:
+    """A row of the comparison as a suite episode (what the evaluation engine scores)."""
+    sc = row.scenario
+    kind = "+".join(sorted({f.kind for f in sc.faults})) or "none"
+    return SuiteEpisode(id=row.label, split="paper", family="paper", kind=kind, level=None,
+                        magnitude=None, onset=None, path="paper", track="recoverable",
+                        seed=int(row.seed or 0), scenario=sc, feasibility={})
+
+
+def score_rows(rows: list[Row], names: tuple[str, ...]) -> dict[tuple[str, str], EpisodeRecord]:
+    """The engine's record of every row: (controller, label) -> record."""
+    out: dict[tuple[str, str], EpisodeRecord] = {}
+    for n in names:
+        eps = [row_episode(r) for r in rows if r.controller == n]
+        for rec in evaluate(eps, [resolve_policy(n, name=n)], progress=False):
+            out[(n, rec.scenario)] = rec
+    return out
+
+
 def run(out: Path, names: tuple[str, ...] | None = None, progress: bool = True) -> dict:
     """The whole comparison; returns the JSON-able summary (also written to ``out``)."""
     t0 = time.perf_counter()
@@ -490,14 +550,18 @@ def run(out: Path, names: tuple[str, ...] | None = None, progress: bool = True) 
     log = rollout(ctrls, rows, sim=sim, progress="paper comparison" if progress else False,
                   record=("true", "torque", "delivered", "task_error"),
                   residual=TDEResidual(sim=sim, params=fp), log_states=False)
+    records = score_rows(rows, names)
     results: dict = {}
     for i, r in enumerate(rows):
         m = row_metrics(log, i, sim, tp)
-        # the metrics module must agree with the environment's sums
-        env = m["env_criteria"]
+        rec = records[(r.controller, r.label)]
+        m["record"] = rec.to_dict()
+        # the logged signals behind the figures must give the engine's scores
         mine = [m["criteria"]["joint"][c]["total"] for c in CRITS]
-        if not np.allclose(env, mine, rtol=1e-9, atol=1e-15):
-            raise RuntimeError(f"metrics disagree with the environment for {r}: {mine} vs {env}")
+        if not np.allclose([rec.itae, rec.itase, rec.iase], mine, rtol=1e-9, atol=1e-15) or \
+                m["lost_at"] != rec.lost_at:
+            raise RuntimeError(f"the log disagrees with the engine's record for {r}: {mine}, "
+                               f"lost at {m['lost_at']} vs {rec}")
         results.setdefault(r.controller, {})[r.label] = m
     fdi = fdi_analysis(log, names, fp)
     v = verdicts(results, fdi, tp, names)
@@ -511,6 +575,11 @@ def run(out: Path, names: tuple[str, ...] | None = None, progress: bool = True) 
         "figures": [str(p.name) for p in figs], "runtime_s": runtime,
     }
     out.mkdir(parents=True, exist_ok=True)
+    write_records(out, list(records.values()), {
+        "suite_version": "paper", "suite_sha256": None, "split": "paper", "quick": False,
+        "baseline": "anfitsm" if "anfitsm" in names else names[0],
+        "policies": [resolve_policy(n, name=n).describe() for n in names],
+        **provenance()})
     (out / "results.json").write_text(json.dumps(summary, indent=1, default=float))
     (out / "results.md").write_text(markdown(results, fdi, v, names, runtime, tp))
     return summary

@@ -516,7 +516,7 @@ corners at full height) to show how much the verdict on (0.31, 0.12) depends on 
 Fig. 3."""
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=Path("results/trajectory"))
     ap.add_argument("--backend", choices=("pymoo", "scipy"), default="pymoo")
@@ -526,7 +526,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grid", type=int, default=50, help="grid per axis, context and front check")
     ap.add_argument("--no-sensitivity", action="store_true", help="skip the via-point study")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
 
     from tqdm import tqdm
 

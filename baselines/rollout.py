@@ -110,38 +110,66 @@ def rollout(
             (residual is None or isinstance(residual, TDEResidual)):
         return _rollout_compiled(controllers, rows, nominal, sim, trajectory, error_bound,
                                  progress, log_states, record, residual)
+    return _rollout_python(controllers, rows, nominal, sim, trajectory, error_bound, progress,
+                           log_states, record, residual)
+
+
+class _Logs:
+    """The per-period logs of a Python rollout (first dimension 0: not recorded)."""
+
+    def __init__(self, batch: EpisodeBatch, record: tuple[str, ...], residual: bool) -> None:
+        n, kend = batch.n, batch.k_end
+
+        def buf(name: str, dim: int) -> np.ndarray:
+            return np.full((kend + 1 if name in record else 0, n, dim), np.nan)
+
+        self.obs, self.true = buf("obs", batch.obs.shape[1]), buf("true", 8)
+        self.torque, self.delivered = buf("torque", 4), buf("delivered", 4)
+        self.task_error = buf("task_error", 4)
+        self.res_raw = np.full((kend + 1, n, 4), np.nan) if residual else None
+        self.res_f = np.full((kend + 1, n, 4), np.nan) if residual else None
+        self.all = [a for a in (self.obs, self.true, self.torque, self.delivered,
+                                self.task_error, self.res_raw, self.res_f)
+                    if a is not None and a.shape[0]]
+        if self.obs.shape[0]:
+            self.obs[0] = batch.obs
+        if self.true.shape[0]:
+            self.true[0] = batch.plant.true
+        for a in (self.torque, self.delivered, self.task_error):
+            if a.shape[0]:
+                a[0] = 0.0  # no command before t = 0; the episode starts on the reference
+
+    def write(self, k: int, batch: EpisodeBatch) -> None:
+        """Sample k of every row (after the batch's step to t_k)."""
+        for a, v in ((self.obs, batch.obs), (self.true, batch.plant.true),
+                     (self.torque, batch.plant.torque[:, :4]),
+                     (self.delivered, batch.plant.torque[:, 4:]),
+                     (self.task_error, batch.task_error)):
+            if a.shape[0]:
+                a[k] = v
+
+
+def _rollout_python(
+    controllers: Mapping[str, Controller], rows: Sequence[Row], nominal: RobotParams | None,
+    sim: SimConfig | None, trajectory: TrajectoryConfig | None, error_bound: float,
+    progress: bool | str, log_states: bool, record: tuple[str, ...],
+    residual: TDEResidual | None,
+) -> RolloutLog:
+    """:func:`rollout` with a Python controller among them: one ``predict`` per controller
+    per control period on its rows, one compiled step of the whole batch."""
     batch = EpisodeBatch([r.scenario for r in rows], nominal, sim, trajectory, error_bound,
                          parallel=False)
     batch.reset(seeds=[r.seed for r in rows])
     n, kend = batch.n, batch.k_end
-    groups = {}
-    for name in dict.fromkeys(r.controller for r in rows):
-        groups[name] = np.array([i for i, r in enumerate(rows) if r.controller == name])
-    def buf(name: str, dim: int) -> np.ndarray:
-        return np.full((kend + 1 if name in record else 0, n, dim), np.nan)
-
-    obs = buf("obs", batch.obs.shape[1])
-    true = buf("true", 8)
-    torque = buf("torque", 4)
-    delivered = buf("delivered", 4)
-    task_err = buf("task_error", 4)
-    res_raw = np.full((kend + 1, n, 4), np.nan) if residual is not None else None
-    res_f = np.full((kend + 1, n, 4), np.nan) if residual is not None else None
-    logged = [a for a in (obs, true, torque, delivered, task_err, res_raw, res_f)
-              if a is not None and a.shape[0]]
+    groups = {name: np.array([i for i, r in enumerate(rows) if r.controller == name])
+              for name in dict.fromkeys(r.controller for r in rows)}
+    logs = _Logs(batch, record, residual is not None)
     if residual is not None:
         rstate = residual.initial_state(n)
-        res_raw[0], res_f[0] = residual.update(batch.obs, rstate)
-    states = {name: None for name in groups}
+        logs.res_raw[0], logs.res_f[0] = residual.update(batch.obs, rstate)
+    states: dict[str, np.ndarray | None] = {name: None for name in groups}
     slog: dict[str, np.ndarray] = {}
     start = {name: np.ones(len(idx), dtype=bool) for name, idx in groups.items()}
-    if obs.shape[0]:
-        obs[0] = batch.obs
-    if true.shape[0]:
-        true[0] = batch.plant.true
-    for a in (torque, delivered, task_err):
-        if a.shape[0]:
-            a[0] = 0.0  # no command before t = 0; the episode starts on the reference
     lost_step = np.full(n, -1, dtype=np.int64)
     status = np.zeros(n, dtype=np.int64)
     alive = np.ones(n, dtype=bool)
@@ -153,8 +181,8 @@ def rollout(
                      unit="step", mininterval=0.5, leave=False)
     for k in steps:
         for name, idx in groups.items():
-            ctrl = controllers[name]
-            a, states[name] = ctrl.predict(batch.obs[idx], states[name], start[name])
+            a, states[name] = controllers[name].predict(batch.obs[idx], states[name],
+                                                        start[name])
             start[name][:] = False
             action[idx] = a
             if log_states:
@@ -163,39 +191,26 @@ def rollout(
                 slog[name][k] = states[name]
         action[~alive] = 0.0
         batch.step(action)
-        if obs.shape[0]:
-            obs[k + 1] = batch.obs
-        if true.shape[0]:
-            true[k + 1] = batch.plant.true
-        if torque.shape[0]:
-            torque[k + 1] = batch.plant.torque[:, :4]
-        if delivered.shape[0]:
-            delivered[k + 1] = batch.plant.torque[:, 4:]
-        if task_err.shape[0]:
-            task_err[k + 1] = batch.task_error
+        logs.write(k + 1, batch)
         if residual is not None:
-            res_raw[k + 1], res_f[k + 1] = residual.update(batch.obs, rstate)
-        term = batch.terminated & alive
-        if term.any():
-            for i in np.flatnonzero(term):
-                lost_step[i] = k + 1
-                status[i] = batch.status[i]
-                crit[i] = batch.criteria[i]
-                alive[i] = False
+            logs.res_raw[k + 1], logs.res_f[k + 1] = residual.update(batch.obs, rstate)
+        term = np.flatnonzero(batch.terminated & alive)
+        lost_step[term], status[term], crit[term] = k + 1, batch.status[term], \
+            batch.criteria[term]
+        alive[term] = False
         dead = ~alive
         ended = dead & (batch.terminated | batch.truncated)
         if ended.any():
             # Keep the batch stepping: restart lost rows (their log stays blank).
             batch.reset(index=np.flatnonzero(ended))
-        if dead.any():
-            for arr in logged:
-                arr[k + 1, dead] = np.nan
+        for arr in logs.all:
+            arr[k + 1, dead] = np.nan
     crit[alive] = batch.criteria[alive]
     return RolloutLog(
-        rows=list(rows), t=batch.reference["t"], obs=obs, true=true, torque=torque,
-        delivered=delivered, task_error=task_err, reference=batch.reference, criteria=crit,
-        lost_step=lost_step, status=status, ctrl_state=slog, sim=batch.sim,
-        residual_raw=res_raw, residual=res_f,
+        rows=list(rows), t=batch.reference["t"], obs=logs.obs, true=logs.true,
+        torque=logs.torque, delivered=logs.delivered, task_error=logs.task_error,
+        reference=batch.reference, criteria=crit, lost_step=lost_step, status=status,
+        ctrl_state=slog, sim=batch.sim, residual_raw=logs.res_raw, residual=logs.res_f,
     )
 
 

@@ -52,7 +52,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "paper.gif"
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "schonflies_env.envs.animate", "--controller",
+        subprocess.run([sys.executable, "-m", "baselines.animate", "--controller",
                         "anfitsm", "--scenario", "paper", "--out", str(out)], check=True)
         print(f"CLI paper GIF: {time.perf_counter() - t0:.1f} s wall (target <= 30 s), "
               f"{out.stat().st_size / 1e6:.1f} MB")

@@ -45,6 +45,12 @@ from schonflies_env.robot.array_table import (
     unowned,
 )
 from schonflies_env.robot.params import HOME_POSE
+from schonflies_env.task import observation as _O
+
+# The observation's columns (schonflies_env.task.observation), as the laws read them:
+# measured Θ and Θ̇, the reference Θ_d, Θ̇_d, Θ̈_d and the previous saturated command.
+TH0, THD0, TAU0 = _O.THETA0, _O.THETA_DOT0, _O.TAU_PREV0
+QD0, QDD0, QDDD0 = _O.REF0, _O.REF0 + 4, _O.REF0 + 8
 
 _kw = {"cache": True, "nogil": True, "error_model": "numpy"}
 _kw_inline = {**_kw, "inline": "always"}
@@ -125,9 +131,9 @@ def sig_array(X, a, OUT):
 def tde_estimate(obs, mem, g, i):
     """Ĥ_i = τ_{t-L,i} - M̃ (Θ̇_t - Θ̇_{t-L})_i / L (Eq. 34); 0 acceleration without a
     previous sample."""
-    acc = (obs[4 + i] - mem[i]) / g[G_L]
+    acc = (obs[THD0 + i] - mem[i]) / g[G_L]
     acc *= mem[12]
-    return obs[21 + i] - g[G_MBAR] * acc
+    return obs[TAU0 + i] - g[G_MBAR] * acc
 
 
 @njit(**_kw)
@@ -157,9 +163,9 @@ def tde_row_accel(obs, mem, g, off, tau):
     """
     L = g[G_L]
     for i in range(4):
-        thd = obs[4 + i]
-        e = obs[i] - obs[8 + i]
-        ed = thd - obs[12 + i]
+        thd = obs[THD0 + i]
+        e = obs[TH0 + i] - obs[QD0 + i]
+        ed = thd - obs[QDD0 + i]
         h_hat = tde_estimate(obs, mem, g, i)
         ie = mem[4 + i] + L * e
         mem[4 + i] = ie
@@ -177,13 +183,13 @@ def tde_row_accel(obs, mem, g, off, tau):
             abs_s = abs(s)
             d_rho = g[G_GAMMA] * abs_s * _sgn(abs_s - rho * rho / g[G_VARTHETA]) \
                 - g[G_LEAK] * rho
-            if g[G_FREEZE] != 0.0 and abs(obs[21 + i]) >= g[G_SAT] and d_rho > 0.0:
+            if g[G_FREEZE] != 0.0 and abs(obs[TAU0 + i]) >= g[G_SAT] and d_rho > 0.0:
                 d_rho = 0.0
             rho = _clip(rho + L * d_rho, 0.0, g[G_RHO_MAX])
             mem[8 + i] = rho
         fb = (g[G_2MU] * ed + g[G_MU2] * e + g[G_A1C1] * pa * ed
               + g[G_C2PHI] * pp * ed + rho * s)
-        tau[i] = h_hat + g[G_MBAR] * ((obs[16 + i] + g[G_FB] * fb) + off[i])
+        tau[i] = h_hat + g[G_MBAR] * ((obs[QDDD0 + i] + g[G_FB] * fb) + off[i])
         mem[i] = thd
     mem[12] = 1.0
 
@@ -218,10 +224,10 @@ def nominal_model(p, th, thd, pose, ws, W):
 def model_or_hold(p, obs, mem, ws, W, tau):
     """:func:`nominal_model` at the row's measured joints (FK warm start: the pose in mem[0:4]);
     if it fails, the row holds its previous command τ_{t-L} and False is returned."""
-    if nominal_model(p, obs[0:4], obs[4:8], mem[0:4], ws, W):
+    if nominal_model(p, obs[TH0:TH0 + 4], obs[THD0:THD0 + 4], mem[0:4], ws, W):
         return True
     for i in range(4):
-        tau[i] = obs[21 + i]
+        tau[i] = obs[TAU0 + i]
     return False
 
 
@@ -241,11 +247,11 @@ def smc_row_accel(obs, mem, g, p, ws, W, off, tau):
     lam = g[G_LAM]
     M, v = ws[0], ws[3, 0]
     for j in range(4):
-        v[j] = (obs[16 + j] - lam * (obs[4 + j] - obs[12 + j])) + off[j]
+        v[j] = (obs[QDDD0 + j] - lam * (obs[THD0 + j] - obs[QDD0 + j])) + off[j]
     for i in range(4):
         s = _mv(M, v, i)
-        e = obs[i] - obs[8 + i]
-        ed = obs[4 + i] - obs[12 + i]
+        e = obs[TH0 + i] - obs[QD0 + i]
+        ed = obs[THD0 + i] - obs[QDD0 + i]
         sv = ed + lam * e
         tau[i] = s + ws[2, 0, i] + ws[2, 1, i] - g[G_K] * _clip(sv / g[G_BOUNDARY], -1.0, 1.0)
 
@@ -266,9 +272,9 @@ def ctc_row_accel(obs, mem, g, p, ws, W, off, tau):
         return
     M, v = ws[0], ws[3, 0]
     for j in range(4):
-        e = obs[j] - obs[8 + j]
-        ed = obs[4 + j] - obs[12 + j]
-        v[j] = (obs[16 + j] - g[G_KD] * ed - g[G_KP] * e) + off[j]
+        e = obs[TH0 + j] - obs[QD0 + j]
+        ed = obs[THD0 + j] - obs[QDD0 + j]
+        v[j] = (obs[QDDD0 + j] - g[G_KD] * ed - g[G_KP] * e) + off[j]
     for i in range(4):
         tau[i] = _mv(M, v, i) + ws[2, 0, i] + ws[2, 1, i]
 
@@ -279,8 +285,8 @@ def _integrate(obs, mem, g, i):
     the TDE law's ∫e), unless actuator i saturated in the previous period (|τ_{t-L,i}| >=
     G_ISAT): conditional-integration anti-windup.  Returns the integral."""
     ie = mem[4 + i]
-    if abs(obs[21 + i]) < g[G_ISAT]:
-        ie += g[G_L] * (obs[i] - obs[8 + i])
+    if abs(obs[TAU0 + i]) < g[G_ISAT]:
+        ie += g[G_L] * (obs[TH0 + i] - obs[QD0 + i])
         mem[4 + i] = ie
     return ie
 
@@ -297,12 +303,12 @@ def ismc_row(obs, mem, g, p, ws, W, off, tau):
     lam2 = lam * lam
     M, v = ws[0], ws[3, 0]
     for j in range(4):
-        v[j] = (obs[16 + j] - 2.0 * lam * (obs[4 + j] - obs[12 + j])
-                - lam2 * (obs[j] - obs[8 + j])) + off[j]
+        v[j] = (obs[QDDD0 + j] - 2.0 * lam * (obs[THD0 + j] - obs[QDD0 + j])
+                - lam2 * (obs[TH0 + j] - obs[QD0 + j])) + off[j]
     for i in range(4):
         ie = _integrate(obs, mem, g, i)
-        e = obs[i] - obs[8 + i]
-        ed = obs[4 + i] - obs[12 + i]
+        e = obs[TH0 + i] - obs[QD0 + i]
+        ed = obs[THD0 + i] - obs[QDD0 + i]
         sv = ed + 2.0 * lam * e + lam2 * ie
         tau[i] = (_mv(M, v, i) + ws[2, 0, i] + ws[2, 1, i]
                   - g[G_K] * _clip(sv / g[G_BOUNDARY], -1.0, 1.0))
@@ -318,9 +324,9 @@ def pidctc_row(obs, mem, g, p, ws, W, off, tau):
     M, v = ws[0], ws[3, 0]
     for j in range(4):
         ie = _integrate(obs, mem, g, j)
-        e = obs[j] - obs[8 + j]
-        ed = obs[4 + j] - obs[12 + j]
-        v[j] = (obs[16 + j] - g[G_KD] * ed - g[G_KP] * e - g[G_KI] * ie) + off[j]
+        e = obs[TH0 + j] - obs[QD0 + j]
+        ed = obs[THD0 + j] - obs[QDD0 + j]
+        v[j] = (obs[QDDD0 + j] - g[G_KD] * ed - g[G_KP] * e - g[G_KI] * ie) + off[j]
     for i in range(4):
         tau[i] = _mv(M, v, i) + ws[2, 0, i] + ws[2, 1, i]
 
@@ -335,8 +341,8 @@ def pid_row(obs, mem, g, p, ws, W, off, tau):
         return
     for i in range(4):
         ie = _integrate(obs, mem, g, i)
-        e = obs[i] - obs[8 + i]
-        ed = obs[4 + i] - obs[12 + i]
+        e = obs[TH0 + i] - obs[QD0 + i]
+        ed = obs[THD0 + i] - obs[QDD0 + i]
         tau[i] = ws[2, 1, i] - g[G_KP] * e - g[G_KD] * ed - g[G_KI] * ie + _mv(ws[0], off, i)
 
 
@@ -450,9 +456,9 @@ def residual_row(obs, mem, g, p, ws, W, raw, filt):
         ok = nominal_model(p, mem[0:4], mem[4:8], mem[8:12], ws, W)
         M, v = ws[0], ws[3, 0]
         for j in range(4):
-            v[j] = (obs[4 + j] - mem[4 + j]) / L
+            v[j] = (obs[THD0 + j] - mem[4 + j]) / L
         for i in range(4):
-            r = _mv(M, v, i) + ws[2, 0, i] + ws[2, 1, i] - obs[21 + i] if ok else np.nan
+            r = _mv(M, v, i) + ws[2, 0, i] + ws[2, 1, i] - obs[TAU0 + i] if ok else np.nan
             raw[i] = r
             rf = mem[12 + i]
             mem[12 + i] = rf + g[G_ALPHA] * (r - rf)
@@ -460,7 +466,7 @@ def residual_row(obs, mem, g, p, ws, W, raw, filt):
         for i in range(4):
             raw[i] = 0.0
     for i in range(8):
-        mem[i] = obs[i]
+        mem[i] = obs[TH0 + i]
     mem[16] = 1.0
     for i in range(4):
         filt[i] = mem[12 + i]

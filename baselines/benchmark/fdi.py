@@ -149,6 +149,28 @@ def _rate(k: int, n: int) -> dict[str, Any]:
     return asdict(stats.wilson_ci(k, n)) | {"k": int(k), "n": int(n)}
 
 
+def _detectability(faulty: list[dict[str, Any]], faulty_eps: Sequence[SuiteEpisode],
+                   zop: np.ndarray) -> dict[str, Any]:
+    """Detection per (kind, level, actuator) on the single-fault episodes, and the smallest
+    level detected with 95 % confidence."""
+    det: dict[str, Any] = {}
+    for kind in KINDS:
+        lv = {}
+        for li, mag in enumerate(LEVELS[kind]):
+            cells = []
+            for a in range(4):
+                hits = [bool(d["post"][a] > zop[a]) for d, e in zip(faulty, faulty_eps,
+                                                                   strict=True)
+                        if e.family == "single" and e.kind == kind and e.level == li + 1
+                        and d["faulty"][a]]
+                cells.append({"n": len(hits), "detected": int(sum(hits)),
+                              "p": (sum(hits) / len(hits)) if hits else None})
+            lv[str(mag)] = cells
+        smallest = [_smallest(lv, a) for a in range(4)]
+        det[kind] = {"levels": lv, "smallest_detected_95": smallest}
+    return det
+
+
 def analyse(calib: list[dict[str, Any]], clean: list[dict[str, Any]],
             faulty: list[dict[str, Any]], faulty_eps: Sequence[SuiteEpisode],
             params: FDIParams | None = None) -> dict[str, Any]:
@@ -207,22 +229,7 @@ def analyse(calib: list[dict[str, Any]], clean: list[dict[str, Any]],
                           asdict(stats.median_ci(v, n_resamples=1999)).items()
                           if k != "method"}}
                      for g, v in sorted(delays.items())}
-    # detectability per (kind, level, actuator), single-fault episodes
-    det: dict[str, Any] = {}
-    for kind in KINDS:
-        lv = {}
-        for li, mag in enumerate(LEVELS[kind]):
-            cells = []
-            for a in range(4):
-                hits = [bool(d["post"][a] > zop[a]) for d, e in zip(faulty, faulty_eps,
-                                                                   strict=True)
-                        if e.family == "single" and e.kind == kind and e.level == li + 1
-                        and d["faulty"][a]]
-                cells.append({"n": len(hits), "detected": int(sum(hits)),
-                              "p": (sum(hits) / len(hits)) if hits else None})
-            lv[str(mag)] = cells
-        smallest = [_smallest(lv, a) for a in range(4)]
-        det[kind] = {"levels": lv, "smallest_detected_95": smallest}
+    det = _detectability(faulty, faulty_eps, zop)
     # isolation
     flagged = WF > zop
     exact = (flagged == F).all(axis=1)

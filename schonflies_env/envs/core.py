@@ -79,7 +79,7 @@ def check_render_mode(render_mode: object, metadata: dict) -> None:
                          "render_mode='rgb_array' (through gym.make, Gymnasium's "
                          "HumanRendering wrapper shows those frames if pygame is installed) or "
                          "write a video: schonflies_env.envs.animate.record_episode / "
-                         "python -m schonflies_env.envs.animate")
+                         "python -m baselines.animate")
     if render_mode is not None and (not isinstance(render_mode, str)
                                     or render_mode not in metadata["render_modes"]):
         raise ValueError(f"render_mode must be None or one of {metadata['render_modes']}, "

@@ -51,7 +51,6 @@ environment, scenarios and seeds as a trained agent.
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 from typing import Any, Protocol, runtime_checkable
 
@@ -115,15 +114,32 @@ def default_injection(base: BasePolicy | None) -> str:
 
 BaseSpec = str | BasePolicy | None
 
-BASE_FACTORY = "controllers.registry:make_controller"
-"""Where base names are built, ``"module:function"`` with ``function(name, nominal=...,
-sim=...)``, loaded when a name is first resolved (as Gymnasium loads entry points): the
-env layer never imports the controllers."""
+BASE_FACTORY_GROUP = "schonflies_ftc.base_factory"
+"""The entry-point group through which a package gives the env layer its factory of base
+controllers by name, ``function(name, nominal=..., sim=...)``: the env layer never imports
+the controllers; this project's pyproject.toml declares ``controllers.registry:make_controller``.
+:func:`set_base_factory` sets one directly (it wins over the entry points)."""
+_FACTORY: list = []
+
+
+def set_base_factory(factory: Any) -> None:
+    """The function that builds a base controller from a name (the hook this layer owns)."""
+    if not callable(factory):
+        raise TypeError(f"a base factory must be callable, got {type(factory).__name__}")
+    _FACTORY[:] = [factory]
 
 
 def _factory():
-    module, attr = BASE_FACTORY.split(":")
-    return getattr(importlib.import_module(module), attr)
+    if not _FACTORY:
+        from importlib.metadata import entry_points
+
+        eps = sorted(entry_points(group=BASE_FACTORY_GROUP), key=lambda e: e.name)
+        if not eps:
+            raise ValueError(f"no base-controller factory: install a package that declares "
+                             f"the entry point group {BASE_FACTORY_GROUP!r} (this project's "
+                             "does), or call set_base_factory()")
+        _FACTORY.append(eps[0].load())
+    return _FACTORY[0]
 
 
 def resolve_base(base: BaseSpec, nominal: RobotParams, sim: SimConfig) -> BasePolicy | None:
@@ -352,5 +368,6 @@ class BaseAlone:
         return "BaseAlone()"
 
 
-__all__ = ["BASE_FACTORY", "DEFAULT_AGENT_PERIOD", "INJECTIONS", "AccelerationBase",
-           "AgentBatch", "BaseAlone", "BasePolicy", "default_injection", "resolve_base"]
+__all__ = ["BASE_FACTORY_GROUP", "DEFAULT_AGENT_PERIOD", "INJECTIONS", "AccelerationBase",
+           "AgentBatch", "BaseAlone", "BasePolicy", "default_injection", "resolve_base",
+           "set_base_factory"]

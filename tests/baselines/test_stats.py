@@ -257,7 +257,8 @@ def test_same_seed_same_summary_other_seed_other_intervals() -> None:
 
 def test_adding_a_policy_leaves_the_others_unchanged() -> None:
     recs = _suite()
-    extra = [replace(r, policy="pid", itae_star=r.itae_star * 1.1) for r in recs if r.policy == "smc"]
+    extra = [replace(r, policy="pid", itae_star=r.itae_star * 1.1) for r in recs
+             if r.policy == "smc"]
     a = summarise(recs, "anfitsm", n_resamples=499)
     b = summarise(recs + extra, "anfitsm", n_resamples=499)
     assert {p.policy: p for p in a.policies}.items() <= {p.policy: p for p in b.policies}.items()
