@@ -41,6 +41,21 @@ from schonflies_env.robot.array_table import b1_1d, f8_1d, f8_2d, f8_3d, i8_1d
 from schonflies_env.robot.params import (
     FK_MAX_ITER,
     FK_TOL,
+    MAX_DELAY,
+    N_BLOCK_PARAMS,
+    P_DCMD,
+    P_DMEAS,
+    P_DRIVE,
+    P_EPS2,
+    P_ETA,
+    P_FC,
+    P_FSC,
+    P_FV,
+    P_IVS,
+    P_LAG1,
+    P_LAG2,
+    P_QUANT,
+    P_VALPHA,
     P_GA,
     P_GME,
     P_IA,
@@ -69,6 +84,22 @@ F_NONE, F_BIAS, F_LOE, F_STUCK, F_DRIFT, F_INTERMITTENT, F_PAPER = range(7)
 # Columns of a fault row: kind, onset, magnitude, rate, period, duty.
 FK_KIND, FK_ONSET, FK_MAG, FK_RATE, FK_PERIOD, FK_DUTY = range(6)
 N_FAULT_COLS = 6
+
+# The drive train's state after a robot's true [theta, thetadot] in its row of the plant's
+# joint-state array (Plant.js): periods started, the torque loop's output at the period's
+# start (4), the delayed command applied this period (4), the previous quantised angle (4),
+# the filtered velocity estimate (4), the command ring and the measurement ring
+# (RING samples of 4 and 8 values).  docs/fidelity.md.
+RING = MAX_DELAY + 1
+D_K = 8
+D_TF0 = 9
+D_APP = 13
+D_QPREV = 17
+D_VF = 21
+D_CRING = 25
+D_MRING = D_CRING + 4 * RING
+JS_DIM = D_MRING + 8 * RING
+"""Columns of a row of the plant's joint-state array (true [theta, thetadot] + drive state)."""
 
 # Serial-singularity guard on |b_i| / (l2 l3): the lower link is (nearly) in line with
 # the upper arm's swing direction's normal, thetadot would blow up.
@@ -286,9 +317,9 @@ BLOCK = 64
 def new_block(nb):
     """Scratch of a block of ``nb`` robots (a tuple of arrays; one per thread)."""
     return (
-        np.zeros((10, nb)),  # 0 P: parameters
+        np.zeros((N_BLOCK_PARAMS, nb)),  # 0 P: parameters (robot and friction, lag rows)
         np.zeros((8, nb)),  # 1 S: state [X, Xdot]
-        np.zeros((4, nb)),  # 2 TAU: delivered torque
+        np.zeros((12, nb)),  # 2 TAU: joint torque; lag start, lag target (rows 4-7, 8-11)
         np.zeros((4, nb)),  # 3 FE: external wrench
         np.zeros((8, nb)),  # 4 S0: state at the start of the RK4 step
         np.zeros((8, nb)),  # 5 KS: RK4 slope
@@ -338,14 +369,26 @@ def arm_in_block(Pb, S, CPS, SPS, i, j):
     return reach, ct, st, wx, wy, wz, a3, b, bad
 
 
+@njit(**_kw_inline)
+def joint_friction(Pb, j, v):
+    """Friction torque of a joint turning at v [rad/s] (docs/fidelity.md):
+    tau_f = f_v v + (f_c + (f_s - f_c) exp(-(v / v_s)^2)) v / sqrt(v^2 + eps^2),
+    viscous + Coulomb + Stribeck, the sign regularised over the width eps."""
+    reg = v / math.sqrt(v * v + Pb[P_EPS2, j])
+    w = v * Pb[P_IVS, j]
+    return Pb[P_FV, j] * v + (Pb[P_FC, j] + Pb[P_FSC, j] * math.exp(-w * w)) * reg
+
+
 @njit(**_kw)  # not inlined: compiled once for RK4's four stages (half the compile, same speed)
-def accel_block(Pb, S, TAU, FE, XDD, A, QI, Y, ST, CPS, SPS, nb):
+def accel_block(Pb, S, TAU, FE, XDD, A, QI, Y, ST, CPS, SPS, nb, fric):
     """Forward dynamics in task space (Eqs. 10-16 with G = +(G_a + J^T G_p)) for a block.
 
     Columns j < nb of S (8, .) hold [X, Xdot]; writes Xddot into XDD and a status per
     column into ST (OK, UNREACHABLE or SINGULAR).
         Lambda Xddot = A^T y + [0, 0, m_e g, 0] + F_ext,
         Lambda = M_e + I_a A^T diag(b)^-2 A,  y_i = ((tau_i - G_a,i) + I_a q_i / b_i) / b_i.
+    With ``fric`` the joint friction :func:`joint_friction` of the joint rate at this state
+    is taken from tau_i (a column whose coefficients are zero gets exactly tau_i).
     """
     for j in range(nb):
         ST[j] = OK
@@ -363,7 +406,10 @@ def accel_block(Pb, S, TAU, FE, XDD, A, QI, Y, ST, CPS, SPS, nb):
             A[i, 1, j] = wy
             A[i, 2, j] = wz
             A[i, 3, j] = a3
-            Y[i, j] = ((TAU[i, j] + Pb[P_GA, j] * ct) + ia * q * ib) * ib
+            tq = TAU[i, j] + Pb[P_GA, j] * ct
+            if fric:
+                tq -= joint_friction(Pb, j, thd)
+            Y[i, j] = (tq + ia * q * ib) * ib
             QI[i, j] = ia * ib * ib
             ST[j] = worse(ST[j], bad)
     for j in range(nb):
@@ -436,9 +482,22 @@ def accel_block(Pb, S, TAU, FE, XDD, A, QI, Y, ST, CPS, SPS, nb):
 
 
 @njit(**_kw_inline)
-def rk4_block(ws, h, nsub, nb):
+def lag_torque(TAU, Pb, nb, row):
+    """The torque loop's output at a stage: tau = target + (start - target) e, e the decay
+    over the stage's offset (Pb row P_LAG1: half a step, P_LAG2: a whole step; the exact
+    solution of the first-order lag under the held target)."""
+    for i in range(4):
+        for j in range(nb):
+            TAU[i, j] = TAU[8 + i, j] + (TAU[4 + i, j] - TAU[8 + i, j]) * Pb[row, j]
+
+
+@njit(**_kw_inline)
+def rk4_block(ws, h, nsub, nb, drive):
     """nsub RK4 steps of size h of the block's state ws[BW_S] under the held torque ws[BW_TAU].
 
+    With ``drive``: the joint friction in every evaluation, and the torque is the torque
+    loop's output (:func:`lag_torque`, from rows 4-7 towards the target in rows 8-11; rows
+    4-7 hold the output at the end on return).
     ws[BW_STATUS] (STATUS) gets each column's first failure; failed columns keep their state.
     """
     Pb, S, TAU, FE, S0, KS = ws[BW_P], ws[BW_S], ws[BW_TAU], ws[BW_FE], ws[BW_S0], ws[BW_KS]
@@ -466,7 +525,14 @@ def rk4_block(ws, h, nsub, nb):
                 for r in range(8):
                     for j in range(nb):
                         TMP[r, j] = S0[r, j] + c * KS[r, j]
-            accel_block(Pb, TMP, TAU, FE, XDD, A, QI, Y, ST, CPS, SPS, nb)
+            if drive:
+                if stage == 0:
+                    for i in range(4):
+                        for j in range(nb):
+                            TAU[i, j] = TAU[4 + i, j]
+                else:
+                    lag_torque(TAU, Pb, nb, P_LAG1 if stage < 3 else P_LAG2)
+            accel_block(Pb, TMP, TAU, FE, XDD, A, QI, Y, ST, CPS, SPS, nb, drive)
             for j in range(nb):
                 STATUS[j] = STATUS[j] if STATUS[j] != OK else ST[j]
             for r in range(4):
@@ -478,6 +544,10 @@ def rk4_block(ws, h, nsub, nb):
         for r in range(8):
             for j in range(nb):
                 S[r, j] = S0[r, j] + h / 6.0 * ACC[r, j]
+        if drive:  # the lag's output at the end of the step starts the next one
+            for i in range(4):
+                for j in range(nb):
+                    TAU[4 + i, j] = TAU[i, j]
     for j in range(nb):
         if STATUS[j] != OK:
             for r in range(8):
@@ -501,6 +571,55 @@ def measure_block(ws, nb):
             STATUS[j] = STATUS[j] if STATUS[j] != OK else bad
 
 
+@njit(**_kw_inline)
+def drive_command(p, js, sat):
+    """The command the drive applies this period (docs/fidelity.md): the saturated command
+    ``sat`` enters the command ring; the one of P_DCMD periods ago (zero before the first
+    arrives) is written to js[D_APP:D_APP + 4]; the period counter js[D_K] advances."""
+    c = int(js[D_K])
+    slot = D_CRING + 4 * (c % RING)
+    for i in range(4):
+        js[slot + i] = sat[i]
+    src = D_CRING + 4 * ((c - int(p[P_DCMD]) + RING) % RING)
+    for i in range(4):
+        js[D_APP + i] = js[src + i]
+    js[D_K] = c + 1.0
+
+
+@njit(**_kw_inline)
+def quantise(theta, q):
+    """An encoder's reading of theta with the joint-side quantum q: the nearest count, so
+    |reading - theta| <= q / 2."""
+    return q * math.floor(theta / q + 0.5)
+
+
+@njit(**_kw_inline)
+def drive_measure(p, js, L, meas, noise):
+    """What the drive reports at the end of the period (docs/fidelity.md), from the true
+    [theta, thetadot] in js[:8]: the quantised angles and the filtered difference of
+    quantised angles as the rate (exact values without an encoder quantum), through the
+    measurement ring (P_DMEAS periods old), plus the scenario's noise, into ``meas``."""
+    q = p[P_QUANT]
+    c = int(js[D_K])
+    slot = D_MRING + 8 * (c % RING)
+    if q > 0.0:
+        alpha = p[P_VALPHA]
+        for i in range(4):
+            th = quantise(js[i], q)
+            vf = js[D_VF + i]
+            vf += alpha * ((th - js[D_QPREV + i]) / L - vf)
+            js[D_QPREV + i] = th
+            js[D_VF + i] = vf
+            js[slot + i] = th
+            js[slot + 4 + i] = vf
+    else:
+        for r in range(8):
+            js[slot + r] = js[r]
+    src = D_MRING + 8 * ((c - int(p[P_DMEAS]) + RING) % RING)
+    for r in range(8):
+        meas[r] = js[src + r] + noise[r]
+
+
 @njit(**_kw)  # not inlined: one compiled period shared by Plant.step and the episode kernel
 def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS, TOUT, STATUS,
                        n0, nb, ws):
@@ -510,11 +629,17 @@ def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS
     sampling instant t[n] from the true state JS[n] (held over the period, docs/model.md),
     then integrate the block, measure it (JS[n] = true [theta, thetadot]) and add the noise:
     MEAS[n] = JS[n] + NOISE[n].  TOUT[n] = [saturated command, delivered torque].
+    A robot with a drive train (P[n, P_DRIVE], docs/fidelity.md) applies its delayed command
+    (:func:`drive_command`), its joint sees the torque loop's output times the gear
+    efficiency, minus the joint friction, and it reports :func:`drive_measure`.
     STATUS[n]: OK or why the step failed (then S[n] and JS[n] are unchanged).
     Inactive columns are integrated from a copy of column 0's data and never written back.
     """
     Pb, Sb, TAU, FE = ws[BW_P], ws[BW_S], ws[BW_TAU], ws[BW_FE]
     ACTIVE = ws[BW_ACTIVE]
+    drive = False
+    for j in range(nb):
+        drive = drive or (ACTIVE[j] and P[n0 + j, P_DRIVE] != 0.0)
     src = n0
     for j in range(nb):
         n = n0 + j
@@ -522,7 +647,7 @@ def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS
             src = n
         else:
             n = src  # any valid robot: the column is computed and discarded
-        for r in range(10):
+        for r in range(N_BLOCK_PARAMS):
             Pb[r, j] = P[n, r]
         for r in range(8):
             Sb[r, j] = S[n, r]
@@ -533,14 +658,25 @@ def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS
                 c = TCMD[n, i]
                 TOUT[n, i] = tau_max if c > tau_max else (-tau_max if c < -tau_max else c)
             th = JS[n, :4]
-            thd = JS[n, 4:]
+            thd = JS[n, 4:8]
+            cmd = TOUT[n, :4]
+            if P[n, P_DRIVE] != 0.0:
+                drive_command(P[n], JS[n], cmd)
+                cmd = JS[n, D_APP:D_APP + 4]
             for i in range(4):
-                TOUT[n, 4 + i] = fault_torque(F[n], i, t[n], TOUT[n, :4], th, thd)
+                TOUT[n, 4 + i] = fault_torque(F[n], i, t[n], cmd, th, thd)
         for i in range(4):
             TAU[i, j] = TOUT[n, 4 + i]
-    rk4_block(ws, h, nsub, nb)
+        if drive:  # the torque loop runs from its last output towards eta x delivered
+            on = P[n, P_DRIVE] != 0.0
+            for i in range(4):
+                tgt = Pb[P_ETA, j] * TOUT[n, 4 + i]
+                TAU[8 + i, j] = tgt
+                TAU[4 + i, j] = JS[n, D_TF0 + i] if on else tgt
+    rk4_block(ws, h, nsub, nb, drive)
     measure_block(ws, nb)
     ST, MB = ws[BW_STATUS], ws[BW_MEAS]
+    L = h * nsub
     for j in range(nb):
         if not ACTIVE[j]:
             continue
@@ -551,7 +687,13 @@ def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS
         for r in range(8):
             S[n, r] = Sb[r, j]
             JS[n, r] = MB[r, j]
-            MEAS[n, r] = MB[r, j] + NOISE[n, r]
+        if drive and P[n, P_DRIVE] != 0.0:
+            for i in range(4):
+                JS[n, D_TF0 + i] = TAU[4 + i, j]
+            drive_measure(P[n], JS[n], L, MEAS[n], NOISE[n])
+        else:
+            for r in range(8):
+                MEAS[n, r] = MB[r, j] + NOISE[n, r]
 
 
 @njit(**_kw)
@@ -789,7 +931,7 @@ def task_accel_batch(p, X, XD, TAU, FEXT, XDD, TH, THD, STATUS):
                 Sb[4 + r, j] = XD[n, r]
                 TAU_b[r, j] = TAU[n, r]
                 FE[r, j] = FEXT[n, r]
-        accel_block(Pb, Sb, TAU_b, FE, XDDb, A, QI, Y, ST, CPS, SPS, nb)
+        accel_block(Pb, Sb, TAU_b, FE, XDDb, A, QI, Y, ST, CPS, SPS, nb, False)
         for j in range(nb):
             n = n0 + j
             STATUS[n] = ST[j]

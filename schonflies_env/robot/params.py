@@ -21,6 +21,22 @@ from schonflies_env.robot.errors import ParameterError  # noqa: F401  (re-export
 P_L1, P_L2, P_L3, P_L4, P_L5, P_IA, P_ME, P_IEYY, P_GA, P_GME = range(10)
 N_PARAMS = 10
 
+# The plant's row continues with its drive train (schonflies_env.sim.fidelity.drive_row):
+# joint friction (viscous, Coulomb, static - Coulomb, 1 / Stribeck velocity, width^2), the
+# torque loop's decay over half and a whole integration step, the gear efficiency (these
+# rows are copied into the block scratch, N_BLOCK_PARAMS), then whether any drive effect is
+# on, the command and measurement delays [periods], the encoder's quantum at the joint
+# [rad] (0: exact angles) and the velocity filter's weight per period (1: no filter).
+(P_FV, P_FC, P_FSC, P_IVS, P_EPS2, P_LAG1, P_LAG2, P_ETA, P_DRIVE, P_DCMD, P_DMEAS, P_QUANT,
+ P_VALPHA) = range(N_PARAMS, N_PARAMS + 13)
+N_BLOCK_PARAMS = P_ETA + 1
+"""Rows of the plant's parameter row that the integrator's block reads."""
+N_PLANT_PARAMS = N_PARAMS + 13
+"""Length of a plant's parameter row (robot, then drive train)."""
+MAX_DELAY = 25
+"""chosen: at most 25 control periods (5 ms) of command or measurement delay: five times
+the worn level's longest; the delay lines are rings of MAX_DELAY + 1 samples per robot."""
+
 
 def param(default: float, provenance: str, unit: str = "") -> float:
     """A dataclass field with its provenance and unit (see :func:`provenance_table`)."""

@@ -27,7 +27,15 @@ from schonflies_env.robot import validation as V
 from schonflies_env.robot.compile_notice import refresh
 from schonflies_env.robot.errors import SingularPoseError, UnreachablePoseError
 from schonflies_env.robot.kinematics import as_batch, check_regular
-from schonflies_env.robot.params import RobotParams, SimConfig
+from schonflies_env.robot.params import (
+    N_PARAMS,
+    N_PLANT_PARAMS,
+    P_DRIVE,
+    P_IA,
+    P_QUANT,
+    RobotParams,
+    SimConfig,
+)
 from schonflies_env.sim.faults import fault_table
 from schonflies_env.sim.scenario import Scenario
 
@@ -101,6 +109,22 @@ def plant_step_batch_parallel(P, S, JS, TAU, KIDX, L, F, FEXT, NBLK, NPOS, NOISY
                     MEAS, TOUT, STATUS, T, NOISE, ws)
 
 
+def plant_row(scenario: Scenario, nominal: RobotParams, config: SimConfig) -> np.ndarray:
+    """A plant's parameter row: its true robot (``RobotParams.as_array``, the drive's
+    reflected inertia N² J_m added to I_a), then its drive train (``Fidelity.drive_row``).
+
+    :raises ScenarioError: a drive the step cannot integrate (nothing is changed then).
+    """
+    robot = scenario.plant_params(nominal).as_array()
+    fid = scenario.fidelity
+    row = np.empty(N_PLANT_PARAMS)
+    row[N_PARAMS:] = fid.drive_row(robot[P_IA], config.h, config.sample_time)
+    if not fid.is_ideal:
+        robot[P_IA] += fid.armature
+    row[:N_PARAMS] = robot
+    return row
+
+
 SOURCES = (Path(__file__), *K.SOURCES)
 """Files whose compiled code the cached plant kernels hold."""
 _PREPARED: list[bool] = []
@@ -158,11 +182,12 @@ class Plant:
                 or not meas_out.flags.c_contiguous or meas_out.dtype != np.float64:
             raise ValueError(f"meas_out must be a C-contiguous float64 ({self.n}, >= 8) array")
         self.meas_out = meas_out
-        self.true = np.zeros((self.n, 8))  # true [Θ, Θ̇] at the current instant
+        # true [Θ, Θ̇] at the current instant, then the drive train's state (kernels.D_*)
+        self.js = np.zeros((self.n, K.JS_DIM))
         self.torque = np.zeros((self.n, 8))  # [saturated command, delivered]
         self.status = np.zeros(self.n, dtype=np.int64)
         self.scenarios: list[Scenario] = [None] * self.n  # type: ignore[list-item]
-        self.params = np.zeros((self.n, len(nominal.as_array())))
+        self.params = np.zeros((self.n, N_PLANT_PARAMS))
         self.faults = np.zeros((self.n, 4, K.N_FAULT_COLS))
         self.wrench = np.zeros((self.n, 4))
         self.noise_std = np.zeros((self.n, 8))
@@ -181,7 +206,7 @@ class Plant:
         the scenario's seed, else 0) at every :meth:`reset`."""
         if not isinstance(scenario, Scenario):
             raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-        params = scenario.plant_params(self.nominal).as_array()
+        params = plant_row(scenario, self.nominal, self.config)
         faults = fault_table(scenario.faults)
         self.scenarios[i] = scenario
         self.params[i] = params
@@ -220,6 +245,8 @@ class Plant:
                 raise SingularPoseError(f"initial pose {new[j, :4]} is singular")
         self.state[idx] = new
         self.true[idx] = meas
+        for j, i in enumerate(idx):
+            self._reset_drive(int(i), meas[j])
         self.step_count[idx] = 0
         self.torque[idx] = 0.0
         self.status[idx] = K.OK
@@ -267,7 +294,7 @@ class Plant:
             raise ValueError(f"torque must be finite, got {tau}")
         self.refill_noise(1)
         cfg = self.config
-        args = (self.params, self.state, self.true, np.ascontiguousarray(tau), self.step_count,
+        args = (self.params, self.state, self.js, np.ascontiguousarray(tau), self.step_count,
                 cfg.sample_time, self.faults, self.wrench, self.noise_blocks, self.noise_pos,
                 self.noisy, cfg.tau_max, cfg.h, cfg.substeps, self.meas_out, self.torque,
                 self.status)
@@ -276,6 +303,26 @@ class Plant:
         else:
             plant_step_batch(*args)
         return self.meas
+
+    def _reset_drive(self, i: int, meas: np.ndarray) -> None:
+        """Robot i's drive train at rest at the true [Θ, Θ̇] ``meas`` (its reading, written
+        back into ``meas``): no torque in the loop, no command in the ring, the encoder's
+        reading in every slot of the measurement ring (as :func:`kernels.drive_measure`)."""
+        js, p = self.js[i], self.params[i]
+        js[8:] = 0.0
+        if p[P_DRIVE] == 0.0:
+            return
+        q = p[P_QUANT]
+        if q > 0.0:
+            meas[:4] = q * np.floor(meas[:4] / q + 0.5)
+            js[K.D_QPREV:K.D_QPREV + 4] = meas[:4]
+            js[K.D_VF:K.D_VF + 4] = meas[4:]
+        js[K.D_MRING:K.D_MRING + 8 * K.RING] = np.tile(meas, K.RING)
+
+    @property
+    def true(self) -> np.ndarray:
+        """(N, 8) true [Θ, Θ̇] at the current instant (a view of ``js``)."""
+        return self.js[:, :MEAS_DIM]
 
     @property
     def meas(self) -> np.ndarray:

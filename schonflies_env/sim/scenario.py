@@ -23,6 +23,7 @@ from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import RobotParams
 from schonflies_env.sim.faults import FAULT_KINDS, Fault, paper_faults
+from schonflies_env.sim.fidelity import IDEAL, Fidelity, resolve_fidelity
 
 MAX_NAME = 200
 """chosen: a scenario name is a label, at most 200 characters."""
@@ -51,6 +52,9 @@ class Scenario:
     :param noise_theta: standard deviation of the joint-angle measurement noise [rad].
     :param noise_theta_dot: standard deviation of the joint-rate measurement noise [rad/s].
     :param seed: seed of the noise stream, or None (the environment's seed then decides).
+    :param fidelity: the drive train (:mod:`schonflies_env.sim.fidelity`): a level name
+        ("ideal", "industrial", "worn"), a dict of the effects' parameters or a Fidelity;
+        default ideal (the rigid plant).
     """
 
     name: str = "custom"
@@ -61,6 +65,7 @@ class Scenario:
     noise_theta: float = 0.0
     noise_theta_dot: float = 0.0
     seed: int | None = None
+    fidelity: Fidelity = IDEAL
     meta: dict = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
@@ -90,6 +95,7 @@ class Scenario:
         for name in ("mass_scale", "payload", "noise_theta", "noise_theta_dot"):
             set_(self, name, V.bounded(getattr(self, name), name, name, err))
         set_(self, "seed", V.seed(self.seed, "scenario seed", err))
+        set_(self, "fidelity", resolve_fidelity(self.fidelity))
 
     def plant_params(self, nominal: RobotParams) -> RobotParams:
         """The true robot of this scenario."""
@@ -101,7 +107,9 @@ class Scenario:
 
     # Plain data.
     def to_dict(self) -> dict:
-        return {
+        """Plain data; ``fidelity`` only when it is not ideal (so an ideal scenario's dict,
+        and every name and hash made from it, is what it was before the drive train)."""
+        out = {
             "name": self.name,
             "faults": [f.to_dict() for f in self.faults],
             "mass_scale": self.mass_scale,
@@ -111,6 +119,9 @@ class Scenario:
             "noise_theta_dot": self.noise_theta_dot,
             "seed": self.seed,
         }
+        if not self.fidelity.is_ideal:
+            out["fidelity"] = self.fidelity.to_dict()
+        return out
 
     @classmethod
     def from_dict(cls, d: object) -> Scenario:
@@ -119,7 +130,7 @@ class Scenario:
         if not isinstance(d, dict):
             raise ScenarioError(f"a scenario must be a JSON object, got {type(d).__name__}")
         known = ("name", "faults", "mass_scale", "payload", "wrench", "noise_theta",
-                 "noise_theta_dot", "seed")
+                 "noise_theta_dot", "seed", "fidelity")
         extra = [k for k in d if k not in known]
         if extra:
             raise ScenarioError(f"unknown scenario keys {sorted(map(str, extra))}; "

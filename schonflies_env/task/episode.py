@@ -441,7 +441,7 @@ class EpisodeBatch:
     def _bind_args(self) -> None:
         p = self.plant
         # Every array the kernel touches, bound once (the hot path builds no tuple).
-        self._args = (p.params, p.state, p.true, self.action, self.k, p.faults, p.wrench,
+        self._args = (p.params, p.state, p.js, self.action, self.k, p.faults, p.wrench,
                       p.noise_blocks, p.noise_pos, p.noisy, p.torque, p.status, self.obs,
                       self.out, self.flags, self.ref, self.cfg)
         # The serial step's arrays and its scratch as one table (what a single env hands

@@ -18,6 +18,7 @@ under a fixed torque sequence.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -62,13 +63,13 @@ def env_case(env_id: str, ctrl_name: str, seed: int | None, **kw) -> dict:
             "itae": float(I[-1, -3]).hex()}
 
 
-def batch_case() -> dict:
+def batch_case(**kw) -> dict:
     from controllers.registry import make_controller
     from schonflies_env.sim.scenario import random_scenario
     from schonflies_env.task.episode import EpisodeBatch
     rng = np.random.default_rng(11)
     scs = [random_scenario(rng) for _ in range(70)]
-    batch = EpisodeBatch(scs, parallel=True)
+    batch = EpisodeBatch(scs, parallel=True, **kw)
     obs = batch.reset()
     ctrl = make_controller("ctc")
     state = None
@@ -85,7 +86,7 @@ def batch_case() -> dict:
             "flags": digest(np.array(F)), "out": digest(batch.out), "steps": len(R)}
 
 
-def rows_case() -> dict:
+def rows_case(**kw) -> dict:
     from baselines.runner import run_rows
     from controllers.registry import make_controller
     from schonflies_env.sim.scenario import named_scenario, random_scenario
@@ -93,19 +94,22 @@ def rows_case() -> dict:
            random_scenario(np.random.default_rng(5))]
     names = ["anfitsm", "smc", "ctc"]
     ctrls = [make_controller(n) for n in names for _ in scs]
-    res = run_rows(ctrls, scs * 3, seeds=[3] * 9, logs=("obs", "true", "torque", "delivered"))
+    res = run_rows(ctrls, scs * 3, seeds=[3] * 9, logs=("obs", "true", "torque", "delivered"),
+                   **kw)
     return {"criteria": digest(res.criteria), "itae_star": digest(res.itae_star),
             "lost": digest(res.lost_step), "tv": digest(res.tv),
             "logs": digest(*(res.logs[k] for k in ("obs", "true", "torque", "delivered"))),
             "itae_star_hex": [float(v).hex() for v in res.itae_star]}
 
 
-def plant_case() -> dict:
+def plant_case(**kw) -> dict:
     from schonflies_env.robot.params import HOME_POSE, RobotParams
     from schonflies_env.sim.plant import Plant
     from schonflies_env.sim.scenario import named_scenario
-    plant = Plant(RobotParams(), [named_scenario("paper"), named_scenario("paper_noisy")],
-                  seeds=[0, 4])
+    scs = [named_scenario("paper"), named_scenario("paper_noisy")]
+    if "fidelity" in kw:  # the plant takes its drive train from the scenarios
+        scs = [dataclasses.replace(sc, fidelity=kw["fidelity"]) for sc in scs]
+    plant = Plant(RobotParams(), scs, seeds=[0, 4])
     m0 = plant.reset(HOME_POSE)
     k = np.arange(PLANT_STEPS)[:, None]
     g = np.array([1.2, -0.8, 1.0, -0.9])
