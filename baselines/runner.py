@@ -44,6 +44,7 @@ from controllers.base import CompiledController, Controller
 from controllers.fdi import TDEResidual
 from schonflies_env.robot.compile_notice import notice, refresh
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.fidelity import FidelitySpec
 from schonflies_env.sim.plant import NOISE_BLOCK
 from schonflies_env.sim.scenario import Scenario
 from schonflies_env.task import episode
@@ -132,6 +133,7 @@ def run_rows(
     residual: TDEResidual | None = None,
     logs: Sequence[str] = (),
     n_threads: int | None = None,
+    fidelity: FidelitySpec = None,
 ) -> RowsResult:
     """One batch: episode i runs ``ctrls[i]`` on ``scenarios[i]`` (noise seed ``seeds[i]``)
     to the end of the reference or its loss, in the compiled loop.
@@ -139,6 +141,9 @@ def run_rows(
     :param logs: names in :data:`LOGS` to keep per period (``ctrl_state``: the memory after
         the law at t_k, MAX_STATE columns; ``residual``: raw and filtered, as
         ``residual_raw``/``residual``).
+    :param fidelity: the drive train of every episode's plant (a level name, a dict or a
+        ``Fidelity``, docs/fidelity.md), replacing the scenarios' own; None: each scenario's
+        own (per episode: ``dataclasses.replace(scenario, fidelity=...)``).
     :raises TypeError: a controller that is not one of the compiled laws.
     """
     if len(ctrls) != len(scenarios) or not ctrls:
@@ -154,7 +159,8 @@ def run_rows(
     if not _REFRESHED:
         _REFRESHED.append(refresh(loop_chunk, LOOP_SOURCES))
     notice("closed-loop", [loop_chunk], LOOP_COMPILE_S)
-    batch = EpisodeBatch(list(scenarios), nominal, sim, trajectory, error_bound, parallel=False)
+    batch = EpisodeBatch(list(scenarios), nominal, sim, trajectory, error_bound, parallel=False,
+                         fidelity=fidelity)
     batch.reset(seeds=None if seeds is None else list(seeds))
     n, kend = batch.n, batch.k_end
     kind, gains, pnom, mem = law_arrays(ctrls)
@@ -305,6 +311,7 @@ def run_suite(
     logs: Sequence[str] = (),
     seeds: Sequence[int | None] | None = None,
     batch_size: int | None = None,
+    fidelity: FidelitySpec = None,
 ) -> SuiteResult:
     """Every controller on every scenario, one full episode each, in the compiled loop.
 
@@ -316,6 +323,8 @@ def run_suite(
     :param residual: also run this FDI residual generator (Eq. 42) on every episode.
     :param logs: per-period logs to keep (:data:`LOGS`), in ``SuiteResult.logs[name]``.
     :param batch_size: episodes per batch (default: 128 per thread).
+    :param fidelity: the drive train of every plant (:func:`run_rows`); None: each
+        scenario's own.
     """
     t0 = time.perf_counter()
     names = list(controllers)
@@ -342,7 +351,7 @@ def run_suite(
         part = rows[lo:lo + size]
         res = run_rows([controllers[c] for c, _ in part], [scs[j] for _, j in part],
                        None if seeds is None else [seeds[j] for _, j in part], nominal, sim,
-                       trajectory, error_bound, residual, logs)
+                       trajectory, error_bound, residual, logs, fidelity=fidelity)
         sl = slice(lo, lo + len(part))
         crit[sl], lost[sl], status[sl] = res.criteria, res.lost_step, res.status
         star[sl] = res.itae_star

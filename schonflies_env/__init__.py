@@ -51,6 +51,14 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "SchonfliesFTC-Noisy-v0": {
         "kwargs": {"scenario": "paper_noisy"}, "max_episode_steps": CONTROL_STEPS,
         "doc": "the paper's task with encoder-level sensor noise (FDI under noise)"},
+    "SchonfliesFTC-Industrial-v0": {
+        "kwargs": {"fidelity": "industrial"}, "max_episode_steps": CONTROL_STEPS,
+        "doc": "the paper's task on a well-kept geared drive train (reflected inertia, "
+               "friction, torque loop, one period of delay, 20-bit encoder; docs/fidelity.md)"},
+    "SchonfliesFTC-Worn-v0": {
+        "kwargs": {"fidelity": "worn"}, "max_episode_steps": CONTROL_STEPS,
+        "doc": "the paper's task on a worn drive train (3x friction, slow torque loop, longer "
+               "delays, 16-bit encoder; docs/fidelity.md)"},
 }
 for _base, _alpha in _RESIDUAL_SCALE.items():
     VARIANTS[f"SchonfliesFTC-Residual-{_RESIDUAL_LABEL[_base]}-v0"] = {

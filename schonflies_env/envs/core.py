@@ -29,6 +29,7 @@ from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.families import ScenarioFamily, ScenarioPool, content_hash
 from schonflies_env.sim.faults import fault_table
+from schonflies_env.sim.fidelity import FidelitySpec
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec, resolve_scenario
 from schonflies_env.task import observation as O
 from schonflies_env.task.episode import (
@@ -46,7 +47,7 @@ from schonflies_env.task.episode import (
 from schonflies_env.task.trajectory import TrajectoryConfig
 
 RESET_OPTIONS = ("scenario",)
-RESET_INFO_KEYS = ("scenario", "faults")
+RESET_INFO_KEYS = ("scenario", "faults", "fidelity")
 PER_ENV_ATTRS = ("scenario", "scenario_spec", "np_random", "np_random_seed")
 """Attributes with one value per sub-environment (get_attr of the vector envs)."""
 
@@ -110,9 +111,12 @@ def check_scenario_spec(spec: object) -> Scenario:
 
 
 def reset_info(sc: Scenario) -> dict[str, Any]:
-    """What a reset tells about its drawn scenario: its (per-draw stable) name and its
-    faults as plain data (actuators a1..a4 as 1..4, each with only its kind's fields)."""
-    return {"scenario": sc.name, "faults": [f.to_dict() for f in sc.faults]}
+    """What a reset tells about its drawn scenario: its (per-draw stable) name, its
+    faults as plain data (actuators a1..a4 as 1..4, each with only its kind's fields) and
+    the plant's drive train (``Fidelity.to_dict``: its level's name and every parameter,
+    so a drawn one is on record)."""
+    return {"scenario": sc.name, "faults": [f.to_dict() for f in sc.faults],
+            "fidelity": sc.fidelity.to_dict()}
 
 
 def spec_list(spec: object, n: int) -> list[ScenarioSpec]:
@@ -190,6 +194,7 @@ class EnvCore:
         parallel: bool | None = None,
         max_episode_steps: int | None = None,
         injection: str | None = None,
+        fidelity: FidelitySpec = None,
     ) -> None:
         n = V.integer(n, "num_envs", lo=1, hi=MAX_ENVS, error=ValueError)
         if max_episode_steps is not None:
@@ -212,7 +217,8 @@ class EnvCore:
         rng0 = np.random.default_rng(0)
         first = [draw_scenario(s, rng0) for s in self._specs]
         self.batch = EpisodeBatch(first, nominal, sim, trajectory, error_bound, reward_scale,
-                                  parallel=parallel, effort_weight=effort_weight)
+                                  parallel=parallel, effort_weight=effort_weight,
+                                  fidelity=fidelity)
         self.base: BasePolicy | None = resolve_base(base, self.batch.nominal, self.batch.sim)
         self.agents = AgentBatch(self.batch, self.base, agent_period, residual_scale,
                                  injection)
@@ -362,6 +368,7 @@ class EnvCore:
         for spec, rng in zip(specs, rngs, strict=True):
             sc = draw_scenario(spec, rng)
             check_plant_scenario(sc, self.nominal)
+            sc = self.batch.prepare_scenarios([sc])[0]  # the batch's fidelity, checked
             scenarios.append(sc)
             seeds.append(sc.seed if sc.seed is not None else int(rng.integers(2**63)))
         return scenarios, seeds

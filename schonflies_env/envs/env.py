@@ -11,6 +11,7 @@ from schonflies_env.envs.core import CoreViews, EnvCore, check_render_mode, rese
 from schonflies_env.envs.residual import BaseSpec
 from schonflies_env.robot import validation as V
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.fidelity import FidelitySpec
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec
 from schonflies_env.task.trajectory import TrajectoryConfig
 
@@ -153,6 +154,7 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
         effort_weight: float = 0.0,
         max_episode_steps: int | None = None,
         injection: str | None = None,
+        fidelity: FidelitySpec = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         if isinstance(scenario, (list, tuple)):
@@ -160,7 +162,7 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
         self.render_mode = render_mode
         self.core = EnvCore(1, scenario, error_bound, reward_scale, nominal, sim, trajectory,
                             base, agent_period, residual_scale, effort_weight, False,
-                            max_episode_steps, injection)
+                            max_episode_steps, injection, fidelity)
         self.action_space = self.core.action_space
         self.observation_space = self.core.observation_space
         self._done = True

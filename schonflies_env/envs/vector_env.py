@@ -47,6 +47,7 @@ from schonflies_env.envs.core import (
 )
 from schonflies_env.envs.residual import BaseSpec
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.fidelity import FidelitySpec
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec
 from schonflies_env.task.trajectory import TrajectoryConfig
 
@@ -81,11 +82,12 @@ class SchonfliesFTCVectorEnv(CoreViews, VectorEnv):
         parallel: bool | None = None,
         max_episode_steps: int | None = None,
         injection: str | None = None,
+        fidelity: FidelitySpec = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         self.core = EnvCore(num_envs, scenario, error_bound, reward_scale, nominal, sim,
                             trajectory, base, agent_period, residual_scale, effort_weight,
-                            parallel, max_episode_steps, injection)
+                            parallel, max_episode_steps, injection, fidelity)
         n = self.core.n
         self.num_envs = n
         self.render_mode = render_mode

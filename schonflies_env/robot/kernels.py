@@ -51,21 +51,21 @@ from schonflies_env.robot.params import (
     P_FC,
     P_FSC,
     P_FV,
-    P_IVS,
-    P_LAG1,
-    P_LAG2,
-    P_QUANT,
-    P_VALPHA,
     P_GA,
     P_GME,
     P_IA,
     P_IEYY,
+    P_IVS,
     P_L1,
     P_L2,
     P_L3,
     P_L4,
     P_L5,
+    P_LAG1,
+    P_LAG2,
     P_ME,
+    P_QUANT,
+    P_VALPHA,
 )
 
 # Status codes returned by the kernels.
@@ -668,7 +668,7 @@ def control_step_block(P, S, JS, TCMD, t, F, FEXT, tau_max, h, nsub, NOISE, MEAS
         for i in range(4):
             TAU[i, j] = TOUT[n, 4 + i]
         if drive:  # the torque loop runs from its last output towards eta x delivered
-            on = P[n, P_DRIVE] != 0.0
+            on = P[n, P_DRIVE] != 0.0 and Pb[P_LAG2, j] > 0.0  # (an instant loop: the target)
             for i in range(4):
                 tgt = Pb[P_ETA, j] * TOUT[n, 4 + i]
                 TAU[8 + i, j] = tgt

@@ -118,9 +118,30 @@ def _link_axes(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return a1, a2, wh
 
 
-def mjcf(params: RobotParams, dt: float = 1e-4, integrator: str = "RK4") -> str:
+DRIVE_KEYS = ("armature", "damping", "frictionloss", "time_constant", "gain")
+"""The drive train MuJoCo can model on the actuated hinges (docs/fidelity.md): reflected
+inertia [kg m^2], viscous damping [N m s/rad], dry friction [N m] (a friction-loss
+constraint at the hardest settings), the actuator's first-order filter (``filterexact``)
+time constant [s] (0: none) and the actuator gain (the gear efficiency)."""
+
+
+def _drive(drive: dict | None) -> dict[str, float]:
+    d = {"armature": 0.0, "damping": 0.0, "frictionloss": 0.0, "time_constant": 0.0,
+         "gain": 1.0}
+    if drive:
+        bad = sorted(set(drive) - set(DRIVE_KEYS))
+        if bad:
+            raise ValueError(f"unknown drive keys {bad}; known: {list(DRIVE_KEYS)}")
+        d.update({k: float(v) for k, v in drive.items()})
+    return d
+
+
+def mjcf(params: RobotParams, dt: float = 1e-4, integrator: str = "RK4",
+         drive: dict | None = None) -> str:
     """The MJCF text of the mechanism, assembled at the home pose (its reference
-    configuration, where every loop is closed)."""
+    configuration, where every loop is closed); ``drive``: :data:`DRIVE_KEYS` on every
+    actuated hinge and its actuator."""
+    dv = _drive(drive)
     g = _geometry(params, np.asarray(HOME_POSE, float))
     m_plat = params.m_p + params.payload
     ipyy = params.i_pyy
@@ -137,7 +158,9 @@ def mjcf(params: RobotParams, dt: float = 1e-4, integrator: str = "RK4") -> str:
         arms.append(f"""
     <body name="arm{i + 1}" pos="{_fmt(g['A'][i])}">
       <joint name="theta{i + 1}" type="hinge" axis="{_fmt(g['n'][i])}"
-             ref="{float(g['theta'][i])!r}"/>
+             ref="{float(g['theta'][i])!r}" armature="{dv['armature']!r}"
+             damping="{dv['damping']!r}" frictionloss="{dv['frictionloss']!r}"
+             solreffriction="{sr}" solimpfriction="{si}"/>
       {arm_in}
       <geom type="capsule" fromto="0 0 0 {_fmt(params.l2 * g['u'][i])}" size="0.012"
             rgba="0.2 0.4 0.8 1"/>
@@ -151,7 +174,13 @@ def mjcf(params: RobotParams, dt: float = 1e-4, integrator: str = "RK4") -> str:
     </body>""")
         eqs.append(f'    <connect name="loop{i + 1}" body1="link{i + 1}" body2="platform" '
                    f'anchor="{_fmt(w)}" solref="{sr}" solimp="{si}"/>')
-        motors.append(f'    <motor name="motor{i + 1}" joint="theta{i + 1}" gear="1"/>')
+        if dv["time_constant"] > 0.0:
+            motors.append(f'    <general name="motor{i + 1}" joint="theta{i + 1}" '
+                          f'dyntype="filter" dynprm="{dv["time_constant"]!r}" '
+                          f'gainprm="{dv["gain"]!r}" biastype="none"/>')
+        else:
+            motors.append(f'    <motor name="motor{i + 1}" joint="theta{i + 1}" '
+                          f'gear="{dv["gain"]!r}"/>')
     plat_geoms = "\n".join(
         f'      <geom type="capsule" fromto="0 0 0 {_fmt(rel_C[i])}" size="0.008" '
         f'rgba="0.3 0.7 0.3 1"/>' for i in range(4))
@@ -185,10 +214,11 @@ def mjcf(params: RobotParams, dt: float = 1e-4, integrator: str = "RK4") -> str:
 
 
 def build_model(params: RobotParams | None = None, dt: float = 1e-4,
-                integrator: str = "RK4"):
-    """``mujoco.MjModel`` of the mechanism (see the module docstring)."""
+                integrator: str = "RK4", drive: dict | None = None):
+    """``mujoco.MjModel`` of the mechanism (see the module docstring), with ``drive``
+    (:data:`DRIVE_KEYS`) on the actuated hinges."""
     mujoco = _mujoco()
-    return mujoco.MjModel.from_xml_string(mjcf(params or RobotParams(), dt, integrator))
+    return mujoco.MjModel.from_xml_string(mjcf(params or RobotParams(), dt, integrator, drive))
 
 
 def _addr(model, name: str) -> tuple[int, int]:
@@ -339,7 +369,8 @@ def task_state(model, data) -> np.ndarray:
 
 
 def simulate(params: RobotParams, pose, pose_dot, tau, seconds: float, dt: float = 1e-4,
-             integrator: str = "RK4", every: int | None = None, method: str = "mujoco"):
+             integrator: str = "RK4", every: int | None = None, method: str = "mujoco",
+             drive: dict | None = None):
     """Open-loop run under constant ``tau``; returns (times, [𝒳, 𝒳̇] rows), sampled every
     ``every`` steps (default: only the start and the end).
 
@@ -350,7 +381,10 @@ def simulate(params: RobotParams, pose, pose_dot, tau, seconds: float, dt: float
     mujoco = _mujoco()
     if method not in ("kkt", "mujoco"):
         raise ValueError(f"method must be 'kkt' or 'mujoco', got {method!r}")
-    model = build_model(params, dt, integrator)
+    model = build_model(params, dt, integrator, drive)
+    if method == "kkt" and (model.na or _drive(drive)["frictionloss"]):
+        raise ValueError("method='kkt' integrates (qpos, qvel) only: no actuator filter or "
+                         "friction loss (use method='mujoco')")
     data = mujoco.MjData(model)
     data.ctrl[:] = np.asarray(tau, float)
     set_state(model, data, pose, pose_dot, params)

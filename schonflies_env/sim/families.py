@@ -26,6 +26,7 @@ noise, seed), so one draw is identifiable across runs and machines.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -38,6 +39,7 @@ import numpy as np
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.validation import BOUNDS
 from schonflies_env.sim.faults import FAULT_KINDS, MAGNITUDE_BOUND, Fault
+from schonflies_env.sim.fidelity import IDEAL, Fidelity, level
 from schonflies_env.sim.scenario import RANDOM_RANGES, Scenario
 
 Range = tuple[float, float]
@@ -106,6 +108,47 @@ def _int(name: str, v: Any) -> int:
     return int(v)
 
 
+FIDELITY_INTS = ("command_delay", "measurement_delay", "encoder_counts")
+"""The drive-train parameters a family draws as integers (uniformly in [lo, hi])."""
+
+
+def _fidelity_spec(v: Any) -> Any:
+    """A family's ``fidelity``: None (ideal, nothing drawn), a level name, or a dict of the
+    effects' parameters (``Fidelity`` fields, optional ``"level"`` to start from) whose values
+    are numbers or [lo, hi] ranges drawn per scenario; checked at both ends of every range."""
+    if v is None:
+        return None
+    if isinstance(v, str):
+        level(v)
+        return v
+    if not isinstance(v, dict):
+        raise ScenarioError(f"family field 'fidelity' must be a level name or a dict of the "
+                            f"drive train's parameters, got {v!r:.80}")
+    known = {f.name for f in fields(Fidelity)} - {"name"}
+    out: dict[str, Any] = {}
+    for k, x in v.items():
+        if k == "level":
+            level(x)
+            out[k] = x
+            continue
+        if k not in known:
+            raise ScenarioError(f"family field 'fidelity': unknown key {k!r}; known: "
+                                f"{sorted(known | {'level'})}")
+        lo, hi = _range(f"fidelity.{k}", x)
+        if k in FIDELITY_INTS:
+            lo, hi = _int(f"fidelity.{k}", lo), _int(f"fidelity.{k}", hi)
+        out[k] = [lo, hi]
+    base = level(out.get("level", "ideal"))
+    co = out.get("coulomb", [base.coulomb] * 2)
+    st = out.get("static", [base.static] * 2)
+    if st[0] < co[1]:
+        raise ScenarioError(f"family field 'fidelity': the static range {st} must lie above "
+                            f"the coulomb range {co} (every draw needs static >= coulomb)")
+    for end in (0, 1):  # both ends build a valid Fidelity (the bounds are Fidelity's)
+        Fidelity.from_dict({k: (x if k == "level" else x[end]) for k, x in out.items()})
+    return out
+
+
 def content_hash(scenario: Scenario) -> str:
     """First :data:`HASH_DIGITS` hex digits of SHA-256 of the scenario's content (its
     ``to_dict`` without the name, keys sorted, floats as ``repr``: platform-independent)."""
@@ -132,6 +175,11 @@ class ScenarioFamily:
         (normal, zero mean; the moment M_y is 0).
     :param noise_theta, noise_theta_dot: ranges of the measurement-noise standard
         deviations [rad], [rad/s].
+    :param fidelity: the plant's drive train (docs/fidelity.md): None (ideal; nothing is
+        drawn, so the draws are those of a family without it), a level name, or a dict of
+        the effects' parameters with numbers or [lo, hi] ranges (drawn after the noise seed,
+        in the dict's order; delays and encoder counts as integers), e.g.
+        ``{"level": "industrial", "coulomb": [0.2, 1.5], "static": [1.5, 1.8]}``.
     """
 
     name: str = "random"
@@ -149,6 +197,7 @@ class ScenarioFamily:
     wrench_force: float = float(RANDOM_RANGES["wrench_force"])
     noise_theta: Range = field(default_factory=lambda: _r("noise_theta"))
     noise_theta_dot: Range = field(default_factory=lambda: _r("noise_theta_dot"))
+    fidelity: Any = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -209,6 +258,24 @@ class ScenarioFamily:
         if wf < 0.0:
             raise ScenarioError(f"family field 'wrench_force' must be >= 0, got {wf}")
         object.__setattr__(self, "wrench_force", wf)
+        object.__setattr__(self, "fidelity", _fidelity_spec(self.fidelity))
+
+    def draw_fidelity(self, rng: np.random.Generator) -> Fidelity:
+        """The drive train of one draw (no draw for None or a level name)."""
+        spec = self.fidelity
+        if spec is None:
+            return IDEAL
+        if isinstance(spec, str):
+            return level(spec)
+        kw: dict[str, Any] = {}
+        for k, r in spec.items():
+            if k == "level":
+                kw[k] = r
+            elif k in FIDELITY_INTS:
+                kw[k] = int(rng.integers(r[0], r[1] + 1))
+            else:
+                kw[k] = float(rng.uniform(r[0], r[1]))
+        return Fidelity.from_dict(kw)
 
     # ------------------------------------------------------------------ drawing
     def draw(self, rng: np.random.Generator, name: str | None = None) -> Scenario:
@@ -246,11 +313,13 @@ class ScenarioFamily:
             seed=int(rng.integers(2**31)),
             meta={"family": self.name},
         )
+        if self.fidelity is not None:
+            sc = dataclasses.replace(sc, fidelity=self.draw_fidelity(rng))
         label = f"{self.name}-{content_hash(sc)}" if name is None else name
         return Scenario(name=label, faults=sc.faults, mass_scale=sc.mass_scale,
                         payload=sc.payload, wrench=sc.wrench, noise_theta=sc.noise_theta,
                         noise_theta_dot=sc.noise_theta_dot, seed=sc.seed,
-                        meta={"family": self.name})
+                        fidelity=sc.fidelity, meta={"family": self.name})
 
     # ------------------------------------------------------------------ plain data
     def to_dict(self) -> dict[str, Any]:
@@ -258,6 +327,8 @@ class ScenarioFamily:
         out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "fidelity" and v is None:
+                continue  # ideal: the plain data of a family without a drive train
             if f.name == "magnitude":
                 v = {k: list(r) for k, r in v.items()}
             elif isinstance(v, tuple):

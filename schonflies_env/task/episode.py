@@ -33,6 +33,7 @@ Python work per step and its noise sequence is the plant's, whatever ``periods``
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Sequence
@@ -60,9 +61,11 @@ from schonflies_env.robot.array_table import (
     i8_2d,
 )
 from schonflies_env.robot.compile_notice import notice, refresh
+from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim import plant as plant_module
-from schonflies_env.sim.plant import NOISE_BLOCK, Plant, plant_period, take_noise
+from schonflies_env.sim.fidelity import Fidelity, FidelitySpec, resolve_fidelity
+from schonflies_env.sim.plant import NOISE_BLOCK, Plant, plant_period, plant_row, take_noise
 from schonflies_env.sim.scenario import Scenario
 from schonflies_env.task import observation as O
 from schonflies_env.task.trajectory import TrajectoryConfig, reference_table
@@ -364,6 +367,10 @@ class EpisodeBatch:
         :data:`AUTO_PROBE_EVERY`).  Both give bit-identical results.
     :param effort_weight: weight w of the optional effort term -reward_scale w |a|² L
         (a = normalised command); 0 (off) by default.
+    :param fidelity: the drive train of every episode's plant (a level name "ideal",
+        "industrial", "worn", a dict of the effects' parameters or a
+        :class:`~schonflies_env.sim.fidelity.Fidelity`), replacing the scenarios' own; None
+        (default): each scenario's own (ideal unless it names one).  docs/fidelity.md.
     """
 
     def __init__(
@@ -376,6 +383,7 @@ class EpisodeBatch:
         reward_scale: float = 1.0,
         parallel: bool | None = None,
         effort_weight: float = 0.0,
+        fidelity: FidelitySpec = None,
     ) -> None:
         if not (isinstance(error_bound, (int, float)) and math.isfinite(error_bound)
                 and error_bound > 0.0):
@@ -390,6 +398,8 @@ class EpisodeBatch:
                              ("trajectory", trajectory, TrajectoryConfig)):
             if v is not None and not isinstance(v, cls):
                 raise TypeError(f"{name} must be a {cls.__name__}, got {type(v).__name__}")
+        self.fidelity: Fidelity | None = None if fidelity is None else \
+            resolve_fidelity(fidelity)
         _prepare_kernels()
         self.nominal = nominal or RobotParams()
         self.sim = sim or SimConfig()
@@ -397,14 +407,15 @@ class EpisodeBatch:
         self.error_bound = float(error_bound)
         self.reward_scale = float(reward_scale)
         self.effort_weight = float(effort_weight)
-        n = len(scenarios)
-        self.obs = np.zeros((n, O.OBS_DIM))  # the plant measures into its first 8 columns
-        self.plant = Plant(self.nominal, list(scenarios), self.sim, parallel=parallel,
-                           meas_out=self.obs)
-        self.n = self.plant.n
         self._bind_reference()
         ref = self.reference
         self.k_end = len(ref["t"]) - 1
+        scenarios = self.prepare_scenarios(scenarios)
+        n = len(scenarios)
+        self.obs = np.zeros((n, O.OBS_DIM))  # the plant measures into its first 8 columns
+        self.plant = Plant(self.nominal, scenarios, self.sim, parallel=parallel,
+                           meas_out=self.obs)
+        self.n = self.plant.n
         self.k = self.plant.step_count  # shared: the plant's clock is the episode's
         self.out = np.zeros((n, OUT_DIM))
         self.flags = np.zeros((n, FL_DIM), dtype=np.int64)
@@ -429,6 +440,28 @@ class EpisodeBatch:
         self._probe_best = math.inf
         self._probe_every = AUTO_PROBE_EVERY
         self._next_probe = AUTO_PROBE_FIRST
+
+    def prepare_scenarios(self, scenarios: Sequence[Scenario]) -> list[Scenario]:
+        """The scenarios as this batch runs them: the batch's fidelity (if it has one) in
+        place of theirs, each checked as the plant will use it (its parameter row; its
+        delays shorter than the episode).  Changes nothing.
+
+        :raises ScenarioError: naming the field and its bound.
+        """
+        out = []
+        for sc in scenarios:
+            if not isinstance(sc, Scenario):
+                raise TypeError(f"scenario must be a Scenario, got {type(sc).__name__}")
+            if self.fidelity is not None and sc.fidelity != self.fidelity:
+                sc = dataclasses.replace(sc, fidelity=self.fidelity)
+            d = sc.fidelity
+            for f in ("command_delay", "measurement_delay"):
+                if getattr(d, f) >= self.k_end:
+                    raise ScenarioError(f"fidelity.{f} must be shorter than the episode "
+                                        f"({self.k_end} periods), got {getattr(d, f)}")
+            plant_row(sc, self.nominal, self.sim)
+            out.append(sc)
+        return out
 
     def _bind_reference(self) -> None:
         """The reference table (derived from nominal, trajectory and sample time)."""
@@ -541,6 +574,7 @@ class EpisodeBatch:
         if scenarios is not None:
             if len(scenarios) != len(idx):
                 raise ValueError("one scenario per reset episode")
+            scenarios = self.prepare_scenarios(scenarios)  # all checked before any is set
             for j, i in enumerate(idx):
                 self.plant.set_scenario(int(i), scenarios[j],
                                         None if seeds is None else seeds[j])

@@ -167,3 +167,49 @@ def test_missing_mujoco_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)
     with pytest.raises(ImportError, match=r'pip install -e "\.\[mujoco\]"'):
         mm.build_model(RobotParams())
+
+
+# The drive train (docs/fidelity.md), effect by effect: the plant's Fidelity against the
+# same parameters in MuJoCo (armature, joint damping, the actuator's gain and first-order
+# filter), from HOME_POSE under G + DTAU at the rigid run's tolerances (1e-8 m/rad, 5e-8 m/s,
+# rad/s).  (fidelity, MuJoCo drive, seconds, plant substeps)
+DRIVES = {
+    "reflected inertia": ({"gear_ratio": 10.0, "motor_inertia": 0.263e-4},
+                          {"armature": 100 * 0.263e-4}, 1.0, 1),
+    "viscous friction": ({"viscous": 0.225}, {"damping": 0.225}, 1.0, 1),
+    # 0.3 s: the uncompensated 5 % loss lets the robot sag 1.5 rad in 1 s, where MuJoCo's
+    # constraint compliance alone exceeds the tolerance
+    "gear efficiency": ({"gear_efficiency": 0.95}, {"gain": 0.95}, 0.3, 1),
+    # The lag changes the torque within one step (0.22 ms against h = 0.2 ms): the plant's
+    # RK4 resolves it to 1.1e-5 rad over 1 s at the default step, 6.9e-7 / 4.5e-8 / 4.7e-9
+    # with 2 / 4 / 8 substeps (4th order; MuJoCo's own gap at dt = 1e-4 is 2e-9), so the
+    # comparison runs the plant at 8 substeps and checks the order at 1 and 2.
+    "torque loop": ({"torque_bandwidth": 4590.0}, {"time_constant": 1.0 / 4590.0}, 1.0, 8),
+}
+
+
+def _drive_run(robot, fid: dict, tau, seconds: float, substeps: int) -> np.ndarray:
+    from schonflies_env.robot.params import SimConfig
+    from schonflies_env.sim.scenario import Scenario
+    pl = Plant(robot, [Scenario(name="nominal", fidelity=fid)], SimConfig(substeps=substeps))
+    pl.reset(HOME_POSE)
+    for _ in range(int(round(seconds / pl.config.sample_time))):
+        pl.step(tau[None])
+    assert (pl.status == 0).all()
+    return pl.state[0].copy()
+
+
+@pytest.mark.parametrize("effect", list(DRIVES))
+def test_drive_effect_agrees_with_mujoco(robot, effect):
+    fid, drive, seconds, substeps = DRIVES[effect]
+    tau = gravity_vector(robot, HOME_POSE) + DTAU
+    plant = _drive_run(robot, fid, tau, seconds, substeps)
+    rigid = _drive_run(robot, {}, tau, seconds, 1)
+    _, rows = mm.simulate(robot, HOME_POSE, np.zeros(4), tau, seconds, 1e-4, drive=drive)
+    pos, vel = np.abs(rows[-1, :4] - plant[:4]).max(), np.abs(rows[-1, 4:] - plant[4:]).max()
+    assert pos <= 1e-8 and vel <= 5e-8, (pos, vel)
+    assert np.abs(plant[:4] - rigid[:4]).max() > 1e3 * max(pos, 1e-9)  # the effect is seen
+    if substeps > 1:  # the default step's gap is the plant's RK4 error (4th order)
+        g1, g2 = (np.abs(rows[-1, :4] - _drive_run(robot, fid, tau, seconds, s)[:4]).max()
+                  for s in (1, 2))
+        assert g1 <= 2e-5 and g1 / g2 > 10.0, (g1, g2)
