@@ -36,6 +36,8 @@ from schonflies_env.task.episode import (
     FL_ACTIVE,
     FL_TERM,
     FL_TRUNC,
+    MAX_EFFORT_WEIGHT,
+    MAX_REWARD_SCALE,
     OUT_FAULT,
     OUT_IASE,
     OUT_ITAE,
@@ -147,14 +149,13 @@ def vector_seeds(seed: object, n: int) -> list[int | None]:
     if seed is None:
         return [None] * n
     if V.is_real_scalar(seed) or isinstance(seed, (bool, np.bool_, str)):
-        s = V.seed(seed, "seed")
+        s = V.env_seed(seed, "seed")
         assert s is not None
-        V.seed(s + n - 1, f"seed + {n - 1} (the last sub-environment's)")
         return [s + i for i in range(n)]
     if not isinstance(seed, (list, tuple, np.ndarray)) or len(seed) != n:
         raise ValueError(f"seed must be None, a non-negative integer or a list of {n} seeds, "
                          f"got {seed!r:.80}")
-    return [V.seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+    return [V.env_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
 
 
 def make_spaces(obs_dim: int, sim: SimConfig) -> tuple[spaces.Box, spaces.Box]:
@@ -203,8 +204,9 @@ class EnvCore:
         error_bound = V.real(error_bound, "error_bound", lo=0.0, lo_open=True,
                              hi=MAX_ERROR_BOUND, error=ValueError)
         reward_scale = V.real(reward_scale, "reward_scale", lo=0.0, lo_open=True,
-                              error=ValueError)
-        effort_weight = V.real(effort_weight, "effort_weight", lo=0.0, error=ValueError)
+                              hi=MAX_REWARD_SCALE, error=ValueError)
+        effort_weight = V.real(effort_weight, "effort_weight", lo=0.0, hi=MAX_EFFORT_WEIGHT,
+                               error=ValueError)
         parallel = V.optional_flag(parallel, "parallel", ValueError)
         V.instance(nominal, RobotParams, "nominal", optional=True)
         V.instance(sim, SimConfig, "sim", optional=True)

@@ -10,6 +10,7 @@ from gymnasium.utils import seeding
 from schonflies_env.envs.core import CoreViews, EnvCore, check_render_mode, reset_info
 from schonflies_env.envs.residual import BaseSpec
 from schonflies_env.robot import validation as V
+from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.fidelity import FidelitySpec
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec
@@ -158,7 +159,8 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         if isinstance(scenario, (list, tuple)):
-            raise ValueError("scenario of the single env is one spec, not a list")
+            raise ScenarioError("scenario of the single env is one spec, not a list (a list "
+                                "of specs is for the vector env)")
         self.render_mode = render_mode
         self.core = EnvCore(1, scenario, error_bound, reward_scale, nominal, sim, trajectory,
                             base, agent_period, residual_scale, effort_weight, False,
@@ -181,7 +183,7 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode.  Everything is checked before anything changes: a reset that
         raises leaves the environment as it was (and able to reset)."""
-        seed = V.seed(seed)
+        seed = V.env_seed(seed)
         core = self.core
         opts = core.parse_reset_options(options, vector=False)
         specs = opts.get("scenario")

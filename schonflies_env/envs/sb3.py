@@ -68,7 +68,7 @@ class SchonfliesSB3VecEnv(VecEnv):
             raise TypeError(f"vec_env must be a SchonfliesFTCVectorEnv, got "
                             f"{type(vec_env).__name__}")
         step_info = V.flag(step_info, "step_info", ValueError)
-        seed = V.seed(seed)
+        seed = V.env_seed(seed)
         self.venv = vec_env if vec_env is not None else SchonfliesFTCVectorEnv(num_envs,
                                                                                **kwargs)
         self.step_info = step_info
@@ -82,9 +82,7 @@ class SchonfliesSB3VecEnv(VecEnv):
     def seed(self, seed: int | None = None) -> list[int | None]:
         """Seeds for the next reset: sub-environment i gets seed + i (checked now)."""
         if seed is not None:
-            s = V.seed(seed)
-            assert s is not None
-            V.seed(s + self.num_envs - 1, f"seed + {self.num_envs - 1}")
+            V.env_seed(seed)
         return list(super().seed(seed))
 
     def set_options(self, options: list[dict] | dict | None = None) -> None:

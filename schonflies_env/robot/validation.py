@@ -44,9 +44,9 @@ class Bound:
 
 
 BOUNDS: dict[str, Bound] = {
-    "mass_scale": Bound(0.0, 10.0, "", "chosen: a factor > 10 on every mass is another robot, "
-                        "not an identification error (the random range is 0.9-1.1)",
-                        lo_open=True),
+    "mass_scale": Bound(0.1, 10.0, "", "chosen: a factor below 0.1 or above 10 on every mass "
+                        "is another robot, not an identification error (the random range is "
+                        "0.9-1.1)"),
     "payload": Bound(0.0, 5.0, "kg", "chosen: 10 x the lumped end-effector mass m_e = 0.5 kg; "
                      "beyond, gravity alone takes most of tau_max = 30 N m"),
     "force": Bound(-100.0, 100.0, "N", "chosen: |F| <= 100 N per axis; F l2 = 30 N m is "
@@ -166,6 +166,15 @@ def seed(v: object, name: str = "seed", error: type[Exception] = ValueError) -> 
     return integer(v, name, lo=0, hi=MAX_SEED, error=error)
 
 
+def env_seed(v: object, name: str = "seed") -> int | None:
+    """None, or a non-negative integer of any size: an environment's reset seed, as
+    Gymnasium's ``seeding.np_random`` accepts it (it hashes big integers into the
+    generator's state)."""
+    if v is None:
+        return None
+    return integer(v, name, lo=0, error=ValueError)
+
+
 def text(v: object, name: str, max_len: int = 256,
          error: type[Exception] = ParameterError) -> str:
     """A string of at most ``max_len`` characters."""
@@ -258,6 +267,6 @@ def action(a: object, n: int | None, name: str = "action") -> np.ndarray:
     return arr
 
 
-__all__ = ["BOUNDS", "MAX_SEED", "MAX_SUBSTEPS", "Bound", "action", "batch", "bounded",
+__all__ = ["BOUNDS", "MAX_SEED", "MAX_SUBSTEPS", "Bound", "action", "batch", "bounded", "env_seed",
            "flag", "instance", "integer", "is_real_scalar", "optional_flag", "real",
            "real_array", "seed", "text"]

@@ -173,6 +173,12 @@ class Plant:
         self.n = len(scenarios)
         if self.n == 0:
             raise ValueError("a Plant needs at least one scenario")
+        if seeds is not None:
+            if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence | np.ndarray) \
+                    or len(seeds) != self.n:
+                raise ValueError(f"seeds must be a list of {self.n} seeds (one per scenario) or "
+                                 f"None, got {seeds!r:.80}")
+            seeds = [V.seed(s, f"seeds[{i}]") for i, s in enumerate(seeds)]
         self.parallel = self.n >= 64 if parallel is None else parallel
         self.state = np.zeros((self.n, 8))
         self.step_count = np.zeros(self.n, dtype=np.int64)
@@ -206,6 +212,7 @@ class Plant:
         the scenario's seed, else 0) at every :meth:`reset`."""
         if not isinstance(scenario, Scenario):
             raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        seed = V.seed(seed, "seed")
         params = plant_row(scenario, self.nominal, self.config)
         faults = fault_table(scenario.faults)
         self.scenarios[i] = scenario
@@ -287,11 +294,9 @@ class Plant:
             state is left where it was.
         :raises ValueError: for a wrong shape or a non-finite torque (nothing changes).
         """
-        tau = np.asarray(tau, dtype=np.float64)
+        tau = V.real_array(tau, "torque")  # real, numeric, finite (ValueError otherwise)
         if tau.shape != (self.n, 4):
             raise ValueError(f"torque must have shape ({self.n}, 4), got {tau.shape}")
-        if not np.isfinite(tau).all():
-            raise ValueError(f"torque must be finite, got {tau}")
         self.refill_noise(1)
         cfg = self.config
         args = (self.params, self.state, self.js, np.ascontiguousarray(tau), self.step_count,

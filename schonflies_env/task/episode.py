@@ -100,6 +100,14 @@ FL_STATUS, FL_TERM, FL_TRUNC, FL_ACTIVE = 0, 1, 2, 3
 FL_DIM = 4
 _BITS = 1 << np.arange(4)  # FL_ACTIVE's bit of each actuator
 
+MAX_REWARD_SCALE = 1e9
+"""chosen: the raw reward is ~1e-8 per period (the RL recipe scales it by 100); 1e9 makes it
+~10, and with MAX_EFFORT_WEIGHT the largest reward an episode can earn (the termination
+charge of a whole episode at full effort, ~1e16) stays far from overflow."""
+MAX_EFFORT_WEIGHT = 1e6
+"""chosen: |a|^2 <= 4 against t |e|_1 ~ 1e-4 per period: a weight of 1e6 already makes the
+effort term dominate any tracking error by 1e10."""
+
 AUTO_MIN_EPISODES = 64
 """From this many episodes on, ``parallel=None`` lets the batch pick its kernel."""
 AUTO_PROBE_FIRST = 5  # the first probe (the threaded kernel's first call loads it)
@@ -389,11 +397,13 @@ class EpisodeBatch:
                 and error_bound > 0.0):
             raise ValueError(f"error_bound must be a finite number > 0, got {error_bound!r}")
         if not (isinstance(reward_scale, (int, float)) and math.isfinite(reward_scale)
-                and reward_scale > 0.0):
-            raise ValueError(f"reward_scale must be a finite number > 0, got {reward_scale!r}")
+                and 0.0 < reward_scale <= MAX_REWARD_SCALE):
+            raise ValueError(f"reward_scale must lie in (0, {MAX_REWARD_SCALE:g}], got "
+                             f"{reward_scale!r}")
         if not (isinstance(effort_weight, (int, float)) and math.isfinite(effort_weight)
-                and effort_weight >= 0.0):
-            raise ValueError(f"effort_weight must be a finite number >= 0, got {effort_weight!r}")
+                and 0.0 <= effort_weight <= MAX_EFFORT_WEIGHT):
+            raise ValueError(f"effort_weight must lie in [0, {MAX_EFFORT_WEIGHT:g}], got "
+                             f"{effort_weight!r}")
         for name, v, cls in (("nominal", nominal, RobotParams), ("sim", sim, SimConfig),
                              ("trajectory", trajectory, TrajectoryConfig)):
             if v is not None and not isinstance(v, cls):
