@@ -209,6 +209,57 @@ def bench_batch(n: int, acts: np.ndarray, steps: int, repeats: int,
     return out
 
 
+# ----------------------------------------------------------------------------- fidelity
+
+
+def bench_fidelity(acts: np.ndarray, repeats: int, n_steps: int) -> list[tuple[str, float,
+                                                                               float]]:
+    """(case, ideal steps/s, industrial steps/s) of the drive train (docs/fidelity.md):
+    ``gym.make`` replaying the recorded actions open loop (a wide error bound; an episode
+    that still ends is reset and goes on) and the native vector env with N = 1024 (auto
+    kernel, tiled actions).  The two levels alternate within each repeat, so both see the
+    same load."""
+    def single(level: str) -> Callable[[], tuple[int, float]]:
+        env = gym.make(ENV_ID, fidelity=level, error_bound=np.pi)
+
+        def f() -> tuple[int, float]:
+            env.reset(seed=0)
+            step = env.step
+            t0 = time.perf_counter()
+            for a in acts:
+                _, _, term, trunc, _ = step(a)
+                if term or trunc:
+                    env.reset(seed=0)
+            return len(acts), time.perf_counter() - t0
+        return f
+
+    def batch(level: str) -> Callable[[], tuple[int, float]]:
+        n = 1024
+        venv = gym.make_vec(ENV_ID, num_envs=n, fidelity=level, error_bound=np.pi)
+        tiled = [np.broadcast_to(a.astype(np.float64), (n, 4)) for a in acts[:n_steps]]
+
+        def f() -> tuple[int, float]:
+            venv.reset(seed=0)
+            t0 = time.perf_counter()
+            for a in tiled:
+                venv.step(a)
+            return n * len(tiled), time.perf_counter() - t0
+        return f
+
+    rows = []
+    for case, make in (("single env (gym.make)", single), ("vector env, N = 1024", batch)):
+        fns = {lv: make(lv) for lv in ("ideal", "industrial")}
+        for fn in fns.values():
+            fn()  # compile / warm
+        best = {lv: 0.0 for lv in fns}
+        for _ in range(max(repeats, 2)):
+            for lv, fn in fns.items():
+                n, dt = fn()
+                best[lv] = max(best[lv], n / dt)
+        rows.append((case, best["ideal"], best["industrial"]))
+    return rows
+
+
 # ----------------------------------------------------------------------------- PPO
 
 
@@ -294,7 +345,8 @@ def profile_period() -> dict[str, float]:
         for _ in range(n):
             w = ws
             K.accel_block(w[K.BW_P], w[K.BW_S], w[K.BW_TAU], w[K.BW_FE], w[K.BW_XDD], w[K.BW_A],
-                          w[K.BW_QI], w[K.BW_Y], w[K.BW_ST], w[K.BW_CPS], w[K.BW_SPS], nb)
+                          w[K.BW_QI], w[K.BW_Y], w[K.BW_ST], w[K.BW_CPS], w[K.BW_SPS], nb,
+                          False)
             acc += ws[K.BW_XDD][0, 0]
         return acc
 
@@ -311,7 +363,7 @@ def profile_period() -> dict[str, float]:
 
     b = EpisodeBatch([named_scenario("nominal")], error_bound=100.0, parallel=False)
     b.reset()
-    p, s, js = b.plant.params[0], b.plant.state[0].copy(), b.plant.true[0].copy()
+    p, s, js = b.plant.params[0], b.plant.state[0].copy(), b.plant.js[0].copy()
     tau = gravity_vector(b.nominal, s[:4])
 
     def timed(f, a, n_items):
@@ -327,9 +379,9 @@ def profile_period() -> dict[str, float]:
     out = {}
     for nb in (1, K.BLOCK):
         ws = K.new_block(nb)
-        ws[K.BW_P][:] = p[:, None]
+        ws[K.BW_P][:] = p[:K.N_BLOCK_PARAMS, None]
         ws[K.BW_S][:] = s[:, None]
-        ws[K.BW_TAU][:] = tau[:, None]
+        ws[K.BW_TAU][:4] = tau[:, None]
         n = 400_000 // nb
         out[f"forward dynamics, block of {nb} (per robot)"] = timed(accel_loop, (ws, nb, n),
                                                                     n * nb)
@@ -437,6 +489,15 @@ def main(argv: list[str] | None = None) -> int:
     print("|---:|:---:|---:|---:|")
     for n, mode, w, v in predict_rows:
         print(f"| {n} | {mode} | {w:,.0f} | {w / v:.0%} |")
+    print()
+
+    steps = 30 if q else 300
+    print("## Drive train: the industrial plant's step cost over the ideal one "
+          "(docs/fidelity.md; same run, levels alternating; target <= 1.5x)\n")
+    print("| case | ideal steps/s | industrial steps/s | cost ratio industrial / ideal |")
+    print("|---|---:|---:|---:|")
+    for case, ideal, ind in bench_fidelity(acts, repeats, steps):
+        print(f"| {case} | {ideal:,.0f} | {ind:,.0f} | {ideal / ind:.2f}x |")
     print()
 
     if not args.skip_profile:

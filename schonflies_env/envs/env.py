@@ -120,6 +120,9 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
       time-delay bases, only with a base).  `injection`: where the residual enters,
       "torque" (added to the base's command) or "acceleration" (added to Eq. 35's v
       inside a time-delay base's law, α in rad/s²); default per base (docs/rl.md).
+    * `fidelity`: the plant's drive train, "ideal" (default: the rigid plant), "industrial",
+      "worn" or a dict of the effects' parameters (docs/fidelity.md); the controllers'
+      model stays rigid.  None keeps each scenario's own (`Scenario.fidelity`).
     * `error_bound` (0.2 rad), `reward_scale` (1.0), `effort_weight` (0.0), `nominal`
       (`RobotParams`, the controllers' and the reference's model), `sim` (`SimConfig`),
       `trajectory` (`TrajectoryConfig`), `render_mode` (None or "rgb_array").

@@ -296,6 +296,7 @@ def level_table() -> str:
             continue
         src = "; ".join(LEVELS[n][f.name][1] for n in ("industrial", "worn")
                         if f.name in LEVELS[n])
-        vals = " | ".join(f"{getattr(lv[n], f.name):g}" for n in LEVEL_NAMES)
+        vals = " | ".join(str(v) if isinstance(v := getattr(lv[n], f.name), int)
+                          else f"{v:g}" for n in LEVEL_NAMES)
         rows.append(f"| {f.name} | {f.metadata.get('unit', '')} | {vals} | {src} |")
     return "\n".join(rows)

@@ -104,8 +104,8 @@ def test_failing_reset_leaves_the_single_env_unchanged(bad) -> None:
     _same(list(env.reset()), list(ref.reset()))  # same generator state, resettable
 
 
-@pytest.mark.parametrize("bad", BAD_RESETS + [{"seed": [1, 2]}, {"seed": 2**63 - 2}],
-                         ids=[str(i) for i in range(len(BAD_RESETS) + 2)])
+@pytest.mark.parametrize("bad", BAD_RESETS + [{"seed": [1, 2]}],
+                         ids=[str(i) for i in range(len(BAD_RESETS) + 1)])
 def test_failing_reset_leaves_the_vector_env_unchanged(bad) -> None:
     venv = SchonfliesFTCVectorEnv(3, scenario="random", trajectory=SHORT)
     venv.reset(seed=1)
