@@ -120,3 +120,33 @@ def test_threaded_chunks_equal_one_thread() -> None:
     np.testing.assert_array_equal(one.criteria, two.criteria)
     np.testing.assert_array_equal(one.lost_step, two.lost_step)
     np.testing.assert_array_equal(one.logs["torque"], two.logs["torque"])
+
+
+@pytest.mark.parametrize("level", ["industrial", "worn"])
+def test_suite_at_a_fidelity_equals_env_loop(level) -> None:
+    """The suite runner's closed loop on a drive train (run_suite(..., fidelity=level), and
+    per episode through the scenario) equals predict + env.step on gym.make(...,
+    fidelity=level), and differs from the ideal plant."""
+    from baselines.runner import run_rows
+
+    scs = scenarios()[:3]
+    ctrls = {n: make_controller(n) for n in ("anfitsm", "ctc")}
+    res = run_suite(ctrls, scs, trajectory=SHORT, progress=False, fidelity=level)
+    per_episode = run_rows([make_controller("anfitsm")] * 3,
+                           [dataclasses.replace(s, fidelity=level) for s in scs],
+                           trajectory=SHORT)
+    np.testing.assert_array_equal(per_episode.criteria[:, 0], res.itae[0])
+    ideal = run_suite(ctrls, scs, trajectory=SHORT, progress=False)
+    assert np.all(np.abs(res.itae - ideal.itae) > 1e-9 * ideal.itae)
+    for i, n in enumerate(ctrls):
+        for j, sc in enumerate(scs):
+            env = gym.make(ENV_ID, scenario=sc, trajectory=SHORT, fidelity=level)
+            obs, _ = env.reset(seed=0)
+            ctrl, state, start = make_controller(n), None, True
+            while True:
+                a, state = ctrl.predict(obs, state, np.array([start]))
+                start = False
+                obs, _, term, trunc, info = env.step(a)
+                if term or trunc:
+                    break
+            assert abs(res.itae[i, j] - info["ITAE"]) <= TOL * max(1.0, info["ITAE"])
