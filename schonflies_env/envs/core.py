@@ -29,12 +29,15 @@ from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
 from schonflies_env.sim.families import ScenarioFamily, ScenarioPool, content_hash
 from schonflies_env.sim.faults import fault_table
+from schonflies_env.sim.fidelity import FidelitySpec
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec, resolve_scenario
 from schonflies_env.task import observation as O
 from schonflies_env.task.episode import (
     FL_ACTIVE,
     FL_TERM,
     FL_TRUNC,
+    MAX_EFFORT_WEIGHT,
+    MAX_REWARD_SCALE,
     OUT_FAULT,
     OUT_IASE,
     OUT_ITAE,
@@ -46,7 +49,7 @@ from schonflies_env.task.episode import (
 from schonflies_env.task.trajectory import TrajectoryConfig
 
 RESET_OPTIONS = ("scenario",)
-RESET_INFO_KEYS = ("scenario", "faults")
+RESET_INFO_KEYS = ("scenario", "faults", "fidelity")
 PER_ENV_ATTRS = ("scenario", "scenario_spec", "np_random", "np_random_seed")
 """Attributes with one value per sub-environment (get_attr of the vector envs)."""
 
@@ -110,9 +113,12 @@ def check_scenario_spec(spec: object) -> Scenario:
 
 
 def reset_info(sc: Scenario) -> dict[str, Any]:
-    """What a reset tells about its drawn scenario: its (per-draw stable) name and its
-    faults as plain data (actuators a1..a4 as 1..4, each with only its kind's fields)."""
-    return {"scenario": sc.name, "faults": [f.to_dict() for f in sc.faults]}
+    """What a reset tells about its drawn scenario: its (per-draw stable) name, its
+    faults as plain data (actuators a1..a4 as 1..4, each with only its kind's fields) and
+    the plant's drive train (``Fidelity.to_dict``: its level's name and every parameter,
+    so a drawn one is on record)."""
+    return {"scenario": sc.name, "faults": [f.to_dict() for f in sc.faults],
+            "fidelity": sc.fidelity.to_dict()}
 
 
 def spec_list(spec: object, n: int) -> list[ScenarioSpec]:
@@ -143,14 +149,13 @@ def vector_seeds(seed: object, n: int) -> list[int | None]:
     if seed is None:
         return [None] * n
     if V.is_real_scalar(seed) or isinstance(seed, (bool, np.bool_, str)):
-        s = V.seed(seed, "seed")
+        s = V.env_seed(seed, "seed")
         assert s is not None
-        V.seed(s + n - 1, f"seed + {n - 1} (the last sub-environment's)")
         return [s + i for i in range(n)]
     if not isinstance(seed, (list, tuple, np.ndarray)) or len(seed) != n:
         raise ValueError(f"seed must be None, a non-negative integer or a list of {n} seeds, "
                          f"got {seed!r:.80}")
-    return [V.seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+    return [V.env_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
 
 
 def make_spaces(obs_dim: int, sim: SimConfig) -> tuple[spaces.Box, spaces.Box]:
@@ -190,6 +195,7 @@ class EnvCore:
         parallel: bool | None = None,
         max_episode_steps: int | None = None,
         injection: str | None = None,
+        fidelity: FidelitySpec = None,
     ) -> None:
         n = V.integer(n, "num_envs", lo=1, hi=MAX_ENVS, error=ValueError)
         if max_episode_steps is not None:
@@ -198,8 +204,9 @@ class EnvCore:
         error_bound = V.real(error_bound, "error_bound", lo=0.0, lo_open=True,
                              hi=MAX_ERROR_BOUND, error=ValueError)
         reward_scale = V.real(reward_scale, "reward_scale", lo=0.0, lo_open=True,
-                              error=ValueError)
-        effort_weight = V.real(effort_weight, "effort_weight", lo=0.0, error=ValueError)
+                              hi=MAX_REWARD_SCALE, error=ValueError)
+        effort_weight = V.real(effort_weight, "effort_weight", lo=0.0, hi=MAX_EFFORT_WEIGHT,
+                               error=ValueError)
         parallel = V.optional_flag(parallel, "parallel", ValueError)
         V.instance(nominal, RobotParams, "nominal", optional=True)
         V.instance(sim, SimConfig, "sim", optional=True)
@@ -212,7 +219,8 @@ class EnvCore:
         rng0 = np.random.default_rng(0)
         first = [draw_scenario(s, rng0) for s in self._specs]
         self.batch = EpisodeBatch(first, nominal, sim, trajectory, error_bound, reward_scale,
-                                  parallel=parallel, effort_weight=effort_weight)
+                                  parallel=parallel, effort_weight=effort_weight,
+                                  fidelity=fidelity)
         self.base: BasePolicy | None = resolve_base(base, self.batch.nominal, self.batch.sim)
         self.agents = AgentBatch(self.batch, self.base, agent_period, residual_scale,
                                  injection)
@@ -362,6 +370,7 @@ class EnvCore:
         for spec, rng in zip(specs, rngs, strict=True):
             sc = draw_scenario(spec, rng)
             check_plant_scenario(sc, self.nominal)
+            sc = self.batch.prepare_scenarios([sc])[0]  # the batch's fidelity, checked
             scenarios.append(sc)
             seeds.append(sc.seed if sc.seed is not None else int(rng.integers(2**63)))
         return scenarios, seeds

@@ -10,7 +10,9 @@ from gymnasium.utils import seeding
 from schonflies_env.envs.core import CoreViews, EnvCore, check_render_mode, reset_info
 from schonflies_env.envs.residual import BaseSpec
 from schonflies_env.robot import validation as V
+from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
+from schonflies_env.sim.fidelity import FidelitySpec
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec
 from schonflies_env.task.trajectory import TrajectoryConfig
 
@@ -118,6 +120,9 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
       time-delay bases, only with a base).  `injection`: where the residual enters,
       "torque" (added to the base's command) or "acceleration" (added to Eq. 35's v
       inside a time-delay base's law, α in rad/s²); default per base (docs/rl.md).
+    * `fidelity`: the plant's drive train, "ideal" (default: the rigid plant), "industrial",
+      "worn" or a dict of the effects' parameters (docs/fidelity.md); the controllers'
+      model stays rigid.  None keeps each scenario's own (`Scenario.fidelity`).
     * `error_bound` (0.2 rad), `reward_scale` (1.0), `effort_weight` (0.0), `nominal`
       (`RobotParams`, the controllers' and the reference's model), `sim` (`SimConfig`),
       `trajectory` (`TrajectoryConfig`), `render_mode` (None or "rgb_array").
@@ -153,14 +158,16 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
         effort_weight: float = 0.0,
         max_episode_steps: int | None = None,
         injection: str | None = None,
+        fidelity: FidelitySpec = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         if isinstance(scenario, (list, tuple)):
-            raise ValueError("scenario of the single env is one spec, not a list")
+            raise ScenarioError("scenario of the single env is one spec, not a list (a list "
+                                "of specs is for the vector env)")
         self.render_mode = render_mode
         self.core = EnvCore(1, scenario, error_bound, reward_scale, nominal, sim, trajectory,
                             base, agent_period, residual_scale, effort_weight, False,
-                            max_episode_steps, injection)
+                            max_episode_steps, injection, fidelity)
         self.action_space = self.core.action_space
         self.observation_space = self.core.observation_space
         self._done = True
@@ -179,7 +186,7 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode.  Everything is checked before anything changes: a reset that
         raises leaves the environment as it was (and able to reset)."""
-        seed = V.seed(seed)
+        seed = V.env_seed(seed)
         core = self.core
         opts = core.parse_reset_options(options, vector=False)
         specs = opts.get("scenario")
