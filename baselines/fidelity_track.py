@@ -5,9 +5,10 @@ fidelity level of the plant (docs/fidelity.md), paired against itself on the ide
                                        [--out results/fidelity]
 
 The controllers keep their nominal rigid model and their registered gains (tuned on the
-ideal plant); only the plant changes (``run_suite(..., fidelity=level)``, the suite runner's
-compiled loop).  Per controller and level, on the recoverable track: the median ITAE*
-(percentile bootstrap 95 % CI, :func:`baselines.stats.median_ci`), the lost count, and the
+ideal plant); only the plant changes (``evaluate(..., fidelity=level)``: the evaluation
+engine, every record carrying its ``fidelity``).  Per controller and level, on the
+recoverable track: the median ITAE* (percentile bootstrap 95 % CI,
+:func:`baselines.stats.median_ci`), the lost count, and the
 degradation ratio median ITAE*(level) / median ITAE*(ideal) over the same episodes with a
 paired bootstrap CI (:func:`baselines.stats.paired_median_ratio_ci`).  ``--quick`` scores the
 benchmark's quick subset (:func:`baselines.benchmark.run.scored_episodes`) with 999 resamples.
@@ -26,55 +27,52 @@ import numpy as np
 
 from baselines import stats
 from baselines.benchmark.run import N_RESAMPLES, scored_episodes
-from baselines.benchmark.suite import PATHS, SuiteEpisode, load_suite
-from baselines.runner import run_suite
+from baselines.benchmark.suite import SuiteEpisode, load_suite
+from baselines.engine import EpisodeRecord, evaluate, scored
 from controllers import registry
-from controllers.registry import make_controller
 from schonflies_env.sim.fidelity import LEVEL_NAMES
 
 TRACK = "recoverable"
 """chosen: the main leaderboard's track (ITAE* is comparable across levels there)."""
 
 
-def run_levels(episodes: Sequence[SuiteEpisode], names: Sequence[str],
-               levels: Sequence[str], progress: bool = True) -> dict[str, dict[str, np.ndarray]]:
-    """level -> controller -> (E,) ITAE* over ``episodes`` (their order), and the lost flags
-    under ``"lost"`` -> controller."""
-    ctrls = {n: make_controller(n) for n in names}
-    by_path: dict[str, list[int]] = {}
-    for i, e in enumerate(episodes):
-        by_path.setdefault(e.path, []).append(i)
-    out: dict[str, dict[str, np.ndarray]] = {}
+def run_levels(episodes: Sequence[SuiteEpisode], policies: Sequence[Any],
+               levels: Sequence[str], progress: bool = True,
+               executor: Any = None) -> list[EpisodeRecord]:
+    """The engine's records of every policy on ``episodes`` at each level (the record's
+    ``fidelity`` says which)."""
+    out: list[EpisodeRecord] = []
     for lv in levels:
-        star = {n: np.full(len(episodes), np.nan) for n in names}
-        lost = {n: np.zeros(len(episodes), dtype=bool) for n in names}
-        for path, idx in by_path.items():
-            res = run_suite(ctrls, [episodes[i].scenario for i in idx], trajectory=PATHS[path],
-                            fidelity=lv, progress=f"{lv}/{path}" if progress else False)
-            for c, n in enumerate(res.controllers):
-                star[n][idx] = res.itae_star[c]
-                lost[n][idx] = ~np.isnan(res.loss_time[c])
-        out[lv] = star
-        out[f"lost:{lv}"] = lost
+        out += evaluate(episodes, policies, executor=executor, progress=progress, fidelity=lv)
     return out
 
 
-def summarise_levels(runs: dict[str, dict[str, np.ndarray]], names: Sequence[str],
-                     levels: Sequence[str], n_resamples: int) -> list[dict[str, Any]]:
-    """One row per (controller, level): median ITAE* with CI, lost count, and the paired
-    degradation ratio against the controller's own ideal run (None for ideal itself)."""
+def summarise_levels(records: Sequence[EpisodeRecord], levels: Sequence[str],
+                     n_resamples: int) -> list[dict[str, Any]]:
+    """One row per (policy, level) on the recoverable track: median ITAE* with CI, lost
+    count, and the paired degradation ratio median ITAE*(level) / median ITAE*(ideal) over
+    the same episodes (None for ideal itself, or without an ideal run)."""
+    by: dict[tuple[str, str], dict[str, EpisodeRecord]] = {}
+    for r in scored(records):
+        if r.track == TRACK:
+            by.setdefault((r.policy, r.fidelity), {})[r.scenario] = r
     rows = []
-    for n in names:
-        base = runs["ideal"][n] if "ideal" in runs else None
+    for pol in dict.fromkeys(r.policy for r in records):
+        base = by.get((pol, "ideal"))
         for lv in levels:
-            x = runs[lv][n]
-            med = stats.median_ci(x, n_resamples=n_resamples)
+            cur = by.get((pol, lv))
+            if not cur:
+                continue
+            ids = sorted(cur) if base is None else sorted(set(cur) & set(base))
+            x = np.array([cur[k].itae_star for k in ids])
             ratio = None
             if base is not None and lv != "ideal":
-                ratio = stats.paired_median_ratio_ci(x, base, n_resamples=n_resamples)
-            rows.append({"controller": n, "label": registry.label(n), "level": lv,
-                         "episodes": int(len(x)), "lost": int(runs[f"lost:{lv}"][n].sum()),
-                         "median_itae_star": med, "degradation": ratio})
+                ratio = stats.paired_median_ratio_ci(
+                    x, np.array([base[k].itae_star for k in ids]), n_resamples=n_resamples)
+            rows.append({"policy": pol, "level": lv, "episodes": len(ids),
+                         "lost": sum(cur[k].lost for k in ids),
+                         "median_itae_star": stats.median_ci(x, n_resamples=n_resamples),
+                         "degradation": ratio})
     return rows
 
 
@@ -86,11 +84,11 @@ def _iv(iv: stats.Interval | None) -> str:
 
 
 def markdown(rows: Sequence[dict[str, Any]]) -> str:
-    lines = ["| controller | level | episodes | lost | median ITAE* [95 % CI] | "
+    lines = ["| policy | level | episodes | lost | median ITAE* [95 % CI] | "
              "degradation: median ratio to ideal [95 % CI, paired] |",
              "|---|---|---:|---:|---|---|"]
     for r in rows:
-        lines.append(f"| {r['label']} | {r['level']} | {r['episodes']} | {r['lost']} | "
+        lines.append(f"| {r['policy']} | {r['level']} | {r['episodes']} | {r['lost']} | "
                      f"{_iv(r['median_itae_star'])} | {_iv(r['degradation'])} |")
     return "\n".join(lines)
 
@@ -113,9 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     suite = load_suite(check=not args.quick)
     eps = [e for e in scored_episodes(suite, args.quick) if e.track == TRACK]
-    names = list(registry.names())
-    runs = run_levels(eps, names, levels, progress=not args.no_progress)
-    rows = summarise_levels(runs, names, levels, N_RESAMPLES[args.quick])
+    records = run_levels(eps, list(registry.names()), levels, progress=not args.no_progress)
+    rows = summarise_levels(records, levels, N_RESAMPLES[args.quick])
     md = markdown(rows)
     head = (f"Robustness track: suite v1 test split, {TRACK} track, {len(eps)} episodes"
             f"{' (--quick subset)' if args.quick else ''}, levels {', '.join(levels)}; "

@@ -89,10 +89,11 @@ def _onsets(ep: SuiteEpisode) -> np.ndarray:
 
 def residual_peaks(episodes: Sequence[SuiteEpisode], progress: bool | str = False,
                    thresholds: np.ndarray | None = None,
-                   params: FDIParams | None = None) -> list[dict[str, Any]]:
-    """Per episode (run under ANFITSM-TDE with the residual): ``whole`` (4,) max |r_f| after
-    the warm-up, ``pre`` (4,) before the first onset, ``post`` (4,) from each faulty
-    actuator's onset (NaN for a healthy one), ``lost_at``, and with ``thresholds`` the
+                   params: FDIParams | None = None,
+                   fidelity: Any = None) -> list[dict[str, Any]]:
+    """Per episode (run under ANFITSM-TDE with the residual, on the plant of ``fidelity``):
+    ``whole`` (4,) max |r_f| after the warm-up, ``pre`` (4,) before the first onset,
+    ``post`` (4,) from each faulty actuator's onset (NaN for a healthy one), ``lost_at``, and with ``thresholds`` the
     ``delay`` (4,) of the first alarm at or after the onset (NaN: healthy or missed)."""
     p = params or FDIParams()
     ctrl = {CONTROLLER: make_controller(CONTROLLER)}
@@ -105,7 +106,7 @@ def residual_peaks(episodes: Sequence[SuiteEpisode], progress: bool | str = Fals
         for lo in range(0, len(idx), CHUNK):
             part = [episodes[i] for i in idx[lo:lo + CHUNK]]
             res = run_suite(ctrl, [e.scenario for e in part], trajectory=PATHS[path],
-                            residual=TDEResidual(), logs=("residual",),
+                            residual=TDEResidual(), logs=("residual",), fidelity=fidelity,
                             progress=f"FDI {path}" if progress else False)
             r = np.abs(res.logs["residual"][CONTROLLER])  # (K+1, S, 4), NaN after a loss
             t = np.arange(r.shape[0]) * (PATHS[path].duration / (r.shape[0] - 1))
@@ -377,23 +378,33 @@ def figures(r: dict[str, Any], out: Path) -> list[Path]:
     return paths
 
 
-def run(suite: Suite, out: Path, quick: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Calibrate on train, score on test; write fdi.md, fdi.json and the figures."""
+def run(suite: Suite, out: Path, quick: bool = False, progress: bool = True,
+        fidelity: str = "ideal") -> dict[str, Any]:
+    """Calibrate on train (always on the ideal plant: the thresholds the FDI ships with),
+    score on test on the plant of ``fidelity``; write fdi.md, fdi.json and the figures
+    (``fdi_<level>.md``/``.json`` and ``<level>/`` figures for a level other than ideal)."""
     p = FDIParams()
     calib_eps, clean_eps, faulty_eps = fdi_episodes(suite, quick)
     calib = residual_peaks(calib_eps, progress, params=p)
     peak = np.max([c["whole"] for c in calib], axis=0)
     zop = np.maximum(p.margin * peak, p.floor)
-    clean = residual_peaks(clean_eps, progress, zop, p)
-    faulty = residual_peaks(faulty_eps, progress, zop, p)
+    clean = residual_peaks(clean_eps, progress, zop, p, fidelity)
+    faulty = residual_peaks(faulty_eps, progress, zop, p, fidelity)
     r = analyse(calib, clean, faulty, faulty_eps, p)
+    r["fidelity"] = fidelity
     r["calibration_ids"] = [e.id for e in calib_eps]
     r["scored_ids"] = [e.id for e in clean_eps + faulty_eps]
     out.mkdir(parents=True, exist_ok=True)
-    (out / "fdi.json").write_text(json.dumps(r, indent=1, default=float))
-    (out / "fdi.md").write_text(markdown(r, {"calib": len(calib_eps), "clean": len(clean_eps),
-                                             "faulty": len(faulty_eps)}))
-    figures(r, out)
+    tag = "" if fidelity == "ideal" else f"_{fidelity}"
+    (out / f"fdi{tag}.json").write_text(json.dumps(r, indent=1, default=float))
+    head = "" if not tag else (f"Plant fidelity: **{fidelity}** (thresholds calibrated on the "
+                               "ideal plant's training split, as shipped).\n\n")
+    (out / f"fdi{tag}.md").write_text(head + markdown(r, {"calib": len(calib_eps),
+                                                          "clean": len(clean_eps),
+                                                          "faulty": len(faulty_eps)}))
+    if tag:
+        (out / fidelity).mkdir(exist_ok=True)
+    figures(r, out if not tag else out / fidelity)
     return r
 
 

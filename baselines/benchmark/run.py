@@ -50,7 +50,12 @@ from baselines.engine import (
     write_records,
 )
 from baselines.engine.provenance import provenance
+from baselines.fidelity_track import _json_row as fidelity_json_row
+from baselines.fidelity_track import markdown as fidelity_markdown
+from baselines.fidelity_track import summarise_levels
 from controllers import registry
+from schonflies_env.robot.errors import ScenarioError
+from schonflies_env.sim.fidelity import LEVEL_NAMES, resolve_fidelity
 
 BASELINE = "anfitsm"
 """The controller every other is paired against (the paper's method)."""
@@ -73,9 +78,11 @@ def scored_episodes(suite: Suite, quick: bool = False) -> list[SuiteEpisode]:
 
 
 def run_policies(episodes: Sequence[SuiteEpisode], policies: Sequence[Any],
-                 progress: bool = True, executor: Any = None) -> list[EpisodeRecord]:
+                 progress: bool = True, executor: Any = None,
+                 fidelity: Any = None) -> list[EpisodeRecord]:
     """Every policy on every episode through the evaluation engine."""
-    return evaluate(episodes, policies, executor=executor, progress=progress)
+    return evaluate(episodes, policies, executor=executor, progress=progress,
+                    fidelity=fidelity)
 
 
 def _interval_md(iv: stats.Interval, digits: int = 3) -> str:
@@ -281,26 +288,60 @@ def pick_baseline(policies: Sequence[Policy], baseline: str | None) -> tuple[lis
     return pols + [extra], extra.name
 
 
+def levels_of(fidelity: Sequence[str] | None, quick: bool) -> list[str]:
+    """The fidelity levels of a run: the given ones (ideal first when present), else every
+    level in a full run and the ideal plant alone with --quick."""
+    if fidelity is None:
+        return ["ideal"] if quick else list(LEVEL_NAMES)
+    for lv in fidelity:
+        resolve_fidelity(lv)  # an unknown level fails before any work
+    return sorted(dict.fromkeys(fidelity), key=lambda x: x != "ideal")
+
+
+def robustness(records: Sequence[EpisodeRecord], levels: Sequence[str], out: Path,
+               n_resamples: int) -> dict[str, Any]:
+    """The robustness track: per policy and level, median ITAE* with CI and the paired
+    degradation ratio to the ideal plant (``robustness.md``); returns its JSON."""
+    rows = summarise_levels(records, levels, n_resamples)
+    md = ["# Robustness track: the same policies on each plant fidelity level", "",
+          "Recoverable track of the test split; the policies keep their nominal rigid model "
+          "and gains (docs/fidelity.md). Degradation: median ITAE*(level) / median "
+          "ITAE*(ideal) over the same episodes, paired percentile bootstrap 95 % CI.", "",
+          fidelity_markdown(rows), ""]
+    (out / "robustness.md").write_text("\n".join(md))
+    return {"levels": list(levels), "rows": [fidelity_json_row(r) for r in rows]}
+
+
 def run(out: Path, quick: bool = False, names: Sequence[Any] | None = None,
         progress: bool = True, fdi: bool = True, baseline: str | None = None,
-        executor: Any = None) -> dict[str, Any]:
-    """The whole benchmark (policies, then FDI); returns the leaderboard's JSON."""
+        executor: Any = None, fidelity: Sequence[str] | None = None) -> dict[str, Any]:
+    """The whole benchmark (policies at each fidelity level, then FDI); returns the
+    leaderboard's JSON (the main leaderboard: the first level, ideal when it runs)."""
     t0 = time.perf_counter()
+    levels = levels_of(fidelity, quick)
     suite = load_suite(check=not quick)
     policies = resolve_policies(list(registry.names() if names is None else names))
     policies, base = pick_baseline(policies, baseline)
     episodes = scored_episodes(suite, quick)
-    records = run_policies(episodes, policies, progress, executor)
+    all_records: list[EpisodeRecord] = []
+    for lv in levels:
+        all_records += evaluate(episodes, policies, executor=executor, progress=progress,
+                                fidelity=lv)
+    records = [r for r in all_records if r.fidelity == levels[0]]
     t_run = time.perf_counter() - t0
     meta = {"suite": suite.version, "suite_version": suite.version,
             "suite_sha256": suite_sha256(), "split": "test", "quick": quick,
-            "controllers": [p.name for p in policies], "baseline": base,
+            "controllers": [p.name for p in policies], "baseline": base, "fidelity": levels,
             "policies": [p.describe() for p in policies], "episodes": len(episodes),
             "run_s": round(t_run, 1), **provenance(getattr(executor, "name", "local"))}
-    write_records(out, records, meta)
+    write_records(out, all_records, meta)
     doc = write_report(records, episodes, out, N_RESAMPLES[quick], meta)
+    if len(levels) > 1:
+        doc["robustness"] = robustness(all_records, levels, out, N_RESAMPLES[quick])
+        (out / "leaderboard.json").write_text(json.dumps(doc, indent=1))
     if fdi:
-        fdi_bench.run(suite, out, quick=quick, progress=progress)
+        for lv in levels:
+            fdi_bench.run(suite, out, quick=quick, progress=progress, fidelity=lv)
     doc["meta"]["total_s"] = round(time.perf_counter() - t0, 1)
     return doc
 
@@ -317,6 +358,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline", default=None,
                     help=f"the policy every other is paired against (default {BASELINE!r} "
                     "if it runs, else the first policy)")
+    ap.add_argument("--fidelity", nargs="+", default=None, metavar="LEVEL",
+                    help=f"plant fidelity levels ({', '.join(LEVEL_NAMES)}; default: all in "
+                    "a full run, ideal with --quick); the main leaderboard is the first "
+                    "(ideal when given), robustness.md pairs each level with ideal")
     ap.add_argument("--no-fdi", action="store_true", help="skip the FDI benchmark")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--write", action="store_true",
@@ -328,8 +373,8 @@ def main(argv: list[str] | None = None) -> int:
         return suite_main(["--write"] if args.write else [])
     try:
         doc = run(args.out, args.quick, args.controllers, not args.no_progress,
-                  not args.no_fdi, args.baseline)
-    except (PolicyError, ValueError) as err:
+                  not args.no_fdi, args.baseline, fidelity=args.fidelity)
+    except (PolicyError, ValueError, ScenarioError) as err:
         ap.error(str(err))
     print((args.out / "leaderboard.md").read_text().split("## Per fault kind")[0])
     print(f"wrote {args.out} in {doc['meta']['total_s']} s")

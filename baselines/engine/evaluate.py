@@ -22,6 +22,7 @@ from tqdm import tqdm
 from baselines.engine.loop import COMPILED_BATCH, run_compiled, run_vector
 from baselines.engine.policies import Policy, resolve_policies
 from baselines.engine.records import EpisodeRecord
+from schonflies_env.sim.fidelity import resolve_fidelity
 
 CHUNK = COMPILED_BATCH
 """Episodes per chunk (a task of a few seconds for a compiled law, more for Python)."""
@@ -46,9 +47,10 @@ def run_chunk(payload: dict[str, Any]) -> list[EpisodeRecord]:
     eps = [_episode(e) for e in payload["episodes"]]
     traj = PATHS[eps[0].path]
     task = bool(payload.get("task", True))
+    fid = payload.get("fidelity")
     if p.kind == "compiled":
-        return run_compiled([p], eps, traj, task)
-    return run_vector(p, eps, traj, task)
+        return run_compiled([p], eps, traj, task, fid)
+    return run_vector(p, eps, traj, task, fid)
 
 
 class LocalExecutor:
@@ -64,7 +66,7 @@ class LocalExecutor:
 
 
 def chunks(policies: Sequence[Policy], episodes: Sequence[Any], task: bool = True,
-           portable: bool = False) -> list[dict[str, Any]]:
+           portable: bool = False, fidelity: Any = None) -> list[dict[str, Any]]:
     """The payloads of :func:`run_chunk`: per policy, per path, runs of <= CHUNK episodes
     (a Python policy's episodes of one path in one batch: one ``predict`` per step for
     all).  ``portable``: specs and episode dicts only (for executors that pickle)."""
@@ -84,13 +86,17 @@ def chunks(policies: Sequence[Policy], episodes: Sequence[Any], task: bool = Tru
 
 
 def evaluate(episodes: Sequence[Any], policies: Sequence[Any], executor: Any = None,
-             task: bool = True, progress: bool = True) -> list[EpisodeRecord]:
+             task: bool = True, progress: bool = True,
+             fidelity: Any = None) -> list[EpisodeRecord]:
     """Every policy on every suite episode, one deterministic episode each.
 
     :param episodes: :class:`~baselines.benchmark.suite.SuiteEpisode` (or their dicts).
     :param policies: specs or :class:`Policy` objects (:mod:`baselines.engine.policies`).
     :param executor: an object with ``map(fn, items, desc)`` (default in-process).
     :param task: also the task-space criteria (a task-error log per compiled batch).
+    :param fidelity: the plant's drive train for every episode (a level name, a dict of the
+        effects' parameters or a ``Fidelity``, docs/fidelity.md); None: each scenario's own
+        (the suite's: ideal).  The policies keep their nominal rigid model.
     :returns: records, policy by policy, each policy's in the order of ``episodes`` grouped
         by path (paths in order of first appearance).
     """
@@ -113,7 +119,11 @@ def evaluate(episodes: Sequence[Any], policies: Sequence[Any], executor: Any = N
         if bad:
             raise ValueError(f"policies given as objects cannot travel to {ex.name} workers: "
                              f"{bad}; give a registered name, module:Object or a path")
-    parts = ex.map(run_chunk, chunks(pols, eps, task, portable),
+    if fidelity is not None:
+        resolve_fidelity(fidelity)  # a bad level or parameter fails before any work
+        if portable and not isinstance(fidelity, (str, dict)):
+            fidelity = resolve_fidelity(fidelity).to_dict()
+    parts = ex.map(run_chunk, chunks(pols, eps, task, portable, fidelity),
                    desc="evaluate" if progress else False)
     return [r for part in parts for r in part]
 

@@ -33,6 +33,7 @@ from baselines.engine.rules import chatter_budget
 from controllers.params import TuningParams
 from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 from schonflies_env.robot.params import SimConfig
+from schonflies_env.sim.fidelity import resolve_fidelity
 from schonflies_env.task.episode import FL_TERM, FL_TRUNC, OUT_PERIODS, EpisodeBatch
 from schonflies_env.task.metrics import error_criteria
 from schonflies_env.task.trajectory import TrajectoryConfig
@@ -164,9 +165,16 @@ def _task_from_log(t: np.ndarray, log: np.ndarray) -> np.ndarray:
                      c["IASE"].sum(axis=-1)], axis=1)
 
 
+def fidelity_name(fidelity: Any, ep: Any) -> str:
+    """The record's ``fidelity``: the run's level (or custom name), else the scenario's."""
+    return (resolve_fidelity(fidelity) if fidelity is not None else ep.scenario.fidelity).name
+
+
 def run_compiled(policies: Sequence[Policy], episodes: Sequence[Any],
-                 trajectory: TrajectoryConfig, task: bool = True) -> list[EpisodeRecord]:
-    """Compiled laws on episodes of one path, in the compiled closed loop."""
+                 trajectory: TrajectoryConfig, task: bool = True,
+                 fidelity: Any = None) -> list[EpisodeRecord]:
+    """Compiled laws on episodes of one path, in the compiled closed loop (``fidelity``:
+    the plant's drive train for every episode, None: each scenario's own)."""
     from baselines.runner import run_suite
 
     budgets = [_budget(e) for e in episodes]
@@ -181,7 +189,7 @@ def run_compiled(policies: Sequence[Policy], episodes: Sequence[Any],
             unrec = any(e.track == "unrecoverable" for e in eps)
             logs = (("task_error",) if task else ()) + (("true",) if unrec else ())
             res = run_suite({p.name: p.obj}, [e.scenario for e in eps], trajectory=trajectory,
-                            progress=False, logs=logs)
+                            progress=False, logs=logs, fidelity=fidelity)
             wall = (time.perf_counter() - t0) / len(eps)
             lt = res.loss_time[0]
             crit_task = np.full((len(eps), 3), math.nan)
@@ -202,7 +210,8 @@ def run_compiled(policies: Sequence[Policy], episodes: Sequence[Any],
                     chatter=float(res.mean_dtau[0, j]), chatter_budget=budgets[lo + j],
                     saturation_share=float(round(res.time_at_limit[0, j] / L)
                                            / max(steps, 1)),
-                    wall_time=wall, at_loss=loss[j], **tags(e)))
+                    wall_time=wall, at_loss=loss[j], fidelity=fidelity_name(fidelity, e),
+                    **tags(e)))
     return out
 
 
@@ -225,13 +234,13 @@ def _check_action(a: Any, n: int) -> tuple[np.ndarray | None, np.ndarray, str]:
 
 
 def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryConfig,
-               task: bool = True) -> list[EpisodeRecord]:
+               task: bool = True, fidelity: Any = None) -> list[EpisodeRecord]:
     """One episode of ``policy`` per suite episode, all in one native vector environment,
     deterministic; an episode whose action is non-finite or mis-shaped, or whose
     ``predict`` raised, is recorded as failed with the reason (the rest go on)."""
     n = len(episodes)
     venv = SchonfliesFTCVectorEnv(n, scenario=[e.scenario for e in episodes],
-                                  trajectory=trajectory, **policy.env_kwargs)
+                                  trajectory=trajectory, fidelity=fidelity, **policy.env_kwargs)
     t0 = time.perf_counter()
     obs, _ = venv.reset(seed=[int(e.seed) for e in episodes])
     batch = venv.core.batch
@@ -295,7 +304,8 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
             itase=float(crit[j, 1]), iase=float(crit[j, 2]), itae_task=float(ts[0]),
             itase_task=float(ts[1]), iase_task=float(ts[2]), policy_spec=policy.spec,
             policy_kind=policy.kind, chatter=float(chatter[j]), chatter_budget=_budget(e),
-            saturation_share=float(share[j]), wall_time=wall, at_loss=loss[j], **tags(e)))
+            saturation_share=float(share[j]), wall_time=wall, at_loss=loss[j],
+            fidelity=fidelity_name(fidelity, e), **tags(e)))
     return out
 
 
