@@ -93,8 +93,9 @@ def residual_peaks(episodes: Sequence[SuiteEpisode], progress: bool | str = Fals
                    fidelity: Any = None) -> list[dict[str, Any]]:
     """Per episode (run under ANFITSM-TDE with the residual, on the plant of ``fidelity``):
     ``whole`` (4,) max |r_f| after the warm-up, ``pre`` (4,) before the first onset,
-    ``post`` (4,) from each faulty actuator's onset (NaN for a healthy one), ``lost_at``, and with ``thresholds`` the
-    ``delay`` (4,) of the first alarm at or after the onset (NaN: healthy or missed)."""
+    ``post`` (4,) from each faulty actuator's onset (NaN for a healthy one), ``lost_at``,
+    and with ``thresholds`` the ``delay`` (4,) of the first alarm at or after the onset
+    (NaN: healthy or missed)."""
     p = params or FDIParams()
     ctrl = {CONTROLLER: make_controller(CONTROLLER)}
     out: list[dict[str, Any]] = []
