@@ -209,8 +209,13 @@ def round_sig(x: float, digits: int = 3) -> float:
 
 
 def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
-             population: int, generations: int) -> dict[str, Any]:
-    """Step 5 for one controller: differential evolution in log-gain space, a fixed budget."""
+             population: int, generations: int, executor: Any = None) -> dict[str, Any]:
+    """Step 5 for one controller: differential evolution in log-gain space, a fixed budget.
+
+    :param executor: evaluate the population through it (scipy's ``workers=``: one
+        member per task, :mod:`baselines.engine.de_map`) instead of in one vectorised
+        batch here; the same result either way (tests/baselines/test_executors.py).
+    """
     box = registry.spec(name).box()
     keys = list(box)
     if not keys:  # nothing free (Hsia's TDC): one evaluation of the fixed gains
@@ -234,10 +239,22 @@ def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
         history.append(best)
         return np.array([r["J"] for r in recs])
 
+    func: Any = objective
+    run: dict[str, Any] = {"vectorized": True}
+    if executor is not None:
+        from baselines.engine.de_map import PointObjective, RecordingMap
+
+        func = PointObjective(evaluate, name, keys, episodes, tp)
+        run = {"workers": RecordingMap(executor, desc=f"tuning {name}")}
     res = differential_evolution(
-        objective, list(zip(lo, hi, strict=True)), init=init, maxiter=generations,
+        func, list(zip(lo, hi, strict=True)), init=init, maxiter=generations,
         popsize=population, tol=0.0, atol=0.0, polish=False, seed=tp.seed,
-        vectorized=True, updating="deferred", mutation=(0.5, 1.0), recombination=0.7)
+        updating="deferred", mutation=(0.5, 1.0), recombination=0.7, **run)
+    if executor is not None:  # the map kept every member's point and J, in scipy's order
+        rm = run["workers"]
+        evals = [{"gains": func.gains(x), "J": j} for x, j in zip(rm.points, rm.values,
+                                                                   strict=True)]
+        history = rm.best_after_call
     best = min(evals, key=lambda r: r["J"])
     gains = {k: round_sig(v) for k, v in best["gains"].items()}
     rec = evaluate(name, [gains], episodes, tp)[0]
