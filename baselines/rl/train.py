@@ -49,6 +49,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.logger import Logger, make_output_format
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
 
+from baselines.rl import sweep
 from baselines.rl.agents import ALGOS, env_kwargs_from_config, make_env, score_policy, summary
 from baselines.suite import SuiteEntry, check_training_seed, validation_suite
 from controllers import registry
@@ -487,6 +488,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                     help="also write TensorBoard event files to DIR/<run name>")
     ap.add_argument("--threads", type=int, default=1, help="torch threads")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.add_arguments(ap)
     args = ap.parse_args(argv)
     if args.out is None:
         args.out = Path("runs") / f"{args.algo}_{args.base}_s{args.seed}"
@@ -494,7 +496,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """The CLI: a user error is one line on stderr and exit code 2."""
+    """The CLI: a user error is one line on stderr and exit code 2; ``--seeds``: a seed
+    sweep, one run per seed (:mod:`baselines.rl.sweep`)."""
+    if sweep.requested(argv):
+        return sweep.main(argv, main)
     try:
         return _main(argv)
     except UsageError as exc:
