@@ -91,13 +91,13 @@ def test_executors_give_identical_records(executor, reference: list[dict],
 
 def test_chunks_depend_on_the_data_alone(episodes: list) -> None:
     names = NAMES
-    a, b = make_chunks(episodes, names, seed=5), make_chunks(episodes, names, seed=5)
-    assert a == b
+    a = make_chunks(episodes, names, seed=5, chunk_runs=CHUNK_RUNS)
+    assert a == make_chunks(episodes, names, seed=5, chunk_runs=CHUNK_RUNS) and len(a) == 5
     flat = [e["id"] for p in a for e in p["episodes"]]
     assert sorted(flat) == sorted(e.id for e in episodes) and len(set(flat)) == len(flat)
     assert len({chunks.chunk_rng(p).integers(2**62) for p in a}) == len(a)  # own streams
     assert chunks.chunk_rng(a[1]).integers(2**62) != chunks.chunk_rng(
-        make_chunks(episodes, names, seed=6)[1]).integers(2**62)
+        make_chunks(episodes, names, seed=6, chunk_runs=CHUNK_RUNS)[1]).integers(2**62)
     with pytest.raises(ValueError, match="chunk_runs"):
         make_chunks(episodes, names, chunk_runs=0)
 
