@@ -1,0 +1,150 @@
+"""Scale-out on one machine: the benchmark suite through local / process / ray, and a
+two-seed RL sweep sequential vs ray, ratios measured in the same run.
+
+    python benchmarks/bench_scale.py [--quick] [--workers 2] [--timesteps 16384] [--no-rl]
+    RAY_ADDRESS=127.0.0.1:6379 python benchmarks/bench_scale.py --quick   # a running cluster
+
+Suite: every registered controller on the benchmark's scored episodes (the whole test
+split, or ``--quick``'s subset), in the chunks of :mod:`baselines.engine.chunks`, through
+each executor; "start" is the executor's own start (a pool or Ray with its workers warmed),
+"run" the map.  Targets (issue 23): ray's run within 15 % of local's on the full suite.
+Per-task overhead: the driver's round trip minus the worker's compute, on the suite's
+tasks and on 200 no-op tasks.  RL: ``train.py``'s recipe for two seeds, one after the
+other in this process vs one per Ray actor (target >= 1.7x on 2 cores); the two ways'
+weights are compared.  Every row checks that its records equal local's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages
+
+from baselines.benchmark.run import scored_episodes
+from baselines.benchmark.suite import load_suite
+from baselines.engine.chunks import comparable, run_chunked
+from baselines.engine.executors import make_executor
+from baselines.rl import sweep
+from controllers import registry
+
+QUICK_RL = ["--timesteps", "256", "--n-envs", "1", "--eval-freq", "100000",
+            "--eval-scenarios", "1", "--no-initial-eval", "--env-kwargs",
+            "trajectory={motion_time: 0.3, dwell_start: 0.05, dwell_end: 0.05}"]
+"""The CI-sized training run (as .ci/run's console-script check)."""
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next(line.split(":", 1)[1].strip() for line in fh
+                       if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"{cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}"
+
+
+def load() -> str:
+    return "/".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def suite_rows(episodes: list, names: list[str], workers: int) -> tuple[list, object]:
+    """(table rows, the ray executor, kept open for the RL part)."""
+    rows = []
+    t0 = time.perf_counter()
+    ref = run_chunked(episodes, names, make_executor("local"), desc=None)
+    t_local = time.perf_counter() - t0
+    rows.append(("local", 0.0, t_local, 1.0, True, None))
+    ray_ex = None
+    for name in ("process", "ray"):
+        t0 = time.perf_counter()
+        ex = make_executor(name, workers=workers)
+        t1 = time.perf_counter()
+        got = run_chunked(episodes, names, ex, desc=None)
+        t2 = time.perf_counter()
+        per_task = ex.stats.overhead_per_task_s
+        noop = ex.map(abs, range(200))
+        assert noop == list(range(200))
+        rows.append((name, t1 - t0, t2 - t1, (t2 - t1) / t_local,
+                     comparable(got) == comparable(ref),
+                     (per_task, ex.stats.overhead_per_task_s)))
+        if name == "ray":
+            ray_ex = ex
+        else:
+            ex.close()
+    return rows, ray_ex
+
+
+def rl_rows(rl_args: list[str], ray_ex: object) -> list:
+    """Two seeds sequential (local) vs one per Ray actor; weights compared."""
+    from baselines.rl.train import main as train_main
+
+    out = []
+    with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
+        dirs = {}
+        for name, ex in (("sequential", make_executor("local")), ("ray", ray_ex)):
+            d = Path(tmp) / name
+            ns, rest = sweep.split_argv(["--seeds", "0", "1", "--executor",
+                                         "local" if name == "sequential" else "ray",
+                                         *rl_args, "--out", str(d)])
+            tasks = sweep.seed_tasks(ns, rest)
+            t0 = time.perf_counter()
+            res = ex.map(sweep.SeedRun(train_main), tasks)
+            wall = time.perf_counter() - t0
+            if any(r["rc"] != 0 for r in res):
+                raise RuntimeError(f"{name} sweep failed: {res}")
+            dirs[name] = d
+            out.append((name, wall, [r["wall_s"] for r in res]))
+        same = all(sweep.same_weights(dirs["sequential"] / s, dirs["ray"] / s)
+                   for s in ("s0", "s1"))
+    return out + [same]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="the --quick suite, a 256-step sweep")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--timesteps", type=int, default=16384, help="per seed (full mode)")
+    ap.add_argument("--no-rl", action="store_true", help="skip the RL sweep")
+    args = ap.parse_args(argv)
+    names = list(registry.names())
+    episodes = scored_episodes(load_suite(check=False), args.quick)
+    print(f"machine: {machine()}; load before {load()}")
+    print(f"suite: {len(episodes)} episodes x {len(names)} controllers "
+          f"({'--quick subset' if args.quick else 'the whole test split'}), "
+          f"{args.workers} workers")
+    rows, ray_ex = suite_rows(episodes, names, args.workers)
+    print("| executor | start [s] | run [s] | run / local | records = local | overhead per "
+          "task: suite / no-op [ms] |")
+    print("|---|---:|---:|---:|---|---:|")
+    for name, start, run, ratio, same, ov in rows:
+        ovs = "—" if ov is None else f"{ov[0] * 1e3:.1f} / {ov[1] * 1e3:.2f}"
+        print(f"| {name} | {start:.1f} | {run:.1f} | {ratio:.3f} | {'yes' if same else 'NO'} "
+              f"| {ovs} |")
+    ok = all(r[4] for r in rows)
+    if not args.no_rl:
+        rl_args = QUICK_RL if args.quick else [
+            "--timesteps", str(args.timesteps), "--eval-freq", "1000000", "--no-initial-eval"]
+        res = rl_rows(rl_args, ray_ex)
+        (_, t_seq, runs_seq), (_, t_ray, runs_ray), same = res
+        print(f"RL sweep, 2 seeds, train.py {' '.join(rl_args)}:")
+        print("| way | wall [s] | per run [s] |")
+        print("|---|---:|---|")
+        print(f"| sequential (this process) | {t_seq:.1f} | {', '.join(map(str, runs_seq))} |")
+        print(f"| ray (one actor per seed) | {t_ray:.1f} | {', '.join(map(str, runs_ray))} |")
+        print(f"speed-up sequential / ray: {t_seq / t_ray:.2f}x; weights identical: "
+              f"{'yes' if same else 'NO'}")
+        ok = ok and same
+    ray_ex.close()
+    print(f"load after {load()}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
