@@ -54,14 +54,13 @@ def load() -> str:
     return "/".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def suite_rows(episodes: list, names: list[str], workers: int) -> tuple[list, object]:
-    """(table rows, the ray executor, kept open for the RL part)."""
+def suite_rows(episodes: list, names: list[str], workers: int) -> list:
+    """Table rows: local, process, ray."""
     rows = []
     t0 = time.perf_counter()
     ref = run_chunked(episodes, names, make_executor("local"), desc=None)
     t_local = time.perf_counter() - t0
     rows.append(("local", 0.0, t_local, 1.0, True, None))
-    ray_ex = None
     for name in ("process", "ray"):
         t0 = time.perf_counter()
         ex = make_executor(name, workers=workers)
@@ -74,19 +73,20 @@ def suite_rows(episodes: list, names: list[str], workers: int) -> tuple[list, ob
         rows.append((name, t1 - t0, t2 - t1, (t2 - t1) / t_local,
                      comparable(got) == comparable(ref),
                      (per_task, ex.stats.overhead_per_task_s)))
-        if name == "ray":
-            ray_ex = ex
-        else:
-            ex.close()
-    return rows, ray_ex
+        ex.close()
+    return rows
 
 
-def rl_rows(rl_args: list[str], ray_ex: object) -> list:
-    """Two seeds sequential (local) vs one per Ray actor; weights compared."""
+def rl_rows(rl_args: list[str], workers: int) -> list:
+    """Two seeds sequential (local, in this process) vs one per Ray actor (its start, the
+    torch/SB3 import and env warm-up, timed apart); weights compared."""
     from baselines.rl.train import main as train_main
 
-    out = []
-    with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
+    sweep.warm()  # this process too: the sequential clock starts warm, as the actors' do
+    t0 = time.perf_counter()
+    ray_ex = make_executor("ray", workers=workers, warmup=sweep.WARMUP)
+    out: list = [time.perf_counter() - t0]
+    with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp, ray_ex:
         dirs = {}
         for name, ex in (("sequential", make_executor("local")), ("ray", ray_ex)):
             d = Path(tmp) / name
@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"suite: {len(episodes)} episodes x {len(names)} controllers "
           f"({'--quick subset' if args.quick else 'the whole test split'}), "
           f"{args.workers} workers")
-    rows, ray_ex = suite_rows(episodes, names, args.workers)
+    rows = suite_rows(episodes, names, args.workers)
     print("| executor | start [s] | run [s] | run / local | records = local | overhead per "
           "task: suite / no-op [ms] |")
     print("|---|---:|---:|---:|---|---:|")
@@ -131,17 +131,16 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_rl:
         rl_args = QUICK_RL if args.quick else [
             "--timesteps", str(args.timesteps), "--eval-freq", "1000000", "--no-initial-eval"]
-        res = rl_rows(rl_args, ray_ex)
-        (_, t_seq, runs_seq), (_, t_ray, runs_ray), same = res
+        start, (_, t_seq, runs_seq), (_, t_ray, runs_ray), same = rl_rows(rl_args, args.workers)
         print(f"RL sweep, 2 seeds, train.py {' '.join(rl_args)}:")
         print("| way | wall [s] | per run [s] |")
         print("|---|---:|---|")
         print(f"| sequential (this process) | {t_seq:.1f} | {', '.join(map(str, runs_seq))} |")
-        print(f"| ray (one actor per seed) | {t_ray:.1f} | {', '.join(map(str, runs_ray))} |")
+        print(f"| ray (one actor per seed; start {start:.1f} s apart) | {t_ray:.1f} | "
+              f"{', '.join(map(str, runs_ray))} |")
         print(f"speed-up sequential / ray: {t_seq / t_ray:.2f}x; weights identical: "
               f"{'yes' if same else 'NO'}")
         ok = ok and same
-    ray_ex.close()
     print(f"load after {load()}")
     return 0 if ok else 1
 

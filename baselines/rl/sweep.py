@@ -28,6 +28,9 @@ from typing import Any
 
 from baselines.engine import executors
 
+WARMUP = "baselines.rl.sweep:warm"
+"""Run once per worker (process or Ray actor) of a sweep."""
+
 
 def add_arguments(ap: Any) -> None:
     """The sweep's flags (train.py's --help lists them)."""
@@ -53,6 +56,21 @@ def requested(argv: Sequence[str] | None) -> bool:
     ns = split_argv(args)[0]
     return ns.seeds is not None or ns.executor != "local" or ns.ray_address is not None \
         or ns.workers is not None  # (without --seeds: refused by main)
+
+
+def warm() -> None:
+    """A sweep worker's warm-up, once: import torch and SB3 (seconds) and load the
+    environment's kernels from numba's cache (one step), before the first seed's clock."""
+    import gymnasium as gym
+    import stable_baselines3  # noqa: F401
+    import torch  # noqa: F401
+
+    from schonflies_env import ENV_ID
+
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    env.close()
 
 
 class SeedRun:
@@ -109,7 +127,8 @@ def main(argv: Sequence[str] | None, train_main: Callable[[list[str]], int]) -> 
     ns, rest = split_argv(sys.argv[1:] if argv is None else argv)
     try:
         tasks = seed_tasks(ns, rest)
-        ex = executors.make_executor(ns.executor, ns.ray_address, ns.workers, warmup=None)
+        ex = executors.make_executor(ns.executor, ns.ray_address, ns.workers,
+                                     warmup=None if ns.executor == "local" else WARMUP)
     except (ValueError, ConnectionError) as exc:
         print(f"train.py: error: {exc}", file=sys.stderr)
         return 2
@@ -167,8 +186,8 @@ def compare_main(argv: Sequence[str] | None = None) -> int:
     return 0 if all(same.values()) and distinct else 1
 
 
+__all__ = ["WARMUP", "SeedRun", "add_arguments", "compare_main", "main", "requested",
+           "same_weights", "seed_tasks", "split_argv", "warm"]
+
 if __name__ == "__main__":
     raise SystemExit(compare_main())
-
-__all__ = ["SeedRun", "add_arguments", "compare_main", "main", "requested", "same_weights",
-           "seed_tasks", "split_argv"]
