@@ -8,6 +8,7 @@
 #   PYTHON=.venv/bin/python bash .ci/scale_out.sh      (from the repository root)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+SECONDS=0
 PY=${PYTHON:-.venv/bin/python}
 RAY="$(dirname "$PY")/ray"
 
@@ -35,6 +36,7 @@ export RAY_ADDRESS="127.0.0.1:$port"
 setsid "$RAY" start --head --block --node-ip-address 127.0.0.1 --port "$port" --num-cpus 1 \
   --temp-dir "$work/ray" --disable-usage-stats --include-dashboard=false > "$work/head.log" 2>&1 &
 pgids+=($!)
+disown  # no job-control notice when the trap ends it
 for _ in $(seq 120); do
   "$PY" -c "import socket; socket.create_connection(('127.0.0.1', $port), 1)" 2>/dev/null && break
   sleep 0.5
@@ -42,6 +44,7 @@ done
 setsid "$RAY" start --address "$RAY_ADDRESS" --block --node-ip-address 127.0.0.1 --num-cpus 1 \
   --disable-usage-stats > "$work/worker.log" 2>&1 &
 pgids+=($!)
+disown
 "$PY" - <<'EOF'
 import time
 
@@ -72,3 +75,4 @@ sweep=(--algo ppo --base ctc --timesteps 256 --n-envs 1 --eval-freq 100000 --eva
 
 echo "-- benchmarks/bench_scale.py --quick on the cluster (suite part)"
 "$PY" benchmarks/bench_scale.py --quick --no-rl
+echo "-- scale-out step done in ${SECONDS} s"
