@@ -377,7 +377,9 @@ class RayExecutor:
         if self.address is None:
             # address="local": a new Ray of our own, never another user's cluster on
             # this machine (ray.init() would join the latest one it finds)
-            self._tmp = tempfile.mkdtemp(prefix="sftc-ray-")
+            # short (Ray's socket paths must stay under 108 bytes): /tmp, not $TMPDIR
+            self._tmp = tempfile.mkdtemp(prefix="sftc-ray-",
+                                         dir="/tmp" if os.path.isdir("/tmp") else None)
             ray.init(address="local", num_cpus=workers or cpus(), _temp_dir=self._tmp, **kw)
         else:
             try:
