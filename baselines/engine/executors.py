@@ -470,9 +470,9 @@ def add_arguments(ap: Any, default: str = "local") -> None:
     ap.add_argument("--executor", choices=EXECUTORS, default=default,
                     help="where tasks run: this process, a process pool, or Ray")
     ap.add_argument("--ray-address", default=None, metavar="HOST:PORT",
-                    help="a running Ray cluster (default: $RAY_ADDRESS, else a local Ray)")
+                    help="a running Ray cluster (None: $RAY_ADDRESS, else a local Ray)")
     ap.add_argument("--workers", type=int, default=None,
-                    help="worker processes / Ray actors (default: the CPUs)")
+                    help="worker processes / Ray actors (None: the CPUs)")
 
 
 __all__ = ["EXECUTORS", "Executor", "LocalExecutor", "MapStats", "ProcessExecutor",
