@@ -254,10 +254,10 @@ class ProcessExecutor:
                     # at most one task per worker in flight: the round trip is then the
                     # task's own, and a broken pool loses at most `workers` tasks
                     while todo and len(inflight) < self.workers:
-                        i = todo.popleft()
+                        fut = self._pool.submit(timed_call, fn, items[todo[0]])
+                        i = todo.popleft()  # only once submitted: a refused one stays
                         tries[i] += 1
-                        inflight[self._pool.submit(timed_call, fn, items[i])] = (
-                            i, time.perf_counter())
+                        inflight[fut] = (i, time.perf_counter())
                 except BrokenProcessPool:
                     broken = True
                 finished = wait(inflight, return_when=FIRST_COMPLETED)[0] if not broken \
