@@ -117,7 +117,7 @@ def test_tuning_result_is_identical(executor) -> None:
 class KillOnce:
     """run_chunk, but the first time chunk ``victim`` starts (anywhere), its process is
     SIGKILLed ``after`` s into the task: the worker dies in the middle of the compiled
-    loop."""
+    loop (or, on a machine that runs the chunk faster, just after it, still in the task)."""
 
     def __init__(self, marker: Path, victim: int, after: float = 0.3) -> None:
         self.marker, self.victim, self.after = str(marker), victim, after
@@ -130,6 +130,8 @@ class KillOnce:
                 pass  # the retry: run normally
             else:
                 threading.Timer(self.after, os.kill, (os.getpid(), signal.SIGKILL)).start()
+                run_chunk(payload)
+                time.sleep(60)  # a chunk faster than `after`: the kill still falls in the task
         return run_chunk(payload)
 
 
