@@ -1,7 +1,7 @@
 """Scale-out on one machine: the benchmark suite through local / process / ray, and a
 two-seed RL sweep sequential vs ray, ratios measured in the same run.
 
-    python benchmarks/bench_scale.py [--quick] [--workers 2] [--timesteps 16384] [--no-rl]
+    python benchmarks/bench_scale.py [--quick] [--workers 2] [--timesteps 70000] [--no-rl]
     RAY_ADDRESS=127.0.0.1:6379 python benchmarks/bench_scale.py --quick   # a running cluster
 
 Suite: every registered controller on the benchmark's scored episodes (the whole test
@@ -110,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="the --quick suite, a 256-step sweep")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--timesteps", type=int, default=16384, help="per seed (full mode)")
+    ap.add_argument("--timesteps", type=int, default=70000,
+                    help="per seed (full mode): 10 PPO updates of the recipe")
     ap.add_argument("--no-rl", action="store_true", help="skip the RL sweep")
     args = ap.parse_args(argv)
     names = list(registry.names())
