@@ -67,7 +67,7 @@ class Executor(Protocol):
     stats: MapStats | None
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any],
-            desc: str | None = None) -> list[Any]:
+            desc: str | bool | None = None) -> list[Any]:
         """``[fn(x) for x in items]``, in that order (``desc``: a progress bar)."""
         ...
 
@@ -148,12 +148,13 @@ def cpus() -> int:
         return os.cpu_count() or 1
 
 
-def _bar(total: int, desc: str | None) -> tqdm:
-    return tqdm(total=total, desc=desc, unit="task", disable=desc is None, leave=False)
+def _bar(total: int, desc: str | bool | None) -> tqdm:
+    """The progress bar of a map (none for ``desc`` None or False, as the engine passes)."""
+    return tqdm(total=total, desc=desc or None, unit="task", disable=not desc, leave=False)
 
 
-def _report(stats: MapStats, desc: str | None) -> None:
-    if desc is not None:
+def _report(stats: MapStats, desc: str | bool | None) -> None:
+    if desc:
         print(f"{desc}: {stats.summary()}", file=sys.stderr, flush=True)
 
 
@@ -167,7 +168,7 @@ class LocalExecutor:
         self.stats: MapStats | None = None
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any],
-            desc: str | None = None) -> list[Any]:
+            desc: str | bool | None = None) -> list[Any]:
         items = list(items)
         st = MapStats(self.name, 1)
         t0 = time.perf_counter()
@@ -233,7 +234,7 @@ class ProcessExecutor:
             self._pool = None
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any],
-            desc: str | None = None) -> list[Any]:
+            desc: str | bool | None = None) -> list[Any]:
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
@@ -392,7 +393,7 @@ class RayExecutor:
         self._owns = True
 
     def map(self, fn: Callable[[Any], Any], items: Iterable[Any],
-            desc: str | None = None) -> list[Any]:
+            desc: str | bool | None = None) -> list[Any]:
         ray = self._ray
         items = list(items)
         out: list[Any] = [None] * len(items)
