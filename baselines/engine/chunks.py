@@ -40,9 +40,6 @@ ms per task, benchmarks/bench_scale.py) stays below 1 % and the full test split 
 episodes × 8 controllers) gives ~60 tasks to balance over the workers."""
 NONDETERMINISTIC = ("wall_time",)
 """Record fields that are measurements, not results (left out of equality checks)."""
-WARM_TRAJECTORY = {"motion_time": 0.02, "dwell_start": 0.01, "dwell_end": 0.01}
-"""chosen: the warm-up's reference, 0.04 s (200 periods): enough to call every kernel
-of the closed loop once, so a worker loads them from numba's cache before its first task."""
 
 
 def episode_dicts(episodes: Iterable[Any]) -> list[dict[str, Any]]:
@@ -120,18 +117,6 @@ def run_chunk(payload: dict[str, Any]) -> list[dict[str, Any]]:
     return [rec[n, e.id] for n in names for e in eps]
 
 
-def warm() -> None:
-    """Load the closed loop's kernels from numba's cache (compile them if it is cold):
-    one tiny episode of one controller.  The default warm-up of every worker."""
-    from baselines.runner import run_suite
-    from controllers.registry import make_controller
-    from schonflies_env.sim.scenario import named_scenario
-    from schonflies_env.task.trajectory import TrajectoryConfig
-
-    run_suite({"ctc": make_controller("ctc")}, [named_scenario("paper_nofault")],
-              trajectory=TrajectoryConfig(**WARM_TRAJECTORY), progress=False)
-
-
 def run_chunked(episodes: Iterable[Any], controllers: Sequence[str], executor: Executor,
                 seed: int = 0, chunk_runs: int = CHUNK_RUNS,
                 desc: str | None = "episodes") -> list[dict[str, Any]]:
@@ -198,5 +183,4 @@ if __name__ == "__main__":
 
 
 __all__ = ["CHUNK_RUNS", "NONDETERMINISTIC", "chunk_rng", "comparable", "episode_dicts",
-           "main", "make_chunks", "read_jsonl", "run_chunk", "run_chunked", "warm",
-           "write_jsonl"]
+           "main", "make_chunks", "read_jsonl", "run_chunk", "run_chunked", "write_jsonl"]

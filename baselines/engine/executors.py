@@ -44,7 +44,7 @@ from typing import Any, Protocol
 from tqdm import tqdm
 
 EXECUTORS = ("local", "process", "ray")
-WARMUP = "baselines.engine.chunks:warm"
+WARMUP = "baselines.engine.warm:kernels"
 """The default warm-up, resolved by name in each worker (as an entry point: the workers
 import it, the driver need not)."""
 RETRIES = 3
