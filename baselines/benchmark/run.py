@@ -49,6 +49,7 @@ from baselines.engine import (
     scored,
     write_records,
 )
+from baselines.engine.executors import add_arguments, make_executor
 from baselines.engine.provenance import provenance
 from baselines.fidelity_track import _json_row as fidelity_json_row
 from baselines.fidelity_track import markdown as fidelity_markdown
@@ -363,6 +364,7 @@ def main(argv: list[str] | None = None) -> int:
                     "a full run, ideal with --quick); the main leaderboard is the first "
                     "(ideal when given), robustness.md pairs each level with ideal")
     ap.add_argument("--no-fdi", action="store_true", help="skip the FDI benchmark")
+    add_arguments(ap)
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--write", action="store_true",
                     help="only rewrite the shipped suite file from its generator")
@@ -372,9 +374,10 @@ def main(argv: list[str] | None = None) -> int:
         from baselines.benchmark.suite import main as suite_main
         return suite_main(["--write"] if args.write else [])
     try:
-        doc = run(args.out, args.quick, args.controllers, not args.no_progress,
-                  not args.no_fdi, args.baseline, fidelity=args.fidelity)
-    except (PolicyError, ValueError, ScenarioError) as err:
+        with make_executor(args.executor, args.ray_address, args.workers) as ex:
+            doc = run(args.out, args.quick, args.controllers, not args.no_progress,
+                      not args.no_fdi, args.baseline, executor=ex, fidelity=args.fidelity)
+    except (PolicyError, ValueError, ScenarioError, ConnectionError) as err:
         ap.error(str(err))
     print((args.out / "leaderboard.md").read_text().split("## Per fault kind")[0])
     print(f"wrote {args.out} in {doc['meta']['total_s']} s")

@@ -8,17 +8,17 @@
 Every score of the project comes from here (the benchmark, the tuning, the RL leaderboard,
 ``baselines.score`` and the training callbacks).  The work is cut into chunks of one policy
 on at most :data:`CHUNK` episodes of one path, handed to an executor's ``map`` (in-process by
-default; :mod:`baselines.engine.executors`); a chunk's records depend only on its policy and
+default; ``process`` and ``ray``: :mod:`baselines.engine.executors`, which then get specs and
+episode dicts, never Python objects of the env); a chunk's records depend only on its policy and
 episodes, never on the worker, so any executor gives the same records in the same order.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
-from tqdm import tqdm
-
+from baselines.engine.executors import LocalExecutor
 from baselines.engine.loop import COMPILED_BATCH, run_compiled, run_vector
 from baselines.engine.policies import Policy, resolve_policies
 from baselines.engine.records import EpisodeRecord
@@ -51,18 +51,6 @@ def run_chunk(payload: dict[str, Any]) -> list[EpisodeRecord]:
     if p.kind == "compiled":
         return run_compiled([p], eps, traj, task, fid)
     return run_vector(p, eps, traj, task, fid)
-
-
-class LocalExecutor:
-    """The in-process executor: a plain loop (imports nothing)."""
-
-    name = "local"
-
-    def map(self, fn: Callable[[Any], Any], items: Sequence[Any],
-            desc: str | None = None) -> list[Any]:
-        bar = tqdm(items, desc=desc or "chunks", unit="chunk", disable=desc is False,
-                   leave=False)
-        return [fn(x) for x in bar]
 
 
 def chunks(policies: Sequence[Policy], episodes: Sequence[Any], task: bool = True,
