@@ -38,6 +38,9 @@ import numpy as np
 
 from baselines import stats
 from baselines.benchmark import fdi as fdi_bench
+from baselines.benchmark.robustness import json_row as fidelity_json_row
+from baselines.benchmark.robustness import markdown as fidelity_markdown
+from baselines.benchmark.robustness import summarise_levels
 from baselines.benchmark.suite import Suite, SuiteEpisode, group_of, load_suite, suite_sha256
 from baselines.engine import (
     EpisodeRecord,
@@ -51,9 +54,6 @@ from baselines.engine import (
 )
 from baselines.engine.executors import add_arguments, make_executor
 from baselines.engine.provenance import provenance
-from baselines.fidelity_track import _json_row as fidelity_json_row
-from baselines.fidelity_track import markdown as fidelity_markdown
-from baselines.fidelity_track import summarise_levels
 from controllers import registry
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.sim.fidelity import LEVEL_NAMES, resolve_fidelity
