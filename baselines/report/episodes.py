@@ -1,0 +1,170 @@
+"""Episode pages: which (policy, scenario) pairs, re-simulated deterministically.
+
+A registered controller (``policy_kind`` "compiled", ``policy_spec`` a registry name) is
+re-run on its suite episode with its record's noise seed through the compiled runner
+(:func:`baselines.runner.run_rows`, the benchmark's path) with the TDE residual (Eq. 42)
+logged; the re-simulated ITAE* must equal the record's.  Other kinds need the evaluation
+engine's re-simulation hook: register one in :data:`RESIMULATORS` (kind -> function of
+(record, suite episode) -> :class:`Trace`); until then their pages say so.
+
+The animation is drawn by the environment's own renderer
+(:class:`schonflies_env.envs.render.FrameRenderer`, what ``schonflies_env.envs.animate``
+records) from the logged poses, one frame per 1/``gif_fps`` s of simulated time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.report.params import ReportParams
+
+
+@dataclass
+class Trace:
+    """The logged signals of one re-simulated episode on t_k = k L (NaN after a loss)."""
+
+    t: np.ndarray  # (K+1,)
+    joint_error: np.ndarray  # (K+1, 4) measured Θ - Θ_d [rad]
+    torque: np.ndarray  # (K+1, 4) saturated command [N m]
+    pose: np.ndarray  # (K+1, 4) true task-space pose
+    residual: np.ndarray | None  # (K+1, 4) filtered TDE residual [N m]
+    reference_path: np.ndarray  # (K+1, 4) X_d
+    tau_max: float
+    error_bound: float
+    itae_star: float
+    warmup: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def select(records: Sequence[dict[str, Any]], policies: Sequence[str],
+           extra: Sequence[str] = ()) -> list[tuple[str, str]]:
+    """(policy, scenario) pairs: every policy on the paper episode (Eq. 44 on the paper's
+    path) and on its worst recoverable episode (highest ITAE*), then each ``POLICY:SCENARIO``
+    of ``extra`` (policy by name or spec).
+
+    :raises ValueError: an ``extra`` entry that names no record.
+    """
+    out: list[tuple[str, str]] = []
+    ideal = [r for r in records if r["fidelity"] == "ideal" and not r["failed"]]
+    for p in policies:
+        mine = [r for r in ideal if r["policy"] == p]
+        paper = sorted(r["scenario"] for r in mine if r["family"] == "paper"
+                       and r["path"] == "paper")
+        if paper:
+            out.append((p, paper[0]))
+        rec = [r for r in mine if r["track"] == "recoverable"]
+        if rec:
+            worst = max(rec, key=lambda r: (r["itae_star"], r["scenario"]))
+            out.append((p, worst["scenario"]))
+    for item in extra:
+        pol, _, sc = item.rpartition(":")
+        hit = [r for r in records if r["scenario"] == sc
+               and pol in (r["policy"], r.get("policy_spec"))]
+        if not pol or not hit:
+            raise ValueError(f"--episode {item!r}: no record of policy {pol!r} on scenario "
+                             f"{sc!r} (POLICY:SCENARIO, the policy's name or spec)")
+        out.append((hit[0]["policy"], sc))
+    return list(dict.fromkeys(out))
+
+
+def resimulate_compiled(rec: dict[str, Any], episode: Any) -> Trace:
+    """A registered controller on its suite episode, with the TDE residual logged."""
+    from baselines.runner import run_rows
+    from controllers.fdi import TDEResidual
+    from controllers.registry import make_controller
+    from schonflies_env.task import observation as O
+
+    residual = TDEResidual()
+    res = run_rows([make_controller(rec["policy_spec"])], [episode.scenario], [rec["seed"]],
+                   trajectory=episode.trajectory, residual=residual,
+                   logs=("obs", "torque", "task_error", "residual"))
+    obs = res.logs["obs"][:, 0]
+    X = np.asarray(res.reference["X"])
+    return Trace(t=np.asarray(res.t), joint_error=obs[:, O.THETA] - obs[:, O.THETA_D],
+                 torque=res.logs["torque"][:, 0], pose=X + res.logs["task_error"][:, 0],
+                 residual=res.logs["residual"][:, 0], reference_path=X,
+                 tau_max=float(res.sim.tau_max), error_bound=float(episode_bound()),
+                 itae_star=float(res.itae_star[0]), warmup=float(residual.params.warmup))
+
+
+def episode_bound() -> float:
+    from schonflies_env.robot.params import ERROR_BOUND
+
+    return ERROR_BOUND
+
+
+RESIMULATORS: dict[str, Callable[[dict[str, Any], Any], Trace]] = {
+    "compiled": resimulate_compiled}
+"""policy_kind -> re-simulation; the evaluation engine registers its other kinds here."""
+
+
+def can_resimulate(rec: dict[str, Any]) -> str | None:
+    """None if the record can be re-simulated, else why not (shown on its page)."""
+    from controllers import registry
+
+    if rec["fidelity"] != "ideal":
+        return f"fidelity {rec['fidelity']!r}: only the ideal plant is re-simulated here"
+    kind = rec["policy_kind"]
+    if kind not in RESIMULATORS:
+        return (f"a {kind!r} policy is re-simulated through the evaluation engine's hook "
+                "(baselines.report.episodes.RESIMULATORS), not registered yet")
+    if kind == "compiled" and rec.get("policy_spec") not in registry.names():
+        return f"policy_spec {rec.get('policy_spec')!r} is not a registered controller"
+    return None
+
+
+def alarms(trace: Trace, thresholds: Sequence[float] | None) -> tuple[np.ndarray, np.ndarray]:
+    """(K+1, 4) FDI flags |r_f| > Z from the warm-up on, and each actuator's first alarm
+    time (NaN: none); no flags without thresholds."""
+    n = len(trace.t)
+    if thresholds is None or trace.residual is None:
+        return np.zeros((n, 4), bool), np.full(4, np.nan)
+    r = np.nan_to_num(np.abs(trace.residual), nan=0.0)
+    flags = (r > np.asarray(thresholds, float)) & (trace.t >= trace.warmup)[:, None]
+    first = np.array([trace.t[np.argmax(flags[:, a])] if flags[:, a].any() else np.nan
+                      for a in range(4)])
+    return flags, first
+
+
+def write_gif(trace: Trace, episode: Any, flags: np.ndarray, first: np.ndarray, path: Path,
+              params: ReportParams) -> Path:
+    """The animation of the episode (the environment's FrameRenderer), up to a loss; an
+    actuator's FDI mark from its first alarm (``first``, exact, not rounded to a frame)."""
+    import imageio.v2 as imageio
+
+    from schonflies_env.envs.render import FrameRenderer
+    from schonflies_env.robot.params import RobotParams
+
+    t = trace.t
+    finite = np.flatnonzero(np.isfinite(trace.pose).all(axis=1))
+    last = int(finite[-1]) if finite.size else 0
+    dt = float(t[1] - t[0])
+    every = max(1, round(1.0 / (params.gif_fps * dt)))
+    ks = list(range(0, last + 1, every)) + ([last] if last % every else [])
+    onset = np.full(4, np.inf)
+    for f in episode.scenario.faults:
+        onset[f.actuator] = min(onset[f.actuator], f.onset)
+    r = FrameRenderer(RobotParams(), trace.reference_path, float(t[-1]), trace.error_bound)
+    frames = []
+    for k in ks:
+        since = np.where(first <= t[k], first, np.nan)
+        frames.append(r.frame(trace.pose[k], k, float(t[k]), episode.scenario, t[k] >= onset,
+                              trace.joint_error[k], flags[k], since))
+    imageio.mimsave(path, frames, duration=1000.0 / params.gif_fps, loop=0)
+    return path
+
+
+def itae_matches(trace: Trace, rec: dict[str, Any], params: ReportParams) -> bool:
+    """Whether the re-simulated ITAE* equals the record's (relative ``itae_rtol``)."""
+    a, b = trace.itae_star, rec["itae_star"]
+    return math.isclose(a, b, rel_tol=params.itae_rtol, abs_tol=0.0)
+
+
+__all__ = ["RESIMULATORS", "Trace", "alarms", "can_resimulate", "itae_matches",
+           "resimulate_compiled", "select", "write_gif"]

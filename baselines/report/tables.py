@@ -1,0 +1,156 @@
+"""The leaderboard's data: the records embedded for the page's filters, and the confidence
+intervals of :mod:`baselines.stats` for the views the page can show them for.
+
+The page recomputes each policy's point values (episodes, lost, median ITAE*, win rate and
+probability of improvement against the baseline, chatter, saturation share) from the
+embedded records for any combination of filters.  Bootstrap intervals are not recomputed
+in the browser: they are the project's own (:func:`baselines.stats.summarise` for the whole
+recoverable track, the benchmark's numbers; :func:`baselines.stats.median_ci` and
+:func:`baselines.stats.wilson_ci` for every single-filter view of a track), looked up by the
+view's key, and shown as "—" for a combination of two or more filters.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from baselines import stats
+from baselines.report.params import ReportParams
+
+FACETS = ("family", "kind", "actuator", "path", "fidelity")
+"""Filter dimensions besides the track, in the order of a view's key."""
+COLUMNS = ("policy", "key", "scenario", "track", "family", "kind", "actuators", "path",
+           "fidelity", "itae_star", "lost", "lost_at", "failed", "chatter", "chatter_budget",
+           "saturation_share")
+"""Columns of the embedded records (one list per record, in this order)."""
+
+
+def scenario_key(r: dict[str, Any]) -> str:
+    """What pairs two policies' records: the episode at one fidelity level."""
+    return r["scenario"] if r["fidelity"] == "ideal" else f"{r['scenario']}@{r['fidelity']}"
+
+
+def facet_values(r: dict[str, Any], facet: str) -> list[str]:
+    """The values of ``facet`` a record belongs to (an actuator filter: each faulted one)."""
+    if facet == "actuator":
+        return [f"a{a}" for a in r["actuators"]] or ["none"]
+    return [str(r[facet])]
+
+
+def embedded(records: Sequence[dict[str, Any]], policies: Sequence[str]) -> dict[str, Any]:
+    """The records as the page's script reads them (columnar, policies by index)."""
+    index = {p: i for i, p in enumerate(policies)}
+    rows = []
+    for r in records:
+        d = {**r, "policy": index[r["policy"]], "key": scenario_key(r)}
+        rows.append([d.get(c) for c in COLUMNS])
+    return {"columns": list(COLUMNS), "rows": rows}
+
+
+def view_key(track: str, facet: str | None = None, value: str | None = None) -> str:
+    """The key of a view: ``track=recoverable`` or ``track=recoverable&kind=bias``."""
+    return f"track={track}" + ("" if facet is None else f"&{facet}={value}")
+
+
+def _iv(iv: stats.Interval) -> list[float | None]:
+    return [iv.estimate, iv.low, iv.high]
+
+
+def _arrays(recs: Sequence[dict[str, Any]], policy: str) -> dict[str, float]:
+    return {scenario_key(r): r["itae_star"] for r in recs
+            if r["policy"] == policy and not r["failed"]}
+
+
+def view_intervals(recs: Sequence[dict[str, Any]], policies: Sequence[str], baseline: str,
+                   n_resamples: int, seed: int, stream: int) -> dict[str, Any]:
+    """Per policy of one view: median ITAE* [CI] and win rate vs the baseline [Wilson CI]
+    (paired on the episodes both have), with ``n`` to check the page's own count."""
+    out: dict[str, Any] = {}
+    base = _arrays(recs, baseline)
+    for p in policies:
+        mine = _arrays(recs, p)
+        if not mine:
+            continue
+        x = np.array(list(mine.values()))
+        rng = np.random.default_rng([seed, zlib.crc32(p.encode()), stream])
+        med = stats.median_ci(x, n_resamples=n_resamples, rng=rng)
+        row: dict[str, Any] = {"n": len(x), "median": _iv(med), "win": None}
+        common = sorted(set(mine) & set(base))
+        if p != baseline and common:
+            w, t, _ = stats.win_counts([mine[k] for k in common], [base[k] for k in common])
+            row["win"] = _iv(stats.wilson_ci(w, len(common)))
+        out[p] = row
+    return out
+
+
+def main_view(recs: Sequence[dict[str, Any]], policies: Sequence[str], baseline: str,
+              params: ReportParams) -> tuple[dict[str, Any], str]:
+    """The whole recoverable track through :func:`baselines.stats.summarise` (the
+    benchmark's leaderboard numbers), on the episodes every policy has; and a note."""
+    rec = [r for r in recs if r["track"] == "recoverable" and not r["failed"]]
+    have = [p for p in policies if any(r["policy"] == p for r in rec)]
+    keys = None
+    for p in have:
+        k = {scenario_key(r) for r in rec if r["policy"] == p}
+        keys = k if keys is None else keys & k
+    keys = keys or set()
+    dropped = len({scenario_key(r) for r in rec}) - len(keys)
+    ers = [stats.EpisodeRecord(policy=r["policy"], scenario=scenario_key(r), track=r["track"],
+                               itae=r["itae_star"], lost=r["lost"],
+                               loss_time=r["lost_at"] if r["lost"] else None,
+                               itase=r.get("itase") or 0.0, iase=r.get("iase") or 0.0)
+           for r in rec if scenario_key(r) in keys]
+    out: dict[str, Any] = {}
+    if ers and baseline in have:
+        summ = stats.summarise(ers, baseline, "recoverable", n_resamples=params.n_resamples,
+                               seed=params.seed)
+        for s in summ.policies:
+            c = s.comparison
+            out[s.policy] = {"n": s.n, "median": _iv(s.median),
+                             "win": None if c is None else _iv(c.win_rate)}
+    note = (f"{len(keys)} recoverable episodes every policy has"
+            + (f" ({dropped} held by only some policies are left out of the intervals)"
+               if dropped else ""))
+    return out, note
+
+
+def intervals(records: Sequence[dict[str, Any]], policies: Sequence[str], baseline: str,
+              params: ReportParams) -> tuple[dict[str, Any], str]:
+    """Every view's intervals by key (see the module docstring), and the main view's note."""
+    views: dict[str, Any] = {}
+    main, note = main_view(records, policies, baseline, params)
+    stream = 100  # 0..3 are baselines.stats' own streams
+    for track in sorted({r["track"] for r in records}):
+        recs = [r for r in records if r["track"] == track]
+        if track == "recoverable" and main:
+            views[view_key(track)] = main
+        else:
+            views[view_key(track)] = view_intervals(recs, policies, baseline,
+                                                    params.n_resamples, params.seed, stream)
+        stream += 1
+        for facet in FACETS:
+            values = sorted({v for r in recs for v in facet_values(r, facet)})
+            if facet == "fidelity" and len(values) < 2:
+                continue
+            for v in values:
+                sub = [r for r in recs if v in facet_values(r, facet)]
+                views[view_key(track, facet, v)] = view_intervals(
+                    sub, policies, baseline, params.facet_resamples, params.seed, stream)
+                stream += 1
+    return views, note
+
+
+def filter_options(records: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
+    """Each filter's values, as the page's selects list them."""
+    opts = {"track": sorted({r["track"] for r in records})}
+    for facet in FACETS:
+        opts[facet] = sorted({v for r in records for v in facet_values(r, facet)})
+    return opts
+
+
+__all__ = ["COLUMNS", "FACETS", "embedded", "facet_values", "filter_options", "intervals",
+           "scenario_key", "view_key"]
