@@ -157,11 +157,12 @@ def make_meta(records: list[dict[str, Any]], policies: list[dict[str, Any]],
 
 
 def write_results(out: Path, names: Sequence[str] = CONTROLLERS, agent: bool = True,
-                  fdi: bool = True) -> Path:
-    """A results folder: records.jsonl + meta.json (+ fdi.json) in the contract's schema."""
+                  fdi: bool = True, episodes: Sequence[Any] | None = None) -> Path:
+    """A results folder: records.jsonl + meta.json (+ fdi.json) in the contract's schema
+    (``episodes``: suite episodes, default :func:`pick_episodes`)."""
     from controllers import registry
 
-    episodes = pick_episodes()
+    episodes = list(episodes) if episodes is not None else pick_episodes()
     records = controller_records(episodes, names)
     policies = [{"name": registry.label(n), "spec": n, "kind": "compiled"} for n in names]
     if agent:
@@ -183,9 +184,14 @@ def write_results(out: Path, names: Sequence[str] = CONTROLLERS, agent: bool = T
 
 def resample_full(src: Path, out: Path, n_episodes: int = 927, n_policies: int = 9,
                   seed: int = 0) -> Path:
-    """Full-suite-sized records synthesised from a real folder: ``n_episodes`` episode ids,
-    each a resampled real episode (all its policies' records together, so pairs stay real),
-    and policies cloned under new names up to ``n_policies`` (for the speed benchmark)."""
+    """Full-suite-sized records synthesised from a real folder (for the speed benchmark).
+
+    Every real record is kept as it is; further episodes are copies of a random real
+    episode (all its policies' records together, so the pairs stay real) under a new id,
+    their ITAE* scaled by one factor exp(-|N(0, 0.1)|) <= 1 per copy, so a policy's worst
+    episode stays a real one (the default episode pages re-simulate real suite episodes).
+    Policies beyond the real ones are renamed clones of them (same spec, same records).
+    """
     recs = [json.loads(line) for line in (src / "records.jsonl").read_text().splitlines()]
     meta = json.loads((src / "meta.json").read_text())
     by_scenario: dict[str, list[dict[str, Any]]] = {}
@@ -193,23 +199,21 @@ def resample_full(src: Path, out: Path, n_episodes: int = 927, n_policies: int =
         by_scenario.setdefault(r["scenario"], []).append(r)
     ids = sorted(by_scenario)
     rng = np.random.default_rng(seed)
-    base_pols = list(meta["policies"])
-    names = [p["name"] for p in base_pols]
-    clones = [(names[k % len(names)], f"{names[k % len(names)]} #{k // len(names)}")
-              for k in range(len(names), n_policies)]
-    out_recs = []
-    for i in range(n_episodes):
+    real = list(meta["policies"])
+    clones = [(real[k % len(real)]["name"], f"{real[k % len(real)]['name']} (clone {k})")
+              for k in range(len(real), n_policies)]
+    out_recs = list(recs)
+    for i in range(max(0, n_episodes - len(ids))):
         src_id = ids[rng.integers(len(ids))]
-        new_id = f"v1-test-{i:04d}"
+        factor = float(np.exp(-abs(rng.normal(0.0, 0.1))))
         for r in by_scenario[src_id]:
-            for pol, new in [(r["policy"], r["policy"])] + [c for c in clones if c[0] ==
-                                                            r["policy"]]:
-                jitter = float(np.exp(rng.normal(0.0, 0.1)))
-                out_recs.append({**r, "scenario": new_id, "policy": new,
-                                 "itae_star": r["itae_star"] * jitter})
+            out_recs.append({**r, "scenario": f"{src_id}-copy{i:04d}",
+                             "itae_star": r["itae_star"] * factor})
+    for a, b in clones:
+        out_recs += [{**r, "policy": b} for r in out_recs if r["policy"] == a]
     # a clone is a policy of its own, not a second copy of a training run
-    policies = base_pols + [{k: v for k, v in next(p for p in base_pols if p["name"] == a)
-                             .items() if k != "run_dir"} | {"name": b} for a, b in clones]
+    policies = real + [{k: v for k, v in next(p for p in real if p["name"] == a).items()
+                        if k != "run_dir"} | {"name": b} for a, b in clones]
     out.mkdir(parents=True, exist_ok=True)
     with (out / "records.jsonl").open("w") as fh:
         for r in out_recs:

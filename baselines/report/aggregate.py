@@ -63,6 +63,14 @@ def taus(params: ReportParams) -> np.ndarray:
     return np.geomspace(params.tau_min, params.tau_max, int(params.n_tau))
 
 
+def score_distribution(x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """rliable's score distribution (``library.score_distributions``: the fraction of
+    runs x tasks scoring above each τ) in one comparison, as the custom profile function
+    rliable allows; rliable's np.vectorize loops over τ (0.9 ms per call at 49 thresholds, 9 policies x
+    1000 replications).  ``tests/baselines/test_report.py`` checks the two agree."""
+    return (np.asarray(x).reshape(-1, 1) > np.asarray(t)[None, :]).mean(axis=0)
+
+
 def interval_estimates(scores: dict[str, np.ndarray], params: ReportParams
                        ) -> dict[str, dict[str, Any]]:
     """IQM, optimality gap and the performance profile (score distribution) per policy,
@@ -76,7 +84,7 @@ def interval_estimates(scores: dict[str, np.ndarray], params: ReportParams
     def func(x: np.ndarray) -> np.ndarray:
         return np.concatenate([[metrics.aggregate_iqm(x),
                                 metrics.aggregate_optimality_gap(x, gamma)],
-                               rly.score_distributions(x, t)])
+                               score_distribution(x, t)])
 
     out: dict[str, dict[str, Any]] = {}
     if not scores or next(iter(scores.values())).shape[1] < 2:
@@ -117,4 +125,5 @@ def improvement_matrix(scores: dict[str, np.ndarray]) -> tuple[list[str], np.nda
     return names, m
 
 
-__all__ = ["improvement_matrix", "interval_estimates", "score_matrices", "taus"]
+__all__ = ["improvement_matrix", "interval_estimates", "score_distribution", "score_matrices",
+           "taus"]

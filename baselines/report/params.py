@@ -34,8 +34,11 @@ class ReportParams:
     n_tau: int = param(49, "chosen: performance profile thresholds (log-spaced)")
     max_points: int = param(1200, "chosen: samples per trace on an episode page's plots "
                             "(a 3.5 s episode has 17 501; every k-th is drawn)")
-    gif_fps: float = param(10.0, "chosen: animation frames per simulated second (real time; "
-                           "36 frames for 3.5 s keep a page's GIF near 1 MB)")
+    gif_fps: float = param(6.0, "chosen: animation frames per simulated second, played in "
+                           "real time (22 frames for 3.5 s, ~0.2 MB; a frame costs ~30 ms to "
+                           "draw and encode, and the default report has up to 18 pages)")
+    gif_colours: int = param(128, "chosen: one GIF palette for all frames (the renderer draws "
+                             "a dozen flat colours and their anti-aliasing)")
     itae_rtol: float = param(1e-9, "chosen: re-simulated ITAE* must equal the record's to "
                              "this relative tolerance (same code, same seed: bit-equal "
                              "expected, 1e-9 allows a different summation order)")

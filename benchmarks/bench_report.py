@@ -1,0 +1,78 @@
+"""Wall time of the web report's build (``baselines.report.build_report``).
+
+    python benchmarks/bench_report.py           # full-suite-sized records, target <= 30 s
+    python benchmarks/bench_report.py --quick   # CI: a small folder
+
+The records are **synthesised** (no full engine run is needed): every registered controller
+runs on every 8th test episode of suite v1 plus the three Eq. 44 episodes
+(``tests/report_records.py``: the benchmark's compiled runner, real records), and
+``resample_full`` grows that to 927 episodes x 9 policies by copying real episodes (their
+ITAE* scaled down a little, so each policy's worst episode is a real one and the default
+episode pages re-simulate real suite episodes) and cloning a policy.  The FDI part is the
+quick benchmark's real ``fdi.json``.  Printed: the whole build (every page, the default
+episode pages: each policy on the paper episode and on its worst recoverable one), the
+build without the episode pages, and their difference per episode page.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from report_records import pick_episodes, resample_full, write_results  # noqa: E402
+
+
+def source_episodes(quick: bool) -> list:
+    """The real episodes the synthetic records are resampled from."""
+    from baselines.benchmark.suite import load_suite
+
+    if quick:
+        return pick_episodes()
+    test = load_suite(check=False).select(split="test")
+    return list(dict.fromkeys(test[::8] + [e for e in test if e.family == "paper"]))
+
+
+def timed(fn, *args, **kw) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    out = fn(*args, **kw)
+    return time.perf_counter() - t0, out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    from baselines.report import build_report
+    from controllers import registry
+
+    names = ("anfitsm", "ctc", "smc") if args.quick else tuple(registry.names())
+    size = (120, 4) if args.quick else (927, 9)
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        t_src, _ = timed(write_results, d / "real", names, agent=False,
+                         episodes=source_episodes(args.quick))
+        resample_full(d / "real", d / "full", *size)
+        n_rec = sum(1 for _ in (d / "full" / "records.jsonl").open())
+        build_report(d / "full", d / "warm", episode_pages_on=False, progress=False)  # imports
+        t_all, index = timed(build_report, d / "full", d / "report", progress=False)
+        t_no, _ = timed(build_report, d / "full", d / "report_no_ep", episode_pages_on=False,
+                        progress=False)
+        n_pages = len(list((index.parent / "episodes").glob("*.html")))
+    print(f"source: {len(names)} controllers on {len(source_episodes(args.quick))} real "
+          f"episodes ({t_src:.1f} s); synthesised {n_rec} records = {size[0]} episodes x "
+          f"{size[1]} policies")
+    print("| build | wall [s] |\n|---|---:|")
+    print(f"| whole report ({n_pages} episode pages) | {t_all:.1f} (target <= 30) |")
+    print(f"| without episode pages | {t_no:.1f} |")
+    if n_pages:
+        print(f"| per episode page (difference) | {(t_all - t_no) / n_pages:.2f} |")
+
+
+if __name__ == "__main__":
+    main()

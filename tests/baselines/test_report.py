@@ -1,0 +1,211 @@
+"""The web report's data (baselines.report): its numbers are the records', its intervals the
+project's statistics, its aggregates rliable's, its bad-input errors clear, its writes whole.
+The pages in a real browser: test_report_browser.py."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rliable")
+pytest.importorskip("plotly")
+pytest.importorskip("jinja2")
+
+from baselines import stats  # noqa: E402
+from baselines.report import ReportInputError, aggregate, build_report, tables  # noqa: E402
+from baselines.report.inputs import read_results  # noqa: E402
+from baselines.report.params import ReportParams  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+def _embedded(report: Path) -> dict:
+    html = (report / "index.html").read_text()
+    start = html.index('<script id="report-data" type="application/json">')
+    body = html[start:].split(">", 1)[1].split("</script>", 1)[0]
+    return json.loads(body)
+
+
+def _records(results: Path) -> list[dict]:
+    return [json.loads(x) for x in (results / "records.jsonl").read_text().splitlines()]
+
+
+def test_embedded_records_are_the_records(results_dir: Path, report_dir: Path) -> None:
+    d = _embedded(report_dir)
+    recs = _records(results_dir)
+    cols = d["records"]["columns"]
+    assert len(d["records"]["rows"]) == len(recs)
+    for row, r in zip(d["records"]["rows"], recs, strict=True):
+        e = dict(zip(cols, row, strict=True))
+        assert d["policies"][e["policy"]] == r["policy"]
+        for k in ("scenario", "track", "kind", "path", "itae_star", "lost", "chatter"):
+            assert e[k] == r[k]
+
+
+def test_main_intervals_are_stats_summarise(results_dir: Path, report_dir: Path) -> None:
+    """The whole recoverable track shows baselines.stats.summarise's median CI and win rate
+    (the benchmark's leaderboard numbers) for every policy."""
+    d = _embedded(report_dir)
+    recs = [r for r in _records(results_dir) if r["track"] == "recoverable"]
+    ers = [stats.EpisodeRecord(r["policy"], r["scenario"], r["track"], r["itae_star"],
+                               r["lost"], r["lost_at"] if r["lost"] else None, r["itase"],
+                               r["iase"]) for r in recs]
+    p = ReportParams()
+    summ = stats.summarise(ers, d["baseline"], n_resamples=p.n_resamples, seed=p.seed)
+    view = d["views"]["track=recoverable"]
+    for s in summ.policies:
+        assert view[s.policy]["median"] == [s.median.estimate, s.median.low, s.median.high]
+        if s.comparison is not None:
+            w = s.comparison.win_rate
+            assert view[s.policy]["win"] == [w.estimate, w.low, w.high]
+
+
+def test_rliable_and_stats_agree_on_the_median(results_dir: Path) -> None:
+    """rliable's median (and its percentile-bootstrap CI) against baselines.stats' on each
+    policy's recoverable ITAE*: the same estimate; bounds within two order statistics (two
+    independent bootstraps of the same percentile interval)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    recs = [r for r in _records(results_dir) if r["track"] == "recoverable"]
+    for policy in sorted({r["policy"] for r in recs}):
+        x = np.array([r["itae_star"] for r in recs if r["policy"] == policy])
+        ours = stats.median_ci(x, n_resamples=9999)
+        assert metrics.aggregate_median(x[None, :]) == pytest.approx(ours.estimate, rel=1e-15)
+        rs = np.random.RandomState(0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)  # arch: random_state deprecated
+            _, ci = rly.get_interval_estimates({"p": x[:, None]}, metrics.aggregate_median,
+                                               reps=4000, random_state=rs)
+        srt = np.sort(x)
+        for theirs, bound in zip(ci["p"][:, 0], (ours.low, ours.high), strict=True):
+            k = np.searchsorted(srt, bound)
+            lo, hi = srt[max(k - 2, 0)], srt[min(k + 2, len(srt) - 1)]
+            assert lo <= theirs <= hi, (policy, theirs, bound)
+
+
+def test_closed_forms_are_rliables(results_dir: Path) -> None:
+    """The probability-of-improvement matrix and the score distribution, evaluated in closed
+    form for speed, equal rliable's own functions on every pair / threshold."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    res = read_results(results_dir)
+    scores, keys = aggregate.score_matrices(res.records, res.policies, res.meta["baseline"])
+    assert len(keys) >= 5
+    names, m = aggregate.improvement_matrix(scores)
+    for i, a in enumerate(names):
+        for j, b in enumerate(names):
+            assert m[i, j] == pytest.approx(
+                metrics.probability_of_improvement(scores[a], scores[b]), abs=1e-12)
+    t = aggregate.taus(ReportParams())
+    for s in scores.values():
+        np.testing.assert_array_equal(aggregate.score_distribution(s, t),
+                                      rly.score_distributions(s, t))
+    # the baseline's normalised score is 1 on every episode: IQM 1, optimality gap 0
+    est = aggregate.interval_estimates(scores, ReportParams(rliable_reps=50))
+    assert est[res.meta["baseline"]]["iqm"] == [1.0, 1.0, 1.0]
+    assert est[res.meta["baseline"]]["optimality_gap"] == [0.0, 0.0, 0.0]
+
+
+def test_views_cover_each_single_filter(results_dir: Path, report_dir: Path) -> None:
+    d = _embedded(report_dir)
+    res = read_results(results_dir)
+    for track, values in (("recoverable", tables.filter_options(res.records)["kind"]),):
+        for v in values:
+            n = {p: sum(r["policy"] == p and r["track"] == track and r["kind"] == v
+                        for r in res.records) for p in res.policies}
+            view = d["views"].get(tables.view_key(track, "kind", v), {})
+            for p, k in n.items():
+                assert (view[p]["n"] if p in view else 0) == k
+
+
+def test_episode_pages_resimulate_the_records(report_dir: Path) -> None:
+    man = json.loads((report_dir / "report.json").read_text())
+    eps = man["episodes"]
+    done = [e for e in eps if e["resimulated"]]
+    assert {e["policy"] for e in done} == {"ANFITSM-TDE", "CTC", "SMC"}
+    assert ("CTC", "v1-test-0002") in {(e["policy"], e["scenario"]) for e in eps}
+    for e in done:
+        assert e["itae_match"], e
+        assert (report_dir / e["href"].replace(".html", ".gif")).stat().st_size > 10_000
+    skipped = [e for e in eps if not e["resimulated"]]
+    assert skipped and all("hook" in e["note"] for e in skipped)
+
+
+def test_report_is_reproducible(results_dir: Path, tmp_path: Path) -> None:
+    a = build_report(results_dir, tmp_path / "a", episode_pages_on=False, progress=False)
+    b = build_report(results_dir, tmp_path / "b", episode_pages_on=False, progress=False)
+    ja, jb = (json.loads((x.parent / "report.json").read_text()) for x in (a, b))
+    assert ja["aggregate"] == jb["aggregate"]
+    assert _embedded(a.parent)["views"] == _embedded(b.parent)["views"]
+
+
+def _copy(results_dir: Path, tmp_path: Path) -> Path:
+    dst = tmp_path / "res"
+    shutil.copytree(results_dir, dst)
+    return dst
+
+
+@pytest.mark.parametrize("case, match", [
+    ("missing", r"no such results folder"),
+    ("no_records", r"records\.jsonl: missing"),
+    ("empty", r"records\.jsonl: empty"),
+    ("schema", r"meta\.json: field 'schema' is 0; this report reads schema 1"),
+    ("suite", r"meta\.json: field 'suite_version' is 'v0'"),
+    ("field", r"records\.jsonl:3: record lacks the field 'track'"),
+    ("type", r"records\.jsonl:1: field 'itae_star' must be a finite number"),
+])
+def test_bad_input_is_named_and_leaves_the_old_report(results_dir: Path, tmp_path: Path,
+                                                      case: str, match: str) -> None:
+    src = _copy(results_dir, tmp_path)
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / "index.html").write_text("previous report")
+    lines = (src / "records.jsonl").read_text().splitlines()
+    meta = json.loads((src / "meta.json").read_text())
+    if case == "missing":
+        shutil.rmtree(src)
+    elif case == "no_records":
+        (src / "records.jsonl").unlink()
+    elif case == "empty":
+        (src / "records.jsonl").write_text("\n")
+    elif case in ("schema", "suite"):
+        meta.update({"schema": 0} if case == "schema" else {"suite_version": "v0"})
+        (src / "meta.json").write_text(json.dumps(meta))
+    else:
+        rec = json.loads(lines[2 if case == "field" else 0])
+        rec.pop("track") if case == "field" else rec.update(itae_star="0.1")
+        lines[2 if case == "field" else 0] = json.dumps(rec)
+        (src / "records.jsonl").write_text("\n".join(lines))
+    with pytest.raises(ReportInputError, match=match):
+        build_report(src, out, progress=False)
+    assert (out / "index.html").read_text() == "previous report"
+    assert not list(tmp_path.glob(".report.tmp-*"))
+
+
+def test_a_failure_midway_leaves_nothing_half_written(results_dir: Path, tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    from baselines.report import figures
+
+    def boom(*a: object, **k: object) -> None:
+        raise RuntimeError("figure failed")
+
+    monkeypatch.setattr(figures, "fdi_roc", boom)
+    out = tmp_path / "report"
+    with pytest.raises(RuntimeError, match="figure failed"):
+        build_report(results_dir, out, episode_pages_on=False, progress=False)
+    assert not out.exists()
+    assert not list(tmp_path.iterdir())
+
+
+def test_unknown_episode_is_an_error(results_dir: Path, tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="no record of policy 'nobody'"):
+        build_report(results_dir, tmp_path / "r", extra_episodes=["nobody:v1-test-0002"],
+                     progress=False)
+    assert not (tmp_path / "r").exists()
