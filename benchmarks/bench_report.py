@@ -17,6 +17,7 @@ build without the episode pages, and their difference per episode page.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -38,10 +39,12 @@ def source_episodes(quick: bool) -> list:
     return list(dict.fromkeys(test[::8] + [e for e in test if e.family == "paper"]))
 
 
-def timed(fn, *args, **kw) -> tuple[float, object]:
-    t0 = time.perf_counter()
+def timed(fn, *args, **kw) -> tuple[tuple[float, float], object]:
+    """((wall s, CPU s of this process), result): on a shared machine the CPU time is what
+    the build costs an idle core."""
+    t0, c0 = time.perf_counter(), time.process_time()
     out = fn(*args, **kw)
-    return time.perf_counter() - t0, out
+    return (time.perf_counter() - t0, time.process_time() - c0), out
 
 
 def main() -> None:
@@ -65,13 +68,16 @@ def main() -> None:
                         progress=False)
         n_pages = len(list((index.parent / "episodes").glob("*.html")))
     print(f"source: {len(names)} controllers on {len(source_episodes(args.quick))} real "
-          f"episodes ({t_src:.1f} s); synthesised {n_rec} records = {size[0]} episodes x "
-          f"{size[1]} policies")
-    print("| build | wall [s] |\n|---|---:|")
-    print(f"| whole report ({n_pages} episode pages) | {t_all:.1f} (target <= 30) |")
-    print(f"| without episode pages | {t_no:.1f} |")
+          f"episodes ({t_src[0]:.1f} s); synthesised {n_rec} records = {size[0]} episodes x "
+          f"{size[1]} policies; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} "
+          "cores")
+    print("| build | wall [s] | CPU [s] |\n|---|---:|---:|")
+    print(f"| whole report ({n_pages} episode pages; target <= 30 s) | {t_all[0]:.1f} | "
+          f"{t_all[1]:.1f} |")
+    print(f"| without episode pages | {t_no[0]:.1f} | {t_no[1]:.1f} |")
     if n_pages:
-        print(f"| per episode page (difference) | {(t_all - t_no) / n_pages:.2f} |")
+        print(f"| per episode page (difference) | {(t_all[0] - t_no[0]) / n_pages:.2f} | "
+              f"{(t_all[1] - t_no[1]) / n_pages:.2f} |")
 
 
 if __name__ == "__main__":

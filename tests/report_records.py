@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import platform
 import shutil
 import subprocess
@@ -150,7 +151,7 @@ def make_meta(records: list[dict[str, Any]], policies: list[dict[str, Any]],
             "suite_sha256": hashlib.sha256(SUITE_FILE.read_bytes()).hexdigest(),
             "git_revision": _git_revision(root), "packages": packages,
             "machine": {"node": platform.node(), "platform": platform.platform(),
-                        "python": platform.python_version(), "cpus": __import__("os").cpu_count()},
+                        "python": platform.python_version(), "cpus": os.cpu_count()},
             "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
             "executor": "local", "baseline": "ANFITSM-TDE", "policies": policies,
             "fidelity": sorted({r["fidelity"] for r in records}), "command": command}

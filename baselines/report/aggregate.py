@@ -26,17 +26,20 @@ from baselines.report.tables import scenario_key
 
 
 @contextlib.contextmanager
-def _seeded(seed: int) -> Iterator[np.random.RandomState]:
-    """A seeded RandomState for rliable, and numpy's global state seeded and restored
-    around it (arch, under rliable, draws from the global state where it is not given one)."""
-    saved = np.random.get_state()
-    np.random.seed(seed)
+def _seeded(seed: int) -> Iterator[None]:
+    """numpy's global random state seeded for rliable's bootstrap and restored after it.
+
+    rliable 1.2 hands its ``random_state`` to arch 7, whose bootstrap ignores it (measured:
+    two calls with ``RandomState(0)`` differ) and draws from numpy's global state, so that is
+    the one to seed for a reproducible report."""
+    saved = np.random.get_state()  # noqa: NPY002 (the legacy global state is what arch reads)
+    np.random.seed(seed)  # noqa: NPY002
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FutureWarning)  # arch: random_state deprecated
-            yield np.random.RandomState(seed)
+            yield
     finally:
-        np.random.set_state(saved)
+        np.random.set_state(saved)  # noqa: NPY002
 
 
 def score_matrices(records: Sequence[dict[str, Any]], policies: Sequence[str],
@@ -66,8 +69,8 @@ def taus(params: ReportParams) -> np.ndarray:
 def score_distribution(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     """rliable's score distribution (``library.score_distributions``: the fraction of
     runs x tasks scoring above each τ) in one comparison, as the custom profile function
-    rliable allows; rliable's np.vectorize loops over τ (0.9 ms per call at 49 thresholds, 9 policies x
-    1000 replications).  ``tests/baselines/test_report.py`` checks the two agree."""
+    rliable allows; rliable's np.vectorize loops over τ (0.9 ms per call at 49 thresholds,
+    9 policies x 1000 replications).  ``tests/baselines/test_report.py`` checks the two agree."""
     return (np.asarray(x).reshape(-1, 1) > np.asarray(t)[None, :]).mean(axis=0)
 
 
@@ -89,9 +92,9 @@ def interval_estimates(scores: dict[str, np.ndarray], params: ReportParams
     out: dict[str, dict[str, Any]] = {}
     if not scores or next(iter(scores.values())).shape[1] < 2:
         return out
-    with _seeded(params.seed) as rs:
+    with _seeded(params.seed):
         point, ci = rly.get_interval_estimates(scores, func, task_bootstrap=True,
-                                               reps=int(params.rliable_reps), random_state=rs)
+                                               reps=int(params.rliable_reps))
     for p in scores:
         out[p] = {"iqm": [float(point[p][0]), *map(float, ci[p][:, 0])],
                   "optimality_gap": [float(point[p][1]), *map(float, ci[p][:, 1])],

@@ -99,6 +99,8 @@ def episode_bound() -> float:
     return ERROR_BOUND
 
 
+_RENDERERS: dict[tuple[str, float, float], Any] = {}
+
 RESIMULATORS: dict[str, Callable[[dict[str, Any], Any], Trace]] = {
     "compiled": resimulate_compiled}
 """policy_kind -> re-simulation; the evaluation engine registers its other kinds here."""
@@ -148,7 +150,12 @@ def write_gif(trace: Trace, episode: Any, flags: np.ndarray, first: np.ndarray, 
     onset = np.full(4, np.inf)
     for f in episode.scenario.faults:
         onset[f.actuator] = min(onset[f.actuator], f.onset)
-    r = FrameRenderer(RobotParams(), trace.reference_path, float(t[-1]), trace.error_bound)
+    # one renderer per path: its figure and static background cost ~0.8 s to make, and it
+    # starts a new history when the time goes back (FrameRenderer.frame)
+    key = (episode.path, float(t[-1]), trace.error_bound)
+    if key not in _RENDERERS:
+        _RENDERERS[key] = FrameRenderer(RobotParams(), trace.reference_path, key[1], key[2])
+    r = _RENDERERS[key]
     frames = []
     for k in ks:
         since = np.where(first <= t[k], first, np.nan)

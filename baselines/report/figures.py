@@ -228,10 +228,15 @@ def episode(trace: Any, onsets: dict[int, float], first_alarm: np.ndarray,
                 name=f"FDI alarm a{a + 1} ({first_alarm[a]:.3f} s)"), row=1, col=1)
     for lim in (trace.tau_max, -trace.tau_max):
         fig.add_hline(y=lim, line_dash="dash", line_color="black", row=2, col=1)
-    for a, on in onsets.items():
-        fig.add_vline(x=on, line_dash="dot", line_color=ARM[a])
-        fig.add_annotation(x=on, y=1.0, yref="paper", text=f"fault a{a + 1}",
-                           showarrow=False, font={"color": ARM[a]}, yanchor="bottom")
+    at: dict[float, list[int]] = {}
+    for a, on in sorted(onsets.items()):
+        at.setdefault(on, []).append(a)
+    for on, acts in at.items():  # one line and label per onset time
+        colour = ARM[acts[0]] if len(acts) == 1 else "crimson"
+        fig.add_vline(x=on, line_dash="dot", line_color=colour)
+        fig.add_annotation(x=on, y=1.02, yref="paper", showarrow=False, yanchor="bottom",
+                           text="fault " + ", ".join(f"a{a + 1}" for a in acts),
+                           font={"color": colour}, xanchor="left")
     if record_alarm is not None:
         fig.add_vline(x=record_alarm, line_dash="dashdot", line_color="goldenrod")
     fig.update_xaxes(title_text="t [s]", row=2, col=1)

@@ -19,8 +19,8 @@ class ReportParams:
         9999, "chosen: as the benchmark's full run (baselines.benchmark.run.N_RESAMPLES): the "
         "leaderboard's main CIs are the benchmark's own numbers")
     facet_resamples: int = param(
-        1999, "chosen: median CIs of the single-filter views (about 50 subsets per report); "
-        "Monte-Carlo error of a 95 % percentile bound ~0.5 % of the spread")
+        999, "chosen: median CIs of the single-filter views (~30 subsets x 9 policies per "
+        "report; the benchmark's --quick count, baselines.benchmark.run.N_RESAMPLES)")
     rliable_reps: int = param(
         1000, "chosen: stratified-bootstrap replications of the rliable aggregates (IQM, "
         "optimality gap, performance profile in one bootstrap); arch's per-replication "

@@ -27,6 +27,8 @@ COLUMNS = ("policy", "key", "scenario", "track", "family", "kind", "actuators", 
            "fidelity", "itae_star", "lost", "lost_at", "failed", "chatter", "chatter_budget",
            "saturation_share")
 """Columns of the embedded records (one list per record, in this order)."""
+MEDIAN_STREAM = 0
+"""baselines.stats.summarise's random stream of the median CI (docs/benchmark.md)."""
 
 
 def scenario_key(r: dict[str, Any]) -> str:
@@ -89,8 +91,13 @@ def view_intervals(recs: Sequence[dict[str, Any]], policies: Sequence[str], base
 
 def main_view(recs: Sequence[dict[str, Any]], policies: Sequence[str], baseline: str,
               params: ReportParams) -> tuple[dict[str, Any], str]:
-    """The whole recoverable track through :func:`baselines.stats.summarise` (the
-    benchmark's leaderboard numbers), on the episodes every policy has; and a note."""
+    """The whole recoverable track as :func:`baselines.stats.summarise` reports it (the
+    benchmark's leaderboard numbers), on the episodes every policy has; and a note.
+
+    Only the two intervals the page shows are computed: the median's, with summarise's own
+    random stream (``default_rng([seed, crc32(policy), 0])``, docs/benchmark.md), and the
+    win rate's Wilson interval; ``tests/baselines/test_report.py`` checks both against
+    summarise (which also bootstraps the mean, difference and ratio: 4x the time)."""
     rec = [r for r in recs if r["track"] == "recoverable" and not r["failed"]]
     have = [p for p in policies if any(r["policy"] == p for r in rec)]
     keys = None
@@ -99,19 +106,21 @@ def main_view(recs: Sequence[dict[str, Any]], policies: Sequence[str], baseline:
         keys = k if keys is None else keys & k
     keys = keys or set()
     dropped = len({scenario_key(r) for r in rec}) - len(keys)
-    ers = [stats.EpisodeRecord(policy=r["policy"], scenario=scenario_key(r), track=r["track"],
-                               itae=r["itae_star"], lost=r["lost"],
-                               loss_time=r["lost_at"] if r["lost"] else None,
-                               itase=r.get("itase") or 0.0, iase=r.get("iase") or 0.0)
-           for r in rec if scenario_key(r) in keys]
     out: dict[str, Any] = {}
-    if ers and baseline in have:
-        summ = stats.summarise(ers, baseline, "recoverable", n_resamples=params.n_resamples,
-                               seed=params.seed)
-        for s in summ.policies:
-            c = s.comparison
-            out[s.policy] = {"n": s.n, "median": _iv(s.median),
-                             "win": None if c is None else _iv(c.win_rate)}
+    if keys and baseline in have:
+        by = {p: {scenario_key(r): r["itae_star"] for r in rec if r["policy"] == p
+                  and scenario_key(r) in keys} for p in have}
+        order = sorted(keys)
+        b = [by[baseline][k] for k in order]
+        for p in have:
+            x = np.array([by[p][k] for k in order])
+            rng = np.random.default_rng([params.seed, zlib.crc32(p.encode()), MEDIAN_STREAM])
+            row: dict[str, Any] = {"n": len(x), "win": None, "median": _iv(
+                stats.median_ci(x, n_resamples=params.n_resamples, rng=rng))}
+            if p != baseline:
+                w, _, _ = stats.win_counts(x, b)
+                row["win"] = _iv(stats.wilson_ci(w, len(x)))
+            out[p] = row
     note = (f"{len(keys)} recoverable episodes every policy has"
             + (f" ({dropped} held by only some policies are left out of the intervals)"
                if dropped else ""))

@@ -65,28 +65,37 @@ def test_main_intervals_are_stats_summarise(results_dir: Path, report_dir: Path)
             assert view[s.policy]["win"] == [w.estimate, w.low, w.high]
 
 
-def test_rliable_and_stats_agree_on_the_median(results_dir: Path) -> None:
-    """rliable's median (and its percentile-bootstrap CI) against baselines.stats' on each
-    policy's recoverable ITAE*: the same estimate; bounds within two order statistics (two
-    independent bootstraps of the same percentile interval)."""
+def _rliable_median_ci(x: np.ndarray) -> np.ndarray:
     from rliable import library as rly
     from rliable import metrics
 
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # arch: random_state deprecated
+        np.random.seed(1)  # noqa: NPY002 (arch draws from the global state)
+        # one run per episode: the episodes are the tasks, resampled (task bootstrap)
+        _, ci = rly.get_interval_estimates({"p": x[None, :]}, metrics.aggregate_median,
+                                           reps=4000, task_bootstrap=True)
+    return ci["p"][:, 0]
+
+
+def test_rliable_and_stats_agree_on_the_median(results_dir: Path, report_dir: Path) -> None:
+    """rliable's median against baselines.stats' (what the report shows): the same estimate
+    on every policy's recoverable ITAE*; and on a 301-episode lognormal sample (ITAE*'s
+    spread over decades) the two independent percentile bootstraps put each bound within
+    two order statistics of each other."""
+    from rliable import metrics
+
+    view = _embedded(report_dir)["views"]["track=recoverable"]
     recs = [r for r in _records(results_dir) if r["track"] == "recoverable"]
     for policy in sorted({r["policy"] for r in recs}):
         x = np.array([r["itae_star"] for r in recs if r["policy"] == policy])
-        ours = stats.median_ci(x, n_resamples=9999)
-        assert metrics.aggregate_median(x[None, :]) == pytest.approx(ours.estimate, rel=1e-15)
-        rs = np.random.RandomState(0)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)  # arch: random_state deprecated
-            _, ci = rly.get_interval_estimates({"p": x[:, None]}, metrics.aggregate_median,
-                                               reps=4000, random_state=rs)
-        srt = np.sort(x)
-        for theirs, bound in zip(ci["p"][:, 0], (ours.low, ours.high), strict=True):
-            k = np.searchsorted(srt, bound)
-            lo, hi = srt[max(k - 2, 0)], srt[min(k + 2, len(srt) - 1)]
-            assert lo <= theirs <= hi, (policy, theirs, bound)
+        assert metrics.aggregate_median(x[None, :]) == view[policy]["median"][0]
+    x = np.exp(np.random.default_rng(3).normal(-4.0, 1.5, 301))
+    ours = stats.median_ci(x, n_resamples=9999)
+    srt = np.sort(x)
+    for theirs, bound in zip(_rliable_median_ci(x), (ours.low, ours.high), strict=True):
+        k = int(np.searchsorted(srt, bound))
+        assert srt[k - 2] <= theirs <= srt[k + 2], (theirs, bound)
 
 
 def test_closed_forms_are_rliables(results_dir: Path) -> None:
