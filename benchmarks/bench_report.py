@@ -47,9 +47,25 @@ def timed(fn, *args, **kw) -> tuple[tuple[float, float], object]:
     return (time.perf_counter() - t0, time.process_time() - c0), out
 
 
+class PoolMap:
+    """The evaluation engine's Executor shape (``map(fn, items, desc=None)``) over a spawn
+    process pool, for ``--workers`` (until baselines.engine.executors lands)."""
+
+    def __init__(self, workers: int) -> None:
+        from concurrent.futures import ProcessPoolExecutor
+        from multiprocessing import get_context
+
+        self.pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn"))
+
+    def map(self, fn, items, desc=None) -> list:
+        return list(self.pool.map(fn, items))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--workers", type=int, default=0,
+                    help="also time the episode pages on this many worker processes")
     args = ap.parse_args()
     from baselines.report import build_report
     from controllers import registry
@@ -67,6 +83,12 @@ def main() -> None:
         t_no, _ = timed(build_report, d / "full", d / "report_no_ep", episode_pages_on=False,
                         progress=False)
         n_pages = len(list((index.parent / "episodes").glob("*.html")))
+        t_pool = None
+        if args.workers:
+            pool = PoolMap(args.workers)
+            t_pool, _ = timed(build_report, d / "full", d / "report_pool", progress=False,
+                              executor=pool)
+            pool.pool.shutdown()
     print(f"source: {len(names)} controllers on {len(source_episodes(args.quick))} real "
           f"episodes ({t_src[0]:.1f} s); synthesised {n_rec} records = {size[0]} episodes x "
           f"{size[1]} policies; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} "
@@ -75,6 +97,9 @@ def main() -> None:
     print(f"| whole report ({n_pages} episode pages; target <= 30 s) | {t_all[0]:.1f} | "
           f"{t_all[1]:.1f} |")
     print(f"| without episode pages | {t_no[0]:.1f} | {t_no[1]:.1f} |")
+    if t_pool is not None:
+        print(f"| whole report, episode pages on {args.workers} worker processes | "
+              f"{t_pool[0]:.1f} | {t_pool[1]:.1f} (this process) |")
     if n_pages:
         print(f"| per episode page (difference) | {(t_all[0] - t_no[0]) / n_pages:.2f} | "
               f"{(t_all[1] - t_no[1]) / n_pages:.2f} |")

@@ -165,51 +165,69 @@ def _fields(rec: dict[str, Any]) -> list[tuple[str, str]]:
              str(rec.get(k))) for k in keys]
 
 
-def episode_page(site: Site, rec: dict[str, Any], suite: dict[str, Any]) -> dict[str, Any]:
-    """One episode page: re-simulated signals, the ITAE* check, the animation."""
-    p = site.params
-    name = f"episodes/{slug(rec['policy'], rec['scenario'])}.html"
-    ep = suite.get(rec["scenario"])
+def render_episode(payload: dict[str, Any]) -> dict[str, Any]:
+    """Re-simulate one episode, write its GIF, return its plot and checks (module-level,
+    picklable payload: an executor's ``map`` may run it in another process)."""
+    from baselines.benchmark.suite import load_suite
+
+    rec, p = payload["record"], payload["params"]
+    ep = {e.id: e for e in load_suite(check=False).episodes}.get(rec["scenario"])
     why = ("scenario is not an episode of this suite" if ep is None
            else episodes.can_resimulate(rec))
+    if why is not None:
+        return {"note": why}
+    trace = episodes.RESIMULATORS[rec["policy_kind"]](rec, ep)
+    flags, first = episodes.alarms(trace, payload["thresholds"])
+    onsets = {f.actuator: f.onset for f in ep.scenario.faults}
+    every = max(1, math.ceil(len(trace.t) / p.max_points))
+    alarm = (rec.get("fdi") or {}).get("alarm_time")
+    plot = figures.html(figures.episode(trace, onsets, first, alarm, every), "plot-episode")
+    gif = Path(payload["gif"])
+    gif.parent.mkdir(parents=True, exist_ok=True)
+    episodes.write_gif(trace, ep, flags, first, gif, p)
+    return {"note": None, "plot": plot, "gif": gif.name,
+            "check": {"ok": episodes.itae_matches(trace, rec, p), "resim": trace.itae_star,
+                      "record": rec["itae_star"], "rtol": p.itae_rtol},
+            "alarms": [None if np.isnan(a) else float(a) for a in first]}
+
+
+def episode_page(site: Site, rec: dict[str, Any], done: dict[str, Any]) -> dict[str, Any]:
+    """One episode page from :func:`render_episode`'s result; its index entry."""
+    name = f"episodes/{slug(rec['policy'], rec['scenario'])}.html"
+    why, check = done["note"], done.get("check")
     info = {"policy": rec["policy"], "scenario": rec["scenario"], "href": name,
-            "itae_star": rec["itae_star"], "resimulated": why is None, "note": why}
-    plots, gif, check = [], None, None
-    if why is None:
-        trace = episodes.RESIMULATORS[rec["policy_kind"]](rec, ep)
-        fdi = site.res.fdi
-        thr = None if fdi is None else fdi["operating_point"]["thresholds"]
-        flags, first = episodes.alarms(trace, thr)
-        onsets = {f.actuator: f.onset for f in ep.scenario.faults}
-        every = max(1, math.ceil(len(trace.t) / p.max_points))
-        alarm = (rec.get("fdi") or {}).get("alarm_time")
-        plots.append(figures.html(figures.episode(trace, onsets, first, alarm, every),
-                                  "plot-episode"))
-        gif_path = site.out / name.replace(".html", ".gif")
-        gif_path.parent.mkdir(parents=True, exist_ok=True)
-        episodes.write_gif(trace, ep, flags, first, gif_path, p)
-        gif = gif_path.name
-        ok = episodes.itae_matches(trace, rec, p)
-        check = {"ok": ok, "resim": trace.itae_star, "record": rec["itae_star"],
-                 "rtol": p.itae_rtol}
-        info.update(itae_match=ok, itae_resimulated=trace.itae_star,
-                    alarms=[None if np.isnan(a) else float(a) for a in first])
-    info["status"] = (why or ("ITAE* equal" if check["ok"] else "ITAE* DIFFERS"))
-    site.page(name, "episode.html.j2", f"{rec['policy']} on {rec['scenario']}", plots=plots,
-              fields=_fields(rec), note=why, check=check, gif=gif)
+            "itae_star": rec["itae_star"], "resimulated": why is None, "note": why,
+            "status": why or ("ITAE* equal" if check["ok"] else "ITAE* DIFFERS")}
+    if check is not None:
+        info.update(itae_match=check["ok"], itae_resimulated=check["resim"],
+                    alarms=done["alarms"])
+    site.page(name, "episode.html.j2", f"{rec['policy']} on {rec['scenario']}",
+              plots=[done["plot"]] if why is None else [], fields=_fields(rec), note=why,
+              check=check, gif=done.get("gif"))
     return info
 
 
-def episode_pages(site: Site, extra: Sequence[str], progress: bool) -> list[dict[str, Any]]:
-    """The selected episode pages and their index."""
-    from baselines.benchmark.suite import load_suite
+def _local_map(fn: Any, items: Sequence[Any], desc: str | None = None,
+               progress: bool = True) -> list[Any]:
+    return [fn(x) for x in tqdm(items, desc=desc, disable=not progress, leave=False)]
 
+
+def episode_pages(site: Site, extra: Sequence[str], progress: bool,
+                  executor: Any = None) -> list[dict[str, Any]]:
+    """The selected episode pages and their index; ``executor``: anything with the
+    evaluation engine's ``map(fn, items, desc=None) -> list`` (default: a plain loop)."""
     res = site.res
     pairs = episodes.select(res.records, res.policies, extra)
     by = {(r["policy"], r["scenario"]): r for r in res.records if r["fidelity"] == "ideal"}
-    suite = {e.id: e for e in load_suite(check=False).episodes} if pairs else {}
-    out = [episode_page(site, by[pair], suite)
-           for pair in tqdm(pairs, desc="episode pages", disable=not progress, leave=False)]
+    fdi = res.fdi
+    thr = None if fdi is None else fdi["operating_point"]["thresholds"]
+    payloads = [{"record": by[pair], "params": site.params, "thresholds": thr,
+                 "gif": str(site.out / "episodes" / f"{slug(*pair)}.gif")} for pair in pairs]
+    if executor is None:
+        results = _local_map(render_episode, payloads, "episode pages", progress)
+    else:
+        results = executor.map(render_episode, payloads, desc="episode pages")
+    out = [episode_page(site, pl["record"], r) for pl, r in zip(payloads, results, strict=True)]
     site.page("episodes.html", "episodes.html.j2", "Episode pages", pages=out)
     return out
 
@@ -226,7 +244,8 @@ def _replace(tmp: Path, out: Path) -> None:
 
 def build_report(results_dir: str | Path, out_dir: str | Path = "report", *,
                  extra_episodes: Sequence[str] = (), episode_pages_on: bool = True,
-                 params: ReportParams | None = None, progress: bool = True) -> Path:
+                 params: ReportParams | None = None, progress: bool = True,
+                 executor: Any = None) -> Path:
     """Build the static report of ``results_dir`` into ``out_dir``; returns its index.html.
 
     The folder is validated first (:func:`baselines.report.inputs.read_results`), every
@@ -235,6 +254,8 @@ def build_report(results_dir: str | Path, out_dir: str | Path = "report", *,
 
     :param extra_episodes: ``POLICY:SCENARIO`` pairs to add to the default episode pages.
     :param episode_pages_on: build the episode pages (re-simulation and animation).
+    :param executor: runs the episode pages' re-simulations (the evaluation engine's
+        ``Executor``: ``map(fn, items, desc=None)``); default a plain loop here.
     :raises ReportInputError: a results folder that is missing, empty or of another
         schema or suite version.
     """
@@ -250,7 +271,8 @@ def build_report(results_dir: str | Path, out_dir: str | Path = "report", *,
         site = Site(tmp, res, p)
         site.common["has_rl"] = bool(rl.curves(res.meta, res.root))
         write_assets(tmp)
-        eps = episode_pages(site, extra_episodes, progress) if episode_pages_on else []
+        eps = (episode_pages(site, extra_episodes, progress, executor) if episode_pages_on
+               else [])
         pages = {f"{e['policy']}|{e['scenario']}": e["href"] for e in eps}
         index_page(site, pages)
         est = aggregate_page(site)
