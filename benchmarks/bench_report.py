@@ -74,7 +74,7 @@ def main() -> None:
     size = (120, 4) if args.quick else (927, 9)
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
-        t_src, _ = timed(write_results, d / "real", names, agent=False,
+        t_src, _ = timed(write_results, d / "real", names, agent=False, python=False,
                          episodes=source_episodes(args.quick))
         resample_full(d / "real", d / "full", *size)
         n_rec = sum(1 for _ in (d / "full" / "records.jsonl").open())

@@ -102,6 +102,25 @@ def controller_records(episodes: Sequence[Any], names: Sequence[str]) -> list[di
     return out
 
 
+def python_records(episodes: Sequence[Any], policy: Any, name: str,
+                   spec: str) -> list[dict[str, Any]]:
+    """Records of a user's own Python controller (SB3's predict contract, stateless), through
+    the native vector environment as :func:`baselines.rl.leaderboard.run_batch` runs it."""
+    from baselines.rl.leaderboard import run_batch
+
+    out = []
+    for path in dict.fromkeys(e.path for e in episodes):
+        eps = [e for e in episodes if e.path == path]
+        for e, r in zip(eps, run_batch(policy, "none", {}, eps), strict=True):
+            rec = _base(e, name, spec, "python", int(e.seed))
+            rec.update(itae_star=r["itae_charged"], itae=r["ITAE"], itase=r["ITASE"],
+                       iase=r["IASE"], lost=r["lost"],
+                       lost_at=r["t_end"] if r["lost"] else None, chatter=None,
+                       chatter_budget=None, saturation_share=None, wall_time=None)
+            out.append(rec)
+    return out
+
+
 def agent_records(episodes: Sequence[Any], run_dir: Path) -> tuple[str, list[dict[str, Any]]]:
     """Records of one trained residual agent (``train.py`` run directory)."""
     from baselines.rl.agents import ALGOS
@@ -158,16 +177,24 @@ def make_meta(records: list[dict[str, Any]], policies: list[dict[str, Any]],
 
 
 def write_results(out: Path, names: Sequence[str] = CONTROLLERS, agent: bool = True,
-                  fdi: bool = True, episodes: Sequence[Any] | None = None) -> Path:
+                  fdi: bool = True, episodes: Sequence[Any] | None = None,
+                  python: bool = True, agents: Sequence[str] = (AGENT,)) -> Path:
     """A results folder: records.jsonl + meta.json (+ fdi.json) in the contract's schema
-    (``episodes``: suite episodes, default :func:`pick_episodes`)."""
+    (``episodes``: suite episodes, default :func:`pick_episodes`; ``python``: add a user's
+    Python controller, the tests' PD; ``agent``: add the shipped ``agents``)."""
+    from support import PD
+
     from controllers import registry
 
     episodes = list(episodes) if episodes is not None else pick_episodes()
     records = controller_records(episodes, names)
     policies = [{"name": registry.label(n), "spec": n, "kind": "compiled"} for n in names]
-    if agent:
-        run_dir = Path(__file__).resolve().parents[1] / "baselines/rl/trained" / AGENT
+    if python:
+        name, spec = "PD (user, Python)", "support:PD"
+        records += python_records(episodes, PD(kp=400.0, kd=20.0), name, spec)
+        policies.append({"name": name, "spec": spec, "kind": "python"})
+    for a in agents if agent else ():
+        run_dir = Path(__file__).resolve().parents[1] / "baselines/rl/trained" / a
         name, recs = agent_records(episodes, run_dir)
         records += recs
         policies.append({"name": name, "spec": str(run_dir), "kind": "residual",

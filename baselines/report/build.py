@@ -136,11 +136,12 @@ def aggregate_page(site: Site) -> dict[str, Any]:
 def fdi_page(site: Site) -> None:
     """ROC with the operating point, detection delays, isolation confusion matrix."""
     fdi = site.res.fdi
-    plots = [figures.html(figures.fdi_roc(fdi), "plot-roc"),
+    plots = [figures.html(figures.fdi_roc(fdi, rl.base_label(fdi.get("controller", "?"))),
+                          "plot-roc"),
              figures.html(figures.fdi_delays(fdi), "plot-delays"),
              figures.html(figures.fdi_confusion(fdi), "plot-confusion")]
     site.page("fdi.html", "fdi.html.j2", "Fault detection and isolation", plots=plots,
-              fdi=fdi)
+              fdi=fdi, controller=rl.base_label(fdi.get("controller", "?")))
 
 
 def rl_page(site: Site) -> bool:

@@ -105,7 +105,7 @@ def itae_box(records: Sequence[dict[str, Any]], policies: Sequence[str]) -> Any:
     return _layout(fig, "ITAE* per policy, recoverable track (lost runs: in the label)")
 
 
-def fdi_roc(fdi: dict[str, Any]) -> Any:
+def fdi_roc(fdi: dict[str, Any], controller: str = "") -> Any:
     """ROC of the TDE residual (threshold factor swept) with the operating point."""
     go = _go()
     fig = go.Figure()
@@ -127,7 +127,8 @@ def fdi_roc(fdi: dict[str, Any]) -> Any:
     fig.update_xaxes(title_text="false-alarm rate (held-out fault-free runs)",
                      range=[-0.02, 1.02])
     fig.update_yaxes(title_text="detection probability", range=[-0.02, 1.02])
-    return _layout(fig, f"ROC of the TDE residual under {fdi.get('controller', '?')}")
+    return _layout(fig, f"ROC of the TDE residual under {controller or fdi.get('controller')}"
+                   " (threshold factor swept)")
 
 
 def fdi_delays(fdi: dict[str, Any]) -> Any:

@@ -50,7 +50,7 @@ def curves(meta: dict[str, Any], root: Path) -> dict[str, list[dict[str, Any]]]:
         run = read_run((root / p["run_dir"]) if not Path(p["run_dir"]).is_absolute()
                        else Path(p["run_dir"]))
         if run is not None:
-            out.setdefault(f"{run['algo'].upper()} on {run['base']}", []).append(
+            out.setdefault(f"{run['algo'].upper()} on {base_label(run['base'])}", []).append(
                 {"policy": p["name"], **run})
     return out
 
