@@ -364,6 +364,9 @@ def main(argv: list[str] | None = None) -> int:
                     "a full run, ideal with --quick); the main leaderboard is the first "
                     "(ideal when given), robustness.md pairs each level with ideal")
     ap.add_argument("--no-fdi", action="store_true", help="skip the FDI benchmark")
+    ap.add_argument("--report", action=argparse.BooleanOptionalAction, default=None,
+                    help="build the web report into OUT/report (default: on a full run; "
+                    "needs the report extra)")
     add_arguments(ap)
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--write", action="store_true",
@@ -381,7 +384,22 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(err))
     print((args.out / "leaderboard.md").read_text().split("## Per fault kind")[0])
     print(f"wrote {args.out} in {doc['meta']['total_s']} s")
+    if args.report if args.report is not None else not args.quick:
+        web_report(args.out, not args.no_progress)
     return 0
+
+
+def web_report(out: Path, progress: bool) -> Path | None:
+    """The static web report of the run (``out/report/index.html``), if its extra is there."""
+    try:
+        from baselines.report.build import build_report
+    except ImportError as err:
+        print(f"no web report ({err.name} is missing): pip install -e \".[report]\" and run "
+              f"python -m baselines.report {out}")
+        return None
+    index = build_report(out, out / "report", progress=progress)
+    print(f"web report: {index} (a static folder: open it from disk or publish it as is)")
+    return index
 
 
 __all__ = ["BASELINE", "main", "pick_baseline", "run", "run_policies", "scored_episodes",
