@@ -33,6 +33,51 @@ _kw = {"cache": True, "nogil": True, "error_model": "numpy"}
 RC_NOISE = 10  # a noise stream ran out inside a call (the driver refills before each call)
 
 
+@njit(inline="always", **_kw)
+def _account(OUT, FLAGS, KIDX, TOUT, JS, OBS, RET, LOSTK, TPREV, TV, NLIM, lim, use_res, RMEM,
+             RG, RP, cws, W, raw, filt, LRAW, LRF, LOBS, LTRUE, LTOR, LDEL, LTASK, base):
+    """After a period of the chunk: per episode stepped, its return, its loss, the effort
+    measures (TV from its second period, samples at the limit), the TDE residual and the
+    logs at [step, base + j] (inlined into :func:`loop_chunk`)."""
+    for j in range(OUT.shape[0]):
+        if OUT[j, OUT_PERIODS] == 0.0:
+            continue  # had ended: not stepped
+        k = KIDX[j]
+        n = base + j
+        RET[j] += OUT[j, OUT_REWARD]  # the environment's own reward, charge included
+        if FLAGS[j, FL_TERM] != 0:
+            LOSTK[j] = k
+            continue
+        for i in range(4):
+            u = TOUT[j, i]
+            if k >= 2:
+                TV[j, i] += abs(u - TPREV[j, i])
+            TPREV[j, i] = u
+            if abs(u) >= lim:
+                NLIM[j, i] += 1
+        if use_res:
+            CK.residual_row(OBS[j], RMEM[j], RG, RP, cws, W, raw, filt)
+            if LRAW.shape[0] > 0:
+                for i in range(4):
+                    LRAW[k, n, i] = raw[i]
+                    LRF[k, n, i] = filt[i]
+        if LOBS.shape[0] > 0:
+            for c in range(OBS.shape[1]):
+                LOBS[k, n, c] = OBS[j, c]
+        if LTRUE.shape[0] > 0:
+            for c in range(8):
+                LTRUE[k, n, c] = JS[j, c]
+        if LTOR.shape[0] > 0:
+            for i in range(4):
+                LTOR[k, n, i] = TOUT[j, i]
+        if LDEL.shape[0] > 0:
+            for i in range(4):
+                LDEL[k, n, i] = TOUT[j, 4 + i]
+        if LTASK.shape[0] > 0:
+            for i in range(4):
+                LTASK[k, n, i] = OUT[j, 4 + i]
+
+
 @njit(**_kw)
 def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, OUT, FLAGS, REF,
                CFG,
@@ -104,43 +149,9 @@ def loop_chunk(P, S, JS, ACT, KIDX, F, FEXT, NBLK, NPOS, NOISY, TOUT, PST, OBS, 
                              ews)
         if rc != RC_OK:
             return rc
-        for j in range(n_env):
-            if OUT[j, OUT_PERIODS] == 0.0:
-                continue  # had ended: not stepped
-            k = KIDX[j]
-            n = base + j
-            RET[j] += OUT[j, OUT_REWARD]  # the environment's own reward, charge included
-            if FLAGS[j, FL_TERM] != 0:
-                LOSTK[j] = k
-                continue
-            for i in range(4):
-                u = TOUT[j, i]
-                if k >= 2:
-                    TV[j, i] += abs(u - TPREV[j, i])
-                TPREV[j, i] = u
-                if abs(u) >= lim:
-                    NLIM[j, i] += 1
-            if use_res:
-                CK.residual_row(OBS[j], RMEM[j], RG, RP, cws, W, raw, filt)
-                if LRAW.shape[0] > 0:
-                    for i in range(4):
-                        LRAW[k, n, i] = raw[i]
-                        LRF[k, n, i] = filt[i]
-            if LOBS.shape[0] > 0:
-                for c in range(OBS.shape[1]):
-                    LOBS[k, n, c] = OBS[j, c]
-            if LTRUE.shape[0] > 0:
-                for c in range(8):
-                    LTRUE[k, n, c] = JS[j, c]
-            if LTOR.shape[0] > 0:
-                for i in range(4):
-                    LTOR[k, n, i] = TOUT[j, i]
-            if LDEL.shape[0] > 0:
-                for i in range(4):
-                    LDEL[k, n, i] = TOUT[j, 4 + i]
-            if LTASK.shape[0] > 0:
-                for i in range(4):
-                    LTASK[k, n, i] = OUT[j, 4 + i]
+        _account(OUT, FLAGS, KIDX, TOUT, JS, OBS, RET, LOSTK, TPREV, TV, NLIM, lim, use_res,
+                 RMEM, RG, RP, cws, W, raw, filt, LRAW, LRF, LOBS, LTRUE, LTOR, LDEL, LTASK,
+                 base)
     return RC_OK
 
 
