@@ -122,6 +122,63 @@ def _threads() -> int:
     return numba.get_num_threads()
 
 
+def _log_buffers(batch: EpisodeBatch, logs: Sequence[str]) -> tuple[np.ndarray, ...]:
+    """(obs, true, torque, delivered, task_error, ctrl_state, residual raw, residual
+    filtered) logs of a batch, (K+1, N, ·), first dimension 0 where not asked for; sample 0
+    filled."""
+    n, kend = batch.n, batch.k_end
+
+    def buf(name: str, dim: int) -> np.ndarray:
+        # Not pre-filled: the loop writes every period an episode runs; _nan_tails marks
+        # the rest (a NaN pre-fill of the paper job's 0.3 GB of logs took 0.5-2.5 s).
+        return np.empty((kend + 1 if name in logs else 0, n, dim))
+
+    lobs, ltrue = buf("obs", batch.obs.shape[1]), buf("true", 8)
+    ltor, ldel, ltask = buf("torque", 4), buf("delivered", 4), buf("task_error", 4)
+    lmem = buf("ctrl_state", CK.MAX_STATE)
+    lraw, lrf = buf("residual", 4), buf("residual", 4)
+    if lobs.shape[0]:
+        lobs[0] = batch.obs
+    if ltrue.shape[0]:
+        ltrue[0] = batch.plant.true
+    for a in (ltor, ldel, ltask):
+        if a.shape[0]:
+            a[0] = 0.0  # no command before t = 0; the episode starts on the reference
+    return lobs, ltrue, ltor, ldel, ltask, lmem, lraw, lrf
+
+
+def _drive(batch: EpisodeBatch, args: tuple, threads: int) -> None:
+    """Run :func:`loop_chunk` over the batch to its end: one chunk per thread from
+    :data:`PARALLEL_MIN` episodes per thread, the noise streams refilled between calls."""
+    n, kend, p = batch.n, batch.k_end, batch.plant
+    chunks = max(1, min(threads, n // PARALLEL_MIN))
+    parts = _chunks(args, n, chunks)
+    pool = ThreadPoolExecutor(chunks - 1) if chunks > 1 else None
+    done = 0
+    try:
+        while done < kend and not batch.ended.all():
+            # Noise: every stream gets a full block of unread samples (the plant's own
+            # refill: the same draws as the environment's block-by-block stream).
+            if p.noisy.any():
+                p.refill_noise(NOISE_BLOCK)
+                seg = min(NOISE_BLOCK, kend - done)
+            else:
+                seg = kend - done
+            if pool is not None:  # loop_chunk releases the GIL: one chunk per thread
+                futs = [pool.submit(loop_chunk, *a, lo, seg) for a, lo in parts[1:]]
+                rc = max([loop_chunk(*parts[0][0], 0, seg)] + [f.result() for f in futs])
+            else:
+                rc = loop_chunk(*args, 0, seg)
+            if rc == RC_NONFINITE:
+                raise ValueError("a controller commanded a non-finite torque")
+            if rc != RC_OK:
+                raise RuntimeError(f"compiled closed loop failed: code {rc}")  # pragma: no cover
+            done += seg
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
 def run_rows(
     ctrls: Sequence[Controller],
     scenarios: Sequence[Scenario],
@@ -162,25 +219,10 @@ def run_rows(
     batch = EpisodeBatch(list(scenarios), nominal, sim, trajectory, error_bound, parallel=False,
                          fidelity=fidelity)
     batch.reset(seeds=None if seeds is None else list(seeds))
-    n, kend = batch.n, batch.k_end
+    n = batch.n
     kind, gains, pnom, mem = law_arrays(ctrls)
 
-    def buf(name: str, dim: int) -> np.ndarray:
-        # Not pre-filled: the loop writes every period an episode runs; _nan_tails marks
-        # the rest (a NaN pre-fill of the paper job's 0.3 GB of logs took 0.5-2.5 s).
-        return np.empty((kend + 1 if name in logs else 0, n, dim))
-
-    lobs, ltrue = buf("obs", batch.obs.shape[1]), buf("true", 8)
-    ltor, ldel, ltask = buf("torque", 4), buf("delivered", 4), buf("task_error", 4)
-    lmem = buf("ctrl_state", CK.MAX_STATE)
-    lraw, lrf = buf("residual", 4), buf("residual", 4)
-    if lobs.shape[0]:
-        lobs[0] = batch.obs
-    if ltrue.shape[0]:
-        ltrue[0] = batch.plant.true
-    for a in (ltor, ldel, ltask):
-        if a.shape[0]:
-            a[0] = 0.0  # no command before t = 0; the episode starts on the reference
+    lobs, ltrue, ltor, ldel, ltask, lmem, lraw, lrf = _log_buffers(batch, logs)
     if residual is not None:
         rmem = residual.initial_state(n)
         raw0, f0 = residual.update(batch.obs, rmem)
@@ -192,35 +234,10 @@ def run_rows(
     tprev, tv, nlim = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4), dtype=np.int64)
     lostk = np.full(n, -1, dtype=np.int64)
     ret = np.zeros(n)
-    p = batch.plant
     threads = _threads() if n_threads is None else n_threads
     args = (*batch.kernel_args, kind, gains, pnom, mem, rg, rp, rmem, residual is not None,
             tprev, tv, nlim, lostk, ret, lobs, ltrue, ltor, ldel, ltask, lmem, lraw, lrf)
-    chunks = max(1, min(threads, n // PARALLEL_MIN))
-    parts = _chunks(args, n, chunks)
-    pool = ThreadPoolExecutor(chunks - 1) if chunks > 1 else None
-    done = 0
-    while done < kend and not batch.ended.all():
-        # Noise: every stream gets a full block of unread samples (the plant's own refill:
-        # the same draws as the environment's block-by-block stream).
-        if p.noisy.any():
-            p.refill_noise(NOISE_BLOCK)
-            seg = min(NOISE_BLOCK, kend - done)
-        else:
-            seg = kend - done
-        if pool is not None:  # loop_chunk releases the GIL: one chunk per thread
-            futs = [pool.submit(loop_chunk, *a, lo, seg) for a, lo in parts[1:]]
-            rcs = [loop_chunk(*parts[0][0], 0, seg)] + [f.result() for f in futs]
-            rc = max(rcs)
-        else:
-            rc = loop_chunk(*args, 0, seg)
-        if rc == RC_NONFINITE:
-            raise ValueError("a controller commanded a non-finite torque")
-        if rc != RC_OK:
-            raise RuntimeError(f"compiled closed loop failed with code {rc}")  # pragma: no cover
-        done += seg
-    if pool is not None:
-        pool.shutdown()
+    _drive(batch, args, threads)
     _nan_tails(lostk, (lobs, ltrue, ltor, ldel, ltask, lraw, lrf), lmem)
     out = {}
     for key, a in (("obs", lobs), ("true", ltrue), ("torque", ltor), ("delivered", ldel),
