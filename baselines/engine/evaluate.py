@@ -69,7 +69,7 @@ def chunks(policies: Sequence[Policy], episodes: Sequence[Any], task: bool = Tru
                 part = eps[lo:lo + size]
                 out.append({"policy": p.spec if portable else p, "name": p.name,
                             "episodes": [e.to_dict() for e in part] if portable else part,
-                            "task": task})
+                            "task": task, "fidelity": fidelity})
     return out
 
 
