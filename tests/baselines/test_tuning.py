@@ -8,6 +8,7 @@ import math
 import pytest
 
 from baselines import tuning
+from baselines.engine.rules import chatter_budget
 from controllers import registry
 from controllers.registry import ControllerSpec, register
 from controllers.tdc import build_jin
@@ -60,11 +61,11 @@ def test_chatter_budget_scales_with_noise_and_skips_faults() -> None:
     from schonflies_env.sim.scenario import named_scenario
 
     quiet = named_scenario("nominal")
-    assert tuning.chatter_budget(quiet, tp) == tp.chatter_budget
+    assert chatter_budget(quiet, tp) == tp.chatter_budget
     noisy = tuning.tuning_scenario(tp).__class__(
         name="n", noise_theta_dot=4 * tp.noise_theta_dot)
-    assert tuning.chatter_budget(noisy, tp) == pytest.approx(4 * tp.chatter_budget)
-    assert math.isnan(tuning.chatter_budget(named_scenario("paper"), tp))
+    assert chatter_budget(noisy, tp) == pytest.approx(4 * tp.chatter_budget)
+    assert math.isnan(chatter_budget(named_scenario("paper"), tp))
 
 
 def test_every_tuned_controller_has_a_box_inside_its_physics() -> None:
