@@ -186,3 +186,25 @@ def test_a_breaking_policy_fails_its_episodes_only(episodes: list) -> None:
     assert all(not r.failed for r in recs if r.policy != "Broken")
     shape = evaluate(eps[:1], [WrongShape()], progress=False)[0]
     assert shape.failed and "shape (1, 3)" in shape.failure
+
+
+def test_fidelity_reaches_every_path_and_every_record(episodes: list) -> None:
+    """A drive-train level changes the plant for compiled and Python policies alike, the
+    records say which, and the two paths still agree on the hi-fi plant."""
+    eps = episodes[:2]
+    ideal = run_compiled([resolve_policy("ctc")], eps, SHORT)
+    comp = run_compiled([resolve_policy("ctc")], eps, SHORT, fidelity="industrial")
+    py = run_vector(resolve_policy(Wrapped("ctc"), name="CTC"), eps, SHORT,
+                    fidelity="industrial")
+    assert {r.fidelity for r in ideal} == {"ideal"}
+    assert {r.fidelity for r in comp + py} == {"industrial"}
+    for a, b, c in zip(ideal, comp, py, strict=True):
+        assert a.itae_star != b.itae_star
+        assert _close(b.itae_star, c.itae_star, 1e-9)
+
+
+def test_bad_fidelity_fails_before_any_work(episodes: list) -> None:
+    from schonflies_env.robot.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="unknown fidelity level"):
+        evaluate(episodes[:1], ["ctc"], fidelity="shiny", progress=False)
