@@ -9,6 +9,7 @@ checks).  Nothing refers outside the folder: it opens from ``file://`` with no n
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -166,13 +167,19 @@ def _fields(rec: dict[str, Any]) -> list[tuple[str, str]]:
              str(rec.get(k))) for k in keys]
 
 
+@functools.lru_cache(maxsize=1)
+def suite_episodes() -> dict[str, Any]:
+    """The suite's episodes by id, loaded once per process (0.25 s a load)."""
+    from baselines.benchmark.suite import load_suite
+
+    return {e.id: e for e in load_suite(check=False).episodes}
+
+
 def render_episode(payload: dict[str, Any]) -> dict[str, Any]:
     """Re-simulate one episode, write its GIF, return its plot and checks (module-level,
     picklable payload: an executor's ``map`` may run it in another process)."""
-    from baselines.benchmark.suite import load_suite
-
     rec, p = payload["record"], payload["params"]
-    ep = {e.id: e for e in load_suite(check=False).episodes}.get(rec["scenario"])
+    ep = suite_episodes().get(rec["scenario"])
     why = ("scenario is not an episode of this suite" if ep is None
            else episodes.can_resimulate(rec))
     if why is not None:

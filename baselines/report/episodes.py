@@ -165,15 +165,30 @@ def write_gif(trace: Trace, episode: Any, flags: np.ndarray, first: np.ndarray, 
 
 
 def save_gif(frames: Sequence[np.ndarray], path: Path, params: ReportParams) -> Path:
-    """Frames as a looping GIF with one palette (the last frame's: it shows every artist),
-    no dithering: half the encoding time and a quarter of the size of a palette per frame."""
+    """Frames as a looping GIF: one palette (of the first and the last frame: the scene
+    before the faults and with every fault and alarm mark drawn), no dithering, and each
+    frame after the first stores only the pixels that changed (the rest transparent over
+    the kept previous frame): pillow's own optimisation does the same pixel by pixel in
+    Python, 3x slower here.  ``tests/baselines/test_report.py`` decodes a file back to its
+    frames exactly."""
     from PIL import Image
 
-    ims = [Image.fromarray(f) for f in frames]
-    pal = ims[-1].quantize(colors=int(params.gif_colours), method=Image.Quantize.MEDIANCUT)
-    q = [im.quantize(palette=pal, dither=Image.Dither.NONE) for im in ims]
-    q[0].save(path, save_all=True, append_images=q[1:], duration=1000.0 / params.gif_fps,
-              loop=0)
+    n = int(params.gif_colours)
+    ims = [Image.fromarray(np.ascontiguousarray(f, dtype=np.uint8)) for f in frames]
+    both = Image.fromarray(np.concatenate([frames[0], frames[-1]]).astype(np.uint8))
+    pal = both.quantize(colors=n, method=Image.Quantize.MEDIANCUT)
+    idx = [np.asarray(im.quantize(palette=pal, dither=Image.Dither.NONE)) for im in ims]
+    palette = (pal.getpalette() or [])[:3 * n]
+    palette += [0] * (3 * 256 - len(palette))
+    clear = 255  # an index the n-colour palette leaves free: "unchanged" (transparent)
+    out = []
+    for k, a in enumerate(idx):
+        b = a if k == 0 else np.where(a == idx[k - 1], clear, a).astype(np.uint8)
+        im = Image.frombytes("P", (b.shape[1], b.shape[0]), b.tobytes())
+        im.putpalette(palette)
+        out.append(im)
+    out[0].save(path, save_all=True, append_images=out[1:], duration=1000.0 / params.gif_fps,
+                loop=0, optimize=False, transparency=clear, disposal=1)
     return path
 
 

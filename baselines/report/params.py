@@ -38,7 +38,8 @@ class ReportParams:
                            "real time (22 frames for 3.5 s, ~0.2 MB; a frame costs ~30 ms to "
                            "draw and encode, and the default report has up to 18 pages)")
     gif_colours: int = param(128, "chosen: one GIF palette for all frames (the renderer draws "
-                             "a dozen flat colours and their anti-aliasing)")
+                             "a dozen flat colours and their anti-aliasing); < 256 leaves "
+                             "index 255 for the unchanged (transparent) pixels")
     itae_rtol: float = param(1e-9, "chosen: re-simulated ITAE* must equal the record's to "
                              "this relative tolerance (same code, same seed: bit-equal "
                              "expected, 1e-9 allows a different summation order)")

@@ -147,6 +147,32 @@ def test_episode_pages_resimulate_the_records(report_dir: Path) -> None:
     assert skipped and all("hook" in e["note"] for e in skipped)
 
 
+def test_the_gif_decodes_to_its_frames(tmp_path: Path) -> None:
+    """Frames of fewer colours than the palette, all in the first and last frame, come back
+    from the file pixel for pixel: the changed-pixels-only encoding loses nothing."""
+    from PIL import Image
+
+    from baselines.report.episodes import save_gif
+
+    rng = np.random.default_rng(0)
+    colours = rng.integers(0, 256, (12, 3), dtype=np.uint8)
+    frames = []
+    for _ in range(6):  # 12 flat blocks that move from frame to frame, overlapping
+        f = np.full((48, 64, 3), 255, np.uint8)
+        for c in colours:
+            y, x = rng.integers(0, 44), rng.integers(0, 60)
+            f[y:y + 4, x:x + 4] = c
+        frames.append(f)
+    for c in colours:  # every colour visible in the first and the last frame
+        assert (frames[0] == c).all(axis=2).any() and (frames[-1] == c).all(axis=2).any()
+    path = save_gif(frames, tmp_path / "a.gif", ReportParams())
+    with Image.open(path) as im:
+        assert im.n_frames == len(frames)
+        for k, f in enumerate(frames):
+            im.seek(k)
+            np.testing.assert_array_equal(np.asarray(im.convert("RGB")), f)
+
+
 def test_report_is_reproducible(results_dir: Path, tmp_path: Path) -> None:
     a = build_report(results_dir, tmp_path / "a", episode_pages_on=False, progress=False)
     b = build_report(results_dir, tmp_path / "b", episode_pages_on=False, progress=False)
