@@ -71,11 +71,28 @@ def _finite(x: float) -> float | None:
     return None if not math.isfinite(x) else float(x)
 
 
+def fdi_fields(residual: np.ndarray, t: np.ndarray, e: Any) -> dict[str, Any]:
+    """The record's ``fdi``: the TDE residual (K+1, 4) of one run against the quick
+    benchmark's operating-point thresholds from the warm-up on (first alarm, the actuators
+    with any alarm, an alarm at or after the first fault's onset)."""
+    from controllers.params import FDIParams
+
+    z = np.asarray(json.loads(FDI_QUICK.read_text())["operating_point"]["thresholds"])
+    flags = (np.nan_to_num(np.abs(residual)) > z) & (t >= FDIParams().warmup)[:, None]
+    hit = np.flatnonzero(flags.any(axis=1))
+    onset = min((f.onset for f in e.scenario.faults), default=math.inf)
+    return {"alarm_time": float(t[hit[0]]) if hit.size else None,
+            "isolated": [int(a) + 1 for a in np.flatnonzero(flags.any(axis=0))],
+            "detected": bool(hit.size and t[hit[-1]] >= onset)}
+
+
 def controller_records(episodes: Sequence[Any], names: Sequence[str]) -> list[dict[str, Any]]:
-    """Records of registered controllers, one :func:`run_suite` per path."""
+    """Records of registered controllers, one :func:`run_suite` per path, with the TDE
+    residual's FDI (Eq. 42) on every run."""
     from baselines.runner import run_suite
     from baselines.tuning import chatter_budget
     from controllers import registry
+    from controllers.fdi import TDEResidual
     from controllers.params import TuningParams
     from controllers.registry import make_controller
 
@@ -85,8 +102,10 @@ def controller_records(episodes: Sequence[Any], names: Sequence[str]) -> list[di
         eps = [e for e in episodes if e.path == path]
         seeds = [0 if e.scenario.seed is None else int(e.scenario.seed) for e in eps]
         res = run_suite(ctrls, [e.scenario for e in eps], trajectory=eps[0].trajectory,
-                        seeds=seeds, progress=False)
+                        seeds=seeds, progress=False, residual=TDEResidual(), logs=("residual",))
         dur = eps[0].trajectory.duration
+        r_log = res.logs["residual"]
+        t = np.linspace(0.0, dur, next(iter(r_log.values())).shape[0])
         for i, n in enumerate(res.controllers):
             for j, e in enumerate(eps):
                 lt = float(res.loss_time[i, j])
@@ -97,7 +116,8 @@ def controller_records(episodes: Sequence[Any], names: Sequence[str]) -> list[di
                            chatter=float(res.mean_dtau[i, j]),
                            chatter_budget=_finite(chatter_budget(e.scenario, TuningParams())),
                            saturation_share=float(res.time_at_limit[i, j]) / dur,
-                           wall_time=res.wall_time / res.itae.size)
+                           wall_time=res.wall_time / res.itae.size,
+                           fdi=fdi_fields(r_log[n][:, j], t, e))
                 out.append(rec)
     return out
 

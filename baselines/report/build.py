@@ -141,6 +141,12 @@ def fdi_page(site: Site) -> None:
                           "plot-roc"),
              figures.html(figures.fdi_delays(fdi), "plot-delays"),
              figures.html(figures.fdi_confusion(fdi), "plot-confusion")]
+    recs = site.res.records
+    with_fdi = [p for p in site.res.policies if any(r["policy"] == p and r.get("fdi")
+                                                     for r in recs)]
+    if with_fdi:  # the baseline's runs if it has FDI records, else the first policy's
+        who = site.res.meta["baseline"] if site.res.meta["baseline"] in with_fdi else with_fdi[0]
+        plots.append(figures.html(figures.fdi_isolation(recs, who), "plot-isolation"))
     site.page("fdi.html", "fdi.html.j2", "Fault detection and isolation", plots=plots,
               fdi=fdi, controller=rl.base_label(fdi.get("controller", "?")))
 

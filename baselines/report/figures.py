@@ -161,6 +161,35 @@ def fdi_confusion(fdi: dict[str, Any]) -> Any:
                    height=360)
 
 
+ISOLATION_COLUMNS = ("faulty, isolated", "faulty, missed", "healthy, flagged", "healthy, clear")
+
+
+def isolation_counts(records: Sequence[dict[str, Any]], policy: str) -> np.ndarray:
+    """(4 actuators, ISOLATION_COLUMNS) counts over ``policy``'s records with an ``fdi``:
+    the faulted actuators against the isolated ones, run by run."""
+    m = np.zeros((4, 4), dtype=int)
+    for r in records:
+        if r["policy"] != policy or not r.get("fdi"):
+            continue
+        iso = set(r["fdi"].get("isolated") or ())
+        for a in range(1, 5):
+            faulty, flagged = a in r["actuators"], a in iso
+            m[a - 1, (0 if flagged else 1) if faulty else (2 if flagged else 3)] += 1
+    return m
+
+
+def fdi_isolation(records: Sequence[dict[str, Any]], policy: str) -> Any:
+    """Per actuator: faulty runs isolated or missed, healthy runs flagged or clear."""
+    go = _go()
+    m = isolation_counts(records, policy)
+    fig = go.Figure(go.Heatmap(z=m, x=list(ISOLATION_COLUMNS), y=["a1", "a2", "a3", "a4"],
+                               colorscale="Blues", text=m.astype(str), texttemplate="%{text}",
+                               showscale=False))
+    fig.update_yaxes(autorange="reversed", title_text="actuator")
+    return _layout(fig, f"Isolation per actuator, {policy}'s runs of this results folder "
+                   "(records' fdi)", height=340)
+
+
 def learning_curves(groups: dict[str, list[dict[str, Any]]], bands: dict[str, Any]) -> Any:
     """Validation ITAE over training, every seed and the median with its range as a band."""
     go = _go()

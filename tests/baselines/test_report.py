@@ -122,6 +122,22 @@ def test_closed_forms_are_rliables(results_dir: Path) -> None:
     assert est[res.meta["baseline"]]["optimality_gap"] == [0.0, 0.0, 0.0]
 
 
+def test_isolation_counts_partition_the_runs(results_dir: Path) -> None:
+    """The per-actuator isolation matrix of the records' fdi: each actuator's row splits
+    the policy's runs with FDI, its faulty columns the runs where it was faulty, and the
+    isolated column never exceeds the runs whose fdi names it."""
+    from baselines.report.figures import isolation_counts
+
+    recs = [r for r in _records(results_dir) if r["policy"] == "ANFITSM-TDE"]
+    assert all(r["fdi"] is not None for r in recs)
+    m = isolation_counts(recs, "ANFITSM-TDE")
+    for a in range(1, 5):
+        assert m[a - 1].sum() == len(recs)
+        assert m[a - 1, :2].sum() == sum(a in r["actuators"] for r in recs)
+        assert m[a - 1, 0] + m[a - 1, 2] == sum(a in r["fdi"]["isolated"] for r in recs)
+    assert m[:, 0].sum() > 0  # some fault was isolated on these episodes
+
+
 def test_views_cover_each_single_filter(results_dir: Path, report_dir: Path) -> None:
     d = _embedded(report_dir)
     res = read_results(results_dir)
