@@ -9,6 +9,7 @@ checks).  Nothing refers outside the folder: it opens from ``file://`` with no n
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -140,6 +141,12 @@ def fdi_page(site: Site) -> None:
                           "plot-roc"),
              figures.html(figures.fdi_delays(fdi), "plot-delays"),
              figures.html(figures.fdi_confusion(fdi), "plot-confusion")]
+    recs = site.res.records
+    with_fdi = [p for p in site.res.policies if any(r["policy"] == p and r.get("fdi")
+                                                     for r in recs)]
+    if with_fdi:  # the baseline's runs if it has FDI records, else the first policy's
+        who = site.res.meta["baseline"] if site.res.meta["baseline"] in with_fdi else with_fdi[0]
+        plots.append(figures.html(figures.fdi_isolation(recs, who), "plot-isolation"))
     site.page("fdi.html", "fdi.html.j2", "Fault detection and isolation", plots=plots,
               fdi=fdi, controller=rl.base_label(fdi.get("controller", "?")))
 
@@ -166,13 +173,19 @@ def _fields(rec: dict[str, Any]) -> list[tuple[str, str]]:
              str(rec.get(k))) for k in keys]
 
 
+@functools.lru_cache(maxsize=1)
+def suite_episodes() -> dict[str, Any]:
+    """The suite's episodes by id, loaded once per process (0.25 s a load)."""
+    from baselines.benchmark.suite import load_suite
+
+    return {e.id: e for e in load_suite(check=False).episodes}
+
+
 def render_episode(payload: dict[str, Any]) -> dict[str, Any]:
     """Re-simulate one episode, write its GIF, return its plot and checks (module-level,
     picklable payload: an executor's ``map`` may run it in another process)."""
-    from baselines.benchmark.suite import load_suite
-
     rec, p = payload["record"], payload["params"]
-    ep = {e.id: e for e in load_suite(check=False).episodes}.get(rec["scenario"])
+    ep = suite_episodes().get(rec["scenario"])
     why = ("scenario is not an episode of this suite" if ep is None
            else episodes.can_resimulate(rec))
     if why is not None:

@@ -122,6 +122,22 @@ def test_closed_forms_are_rliables(results_dir: Path) -> None:
     assert est[res.meta["baseline"]]["optimality_gap"] == [0.0, 0.0, 0.0]
 
 
+def test_isolation_counts_partition_the_runs(results_dir: Path) -> None:
+    """The per-actuator isolation matrix of the records' fdi: each actuator's row splits
+    the policy's runs with FDI, its faulty columns the runs where it was faulty, and the
+    isolated column never exceeds the runs whose fdi names it."""
+    from baselines.report.figures import isolation_counts
+
+    recs = [r for r in _records(results_dir) if r["policy"] == "ANFITSM-TDE"]
+    assert all(r["fdi"] is not None for r in recs)
+    m = isolation_counts(recs, "ANFITSM-TDE")
+    for a in range(1, 5):
+        assert m[a - 1].sum() == len(recs)
+        assert m[a - 1, :2].sum() == sum(a in r["actuators"] for r in recs)
+        assert m[a - 1, 0] + m[a - 1, 2] == sum(a in r["fdi"]["isolated"] for r in recs)
+    assert m[:, 0].sum() > 0  # some fault was isolated on these episodes
+
+
 def test_views_cover_each_single_filter(results_dir: Path, report_dir: Path) -> None:
     d = _embedded(report_dir)
     res = read_results(results_dir)
@@ -145,6 +161,32 @@ def test_episode_pages_resimulate_the_records(report_dir: Path) -> None:
         assert (report_dir / e["href"].replace(".html", ".gif")).stat().st_size > 10_000
     skipped = [e for e in eps if not e["resimulated"]]
     assert skipped and all("hook" in e["note"] for e in skipped)
+
+
+def test_the_gif_decodes_to_its_frames(tmp_path: Path) -> None:
+    """Frames of fewer colours than the palette, all in the first and last frame, come back
+    from the file pixel for pixel: the changed-pixels-only encoding loses nothing."""
+    from PIL import Image
+
+    from baselines.report.episodes import save_gif
+
+    rng = np.random.default_rng(0)
+    colours = rng.integers(0, 256, (12, 3), dtype=np.uint8)
+    frames = []
+    for _ in range(6):  # 12 flat blocks that move from frame to frame, overlapping
+        f = np.full((48, 64, 3), 255, np.uint8)
+        for c in colours:
+            y, x = rng.integers(0, 44), rng.integers(0, 60)
+            f[y:y + 4, x:x + 4] = c
+        frames.append(f)
+    for c in colours:  # every colour visible in the first and the last frame
+        assert (frames[0] == c).all(axis=2).any() and (frames[-1] == c).all(axis=2).any()
+    path = save_gif(frames, tmp_path / "a.gif", ReportParams())
+    with Image.open(path) as im:
+        assert im.n_frames == len(frames)
+        for k, f in enumerate(frames):
+            im.seek(k)
+            np.testing.assert_array_equal(np.asarray(im.convert("RGB")), f)
 
 
 def test_report_is_reproducible(results_dir: Path, tmp_path: Path) -> None:
