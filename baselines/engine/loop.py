@@ -34,6 +34,7 @@ from controllers.params import TuningParams
 from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 from schonflies_env.robot.params import SimConfig
 from schonflies_env.sim.fidelity import resolve_fidelity
+from schonflies_env.task import observation as O
 from schonflies_env.task.episode import FL_TERM, FL_TRUNC, OUT_PERIODS, EpisodeBatch
 from schonflies_env.task.metrics import error_criteria
 from schonflies_env.task.trajectory import TrajectoryConfig
@@ -233,11 +234,31 @@ def _check_action(a: Any, n: int) -> tuple[np.ndarray | None, np.ndarray, str]:
     return arr, bad, "predict returned a non-finite action"
 
 
+class TraceMeter:
+    """Per control period, the signals an episode page draws: measured Θ − Θ_d, the
+    saturated command and the task error of every episode (lists of (N, 4) copies)."""
+
+    def __init__(self, batch: EpisodeBatch) -> None:
+        self.joint_error = [batch.obs[:, O.THETA] - batch.obs[:, O.THETA_D]]
+        self.torque = [np.zeros((batch.n, 4))]
+        self.task_error = [batch.task_error.copy()]
+
+    def __call__(self, batch: EpisodeBatch, periods: int) -> None:
+        self.joint_error.append(batch.obs[:, O.THETA] - batch.obs[:, O.THETA_D])
+        self.torque.append(batch.plant.torque[:, :4].copy())
+        self.task_error.append(batch.task_error.copy())
+
+
 def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryConfig,
-               task: bool = True, fidelity: Any = None) -> list[EpisodeRecord]:
+               task: bool = True, fidelity: Any = None,
+               meters: Sequence[Any] = ()) -> list[EpisodeRecord]:
     """One episode of ``policy`` per suite episode, all in one native vector environment,
     deterministic; an episode whose action is non-finite or mis-shaped, or whose
-    ``predict`` raised, is recorded as failed with the reason (the rest go on)."""
+    ``predict`` raised, is recorded as failed with the reason (the rest go on).
+
+    :param meters: factories ``make(batch) -> meter`` of more ``meter(batch, periods)``
+        callables to run after every period (e.g. :class:`TraceMeter`), built after the
+        reset."""
     n = len(episodes)
     venv = SchonfliesFTCVectorEnv(n, scenario=[e.scenario for e in episodes],
                                   trajectory=trajectory, fidelity=fidelity, **policy.env_kwargs)
@@ -245,7 +266,8 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
     obs, _ = venv.reset(seed=[int(e.seed) for e in episodes])
     batch = venv.core.batch
     meter = EffortMeter(batch, task)
-    batch.meters.append(meter)
+    extra = [make(batch) for make in meters]
+    batch.meters.extend([meter, *extra])
     c = policy.reward_scale
     ret = np.zeros(n)
     done = np.zeros(n, dtype=bool)
@@ -284,7 +306,8 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
                 meter.active[ended] = False
             done |= ended
     finally:
-        batch.meters.remove(meter)
+        for m in (meter, *extra):
+            batch.meters.remove(m)
         venv.close()
     wall = (time.perf_counter() - t0) / n
     lost = meter.lost_k >= 0
@@ -309,4 +332,27 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
     return out
 
 
-__all__ = ["EffortMeter", "run_compiled", "run_vector", "tags"]
+def trace_vector(policy: Policy, episode: Any, trajectory: TrajectoryConfig
+                 ) -> tuple[EpisodeRecord, dict[str, np.ndarray]]:
+    """One episode of a policy on the vector-env path with its signals logged: (its
+    record, {"t", "joint_error", "torque", "task_error"} as (K+1, 4) arrays, NaN after the
+    episode ended)."""
+    tm: list[TraceMeter] = []
+
+    def make(batch: EpisodeBatch) -> TraceMeter:
+        tm.append(TraceMeter(batch))
+        return tm[-1]
+
+    rec = run_vector(policy, [episode], trajectory, task=False, meters=[make])[0]
+    t = tm[0]
+    k = len(t.torque)
+    end = (int(round(rec.lost_at / SimConfig().sample_time)) if rec.lost else k - 1) + 1
+    out = {"t": np.arange(k) * SimConfig().sample_time}
+    for name in ("joint_error", "torque", "task_error"):
+        a = np.stack(getattr(t, name))[:, 0]
+        a[end:] = np.nan
+        out[name] = a
+    return rec, out
+
+
+__all__ = ["EffortMeter", "TraceMeter", "run_compiled", "run_vector", "tags", "trace_vector"]

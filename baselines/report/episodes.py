@@ -101,9 +101,35 @@ def episode_bound() -> float:
 
 _RENDERERS: dict[tuple[str, float, float], Any] = {}
 
+def resimulate_engine(rec: dict[str, Any], episode: Any) -> Trace:
+    """Any other policy (a Python controller, an SB3 model or a residual agent), resolved
+    from its spec and re-run on the engine's vector-env path with its signals logged."""
+    from baselines.benchmark.suite import PATHS
+    from baselines.engine.loop import trace_vector
+    from baselines.engine.policies import resolve_policy
+    from schonflies_env.robot.params import SimConfig
+
+    pol = resolve_policy(rec["policy_spec"], name=rec["policy"])
+    again, tr = trace_vector(pol, episode, PATHS[episode.path])
+    X = np.asarray(episode_reference(episode)["X"])
+    return Trace(t=tr["t"], joint_error=tr["joint_error"], torque=tr["torque"],
+                 pose=X + tr["task_error"], residual=None, reference_path=X,
+                 tau_max=float(SimConfig().tau_max), error_bound=float(episode_bound()),
+                 itae_star=float(again.itae_star), warmup=0.0)
+
+
+def episode_reference(episode: Any) -> dict[str, Any]:
+    from schonflies_env.robot.params import RobotParams, SimConfig
+    from schonflies_env.task.trajectory import reference_table
+
+    return reference_table(RobotParams(), episode.trajectory, SimConfig().sample_time)
+
+
 RESIMULATORS: dict[str, Callable[[dict[str, Any], Any], Trace]] = {
-    "compiled": resimulate_compiled}
-"""policy_kind -> re-simulation; the evaluation engine registers its other kinds here."""
+    "compiled": resimulate_compiled, "python": resimulate_engine, "sb3": resimulate_engine,
+    "residual": resimulate_engine}
+"""policy_kind -> re-simulation (compiled: the runner with the residual logged; the other
+kinds: the engine's vector loop, :func:`baselines.engine.loop.trace_vector`)."""
 
 
 def can_resimulate(rec: dict[str, Any]) -> str | None:
@@ -118,6 +144,9 @@ def can_resimulate(rec: dict[str, Any]) -> str | None:
                 "(baselines.report.episodes.RESIMULATORS), not registered yet")
     if kind == "compiled" and rec.get("policy_spec") not in registry.names():
         return f"policy_spec {rec.get('policy_spec')!r} is not a registered controller"
+    if kind != "compiled" and str(rec.get("policy_spec", "")).startswith("<"):
+        return (f"policy_spec {rec.get('policy_spec')!r} is an object given in Python: "
+                "give a registered name, module:Object or a path to re-simulate it")
     return None
 
 
