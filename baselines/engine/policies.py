@@ -191,8 +191,9 @@ def resolve_policy(spec: Any, name: str | None = None) -> Policy:
     :raises PolicyError: nothing by that name, an object that is not a policy, a path that
         is not an SB3 zip or run directory, an agent whose observation space does not match.
     """
-    if not isinstance(spec, (str, Path)):
-        return _from_object(spec, repr(spec), name)
+    if not isinstance(spec, (str, Path)):  # an object: its spec says it cannot be re-made
+        return _from_object(spec, f"<{type(spec).__module__}.{type(spec).__qualname__} "
+                                  "object>", name)
     s = str(spec)
     if isinstance(spec, str) and s in registry.names():
         return _from_object(registry.make_controller(s), s, name or registry.label(s))
