@@ -1,52 +1,47 @@
 """Fair tuning of every controller by one procedure: the same optimiser, the same budget of
-evaluations, the same training episodes and the same admissibility rule.
+evaluations, the same training episodes and the same admissibility rules; a chosen point is
+stored only if it holds on the validation split.
 
-    python -m baselines.tuning [--quick] [--out results/tuning] [--docs docs/controllers.md]
+    python -m baselines.tuning [--controller NAME ...] [--quick] [--out results/tuning]
+                               [--docs docs/controllers.md] [--scans] [--import MODULE]
 
 Procedure (:class:`controllers.params.TuningParams`; docs/controllers.md §Fair tuning):
 
-1. **Free gains.**  Each controller's free gains and their search box are its registry
-   ``tuning`` (:mod:`controllers.registry`): ANFITSM-TDE's normaliser ϑ of Eq. 33 (Table II's
-   8e5 pins ρ to its cap: the equilibrium of Eq. 33 is ρ = √(ϑ|S|)) and adaptation gain γ,
-   with ``rho_max`` a safety bound far above the operating range (reported: the fraction
-   of time it binds); Jin's constant ρ; SMC's and integral SMC's λ, k, Φ_b; CTC's ω_n;
-   PID-CTC's ω_n and integral pole ω_i; the PID's K_p, K_d, K_i.  Hsia's TDC has none
-   (Table II fixes every gain of Eq. 35 with ρ = 0): it is evaluated, not tuned.
+1. **Free gains.**  Each controller's tunable gains and their search box are its registry
+   ``tuning`` (:class:`controllers.registry.ControllerSpec`, log or linear scale).  Hsia's
+   TDC has none (Table II fixes every gain of Eq. 35 with ρ = 0): it is evaluated, not tuned.
 2. **Training episodes** (:func:`train_episodes`): a fixed subset of the benchmark suite's
-   *train* split, recoverable track, on all three paths — per path the fault-free
-   episode, the top uncertainty and noise levels, and for each recoverable fault kind
-   (bias, loss of effectiveness, drift, intermittent) its level-2 episode and its highest
-   recoverable level.  The validation split checks the result; the test split is never
-   read here.
-3. **Admissible** (:func:`admissible`): on every training episode the robot is never lost
-   and no actuator sits at the torque limit for more than ``limit_fraction`` of the
-   episode; on every fault-free one the mean step-to-step torque change of every actuator
-   stays within ``chatter_budget`` scaled by the episode's rate noise
-   (:func:`chatter_budget`: under a fault the torque *must* move).
-4. **Objective**: the median ITAE (Eq. 45) over the training episodes if admissible, else
-   ``PENALTY`` + the violation (so the optimiser still descends towards admissibility).
-   The median, not the mean: the training ITAEs span two decades (fault-free to top
-   fault levels) and a mean would tune every controller to its two or three hardest
-   episodes.
-5. **Optimiser**: ``scipy.optimize.differential_evolution`` in log-gain space over the box,
-   population ``population`` from a seeded Latin hypercube, ``generations`` generations,
-   no early stop (tol = atol = 0) and no polishing: exactly population × (generations + 1)
-   evaluations for every tuned controller.  The best point is rounded to 3 significant
-   digits (the stored gains), re-evaluated on train and validation, and flagged
-   ``on_bound`` where it lies within 1 % of the log-width of its box's edge.
+   *train* split, recoverable track, on all three paths.  The validation split (all its
+   recoverable episodes) checks the result; the test split is never read here.
+3. **Admissible** (:mod:`baselines.admissibility`): a high quantile over the training
+   episodes of the time at the torque limit and of the fault-free chatter over its budget.
+4. **Objective**: the median ITAE* over the training episodes if admissible, else
+   ``PENALTY`` + the violation + the median (so the optimiser still descends).
+5. **Optimiser** (:func:`run_de`): differential evolution in (log-)gain space, population
+   ``population`` from a seeded Latin hypercube, ``generations`` generations, no early stop
+   and no polishing: exactly population × (generations + 1) evaluations per optimiser seed,
+   for ``len(seeds)`` seeds; the seeds must reach the same objective within
+   ``converge_rtol`` (reported).  The best point over the seeds is rounded to 3 significant
+   digits, re-evaluated on train and validation, and **stored only if it is admissible on
+   validation** (else :class:`TuningRefused`, with the numbers), as a versioned gains file
+   (:mod:`controllers.gains`) that :mod:`controllers.params` and the registry load.
 
-The chosen gains are stored by hand in :mod:`controllers.params` ("tuned: python -m
-baselines.tuning ..."); this command reports whether params.py holds them.
+Every episode evaluation goes through :func:`evaluate_gains` (the evaluation engine's seam).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import datetime
+import hashlib
+import importlib
 import json
 import math
+import subprocess
+import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -54,31 +49,32 @@ import numpy as np
 from scipy.optimize import differential_evolution
 from scipy.stats import qmc
 
-from baselines.benchmark.suite import PATHS, SuiteEpisode, load_suite
-from baselines.runner import run_suite
+from baselines import admissibility as A
+from baselines.admissibility import EpisodeMetrics
+from baselines.benchmark.suite import PATHS, SUITE_FILE, SUITE_VERSION, SuiteEpisode, load_suite
+from baselines.runner import compiled, run_suite
+from controllers import gains as G
 from controllers import registry
-from controllers.params import (
-    CTCParams,
-    FDIParams,
-    ISMCParams,
-    JinParams,
-    PIDCTCParams,
-    PIDParams,
-    SMCParams,
-    TDEControlParams,
-    TuningParams,
-)
+from controllers.base import Controller
+from controllers.params import TuningParams
 from controllers.registry import make_controller
-from schonflies_env.robot.params import ERROR_BOUND, SimConfig, provenance_table
+from schonflies_env.robot.params import ERROR_BOUND
 from schonflies_env.sim.scenario import Scenario, named_scenario
+from schonflies_env.task.episode import EpisodeBatch
 
 PENALTY = 10.0
-"""chosen: objective offset of an inadmissible point; above any admissible median ITAE (an
+"""chosen: objective offset of an inadmissible point; above any admissible median ITAE* (an
 episode never lost has |e|∞ <= 0.2 rad, so ITAE <= 4 · 0.2 · 3.5²/2 = 4.9)."""
 BOUND_TOL = 0.01
-"""chosen: a tuned gain within 1 % of its box's log-width of an edge is reported on_bound."""
+"""chosen: a tuned gain within 1 % of its box's (log-)width of an edge is reported on_bound."""
 KINDS = ("bias", "loss_of_effectiveness", "drift", "intermittent")
 """The recoverable fault kinds of the suite (stuck is always unrecoverable)."""
+OBJECTIVE = ("median ITAE* over the train episodes if admissible, else 10 + violation + "
+             "median ITAE* (baselines.tuning.objective)")
+
+
+class TuningRefused(RuntimeError):
+    """The chosen point fails a rule on the validation split: nothing is stored."""
 
 
 def tuning_scenario(tp: TuningParams | None = None) -> Scenario:
@@ -100,13 +96,11 @@ def train_episodes(quick: bool = False, split: str = "train") -> list[SuiteEpiso
         eps = suite.select(split=split, track="recoverable", path=path)
 
         def first(pred: Any, among: list[SuiteEpisode] = eps) -> list[SuiteEpisode]:
-            hit = [e for e in among if pred(e)]
-            return hit[:1]
+            return [e for e in among if pred(e)][:1]
 
         chosen = first(lambda e: e.family == "fault-free")
         if quick:
-            chosen += first(lambda e: e.kind == "bias" and e.level == 2)
-            out += chosen
+            out += chosen + first(lambda e: e.kind == "bias" and e.level == 2)
             continue
         for fam in ("uncertainty", "noise"):
             top = max((e.level or 0 for e in eps if e.family == fam), default=0)
@@ -123,82 +117,169 @@ def train_episodes(quick: bool = False, split: str = "train") -> list[SuiteEpiso
     return out
 
 
-def itae_star(itae: float, loss_time: float | None, duration: float,
-              error_bound: float = ERROR_BOUND) -> float:
-    """ITAE with the environment's termination charge (schonflies_env.task.episode): a run
-    lost at t is charged |e|_1 = 4 · error_bound from t to the end, i.e.
-    + 4 e_b (T² - t²)/2 (the sum's continuous form)."""
-    if loss_time is None:
-        return itae
-    return itae + 4.0 * error_bound * (duration**2 - loss_time**2) / 2.0
+def split_episodes(split: str, quick: bool = False) -> list[SuiteEpisode]:
+    """All recoverable episodes of a split (``quick``: the training subset's rule on it)."""
+    if quick:
+        return train_episodes(True, split=split)
+    return load_suite(check=False).select(split=split, track="recoverable")
 
 
-def evaluate(name: str, gain_sets: Sequence[dict[str, float]], episodes: Sequence[SuiteEpisode],
-             tp: TuningParams, progress: bool = False) -> list[dict[str, Any]]:
-    """Every gain set of controller ``name`` on every episode (one run_suite call per path).
-
-    :returns: per gain set: median and mean ITAE, lost count, the worst episode's fraction
-        of time at the torque limit and mean |Δτ|, ``admissible`` and the objective ``J``.
-    """
-    ctrls = {f"{name}#{i}": make_controller(name, **g) for i, g in enumerate(gain_sets)}
-    n = len(gain_sets)
-    by_path: dict[str, list[SuiteEpisode]] = {}
-    for e in episodes:
-        by_path.setdefault(e.path, []).append(e)
-    itae = np.zeros((n, 0))
-    lost = np.zeros((n, 0), dtype=bool)
-    tal = np.zeros((n, 0))
-    mdt = np.zeros((n, 0))
-    chat = np.zeros((n, 0))
-    for path, eps in by_path.items():
-        traj = PATHS[path]
-        res = run_suite(ctrls, [e.scenario for e in eps], trajectory=traj, progress=progress)
-        duration = traj.duration
-        lt = res.loss_time
-        star = np.array([[itae_star(float(res.itae[i, j]),
-                                    None if np.isnan(lt[i, j]) else float(lt[i, j]),
-                                    duration) for j in range(lt.shape[1])]
-                         for i in range(n)])
-        itae = np.concatenate([itae, star], axis=1)
-        lost = np.concatenate([lost, ~np.isnan(lt)], axis=1)
-        tal = np.concatenate([tal, res.time_at_limit / duration], axis=1)
-        mdt = np.concatenate([mdt, res.mean_dtau], axis=1)
-        budget = np.array([chatter_budget(e.scenario, tp) for e in eps])
-        chat = np.concatenate([chat, res.mean_dtau / budget], axis=1)
-    out = []
-    for i, g in enumerate(gain_sets):
-        rec = {"gains": dict(g), "median_ITAE": float(np.median(itae[i])),
-               "mean_ITAE": float(np.mean(itae[i])), "n": int(itae.shape[1]),
-               "n_lost": int(lost[i].sum()), "max_limit_fraction": float(tal[i].max()),
-               "max_mean_dtau": float(mdt[i].max()),
-               "max_chatter_ratio": float(np.nan_to_num(chat[i], nan=0.0).max())}
-        rec["admissible"] = admissible(rec, tp)
-        viol = (rec["n_lost"] / rec["n"] + max(0.0, rec["max_limit_fraction"]
-                                               / tp.limit_fraction - 1.0)
-                + max(0.0, rec["max_chatter_ratio"] - 1.0))
-        rec["J"] = rec["median_ITAE"] if rec["admissible"] else \
-            PENALTY + min(viol, 100.0) + min(rec["median_ITAE"], 100.0)
-        out.append(rec)
-    return out
+def suite_sha256() -> str:
+    """sha256 of the suite file the tuning reads."""
+    return hashlib.sha256(SUITE_FILE.read_bytes()).hexdigest()
 
 
-def chatter_budget(sc: Scenario, tp: TuningParams) -> float:
-    """The chattering budget of one episode: ``chatter_budget`` × max(1, σ_θ̇ /
-    ``noise_theta_dot``) on a fault-free episode (the budget was set at that rate noise, and
-    a loop's noise-driven ripple grows linearly with σ_θ̇: Hsia's TDC, with no free gain,
-    ripples 0.035 N m at σ_θ̇ = 2e-3 and 0.088 N m at 5e-3); NaN (not judged) on an
-    episode with a fault, whose torque must move to compensate it (an intermittent 24 N m
-    fault toggling ~40 times needs ~0.06 N m per period of any controller that tracks)."""
-    if sc.faults:
-        return math.nan
-    return tp.chatter_budget * max(1.0, sc.noise_theta_dot / tp.noise_theta_dot)
+# ---- the one evaluation seam -------------------------------------------------------------
+
+def evaluate_gains(name: str, gain_sets: Sequence[dict[str, float]],
+                   episodes: Sequence[SuiteEpisode], tp: TuningParams | None = None,
+                   progress: bool = False) -> list[EpisodeMetrics]:
+    """Every gain set of controller ``name`` on every episode: one :class:`EpisodeMetrics`
+    per gain set, episodes in the given order.  A compiled law runs in the compiled suite
+    runner (one call per path); any other :class:`Controller` in a batched Python loop over
+    the environment's :class:`EpisodeBatch` (:func:`python_metrics`)."""
+    tp = tp or TuningParams()
+    ctrls = [make_controller(name, **g) for g in gain_sets]
+    n, E = len(ctrls), len(episodes)
+    cols = {k: np.zeros((n, E)) for k in ("itae_star", "lost", "sat", "chatter")}
+    by_path: dict[str, list[int]] = {}
+    for j, e in enumerate(episodes):
+        by_path.setdefault(e.path, []).append(j)
+    for path, idx in by_path.items():
+        scs = [episodes[j].scenario for j in idx]
+        if all(compiled(c) for c in ctrls):
+            res = run_suite({f"{name}#{i}": c for i, c in enumerate(ctrls)}, scs,
+                            trajectory=PATHS[path], progress=progress)
+            part = (res.itae_star, ~np.isnan(res.loss_time),
+                    res.time_at_limit / PATHS[path].duration, res.mean_dtau)
+        else:
+            part = tuple(np.stack(a) for a in zip(*(python_metrics(c, scs, path)
+                                                    for c in ctrls), strict=True))
+        for key, a in zip(cols, part, strict=True):
+            cols[key][:, idx] = a
+    budget = np.array([A.chatter_budget(e.scenario, tp) for e in episodes])
+    ids = tuple(e.id for e in episodes)
+    return [EpisodeMetrics(ids, cols["itae_star"][i], cols["lost"][i].astype(bool),
+                           cols["sat"][i], cols["chatter"][i], budget) for i in range(n)]
 
 
-def admissible(rec: dict[str, Any], tp: TuningParams) -> bool:
-    """Step 3: never lost, at the limit at most ``limit_fraction`` of any episode, mean
-    |Δτ| within the (noise-scaled) chattering budget on every fault-free episode."""
-    return (rec["n_lost"] == 0 and rec["max_limit_fraction"] <= tp.limit_fraction
-            and rec["max_chatter_ratio"] <= 1.0)
+def python_metrics(ctrl: Controller, scenarios: Sequence[Scenario],
+                   path: str) -> tuple[np.ndarray, ...]:
+    """(ITAE*, lost, share at the limit, mean |Δτ|) of a Python controller, one ``predict``
+    per control period for the whole batch, on the environment's own step (its return is
+    ITAE*; the effort measures count as the compiled runner does: from the second period
+    to the loss).  Temporary: the evaluation engine (issue 20) replaces this loop."""
+    traj = PATHS[path]
+    batch = EpisodeBatch(list(scenarios), None, None, traj, ERROR_BOUND, parallel=False)
+    batch.reset()
+    n, lim = batch.n, batch.sim.tau_max * (1.0 - 1e-12)
+    ret, tv, nlim = np.zeros(n), np.zeros((n, 4)), np.zeros((n, 4))
+    tprev, lostk = np.zeros((n, 4)), np.full(n, -1)
+    state, start = None, np.ones(n, dtype=bool)
+    while not batch.ended.all():
+        live = ~batch.ended
+        a, state = ctrl.predict(batch.obs, state, start)
+        start[:] = False
+        batch.step(np.where(live[:, None], a, 0.0), skip_ended=True)
+        ret += np.where(live, batch.reward, 0.0)
+        k = batch.k
+        lost_now = live & batch.terminated
+        lostk[lost_now] = k[lost_now]
+        ok = live & ~batch.terminated
+        u = batch.torque
+        tv[ok & (k >= 2)] += np.abs(u - tprev)[ok & (k >= 2)]
+        tprev[ok] = u[ok]
+        nlim[ok] += np.abs(u[ok]) >= lim
+    steps = np.where(lostk >= 0, lostk, batch.k_end)
+    mean_dtau = tv.max(axis=1) / np.maximum(steps - 1, 1)
+    share = nlim.max(axis=1) * batch.sim.sample_time / traj.duration
+    return -ret / batch.reward_scale, lostk >= 0, share, mean_dtau
+
+
+def summary(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
+    """Median/mean ITAE*, losses, every rule, ``admissible`` and the objective ``J``."""
+    rules = A.judge(m, tp)
+    ok = all(r["ok"] for r in rules.values())
+    med = float(np.median(m.itae_star))
+    viol = A.violation(m, tp)
+    return {"median_ITAE": med, "mean_ITAE": float(np.mean(m.itae_star)),
+            "n": int(m.itae_star.size), "n_lost": int(m.lost.sum()), "rules": rules,
+            "admissible": ok, "violation": viol,
+            "J": med if ok else PENALTY + min(viol, 100.0) + min(med, 100.0)}
+
+
+def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
+             episodes: Sequence[SuiteEpisode], tp: TuningParams) -> list[dict[str, Any]]:
+    """:func:`summary` of every gain set on ``episodes``, each with its ``gains``."""
+    return [{"gains": dict(g), **summary(m, tp)}
+            for g, m in zip(gain_sets, evaluate_gains(name, gain_sets, episodes, tp),
+                            strict=True)]
+
+
+# ---- the search --------------------------------------------------------------------------
+
+def scales(name: str) -> dict[str, str]:
+    """"log" or "linear" per tunable gain of ``name``."""
+    return registry.spec(name).scales()
+
+
+def to_search(name: str, gains: dict[str, float]) -> np.ndarray:
+    """Gains -> the optimiser's coordinates (log for log-scale gains)."""
+    sc = scales(name)
+    return np.array([math.log(v) if sc[k] == "log" else v for k, v in gains.items()])
+
+
+def from_search(name: str, x: Iterable[float]) -> dict[str, float]:
+    """The optimiser's coordinates -> gains."""
+    sc = scales(name)
+    return {k: float(math.exp(v) if sc[k] == "log" else v)
+            for k, v in zip(sc, x, strict=True)}
+
+
+@dataclasses.dataclass(frozen=True)
+class Objective:
+    """The tuning objective of one controller as a picklable callable of one point (so an
+    executor's ``map`` can run the population: ``run_de(..., workers=executor.map)``)."""
+
+    name: str
+    episodes: tuple[SuiteEpisode, ...]
+    tp: TuningParams
+
+    def __call__(self, x: np.ndarray) -> float:
+        return self.batch([x])[0]
+
+    def batch(self, xs: Sequence[np.ndarray]) -> list[float]:
+        """The objective of several points in one evaluation (one runner call per path)."""
+        sets = [from_search(self.name, x) for x in xs]
+        return [float(summary(m, self.tp)["J"])
+                for m in evaluate_gains(self.name, sets, self.episodes, self.tp)]
+
+
+def batched_map(fun: Callable[[np.ndarray], float], xs: Iterable[np.ndarray]) -> list[float]:
+    """The default ``workers`` of :func:`run_de`: a generation's points evaluated in one
+    batch when ``fun`` is an :class:`Objective` (the compiled runner's batches are cheaper
+    per episode), else one after the other.  An executor's ``map`` can replace it."""
+    xs = list(xs)
+    return fun.batch(xs) if isinstance(fun, Objective) else [fun(x) for x in xs]
+
+
+def run_de(fun: Callable[[np.ndarray], float], bounds: list[tuple[float, float]],
+           init: np.ndarray, seed: int, generations: int,
+           workers: Callable | int = batched_map) -> tuple[Any, list[float]]:
+    """The one differential-evolution call: no early stop (tol = atol = 0), no polish,
+    deferred updating (a whole generation is evaluated, in any order, by ``workers``).
+
+    :returns: (scipy's result, best objective after the start and each generation)."""
+    history: list[float] = []
+
+    def record(intermediate_result: Any) -> None:
+        history.append(float(intermediate_result.fun))
+
+    res = differential_evolution(
+        fun, bounds, init=init, maxiter=generations, tol=0.0, atol=0.0, polish=False,
+        seed=seed, updating="deferred", workers=workers, mutation=(0.5, 1.0),
+        recombination=0.7, callback=record)
+    return res, history
 
 
 def round_sig(x: float, digits: int = 3) -> float:
@@ -209,217 +290,204 @@ def round_sig(x: float, digits: int = 3) -> float:
 
 
 def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
-             population: int, generations: int) -> dict[str, Any]:
-    """Step 5 for one controller: differential evolution in log-gain space, a fixed budget."""
+             population: int, generations: int, seed: int,
+             workers: Callable | int = batched_map) -> dict[str, Any]:
+    """Step 5 for one controller and one optimiser seed: a fixed budget of evaluations."""
     box = registry.spec(name).box()
-    keys = list(box)
-    if not keys:  # nothing free (Hsia's TDC): one evaluation of the fixed gains
-        rec = evaluate(name, [{}], episodes, tp)[0]
-        return {"controller": name, "gains": {}, "evaluations": 1, "train": rec,
-                "message": "no free gain (Table II fixes every gain)", "history": [],
-                "on_bound": [], "box": {}}
-    lo = np.log([box[k][0] for k in keys])
-    hi = np.log([box[k][1] for k in keys])
-    init = qmc.LatinHypercube(d=len(keys), seed=tp.seed).random(population)
-    init = lo + init * (hi - lo)
-    history: list[float] = []
-    evals: list[dict[str, Any]] = []
-
-    def objective(x: np.ndarray) -> np.ndarray:
-        pts = np.atleast_2d(x.T) if x.ndim == 2 else x[None, :]
-        sets = [{k: float(np.exp(v)) for k, v in zip(keys, p, strict=True)} for p in pts]
-        recs = evaluate(name, sets, episodes, tp)
-        evals.extend(recs)
-        best = min(r["J"] for r in evals)
-        history.append(best)
-        return np.array([r["J"] for r in recs])
-
-    res = differential_evolution(
-        objective, list(zip(lo, hi, strict=True)), init=init, maxiter=generations,
-        popsize=population, tol=0.0, atol=0.0, polish=False, seed=tp.seed,
-        vectorized=True, updating="deferred", mutation=(0.5, 1.0), recombination=0.7)
-    best = min(evals, key=lambda r: r["J"])
-    gains = {k: round_sig(v) for k, v in best["gains"].items()}
-    rec = evaluate(name, [gains], episodes, tp)[0]
-    on_bound = edge_gains(gains, box)
-    return {"controller": name, "gains": gains, "evaluations": len(evals),
-            "train": rec, "message": str(res.message), "nit": int(res.nit),
-            "history": history, "on_bound": on_bound, "box": box,
-            "best_unrounded": best["gains"]}
+    lo = to_search(name, {k: b[0] for k, b in box.items()})
+    hi = to_search(name, {k: b[1] for k, b in box.items()})
+    init = lo + qmc.LatinHypercube(d=len(box), seed=seed).random(population) * (hi - lo)
+    res, history = run_de(Objective(name, tuple(episodes), tp),
+                          list(zip(lo, hi, strict=True)), init, seed, generations, workers)
+    return {"seed": seed, "gains": from_search(name, res.x), "J": float(res.fun),
+            "evaluations": int(res.nfev), "history": history,
+            "history_evaluations": [population * (g + 2) for g in range(len(history))]}
 
 
-def edge_gains(gains: dict[str, float], box: dict[str, tuple[float, float]]) -> list[str]:
-    """The gains within ``BOUND_TOL`` of the log-width of their box's edge (or outside)."""
+def edge_gains(gains: dict[str, float], box: dict[str, tuple[float, float]],
+               scale: dict[str, str] | None = None) -> list[str]:
+    """The gains within ``BOUND_TOL`` of the (log-)width of their box's edge (or outside)."""
     out = []
     for k, (lo, hi) in box.items():
-        x, a, b = math.log(gains[k]), math.log(lo), math.log(hi)
+        f = (lambda v: v) if (scale or {}).get(k) == "linear" else math.log
+        x, a, b = f(gains[k]), f(lo), f(hi)
         if x <= a + BOUND_TOL * (b - a) or x >= b - BOUND_TOL * (b - a):
             out.append(k)
     return out
 
 
-def rho_report(gains: dict[str, float]) -> dict[str, Any]:
-    """ANFITSM-TDE's ρ (Eq. 33) on the paper scenario (Eq. 44): fraction of time at
-    ``rho_max`` (samples × actuators) and min/median/max before and after the fault onset."""
-    ctrl = make_controller("anfitsm", **gains)
-    sc = named_scenario("paper")
-    res = run_suite({"anfitsm": ctrl}, [sc], logs=("ctrl_state",), progress=False)
-    rho = res.logs["ctrl_state"]["anfitsm"][:, 0, 8:12]
-    L = SimConfig().sample_time
-    t = np.arange(rho.shape[0]) * L
-    ok = np.isfinite(rho).all(axis=1)
-    rho, t = rho[ok], t[ok]
-    cap = ctrl.params.rho_max
-    onset = min(f.onset for f in sc.faults)
+def converged(runs: Sequence[dict[str, Any]], tp: TuningParams) -> dict[str, Any]:
+    """Whether the optimiser seeds reached the same objective within ``converge_rtol``."""
+    js = [r["J"] for r in runs]
+    best = min(js)
+    spread = (max(js) - best) / abs(best) if best else 0.0
+    return {"J": js, "relative_spread": spread, "rtol": tp.converge_rtol,
+            "converged": bool(spread <= tp.converge_rtol)}
 
-    def rng(x: np.ndarray) -> dict[str, float]:
-        return {"min": float(x.min()), "median": float(np.median(x)), "max": float(x.max())}
 
-    return {"rho_max": cap, "at_cap_fraction": float(np.mean(rho >= cap * (1 - 1e-12))),
-            "before_fault": rng(rho[t < onset]), "after_fault": rng(rho[t >= onset]),
-            "ITAE": float(res.itae[0, 0]),
-            "lost_at": None if np.isnan(res.loss_time[0, 0]) else float(res.loss_time[0, 0])}
+def refuse_unless_valid(name: str, gains: dict[str, float], val: dict[str, Any]) -> None:
+    """:raises TuningRefused: the chosen point fails a rule on the validation split."""
+    if val["admissible"]:
+        return
+    bad = "; ".join(
+        f"{k}: {r['quantile']:.0%} quantile {r['statistic']:.4g} > {r['threshold']:.4g} "
+        f"({r['over']}/{r['n']} episodes over, worst {r['worst']:.4g})"
+        for k, r in val["rules"].items() if not r["ok"])
+    raise TuningRefused(f"{name}: the chosen gains {gains} fail on the validation split "
+                        f"({val['n']} episodes): {bad}; nothing stored")
+
+
+def tune_controller(name: str, train: Sequence[SuiteEpisode], val: Sequence[SuiteEpisode],
+                    tp: TuningParams, population: int, generations: int,
+                    seeds: Sequence[int],
+                    workers: Callable | int = batched_map) -> dict[str, Any]:
+    """The whole procedure for one controller: ``seeds`` optimiser runs, the best point
+    rounded, judged on train and validation, the previous stored gains beside it."""
+    t0 = time.perf_counter()
+    spec = registry.spec(name)
+    box = spec.box()
+    if box:
+        runs = [tune_one(name, train, tp, population, generations, s, workers) for s in seeds]
+        best = min(runs, key=lambda r: r["J"])
+        gains = {k: round_sig(v) for k, v in best["gains"].items()}
+    else:  # nothing free (Hsia's TDC): one evaluation of the fixed gains
+        runs, gains = [], {}
+    prev = spec.stored()
+    tr, va, tr_prev, va_prev = (evaluate(name, [g], eps, tp)[0]
+                                for g, eps in ((gains, train), (gains, val),
+                                               (prev, train), (prev, val)))
+    return {"controller": name, "gains": gains, "box": box, "scales": spec.scales(),
+            "runs": runs, "convergence": converged(runs, tp) if runs else None,
+            "evaluations": sum(r["evaluations"] for r in runs) or 1,
+            "train": tr, "validation": va, "previous": {"gains": prev, "train": tr_prev,
+                                                        "validation": va_prev},
+            "on_bound": edge_gains(gains, box, spec.scales()),
+            "seconds": time.perf_counter() - t0}
+
+
+def git_revision() -> str:
+    """The checkout's commit (``unknown`` outside a git checkout)."""
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def gains_document(r: dict[str, Any], rep: dict[str, Any]) -> dict[str, Any]:
+    """The versioned gains file of one tuned controller (:mod:`controllers.gains`)."""
+    def rules(s: dict[str, Any]) -> dict[str, Any]:
+        return {k: {"statistic": v["statistic"], "threshold": v["threshold"],
+                    "quantile": v["quantile"], "ok": v["ok"]} for k, v in s["rules"].items()}
+
+    return {"schema": G.SCHEMA, "controller": r["controller"], "gains": r["gains"],
+            "suite_version": SUITE_VERSION, "suite_sha256": rep["suite_sha256"],
+            "train_episodes": rep["train_episodes"], "seed": rep["seeds"][0],
+            "budget": {"population": rep["population"], "generations": rep["generations"],
+                       "evaluations": r["evaluations"], "seeds": rep["seeds"]},
+            "objective": {"definition": OBJECTIVE, "train": r["train"]["J"],
+                          "median_ITAE_train": r["train"]["median_ITAE"]},
+            "validation": {"median_ITAE": r["validation"]["median_ITAE"],
+                           "n": r["validation"]["n"], "n_lost": r["validation"]["n_lost"]},
+            "rules": {"train": rules(r["train"]), "validation": rules(r["validation"])},
+            "convergence": r["convergence"], "procedure": rep["procedure"],
+            "git_revision": rep["git_revision"], "date": rep["date"],
+            "command": rep["command"]}
 
 
 def tune_all(names: Sequence[str], quick: bool = False, tp: TuningParams | None = None,
-             log: Any = print) -> dict[str, Any]:
-    """The whole procedure for ``names``: tune on train, validate the chosen gains."""
+             seeds: Sequence[int] | None = None, gains_dir: Path | None = None,
+             log: Callable[[str], Any] = print,
+             workers: Callable | int = batched_map) -> dict[str, Any]:
+    """The procedure for ``names``: tune on train, validate, write each valid point's gains
+    file into ``gains_dir`` (None: write none).  A point that fails validation is reported
+    under ``refused`` and not written."""
     tp = tp or TuningParams()
     pop = tp.quick_population if quick else tp.population
     gens = tp.quick_generations if quick else tp.generations
-    train = train_episodes(quick)
-    val = train_episodes(quick, split="validation") if quick else \
-        load_suite(check=False).select(split="validation", track="recoverable")
-    out: dict[str, Any] = {"procedure": dataclasses.asdict(tp), "quick": quick,
-                           "population": pop, "generations": gens,
-                           "train_episodes": [e.id for e in train],
-                           "validation_episodes": len(val), "controllers": {}}
+    seeds = list(seeds or (tp.quick_seeds if quick else tp.seeds))
+    train, val = train_episodes(quick), split_episodes("validation", quick)
+    rep: dict[str, Any] = {
+        "procedure": dataclasses.asdict(tp), "quick": quick, "population": pop,
+        "generations": gens, "seeds": seeds, "train_episodes": [e.id for e in train],
+        "validation_episodes": len(val), "suite_sha256": suite_sha256(),
+        "git_revision": git_revision(),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "command": "python -m baselines.tuning " + " ".join(sys.argv[1:]),
+        "controllers": {}, "refused": {}, "written": {}}
     for name in names:
-        t0 = time.perf_counter()
-        r = tune_one(name, train, tp, pop, gens)
-        r["validation"] = evaluate(name, [r["gains"]], val, tp)[0]
-        r["seconds"] = time.perf_counter() - t0
-        out["controllers"][name] = r
-        ok = "admissible" if r["train"]["admissible"] else "NOT admissible"
-        log(f"  {name:8s} {r['gains']}  evals {r['evaluations']}  train median ITAE "
-            f"{r['train']['median_ITAE']:.4g} ({ok})"
-            f"  validation {r['validation']['median_ITAE']:.4g} "
-            f"(lost {r['validation']['n_lost']}/{r['validation']['n']})"
+        r = tune_controller(name, train, val, tp, pop, gens, seeds, workers)
+        rep["controllers"][name] = r
+        log(line(r))
+        try:
+            refuse_unless_valid(name, r["gains"], r["validation"])
+        except TuningRefused as exc:
+            rep["refused"][name] = str(exc)
+            log(f"  REFUSED {exc}")
+            continue
+        if gains_dir is not None and r["gains"]:
+            path = G.write_gains_file(G.gains_path(name, gains_dir), gains_document(r, rep))
+            rep["written"][name] = str(path)
+    return rep
+
+
+def line(r: dict[str, Any]) -> str:
+    """One log line of a tuned controller."""
+    tr, va, pv = r["train"], r["validation"], r["previous"]["train"]
+    conv = r["convergence"]
+    c = "" if conv is None else (f"  seeds J {', '.join(f'{j:.4g}' for j in conv['J'])} "
+                                 f"({'converged' if conv['converged'] else 'NOT converged'})")
+    return (f"  {r['controller']:8s} {r['gains']}  evals {r['evaluations']}  train J "
+            f"{tr['J']:.4g} ({'admissible' if tr['admissible'] else 'NOT admissible'}; "
+            f"previous gains {pv['J']:.4g})  validation median {va['median_ITAE']:.4g} "
+            f"({'admissible' if va['admissible'] else 'NOT admissible'}){c}"
             f"{'  ON BOUND ' + str(r['on_bound']) if r['on_bound'] else ''}  "
             f"{r['seconds']:.0f} s")
-    if "anfitsm" in out["controllers"]:
-        out["rho"] = rho_report(out["controllers"]["anfitsm"]["gains"])
-    return out
-
-
-def _fmt(x: float | None) -> str:
-    if x is None:
-        return "–"
-    return f"{x:.4g}"
-
-
-def report_markdown(rep: dict[str, Any]) -> str:
-    """The tuning table, the convergence and ANFITSM-TDE's ρ figures."""
-    tp = rep["procedure"]
-    lines = [
-        f"Differential evolution in log-gain space, population {rep['population']}, "
-        f"{rep['generations']} generations, no early stop, no polish: the same number of "
-        f"evaluations for every tuned controller; {len(rep['train_episodes'])} train "
-        f"episodes, {rep['validation_episodes']} validation episodes (recoverable track). "
-        f"Admissible: never lost, at the torque limit ≤ {tp['limit_fraction']:.0%} of any "
-        f"episode, mean |Δτ| ≤ {tp['chatter_budget']:g} N m × max(1, σ_θ̇ / "
-        f"{tp['noise_theta_dot']:g} rad/s) on every fault-free episode. ITAE is "
-        "ITAE* (a lost run charged at the error bound to the end).",
-        "",
-        "| controller | tuned gains | evaluations | train median ITAE | admissible (train) "
-        "| validation median ITAE | validation mean ITAE | validation lost | on box edge "
-        "| convergence (best J after each generation) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for name, r in rep["controllers"].items():
-        g = ", ".join(f"{k}={v:.3g}" for k, v in r["gains"].items()) or "none (Table II)"
-        tr, va = r["train"], r["validation"]
-        hist = " → ".join(f"{h:.3g}" for h in r["history"][::max(1, len(r["history"]) // 4)])
-        if r["history"]:
-            hist += f" → {r['history'][-1]:.3g}"
-        lines.append(
-            f"| {registry.label(name)} | {g} | {r['evaluations']} | {_fmt(tr['median_ITAE'])} "
-            f"| {'yes' if tr['admissible'] else 'NO'} | {_fmt(va['median_ITAE'])} "
-            f"| {_fmt(va['mean_ITAE'])} | {va['n_lost']}/{va['n']} "
-            f"| {', '.join(r['on_bound']) or 'interior'} | {hist or r['message']} |")
-    if "rho" in rep:
-        rho = rep["rho"]
-        b, a = rho["before_fault"], rho["after_fault"]
-        lines += ["", f"ANFITSM-TDE's ρ (Eq. 33) on the paper scenario (Eq. 44, onset 1.5 s), "
-                  f"rho_max = {rho['rho_max']:g} 1/s (safety bound): at the cap "
-                  f"{rho['at_cap_fraction']:.2%} of the time (samples × actuators); before "
-                  f"the fault min/median/max {b['min']:.3g}/{b['median']:.3g}/{b['max']:.3g} "
-                  f"1/s, after {a['min']:.3g}/{a['median']:.3g}/{a['max']:.3g} 1/s; "
-                  f"paper-scenario ITAE {rho['ITAE']:.4g}."]
-    return "\n".join(lines)
-
-
-def parameter_table() -> str:
-    """Every controller/FDI/tuning parameter with its provenance (from params.py)."""
-    return provenance_table(TDEControlParams(), JinParams(), SMCParams(), CTCParams(),
-                            ISMCParams(), PIDCTCParams(), PIDParams(), FDIParams(),
-                            TuningParams())
-
-
-def _replace_block(text: str, tag: str, body: str) -> str:
-    begin, end = f"<!-- BEGIN {tag} (baselines.tuning) -->", f"<!-- END {tag} -->"
-    block = f"{begin}\n{body}\n{end}"
-    if begin in text and end in text:
-        pre, rest = text.split(begin, 1)
-        return pre + block + rest.split(end, 1)[1]
-    return text + ("\n" if text else "") + block + "\n"
-
-
-def write_docs(path: Path, table: str) -> None:
-    """Replace the generated blocks (parameters, tuning report) of docs/controllers.md."""
-    text = path.read_text() if path.exists() else ""
-    text = _replace_block(text, "parameters", parameter_table())
-    path.write_text(_replace_block(text, "sensitivity", table))
-
-
-def stored_matches(name: str, gains: dict[str, float]) -> bool:
-    """Whether params.py holds ``gains`` for ``name`` (to 3 significant digits)."""
-    stored = registry.spec(name).stored()
-    return set(stored) == set(gains) and all(
-        math.isclose(stored[k], v, rel_tol=5e-3) for k, v in gains.items())
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m baselines.tuning``: run the procedure, write the report, compare with
-    params.py."""
+    """``python -m baselines.tuning``: run the procedure, write the report and gains files."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=Path("results/tuning"))
-    ap.add_argument("--docs", type=Path, default=None,
-                    help="write the tuning report into this Markdown file's generated block")
-    ap.add_argument("--controllers", nargs="*", default=list(registry.names()))
+    ap.add_argument("--controller", "--controllers", dest="controllers", nargs="*",
+                    default=None, help="registered names (default: every registered one)")
+    ap.add_argument("--import", dest="imports", nargs="*", default=[],
+                    help="modules to import first (they register their controllers)")
     ap.add_argument("--quick", action="store_true",
-                    help="CI: 6 episodes, a population of 5 over 1 generation")
+                    help="CI: 6 episodes, a population of 5 over 1 generation, one seed")
+    ap.add_argument("--seeds", type=int, nargs="*", default=None)
+    ap.add_argument("--gains-dir", type=Path, default=None,
+                    help="where to write the gains files (default: controllers/gains for a "
+                    "full run of a shipped controller, OUT/gains otherwise)")
+    ap.add_argument("--docs", type=Path, default=None,
+                    help="write the tuning report (and with --scans the scans) into this "
+                    "Markdown file's generated blocks")
+    ap.add_argument("--scans", action="store_true",
+                    help="the 1-D sensitivity scans and their figures (docs/figures)")
+    ap.add_argument("--no-tune", action="store_true",
+                    help="only the scans/docs from OUT/tuning.json")
     args = ap.parse_args(argv)
-    unknown = set(args.controllers) - set(registry.names())
+    for mod in args.imports:
+        importlib.import_module(mod)
+    names = args.controllers or list(registry.names())
+    unknown = set(names) - set(registry.names())
     if unknown:
-        ap.error(f"unknown controllers {sorted(unknown)}")
-    t0 = time.perf_counter()
-    rep = tune_all(args.controllers, quick=args.quick)
-    rep["seconds"] = time.perf_counter() - t0
+        ap.error(f"unknown controllers {sorted(unknown)}; known: {', '.join(registry.names())}")
+    from baselines import tuning_report as R  # the report draws figures: imported on use
+
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "tuning.json").write_text(json.dumps(rep, indent=1))
-    table = report_markdown(rep)
-    (args.out / "tuning.md").write_text(table + "\n")
-    if args.docs is not None:
-        write_docs(args.docs, table)
-    print(f"tuning: {len(rep['controllers'])} controllers in {rep['seconds']:.0f} s")
-    for name, r in rep["controllers"].items():
-        state = "up to date" if stored_matches(name, r["gains"]) else \
-            f"DIFFERS (holds {registry.spec(name).stored()})"
-        print(f"  {name:8s} params.py: {state}")
-    if "rho" in rep:
-        print(f"  anfitsm rho at cap {rep['rho']['at_cap_fraction']:.2%} of the time")
-    return 0
+    if args.no_tune:
+        rep = json.loads((args.out / "tuning.json").read_text())
+    else:
+        gains_dir = args.gains_dir or (args.out / "gains" if args.quick else G.GAINS_DIR)
+        t0 = time.perf_counter()
+        rep = tune_all(names, quick=args.quick, seeds=args.seeds, gains_dir=gains_dir)
+        rep["seconds"] = time.perf_counter() - t0
+        (args.out / "tuning.json").write_text(json.dumps(rep, indent=1, default=float))
+        print(f"tuning: {len(rep['controllers'])} controllers in {rep['seconds']:.0f} s; "
+              f"gains files written: {sorted(rep['written']) or 'none'}")
+    R.write_outputs(rep, args.out, args.docs, args.scans, args.quick)
+    return 1 if rep["refused"] else 0
 
 
 if __name__ == "__main__":

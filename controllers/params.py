@@ -247,14 +247,35 @@ class TuningParams:
         "limit: a fault onset may saturate briefly, a loop that lives at the limit is out",
         "",
     )
+    limit_quantile: float = param(
+        0.9,
+        "chosen (measured, docs/controllers.md): the limit rule judges the 90 % quantile of "
+        "the per-episode share at the limit, not its maximum",
+        "",
+    )
+    chatter_quantile: float = param(
+        0.9,
+        "chosen (measured, docs/controllers.md): the chatter rule judges the 90 % quantile "
+        "of the fault-free episodes' chatter over budget, not its maximum",
+        "",
+    )
     population: int = param(
         10, "chosen: differential-evolution population (Latin-hypercube start), every "
-        "controller; with generations = 4: 50 evaluations each, ~1 min per controller "
-        "(the whole run within ~10 min on 2 cores)", "")
-    generations: int = param(4, "chosen: differential-evolution generations after the "
-                             "initial population (no early stop)", "")
+        "controller", "")
+    generations: int = param(
+        5, "chosen (measured, docs/controllers.md §Convergence): generations after the "
+        "initial population, no early stop: 60 evaluations per optimiser seed, every "
+        "tuned controller", "")
+    seeds: tuple = param(
+        (1, 2, 3), "chosen: three optimiser seeds per controller; the best of their optima "
+        "is stored, their spread is the convergence evidence", "")
+    converge_rtol: float = param(
+        0.02, "chosen: the seeds' best objectives within 2 % of each other count as the same "
+        "optimum (the objective is a median over 33 episodes: its resolution between nearby "
+        "gains is ~1 %)", "")
     quick_population: int = param(5, "chosen: --quick (CI) population (scipy's minimum 5)", "")
     quick_generations: int = param(1, "chosen: --quick (CI) generations", "")
+    quick_seeds: tuple = param((1,), "chosen: --quick (CI) one optimiser seed", "")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("noise_theta", "noise_theta_dot", "chatter_budget",
@@ -262,6 +283,15 @@ class TuningParams:
                         allow_zero=("noise_theta", "noise_theta_dot", "limit_fraction"))
         object.__setattr__(self, "seed", V.seed(self.seed, "TuningParams.seed",
                                                 ParameterError))
+        for name in ("limit_quantile", "chatter_quantile"):
+            object.__setattr__(self, name, V.real(getattr(self, name), f"TuningParams.{name}",
+                                                  lo=0.0, hi=1.0))
+        for name in ("seeds", "quick_seeds"):
+            v = tuple(getattr(self, name))
+            if not v or len(set(v)) != len(v):
+                raise ParameterError(f"TuningParams.{name} must list distinct seeds, got {v!r}")
+            object.__setattr__(self, name, tuple(V.seed(x, f"TuningParams.{name}",
+                                                        ParameterError) for x in v))
         for name in ("population", "generations", "quick_population", "quick_generations"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < (5 if "population" in name else 1):

@@ -4,7 +4,14 @@ or in the user's own code before use).
 
     from controllers.registry import ControllerSpec, register
     register(ControllerSpec(name="pd", label="PD", build=build_pd, color="tab:brown",
-                            tuning={"kp": (10.0, 1000.0)}, stored=lambda: {"kp": 20.0}))
+                            tuning={"kp": (10.0, 1000.0), "kd": (0.0, 50.0, "linear")},
+                            gains_file="my_gains/pd.json"))
+
+``tuning`` declares the tunable gains with their box (log scale unless a third entry says
+"linear"); ``python -m baselines.tuning --controller pd`` tunes them by the project's one
+procedure and writes a versioned gains file (:mod:`controllers.gains`), which
+``gains_file`` makes the controller's stored gains (``make_controller("pd")`` builds with
+them).
 """
 
 from __future__ import annotations
@@ -12,8 +19,10 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
+from controllers import gains as G
 from controllers.base import Controller
 from schonflies_env.robot.params import RobotParams, SimConfig
 
@@ -28,11 +37,15 @@ class ControllerSpec:
     :param label: name in tables and figures.
     :param build: ``build(nominal, sim, **overrides)``; unknown overrides raise ValueError.
     :param color: matplotlib colour in every figure.
-    :param tuning: the fair-tuning search box, (low, high) > 0 per free gain, searched on a
-        log scale by :mod:`baselines.tuning` (empty: nothing to tune, e.g. Hsia's TDC
-        whose gains Table II fixes).
-    :param stored: the gains the project ships, in the tuning box's terms.
+    :param tuning: the tunable gains and their fair-tuning search box: (low, high) per
+        gain, searched on a log scale by :mod:`baselines.tuning` (0 < low), or (low, high,
+        "linear") (empty: nothing to tune, e.g. Hsia's TDC whose gains Table II fixes).
+    :param stored: the gains the project ships, in the tuning box's terms (default: those
+        of ``gains_file``, if given).
     :param line_style: matplotlib line style (dashed where curves may coincide).
+    :param gains_file: a versioned gains file (:mod:`controllers.gains`) whose gains are the
+        controller's stored gains and the defaults of ``make_controller``; the shipped
+        controllers take theirs through :mod:`controllers.params` instead (None here).
     """
 
     name: str
@@ -42,17 +55,30 @@ class ControllerSpec:
     tuning: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     stored: Callable[[], dict[str, float]] = dict
     line_style: Any = "-"
+    gains_file: str | Path | None = None
 
     def __post_init__(self) -> None:
         for k, b in self.tuning.items():
-            lo, hi = (float(x) for x in b)
-            if not 0.0 < lo < hi < float("inf"):
-                raise ValueError(f"{self.name}: tuning box of {k!r} must be 0 < low < high "
-                                 f"< inf, got {b!r}")
+            scale = b[2] if len(b) == 3 else "log"
+            if len(b) not in (2, 3) or scale not in ("log", "linear"):
+                raise ValueError(f"{self.name}: tuning entry of {k!r} must be (low, high) or "
+                                 f"(low, high, 'log'|'linear'), got {b!r}")
+            lo, hi = float(b[0]), float(b[1])
+            if not ((0.0 if scale == "log" else -float("inf")) < lo < hi < float("inf")):
+                raise ValueError(f"{self.name}: tuning box of {k!r} must be "
+                                 f"{'0 < ' if scale == 'log' else ''}low < high < inf, "
+                                 f"got {b!r}")
+        if self.gains_file is not None and self.stored is dict:
+            path = Path(self.gains_file)
+            object.__setattr__(self, "stored", lambda: dict(G.read_gains_file(path)["gains"]))
 
     def box(self) -> dict[str, tuple[float, float]]:
         """The search box, (low, high) per free gain, as floats."""
         return {k: (float(b[0]), float(b[1])) for k, b in self.tuning.items()}
+
+    def scales(self) -> dict[str, str]:
+        """"log" or "linear" per free gain (the optimiser's coordinate)."""
+        return {k: (b[2] if len(b) == 3 else "log") for k, b in self.tuning.items()}
 
 
 _REGISTRY: dict[str, ControllerSpec] = {}
@@ -101,7 +127,10 @@ def make_controller(name: str, nominal: RobotParams | None = None, sim: SimConfi
 
     :raises ValueError: unknown name or unknown override.
     """
-    return spec(name).build(nominal, sim, **overrides)
+    s = spec(name)
+    if s.gains_file is not None and Path(s.gains_file).is_file():
+        overrides = {**s.stored(), **overrides}
+    return s.build(nominal, sim, **overrides)
 
 
 def params_builder(cls: type, params_cls: type,
