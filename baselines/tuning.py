@@ -445,6 +445,26 @@ def line(r: dict[str, Any]) -> str:
             f"{r['seconds']:.0f} s")
 
 
+def merged_report(out: Path) -> dict[str, Any]:
+    """``OUT/tuning.json``, or the union of ``OUT/*/tuning.json`` (one run per controller:
+    ``--controller NAME --out OUT/NAME``), their procedure, budget and seeds the same."""
+    if (out / "tuning.json").is_file():
+        return json.loads((out / "tuning.json").read_text())
+    parts = [json.loads(p.read_text()) for p in sorted(out.glob("*/tuning.json"))]
+    if not parts:
+        raise FileNotFoundError(f"no tuning.json in {out} or its subfolders")
+    rep = dict(parts[0], controllers={}, refused={}, written={})
+    for p in parts:
+        for k in ("procedure", "population", "generations", "seeds", "train_episodes"):
+            if p[k] != rep[k]:
+                raise ValueError(f"tuning runs in {out} differ in {k!r}: cannot merge")
+        for k in ("controllers", "refused", "written"):
+            rep[k].update(p[k])
+    order = [n for n in registry.names() if n in rep["controllers"]]
+    rep["controllers"] = {n: rep["controllers"][n] for n in order}
+    return rep
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m baselines.tuning``: run the procedure, write the report and gains files."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -477,7 +497,7 @@ def main(argv: list[str] | None = None) -> int:
 
     args.out.mkdir(parents=True, exist_ok=True)
     if args.no_tune:
-        rep = json.loads((args.out / "tuning.json").read_text())
+        rep = merged_report(args.out)
     else:
         gains_dir = args.gains_dir or (args.out / "gains" if args.quick else G.GAINS_DIR)
         t0 = time.perf_counter()

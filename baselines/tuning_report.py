@@ -1,5 +1,7 @@
-"""The fair tuning's report: the Markdown tables, the convergence figure, the 1-D
-sensitivity scans and their figures, and the generated blocks of docs/controllers.md."""
+"""The fair tuning's report: the tuning table, the convergence figure, the sensitivity scans
+with their figure, the rules' carry-over rates, the held-out verdicts, and the generated
+blocks of docs/controllers.md (``python -m baselines.tuning --docs docs/controllers.md
+--scans``)."""
 
 from __future__ import annotations
 
@@ -7,10 +9,244 @@ import json
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from baselines import tuning_scans as S  # noqa: E402
+from controllers import registry  # noqa: E402
+from controllers.params import (  # noqa: E402
+    CTCParams,
+    FDIParams,
+    ISMCParams,
+    JinParams,
+    PIDCTCParams,
+    PIDParams,
+    SMCParams,
+    TDEControlParams,
+    TuningParams,
+)
+from schonflies_env.robot.params import provenance_table  # noqa: E402
+
+FIGURES = Path("docs/figures")
+SPLIT_STYLE = {"train": ("tab:blue", "o"), "validation": ("tab:green", "s"),
+               "test": ("tab:red", "^")}
+
+
+def _g(x: float | None, d: int = 4) -> str:
+    return "–" if x is None else f"{x:.{d}g}"
+
+
+def _gains(g: dict[str, float]) -> str:
+    return ", ".join(f"{k}={v:.3g}" for k, v in g.items()) or "none (Table II)"
+
+
+def _rules(s: dict[str, Any]) -> str:
+    return "; ".join(f"{k} {v['statistic']:.3g}{'' if v['ok'] else ' ✗'}"
+                     for k, v in s["rules"].items())
+
+
+def tuning_table(rep: dict[str, Any]) -> str:
+    """Per controller: gains, budget, train and validation objective and rules, the
+    previous gains on the same objective, the seeds' optima."""
+    tp = rep["procedure"]
+    lines = [
+        f"Differential evolution in (log-)gain space, population {rep['population']}, "
+        f"{rep['generations']} generations, no early stop, no polish, optimiser seeds "
+        f"{rep['seeds']}: {rep['population'] * (rep['generations'] + 1)} evaluations per "
+        f"seed for every tuned controller; {len(rep['train_episodes'])} train episodes, "
+        f"{rep['validation_episodes']} validation episodes (recoverable track). Rules "
+        f"(baselines/admissibility.py): limit = {tp['limit_quantile']:.0%} quantile over "
+        f"the episodes of the share at the torque limit ≤ {tp['limit_fraction']:.0%}; "
+        f"chatter = {tp['chatter_quantile']:.0%} quantile over the fault-free episodes of "
+        f"mean |Δτ| / ({tp['chatter_budget']:g} N m × max(1, σ_θ̇ / "
+        f"{tp['noise_theta_dot']:g} rad/s)) ≤ 1. J = median ITAE* if admissible, else "
+        "10 + violation + median. ✗: rule broken.",
+        "",
+        "| controller | stored gains | evaluations | train J | train rules | validation "
+        "median ITAE* | validation rules | previous gains: train J | seeds' J (spread) "
+        "| on box edge |",
+        "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, r in rep["controllers"].items():
+        c = r["convergence"]
+        conv = "–" if c is None else (f"{', '.join(_g(j) for j in c['J'])} "
+                                      f"({c['relative_spread']:.1%}"
+                                      f"{'' if c['converged'] else ', NOT converged'})")
+        lines.append(
+            f"| {registry.label(name)} | {_gains(r['gains'])} | {r['evaluations']} "
+            f"| {_g(r['train']['J'])} | {_rules(r['train'])} "
+            f"| {_g(r['validation']['median_ITAE'])} | {_rules(r['validation'])} "
+            f"| {_g(r['previous']['train']['J'])} | {conv} "
+            f"| {', '.join(r['on_bound']) or 'interior'} |")
+    if rep.get("refused"):
+        lines += ["", "Refused (fail on validation, not stored): "
+                  + "; ".join(rep["refused"].values())]
+    return "\n".join(lines)
+
+
+def convergence_figure(rep: dict[str, Any], path: Path) -> Path:
+    """Best objective against evaluations, one line per optimiser seed, per controller."""
+    tuned = [(n, r) for n, r in rep["controllers"].items() if r["runs"]]
+    cols = 4
+    rows = max(1, -(-len(tuned) // cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
+    for ax, (name, r) in zip(axes.flat, tuned, strict=False):
+        for run in r["runs"]:
+            ax.plot(run["history_evaluations"], run["history"], marker=".",
+                    label=f"seed {run['seed']}")
+        ax.set_title(registry.label(name), fontsize=9)
+        ax.set_yscale("log")
+        ax.set_xlabel("evaluations", fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(tuned):]:
+        ax.axis("off")
+    axes.flat[0].set_ylabel("best J (median ITAE*)", fontsize=8)
+    axes.flat[0].legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def scans_figure(scans: dict[str, Any], path: Path) -> Path:
+    """Median ITAE* against each law's main gain on train, validation and test; hollow
+    markers: the point breaks a rule on that split; dotted line: the stored value."""
+    cols = 4
+    rows = max(1, -(-len(scans) // cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
+    for ax, (name, s) in zip(axes.flat, scans.items(), strict=False):
+        for split, (color, marker) in SPLIT_STYLE.items():
+            pts = s["splits"][split]
+            y = [p["median_ITAE"] for p in pts]
+            ax.plot(s["values"], y, color=color, lw=1, label=split)
+            for x, p in zip(s["values"], pts, strict=True):
+                ax.plot([x], [p["median_ITAE"]], marker=marker, color=color,
+                        mfc=color if p["admissible"] else "none", ms=5)
+        ax.axvline(s["stored"][s["gain"]], color="k", ls=":", lw=1)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"{registry.label(name)}: {s['gain']}", fontsize=9)
+        ax.tick_params(labelsize=7)
+    for ax in list(axes.flat)[len(scans):]:
+        ax.axis("off")
+    axes.flat[0].set_ylabel("median ITAE*", fontsize=8)
+    axes.flat[0].legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def scans_table(scans: dict[str, Any]) -> str:
+    """The scans' numbers: per law and point, median ITAE* per split and the rules."""
+    lines = ["| law | gain | value | train median (rules ok) | validation median (rules ok) "
+             "| test median (rules ok) |", "|---|---|---|---|---|---|"]
+    for name, s in scans.items():
+        for i, v in enumerate(s["values"]):
+            cells = []
+            for split in S.SPLITS:
+                p = s["splits"][split][i]
+                cells.append(f"{_g(p['median_ITAE'])} ({'yes' if p['admissible'] else 'no'})")
+            star = " (stored)" if abs(v / s["stored"][s["gain"]] - 1) < 1e-9 else ""
+            lines.append(f"| {registry.label(name)} | {s['gain']} | {v:.3g}{star} | "
+                         + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def carry_table(carry: dict[str, Any]) -> str:
+    """Train -> validation carry-over per rule quantile (1.0: the maximum)."""
+    lines = ["| rule quantile | limit: train-admissible → also validation | chatter | all "
+             "rules |", "|---|---|---|---|"]
+    for q, d in carry.items():
+        def cell(k: str, d: dict[str, Any] = d) -> str:
+            c = d[k]
+            rate = "–" if c["rate"] != c["rate"] else f"{c['rate']:.0%}"
+            return f"{c['also_validation']}/{c['train_admissible']} ({rate})"
+
+        lbl = "max (former rule)" if float(q) == 1.0 else f"{float(q):.0%}"
+        lines.append(f"| {lbl} | {cell('limit')} | {cell('chatter')} | {cell('all')} |")
+    return "\n".join(lines)
+
+
+def parameter_table() -> str:
+    """Every controller/FDI/tuning parameter with its provenance (from params.py)."""
+    return provenance_table(TDEControlParams(), JinParams(), SMCParams(), CTCParams(),
+                            ISMCParams(), PIDCTCParams(), PIDParams(), FDIParams(),
+                            TuningParams())
+
+
+def replace_block(text: str, tag: str, body: str) -> str:
+    """``text`` with its generated block ``tag`` replaced by ``body`` (appended if absent)."""
+    begin, end = f"<!-- BEGIN {tag} (baselines.tuning) -->", f"<!-- END {tag} -->"
+    block = f"{begin}\n{body}\n{end}"
+    if begin in text and end in text:
+        pre, rest = text.split(begin, 1)
+        return pre + block + rest.split(end, 1)[1]
+    return text + ("\n" if text else "") + block + "\n"
+
 
 def write_outputs(rep: dict[str, Any], out: Path, docs: Path | None, scans: bool,
                   quick: bool) -> None:
-    """``OUT/tuning.md`` (and the docs' generated blocks, the scans on request)."""
-    (out / "tuning.md").write_text(json.dumps(
-        {k: {"gains": r["gains"], "J": r["train"]["J"]} for k, r in rep["controllers"].items()},
-        indent=1) + "\n")
+    """``OUT/tuning.md``, the convergence figure; with ``scans`` the scans, the carry-over
+    rates and the verdicts (``OUT/scans.json``, ``OUT/verdicts.json``); with ``docs`` the
+    generated blocks of that Markdown file and its figures."""
+    table = tuning_table(rep)
+    figdir = (docs.parent / "figures") if docs is not None else out
+    conv = convergence_figure(rep, figdir / "tuning_convergence.png")
+    (out / "tuning.md").write_text(table + "\n")
+    blocks = {"parameters": parameter_table(), "tuning": table + "\n\n"
+              f"![convergence](figures/{conv.name})"}
+    if scans:
+        names = list(rep["controllers"])
+        sc = S.scan_all(names, quick=quick)
+        carry = S.carry_over(sc)
+        ver = S.verdicts([n for n in names if registry.spec(n).tuning], quick=quick)
+        (out / "scans.json").write_text(json.dumps(sc, default=float))
+        (out / "verdicts.json").write_text(json.dumps({"carry_over": carry, "verdicts": ver},
+                                                      indent=1, default=float))
+        fig = scans_figure(sc, figdir / "tuning_scans.png")
+        blocks["scans"] = (f"![scans](figures/{fig.name})\n\n{scans_table(sc)}\n\n"
+                           f"Train → validation carry-over of the rules over the scanned "
+                           f"points:\n\n{carry_table(carry)}\n\n{verdicts_table(ver)}")
+    if docs is not None:
+        text = docs.read_text() if docs.exists() else ""
+        for tag, body in blocks.items():
+            text = replace_block(text, tag, body)
+        docs.write_text(text)
+
+
+def verdicts_table(ver: dict[str, Any]) -> str:
+    """The held-out verdicts: stored vs previous (and original) gains on the test split."""
+    lines = ["Test split, recoverable track: stored gains vs the gains they replace, paired "
+             "ratio of median ITAE* (stored / other) with 95 % bootstrap CI (9999 "
+             "resamples), wins/ties/losses of the stored gains; the stored gains' rules on "
+             "validation and test.", "",
+             "| law | stored gains | test median ITAE* | vs previous (56f70fb) | W/T/L | vs "
+             "original | W/T/L | validation rules | test rules |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, r in ver.items():
+        if name == "anfitsm_vs_jin":
+            continue
+
+        def cmp(k: str, r: dict[str, Any] = r) -> tuple[str, str]:
+            if k not in r:
+                return "–", "–"
+            iv = r[k]["ratio"]
+            return (f"{_g(iv['estimate'], 3)} [{_g(iv['low'], 3)}, {_g(iv['high'], 3)}]",
+                    "/".join(str(x) for x in r[k]["wins_ties_losses"]))
+
+        (pv, pw), (ov, ow) = cmp("previous"), cmp("original")
+        vr = {"rules": r["validation_rules"]}
+        lines.append(f"| {registry.label(name)} | {_gains(r['gains'])} "
+                     f"| {_g(r['test']['median_ITAE'])} | {pv} | {pw} | {ov} | {ow} "
+                     f"| {_rules(vr)} | {_rules(r['test'])} |")
+    if "anfitsm_vs_jin" in ver:
+        a = ver["anfitsm_vs_jin"]
+        iv = a["ratio"]
+        lines += ["", f"ANFITSM-TDE / Jin TDC, paired ratio of median ITAE* on the test split: "
+                  f"{_g(iv['estimate'], 3)} [{_g(iv['low'], 3)}, {_g(iv['high'], 3)}], "
+                  f"wins/ties/losses of ANFITSM-TDE {'/'.join(map(str, a['wins_ties_losses']))}."]
+    return "\n".join(lines)

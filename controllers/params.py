@@ -263,8 +263,8 @@ class TuningParams:
         10, "chosen: differential-evolution population (Latin-hypercube start), every "
         "controller", "")
     generations: int = param(
-        5, "chosen (measured, docs/controllers.md §Convergence): generations after the "
-        "initial population, no early stop: 60 evaluations per optimiser seed, every "
+        3, "chosen (measured, docs/controllers.md §Convergence): generations after the "
+        "initial population, no early stop: 40 evaluations per optimiser seed, every "
         "tuned controller", "")
     seeds: tuple = param(
         (1, 2, 3), "chosen: three optimiser seeds per controller; the best of their optima "

@@ -1,15 +1,25 @@
-"""The fair-tuning procedure: the quick (CI) mode runs every step, the budget is the same
-for every tuned controller, and an optimum on its box's edge is always reported."""
+"""The fair-tuning procedure: the quick (CI) mode runs every step with the same budget for
+every tuned controller, reports every optimum on its box's edge, refuses a point that fails
+on validation, tunes a Python controller, and every shipped gains file reproduces its own
+recorded objective (and is admissible on the validation split)."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
+from pathlib import Path
 
+import numpy as np
 import pytest
+from support import PD, PDParams
 
-from baselines import tuning
+from baselines import tuning, tuning_report
+from baselines.runner import run_suite
+from controllers import gains as G
 from controllers import registry
-from controllers.registry import ControllerSpec, register
+from controllers.params import TuningParams
+from controllers.registry import ControllerSpec, make_controller, register, split_overrides
 from controllers.tdc import build_jin
 
 
@@ -18,34 +28,111 @@ def narrow():
     """Jin's TDC in a box too narrow to hold its optimum (ρ ≈ 5-10): it must sit on an edge."""
     spec = register(ControllerSpec(name="jin_narrow", label="Jin (narrow box)",
                                    build=build_jin, tuning={"rho": (0.5, 0.6)},
-                                   stored=lambda: {"rho": 5.0}))
+                                   stored=lambda: {"rho": 0.55}))
     yield spec
     registry.unregister("jin_narrow")
 
 
-def _on_bound(r: dict) -> set[str]:
-    out = set()
-    for k, (lo, hi) in r["box"].items():
-        x, a, b = math.log(r["gains"][k]), math.log(lo), math.log(hi)
-        if min(abs(x - a), abs(x - b)) <= tuning.BOUND_TOL * (b - a):
-            out.add(k)
-    return out
-
-
-def test_quick_mode_runs_and_reports_every_edge_optimum(narrow) -> None:
-    rep = tuning.tune_all(["hsia", "jin", "jin_narrow"], quick=True, log=lambda *_: None)
+def test_quick_mode_runs_and_reports_every_edge_optimum(narrow, tmp_path: Path) -> None:
+    rep = tuning.tune_all(["hsia", "jin", "jin_narrow"], quick=True, gains_dir=tmp_path,
+                          log=lambda *_: None)
     c = rep["controllers"]
-    tp = tuning.TuningParams()
+    tp = TuningParams()
     assert c["hsia"]["evaluations"] == 1 and c["hsia"]["gains"] == {}
-    budget = tp.quick_population * (tp.quick_generations + 1)
+    budget = tp.quick_population * (tp.quick_generations + 1) * len(tp.quick_seeds)
     assert c["jin"]["evaluations"] == c["jin_narrow"]["evaluations"] == budget
-    for r in c.values():
-        assert set(r["on_bound"]) == _on_bound(r)  # never on an edge without saying so
-        assert r["validation"]["n"] > 0
-    md = tuning.report_markdown(rep)
-    for name, r in c.items():  # the table's edge column names every edge gain
-        row = md.split(f"| {registry.label(name)} |")[1].split("\n")[0]
-        assert (f"| {', '.join(r['on_bound'])} |" if r["on_bound"] else "| interior |") in row
+    lo, hi = c["jin_narrow"]["box"]["rho"]
+    assert lo <= c["jin_narrow"]["gains"]["rho"] <= hi
+    md = tuning_report.tuning_table(rep)
+    for name, r in c.items():
+        assert r["validation"]["n"] > 0 and set(r["train"]["rules"]) == {"limit", "chatter"}
+        row = md.split(f"| {registry.label(name)} |")[1].split("\n")[0]  # edge column
+        assert row.rstrip().endswith(f"| {', '.join(r['on_bound']) or 'interior'} |")
+    doc = G.read_gains_file(tmp_path / "jin.json")  # written, complete, reproducible
+    assert doc["gains"] == c["jin"]["gains"] and doc["suite_sha256"] == tuning.suite_sha256()
+    assert not (tmp_path / "hsia.json").exists()  # nothing to store
+
+
+def test_a_point_failing_validation_is_refused(tmp_path: Path) -> None:
+    """A chatter budget nobody meets: the chosen point fails on validation, nothing is
+    written, and the message names the rule and its numbers."""
+    tp = dataclasses.replace(TuningParams(), chatter_budget=1e-6)
+    rep = tuning.tune_all(["jin"], quick=True, tp=tp, gains_dir=tmp_path, log=lambda *_: None)
+    msg = rep["refused"]["jin"]
+    assert "chatter" in msg and "validation" in msg and "nothing stored" in msg
+    assert not (tmp_path / "jin.json").exists()
+    with pytest.raises(tuning.TuningRefused, match="chatter: 90% quantile"):
+        tuning.refuse_unless_valid("jin", {"rho": 1.0}, rep["controllers"]["jin"]["validation"])
+
+
+def test_python_path_equals_the_compiled_runner() -> None:
+    """The batched Python loop of a non-compiled controller gives the compiled runner's
+    metrics when it runs a compiled law through its predict."""
+    eps = tuning.train_episodes(quick=True)[:2]
+    ctrl = make_controller("jin")
+    res = run_suite({"jin": ctrl}, [e.scenario for e in eps], trajectory=eps[0].trajectory,
+                    progress=False)
+    got = tuning.python_metrics(make_controller("jin"), [e.scenario for e in eps], eps[0].path)
+    want = (res.itae_star[0], ~np.isnan(res.loss_time[0]),
+            res.time_at_limit[0] / eps[0].trajectory.duration, res.mean_dtau[0])
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-9, atol=1e-15)
+
+
+def build_pd(nominal=None, sim=None, **overrides) -> PD:
+    f, _ = split_overrides(PDParams, overrides)
+    return PD(params=dataclasses.replace(PDParams(), **f), nominal=nominal, sim=sim)
+
+
+@pytest.mark.slow
+def test_a_python_controller_is_tuned_and_its_gains_file_loaded(tmp_path: Path) -> None:
+    """Issue 20.4: a Controller subclass with a Python torque(), registered with tunable
+    gains (one log, one linear), tuned by the one procedure at the quick budget; the file
+    it writes becomes its stored gains and make_controller's defaults."""
+    path = tmp_path / "pdt.json"
+    register(ControllerSpec(name="pdt", label="PD (Python)", build=build_pd,
+                            tuning={"kp": (100.0, 3000.0), "kd": (1.0, 40.0, "linear")},
+                            gains_file=path))
+    try:
+        assert registry.spec("pdt").stored is not dict
+        rep = tuning.tune_all(["pdt"], quick=True, seeds=[1], gains_dir=tmp_path,
+                              log=lambda *_: None)
+        if "pdt" in rep["refused"]:
+            pytest.fail(rep["refused"]["pdt"])
+        doc = G.read_gains_file(path)
+        assert doc["objective"]["train"] == rep["controllers"]["pdt"]["train"]["J"]
+        assert registry.spec("pdt").stored() == doc["gains"]
+        assert make_controller("pdt").params.kp == doc["gains"]["kp"]
+    finally:
+        registry.unregister("pdt")
+
+
+def shipped_files() -> list[Path]:
+    return sorted(G.GAINS_DIR.glob("*.json"))
+
+
+def test_every_tuned_controller_ships_a_gains_file_and_loads_it() -> None:
+    tuned = [n for n in registry.names() if registry.spec(n).tuning]
+    assert sorted(p.stem for p in shipped_files()) == sorted(tuned)
+    for name in tuned:
+        doc = G.read_gains_file(G.gains_path(name))
+        assert registry.spec(name).stored() == pytest.approx(doc["gains"], rel=0, abs=0)
+        assert doc["suite_sha256"] == tuning.suite_sha256()  # tuned on the shipped suite
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", shipped_files(), ids=lambda p: p.stem)
+def test_shipped_gains_file_reproduces_its_objective_and_holds_on_validation(path) -> None:
+    doc = G.read_gains_file(path)
+    name, tp = doc["controller"], TuningParams(**{
+        k: tuple(v) if isinstance(v, list) else v for k, v in doc["procedure"].items()})
+    suite = {e.id: e for e in tuning.load_suite(check=False).episodes}
+    train = [suite[i] for i in doc["train_episodes"]]
+    r = tuning.evaluate(name, [doc["gains"]], train, tp)[0]
+    assert math.isclose(r["J"], doc["objective"]["train"], rel_tol=1e-9)
+    val = tuning.evaluate(name, [doc["gains"]], tuning.split_episodes("validation"), tp)[0]
+    assert val["admissible"], json.dumps(val["rules"])
+    assert math.isclose(val["median_ITAE"], doc["validation"]["median_ITAE"], rel_tol=1e-9)
 
 
 def test_edge_gains() -> None:
@@ -53,22 +140,17 @@ def test_edge_gains() -> None:
     assert tuning.edge_gains({"a": 100.0, "b": 10.0}, box) == ["a"]
     assert tuning.edge_gains({"a": 1.04, "b": 99.0}, box) == ["a", "b"]
     assert tuning.edge_gains({"a": 1.1, "b": 50.0}, box) == []
+    assert tuning.edge_gains({"a": 1.5}, {"a": (1.0, 100.0)}, {"a": "linear"}) == ["a"]
 
 
-def test_chatter_budget_scales_with_noise_and_skips_faults() -> None:
-    tp = tuning.TuningParams()
-    from schonflies_env.sim.scenario import named_scenario
-
-    quiet = named_scenario("nominal")
-    assert tuning.chatter_budget(quiet, tp) == tp.chatter_budget
-    noisy = tuning.tuning_scenario(tp).__class__(
-        name="n", noise_theta_dot=4 * tp.noise_theta_dot)
-    assert tuning.chatter_budget(noisy, tp) == pytest.approx(4 * tp.chatter_budget)
-    assert math.isnan(tuning.chatter_budget(named_scenario("paper"), tp))
+def test_convergence_is_judged_on_the_seeds_objectives() -> None:
+    tp = TuningParams()
+    assert tuning.converged([{"J": 1.0}, {"J": 1.01}, {"J": 1.015}], tp)["converged"]
+    assert not tuning.converged([{"J": 1.0}, {"J": 1.2}], tp)["converged"]
 
 
-def test_every_tuned_controller_has_a_box_inside_its_physics() -> None:
-    for name in registry.names():
-        for lo, hi in registry.spec(name).box().values():
-            assert 0 < lo < hi < math.inf
-    assert registry.spec("hsia").box() == {}  # Table II fixes every gain
+def test_bad_gains_file_names_the_field(tmp_path: Path) -> None:
+    p = tmp_path / "x.json"
+    p.write_text(json.dumps({"schema": 1, "controller": "x"}))
+    with pytest.raises(Exception, match="missing field"):
+        G.read_gains_file(p)

@@ -53,8 +53,8 @@ def test_make_controller_and_env_base(pd) -> None:
 
 
 def test_tuning_takes_a_registered_compiled_controller() -> None:
-    """A registered controller built on a compiled law is tuned by the one procedure (a
-    Python-only law such as PD above runs in rollouts, not in the compiled tuning loop)."""
+    """A registered controller built on a compiled law is tuned by the one procedure in the
+    compiled runner (a Python-only law such as PD above: tests/baselines/test_tuning.py)."""
     from baselines import tuning
     build_pid = registry.spec("pid").build
 
@@ -66,10 +66,23 @@ def test_tuning_takes_a_registered_compiled_controller() -> None:
                             stored=lambda: {"kp": 1000.0, "kd": 10.0}))
     try:
         eps = tuning.train_episodes(quick=True)[:1]
-        r = tuning.tune_one("pdg", eps, tuning.TuningParams(), population=5, generations=0)
+        r = tuning.tune_one("pdg", eps, tuning.TuningParams(), population=5,
+                             generations=0, seed=1)
         assert r["evaluations"] == 5 and set(r["gains"]) == {"kp", "kd"}
     finally:
         registry.unregister("pdg")
+
+
+def test_tunable_gains_declare_their_scale() -> None:
+    spec = ControllerSpec(name="pdl", label="PD", build=build_pd,
+                          tuning={"kp": (200.0, 400.0), "kd": (0.0, 40.0, "linear")})
+    assert spec.scales() == {"kp": "log", "kd": "linear"}
+    assert spec.box() == {"kp": (200.0, 400.0), "kd": (0.0, 40.0)}
+    with pytest.raises(ValueError, match="'kd'"):  # a log box must be > 0
+        ControllerSpec(name="pdl", label="PD", build=build_pd, tuning={"kd": (0.0, 40.0)})
+    with pytest.raises(ValueError, match="'kd'"):
+        ControllerSpec(name="pdl", label="PD", build=build_pd,
+                       tuning={"kd": (1.0, 40.0, "cubic")})
 
 
 def test_paper_tables_and_figures_include_it(pd, tmp_path: Path) -> None:

@@ -1,0 +1,155 @@
+"""Sensitivity of the fair tuning's verdicts, measured: 1-D scans of each law's main gain
+on the train, validation and test splits; the rate at which a train-admissible point stays
+admissible on validation, for the quantile the rules use and for others (the evidence
+behind :mod:`baselines.admissibility`); and the held-out verdicts of the stored gains
+against the gains they replace (paired ratios of median ITAE* with bootstrap CIs).
+
+Every evaluation goes through :func:`baselines.tuning.evaluate_gains`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from baselines import admissibility as A
+from baselines.admissibility import EpisodeMetrics
+from baselines.stats import paired_median_ratio_ci, win_counts
+from baselines.tuning import evaluate_gains, split_episodes, summary, train_episodes
+from controllers import registry
+from controllers.params import TuningParams
+
+SCAN_STEPS = tuple(range(-3, 4))
+"""chosen: 7 scan points per law, the stored main gain × √2^k, k = -3..3 (a factor 2.8 each
+side, clipped to the box): wide enough to show a ranking change, 7 × 583 episodes a law."""
+QUANTILES = (0.5, 0.75, 0.9, 0.95, 1.0)
+"""The rule quantiles whose train -> validation carry-over is reported (1.0: the maximum,
+the former rule)."""
+PREVIOUS = {
+    "anfitsm": {"vartheta": 56.4, "gamma": 234.0}, "jin": {"rho": 3.11},
+    "smc": {"lam": 28.2, "k": 28.4, "boundary": 4.57}, "ctc": {"omega_n": 35.7},
+    "ismc": {"lam": 6.37, "k": 26.9, "boundary": 1.85},
+    "pidctc": {"omega_n": 14.0, "omega_i": 5.34}, "pid": {"kp": 643.0, "kd": 17.0, "ki": 6.35},
+}
+"""The gains the first fair tuning stored (commit 56f70fb, max-over-episodes rules): what the
+re-tuned gains replace."""
+ORIGINAL = {
+    "anfitsm": {"vartheta": 8e5, "gamma": 1e6}, "jin": {"rho": 5.0},
+    "smc": {"lam": 20.0, "k": 30.0, "boundary": 2.0}, "ctc": {"omega_n": 20.0},
+}
+"""The gains before the first fair tuning (commit 56f70fb^; the other laws had placeholders)."""
+
+
+def main_gain(name: str) -> str:
+    """A law's main gain: the first tunable gain its registration declares."""
+    return next(iter(registry.spec(name).tuning))
+
+
+def scan_values(name: str, center: float) -> list[float]:
+    """:data:`SCAN_STEPS` around ``center`` inside the box of the main gain."""
+    lo, hi = registry.spec(name).box()[main_gain(name)]
+    return sorted({float(min(hi, max(lo, center * math.sqrt(2.0) ** k))) for k in SCAN_STEPS})
+
+
+SPLITS = ("train", "validation", "test")
+
+
+def episodes_of(split: str, quick: bool = False) -> list[Any]:
+    """The train subset of the tuning, or all recoverable episodes of the other splits."""
+    return train_episodes(quick) if split == "train" else split_episodes(split, quick)
+
+
+def metrics_dict(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
+    """The scan's record of one point on one split: the summary and the per-episode rule
+    measures (for the carry-over rates at other quantiles)."""
+    s = summary(m, tp)
+    return {"median_ITAE": s["median_ITAE"], "n_lost": s["n_lost"], "n": s["n"],
+            "admissible": s["admissible"], "rules": s["rules"],
+            "saturation_share": m.saturation_share.tolist(),
+            "chatter_ratio": m.chatter_ratio.tolist(), "itae_star": m.itae_star.tolist()}
+
+
+def scan_law(name: str, tp: TuningParams, quick: bool = False) -> dict[str, Any]:
+    """The main gain of ``name`` scanned with its other gains at their stored values."""
+    stored = registry.spec(name).stored()
+    key = main_gain(name)
+    values = scan_values(name, stored[key])
+    sets = [dict(stored, **{key: v}) for v in values]
+    out: dict[str, Any] = {"gain": key, "values": values, "stored": stored, "splits": {}}
+    for split in SPLITS:
+        ms = evaluate_gains(name, sets, episodes_of(split, quick), tp)
+        out["splits"][split] = [metrics_dict(m, tp) for m in ms]
+    return out
+
+
+def scan_all(names: Sequence[str], tp: TuningParams | None = None,
+             quick: bool = False) -> dict[str, Any]:
+    """:func:`scan_law` of every tuned law in ``names``."""
+    tp = tp or TuningParams()
+    names = [n for n in names if registry.spec(n).tuning]
+    return {n: scan_law(n, tp, quick) for n in tqdm(names, desc="scans", leave=False)}
+
+
+def _rebuilt(d: dict[str, Any]) -> EpisodeMetrics:
+    """EpisodeMetrics of the rule measures only (chatter budget 1: ratios already)."""
+    n = len(d["saturation_share"])
+    chat = np.full(n, np.nan)
+    chat[:len(d["chatter_ratio"])] = d["chatter_ratio"]
+    return EpisodeMetrics(("",) * n, np.asarray(d["itae_star"]), np.zeros(n, bool),
+                          np.asarray(d["saturation_share"]), np.nan_to_num(chat),
+                          np.where(np.isfinite(chat), 1.0, np.nan))
+
+
+def carry_over(scans: dict[str, Any], tp: TuningParams | None = None) -> dict[str, Any]:
+    """Per quantile of :data:`QUANTILES`: of the scanned points admissible on train, how many
+    are admissible on validation (per rule and all rules), over every scanned law."""
+    tp = tp or TuningParams()
+    out = {}
+    for q in QUANTILES:
+        tq = dataclasses.replace(tp, limit_quantile=q, chatter_quantile=q)
+        train = [_rebuilt(d) for s in scans.values() for d in s["splits"]["train"]]
+        val = [_rebuilt(d) for s in scans.values() for d in s["splits"]["validation"]]
+        out[str(q)] = A.carry_over_rate(train, val, tq)
+    return out
+
+
+def verdicts(names: Sequence[str], tp: TuningParams | None = None,
+             quick: bool = False) -> dict[str, Any]:
+    """Per tuned law, on the test split: stored vs :data:`PREVIOUS` (and :data:`ORIGINAL`)
+    gains, paired ratio of median ITAE* with its 95 % bootstrap CI, wins/ties/losses; every
+    rule of the stored gains on validation and test; ANFITSM-TDE vs Jin."""
+    tp = tp or TuningParams()
+    test = episodes_of("test", quick)
+    val = episodes_of("validation", quick)
+    out: dict[str, Any] = {}
+    stars: dict[str, np.ndarray] = {}
+    for name in tqdm(names, desc="verdicts", leave=False):
+        stored = registry.spec(name).stored()
+        others = {k: g[name] for k, g in (("previous", PREVIOUS), ("original", ORIGINAL))
+                  if name in g}
+        ms = evaluate_gains(name, [stored, *others.values()], test, tp)
+        stars[name] = ms[0].itae_star
+        v = summary(evaluate_gains(name, [stored], val, tp)[0], tp)
+        r: dict[str, Any] = {"gains": stored, "test": summary(ms[0], tp),
+                             "validation_rules": v["rules"],
+                             "validation_admissible": v["admissible"]}
+        for (k, g), m in zip(others.items(), ms[1:], strict=True):
+            iv = paired_median_ratio_ci(ms[0].itae_star, m.itae_star)
+            r[k] = {"gains": g, "test": summary(m, tp), "ratio": dataclasses.asdict(iv),
+                    "wins_ties_losses": win_counts(ms[0].itae_star, m.itae_star)}
+        out[name] = r
+    if "anfitsm" in stars and "jin" in stars:
+        iv = paired_median_ratio_ci(stars["anfitsm"], stars["jin"])
+        out["anfitsm_vs_jin"] = {"ratio": dataclasses.asdict(iv),
+                                 "wins_ties_losses": win_counts(stars["anfitsm"],
+                                                                stars["jin"])}
+    return out
+
+
+__all__ = ["ORIGINAL", "PREVIOUS", "QUANTILES", "SCAN_STEPS", "carry_over", "main_gain",
+           "scan_all", "scan_law", "scan_values", "verdicts"]

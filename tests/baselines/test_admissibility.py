@@ -1,0 +1,89 @@
+"""The admissibility rules are statistics over episodes: one bad episode of many does not
+decide them, a share of bad episodes above the quantile's tail does, and the violation is
+zero exactly when every rule holds."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from baselines import admissibility as A
+from controllers.params import TuningParams
+from schonflies_env.robot.errors import ParameterError
+from schonflies_env.sim.scenario import Scenario, named_scenario
+
+
+def metrics(sat: list[float], chatter: list[float] | None = None) -> A.EpisodeMetrics:
+    n = len(sat)
+    chat = np.full(n, np.nan) if chatter is None else np.asarray(chatter, float)
+    budget = np.where(np.isfinite(chat), 0.03, np.nan)
+    return A.EpisodeMetrics(tuple(f"e{i}" for i in range(n)), np.linspace(1e-3, 2e-3, n),
+                            np.zeros(n, bool), np.asarray(sat, float), np.nan_to_num(chat),
+                            budget)
+
+
+def test_one_episode_at_the_limit_does_not_decide_the_limit_rule() -> None:
+    tp = TuningParams()
+    one_bad = metrics([0.0] * 32 + [0.5])  # a top-level fault that needs the limit
+    assert A.judge(one_bad, tp)["limit"]["ok"] and A.admissible(one_bad, tp)
+    assert A.judge(one_bad, tp)["limit"]["over"] == 1
+    many_bad = metrics([0.0] * 27 + [0.02] * 6)  # 18 % of the episodes beyond 1 %
+    j = A.judge(many_bad, tp)["limit"]
+    assert not j["ok"] and j["statistic"] > tp.limit_fraction
+    assert A.violation(many_bad, tp) > 0.0
+    # the maximum (the former rule) is the quantile 1
+    strict = dataclasses.replace(tp, limit_quantile=1.0)
+    assert not A.judge(one_bad, strict)["limit"]["ok"]
+
+
+def test_chatter_rule_judges_fault_free_episodes_only() -> None:
+    tp = TuningParams()
+    m = metrics([0.0] * 10, [0.01] * 9 + [math.nan])  # last: a faulty episode (no budget)
+    j = A.judge(m, tp)["chatter"]
+    assert j["n"] == 9 and j["ok"] and j["statistic"] == pytest.approx(1 / 3)
+    loud = metrics([0.0] * 10, [0.05] * 9 + [math.nan])
+    assert not A.admissible(loud, tp)
+    assert A.violation(loud, tp) == pytest.approx(0.05 / 0.03 - 1.0)
+
+
+def test_violation_is_zero_exactly_when_admissible() -> None:
+    tp = TuningParams()
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        m = metrics(list(rng.uniform(0, 0.02, 12)), list(rng.uniform(0, 0.04, 12)))
+        assert (A.violation(m, tp) == 0.0) == A.admissible(m, tp)
+
+
+def test_from_records_reads_engine_records() -> None:
+    recs = [{"scenario": "v1-train-0001", "itae_star": 0.01, "lost": False,
+             "saturation_share": 0.0, "chatter": 0.02, "chatter_budget": 0.03},
+            {"scenario": "v1-train-0002", "itae_star": 0.5, "lost": True,
+             "saturation_share": 0.1, "chatter": 0.2, "chatter_budget": None}]
+    m = A.EpisodeMetrics.from_records(recs)
+    assert m.scenario == ("v1-train-0001", "v1-train-0002") and m.lost.tolist() == [0, 1]
+    assert m.chatter_ratio.tolist() == pytest.approx([2 / 3])
+
+
+def test_carry_over_rate_counts_train_admissible_points() -> None:
+    tp = TuningParams()
+    good, bad = metrics([0.0] * 10), metrics([0.05] * 10)
+    r = A.carry_over_rate([good, good, bad], [good, bad, good], tp)
+    assert r["limit"] == {"train_admissible": 2, "also_validation": 1, "rate": 0.5}
+
+
+def test_chatter_budget_scales_with_noise_and_skips_faults() -> None:
+    tp = TuningParams()
+    assert A.chatter_budget(named_scenario("nominal"), tp) == tp.chatter_budget
+    noisy = Scenario(name="n", noise_theta_dot=4 * tp.noise_theta_dot)
+    assert A.chatter_budget(noisy, tp) == pytest.approx(4 * tp.chatter_budget)
+    assert math.isnan(A.chatter_budget(named_scenario("paper"), tp))
+
+
+def test_rule_quantiles_are_checked() -> None:
+    with pytest.raises(ParameterError, match="limit_quantile"):
+        TuningParams(limit_quantile=1.5)
+    with pytest.raises(ParameterError, match="seeds"):
+        TuningParams(seeds=(1, 1))
