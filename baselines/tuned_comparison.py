@@ -7,7 +7,7 @@ Every registered controller runs with the gains stored in :mod:`controllers.para
 fair-tuning result, :mod:`baselines.tuning`) on every recoverable episode of the suite's
 *test* split (:func:`baselines.benchmark.suite.load_suite`), one :func:`run_suite` call
 per path.  Scores are ITAE* (Eq. 45 with the environment's termination charge,
-:func:`baselines.tuning.itae_star`); :func:`baselines.stats.summarise` gives the medians
+:attr:`baselines.runner.SuiteResult.itae_star`); :func:`baselines.stats.summarise` gives the medians
 with bootstrap 95 % CIs and the paired median differences against ANFITSM-TDE.
 """
 
@@ -25,7 +25,6 @@ import numpy as np
 from baselines.benchmark.suite import PATHS, load_suite
 from baselines.runner import run_suite
 from baselines.stats import EpisodeRecord, summarise
-from baselines.tuning import itae_star
 from controllers import make_controller, names
 from controllers.base import NominalModel
 from controllers.params import CTCParams
@@ -49,8 +48,7 @@ def heldout_records(controllers: list[str]) -> tuple[list[EpisodeRecord], float]
                 lost = not math.isnan(lt)
                 recs.append(EpisodeRecord(
                     policy=n, scenario=e.id, track="recoverable",
-                    itae=itae_star(float(res.itae[i, j]), float(lt) if lost else None,
-                                   traj.duration),
+                    itae=float(res.itae_star[i, j]),
                     lost=lost, loss_time=float(lt) if lost else None,
                     itase=float(res.itase[i, j]), iase=float(res.iase[i, j])))
     return recs, time.perf_counter() - t0

@@ -353,14 +353,12 @@ def tune_controller(name: str, train: Sequence[SuiteEpisode], val: Sequence[Suit
     else:  # nothing free (Hsia's TDC): one evaluation of the fixed gains
         runs, gains = [], {}
     prev = spec.stored()
-    tr, va, tr_prev, va_prev = (evaluate(name, [g], eps, tp)[0]
-                                for g, eps in ((gains, train), (gains, val),
-                                               (prev, train), (prev, val)))
+    tr, tr_prev = evaluate(name, [gains, prev], train, tp)
+    va = evaluate(name, [gains], val, tp)[0]
     return {"controller": name, "gains": gains, "box": box, "scales": spec.scales(),
             "runs": runs, "convergence": converged(runs, tp) if runs else None,
             "evaluations": sum(r["evaluations"] for r in runs) or 1,
-            "train": tr, "validation": va, "previous": {"gains": prev, "train": tr_prev,
-                                                        "validation": va_prev},
+            "train": tr, "validation": va, "previous": {"gains": prev, "train": tr_prev},
             "on_bound": edge_gains(gains, box, spec.scales()),
             "seconds": time.perf_counter() - t0}
 

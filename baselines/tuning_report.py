@@ -13,6 +13,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import NullFormatter  # noqa: E402
 
 from baselines import tuning_scans as S  # noqa: E402
 from controllers import registry  # noqa: E402
@@ -127,6 +128,8 @@ def scans_figure(scans: dict[str, Any], path: Path) -> Path:
         ax.axvline(s["stored"][s["gain"]], color="k", ls=":", lw=1)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_minor_formatter(NullFormatter())
         ax.set_title(f"{registry.label(name)}: {s['gain']}", fontsize=9)
         ax.tick_params(labelsize=7)
     for ax in list(axes.flat)[len(scans):]:
@@ -228,7 +231,7 @@ def verdicts_table(ver: dict[str, Any]) -> str:
              "original | W/T/L | validation rules | test rules |",
              "|---|---|---|---|---|---|---|---|---|"]
     for name, r in ver.items():
-        if name == "anfitsm_vs_jin":
+        if name in ("anfitsm_vs_jin", "rho"):
             continue
 
         def cmp(k: str, r: dict[str, Any] = r) -> tuple[str, str]:
@@ -249,4 +252,13 @@ def verdicts_table(ver: dict[str, Any]) -> str:
         lines += ["", f"ANFITSM-TDE / Jin TDC, paired ratio of median ITAE* on the test split: "
                   f"{_g(iv['estimate'], 3)} [{_g(iv['low'], 3)}, {_g(iv['high'], 3)}], "
                   f"wins/ties/losses of ANFITSM-TDE {'/'.join(map(str, a['wins_ties_losses']))}."]
+    if "rho" in ver:
+        rho = ver["rho"]
+        b, a = rho["before_fault"], rho["after_fault"]
+        lines += ["", f"ANFITSM-TDE's ρ (Eq. 33) on the paper scenario (Eq. 44, onset 1.5 s), "
+                  f"rho_max = {rho['rho_max']:g} 1/s: at the cap {rho['at_cap_fraction']:.2%} "
+                  f"of the time (samples × actuators); before the fault min/median/max "
+                  f"{b['min']:.3g}/{b['median']:.3g}/{b['max']:.3g} 1/s, after "
+                  f"{a['min']:.3g}/{a['median']:.3g}/{a['max']:.3g} 1/s; paper-scenario "
+                  f"ITAE {rho['ITAE']:.4g}."]
     return "\n".join(lines)

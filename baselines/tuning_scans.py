@@ -19,10 +19,14 @@ from tqdm import tqdm
 
 from baselines import admissibility as A
 from baselines.admissibility import EpisodeMetrics
+from baselines.runner import run_suite
 from baselines.stats import paired_median_ratio_ci, win_counts
 from baselines.tuning import evaluate_gains, split_episodes, summary, train_episodes
 from controllers import registry
 from controllers.params import TuningParams
+from controllers.registry import make_controller
+from schonflies_env.robot.params import SimConfig
+from schonflies_env.sim.scenario import named_scenario
 
 SCAN_STEPS = tuple(range(-3, 4))
 """chosen: 7 scan points per law, the stored main gain × √2^k, k = -3..3 (a factor 2.8 each
@@ -143,6 +147,8 @@ def verdicts(names: Sequence[str], tp: TuningParams | None = None,
             r[k] = {"gains": g, "test": summary(m, tp), "ratio": dataclasses.asdict(iv),
                     "wins_ties_losses": win_counts(ms[0].itae_star, m.itae_star)}
         out[name] = r
+    if "anfitsm" in names:
+        out["rho"] = rho_report()
     if "anfitsm" in stars and "jin" in stars:
         iv = paired_median_ratio_ci(stars["anfitsm"], stars["jin"])
         out["anfitsm_vs_jin"] = {"ratio": dataclasses.asdict(iv),
@@ -151,5 +157,26 @@ def verdicts(names: Sequence[str], tp: TuningParams | None = None,
     return out
 
 
+def rho_report(gains: dict[str, float] | None = None) -> dict[str, Any]:
+    """ANFITSM-TDE's ρ (Eq. 33) on the paper scenario (Eq. 44): fraction of time at
+    ``rho_max`` (samples × actuators) and min/median/max before and after the fault onset."""
+    ctrl = make_controller("anfitsm", **(gains or {}))
+    sc = named_scenario("paper")
+    res = run_suite({"anfitsm": ctrl}, [sc], logs=("ctrl_state",), progress=False)
+    rho = res.logs["ctrl_state"]["anfitsm"][:, 0, 8:12]
+    t = np.arange(rho.shape[0]) * SimConfig().sample_time
+    ok = np.isfinite(rho).all(axis=1)
+    rho, t = rho[ok], t[ok]
+    cap = ctrl.params.rho_max
+    onset = min(f.onset for f in sc.faults)
+
+    def rng(x: np.ndarray) -> dict[str, float]:
+        return {"min": float(x.min()), "median": float(np.median(x)), "max": float(x.max())}
+
+    return {"rho_max": cap, "at_cap_fraction": float(np.mean(rho >= cap * (1 - 1e-12))),
+            "before_fault": rng(rho[t < onset]), "after_fault": rng(rho[t >= onset]),
+            "ITAE": float(res.itae[0, 0])}
+
+
 __all__ = ["ORIGINAL", "PREVIOUS", "QUANTILES", "SCAN_STEPS", "carry_over", "main_gain",
-           "scan_all", "scan_law", "scan_values", "verdicts"]
+           "rho_report", "scan_all", "scan_law", "scan_values", "verdicts"]

@@ -260,11 +260,12 @@ class TuningParams:
         "",
     )
     population: int = param(
-        10, "chosen: differential-evolution population (Latin-hypercube start), every "
-        "controller", "")
+        6, "chosen: differential-evolution population (Latin-hypercube start), every "
+        "controller (bounded by the machine: 3 seeds x 24 evaluations x 33 episodes per "
+        "controller)", "")
     generations: int = param(
         3, "chosen (measured, docs/controllers.md §Convergence): generations after the "
-        "initial population, no early stop: 40 evaluations per optimiser seed, every "
+        "initial population, no early stop: 24 evaluations per optimiser seed, every "
         "tuned controller", "")
     seeds: tuple = param(
         (1, 2, 3), "chosen: three optimiser seeds per controller; the best of their optima "
