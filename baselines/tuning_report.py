@@ -203,13 +203,7 @@ def write_outputs(rep: dict[str, Any], out: Path, docs: Path | None, scans: bool
     blocks = {"parameters": parameter_table(), "tuning": table + "\n\n"
               f"![convergence](figures/{conv.name})"}
     if scans:
-        names = list(rep["controllers"])
-        sc = S.scan_all(names, quick=quick)
-        carry = S.carry_over(sc)
-        ver = S.verdicts([n for n in names if registry.spec(n).tuning], quick=quick)
-        (out / "scans.json").write_text(json.dumps(sc, default=float))
-        (out / "verdicts.json").write_text(json.dumps({"carry_over": carry, "verdicts": ver},
-                                                      indent=1, default=float))
+        sc, carry, ver = scans_and_verdicts(rep, out, quick)
         fig = scans_figure(sc, figdir / "tuning_scans.png")
         blocks["scans"] = (f"![scans](figures/{fig.name})\n\n{scans_table(sc)}\n\n"
                            f"Train → validation carry-over of the rules over the scanned "
@@ -219,6 +213,31 @@ def write_outputs(rep: dict[str, Any], out: Path, docs: Path | None, scans: bool
         for tag, body in blocks.items():
             text = replace_block(text, tag, body)
         docs.write_text(text)
+
+
+def scans_and_verdicts(rep: dict[str, Any], out: Path,
+                       quick: bool) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The verdicts, then the scans, law by law, each saved as it is done (``OUT/verdicts.json``,
+    ``OUT/scans.json``) and taken from there if present for the same stored gains (a long
+    run resumes)."""
+    names = [n for n in rep["controllers"] if registry.spec(n).tuning]
+    vpath, spath = out / "verdicts.json", out / "scans.json"
+    ver = json.loads(vpath.read_text())["verdicts"] if vpath.is_file() else {}
+    sc = json.loads(spath.read_text()) if spath.is_file() else {}
+    for name in names:
+        if ver.get(name, {}).get("gains") != registry.spec(name).stored():
+            ver.update(S.verdicts([name], quick=quick))
+            vpath.write_text(json.dumps({"verdicts": ver}, indent=1, default=float))
+    if "anfitsm" in ver and "jin" in ver:
+        ver["anfitsm_vs_jin"] = S.pair(ver["anfitsm"], ver["jin"])
+    for name in names:
+        if sc.get(name, {}).get("stored") != registry.spec(name).stored():
+            sc.update(S.scan_all([name], quick=quick))
+            spath.write_text(json.dumps(sc, default=float))
+    sc = {n: sc[n] for n in names}
+    carry = S.carry_over(sc)
+    vpath.write_text(json.dumps({"carry_over": carry, "verdicts": ver}, indent=1, default=float))
+    return sc, carry, ver
 
 
 def verdicts_table(ver: dict[str, Any]) -> str:

@@ -10,7 +10,6 @@ Every evaluation goes through :func:`baselines.tuning.evaluate_gains`.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -28,9 +27,10 @@ from controllers.registry import make_controller
 from schonflies_env.robot.params import SimConfig
 from schonflies_env.sim.scenario import named_scenario
 
-SCAN_STEPS = tuple(range(-3, 4))
-"""chosen: 7 scan points per law, the stored main gain × √2^k, k = -3..3 (a factor 2.8 each
-side, clipped to the box): wide enough to show a ranking change, 7 × 583 episodes a law."""
+SCAN_STEPS = tuple(range(-2, 3))
+"""chosen: 5 scan points per law, the stored main gain × 2^k, k = -2..2 (a factor 4 each side,
+clipped to the box): wide enough to show a ranking change, 5 × 583 episodes a law (what the
+shared 2-core machine affords)."""
 QUANTILES = (0.5, 0.75, 0.9, 0.95, 1.0)
 """The rule quantiles whose train -> validation carry-over is reported (1.0: the maximum,
 the former rule)."""
@@ -57,7 +57,7 @@ def main_gain(name: str) -> str:
 def scan_values(name: str, center: float) -> list[float]:
     """:data:`SCAN_STEPS` around ``center`` inside the box of the main gain."""
     lo, hi = registry.spec(name).box()[main_gain(name)]
-    return sorted({float(min(hi, max(lo, center * math.sqrt(2.0) ** k))) for k in SCAN_STEPS})
+    return sorted({float(min(hi, max(lo, center * 2.0**k))) for k in SCAN_STEPS})
 
 
 SPLITS = ("train", "validation", "test")
@@ -66,6 +66,21 @@ SPLITS = ("train", "validation", "test")
 def episodes_of(split: str, quick: bool = False) -> list[Any]:
     """The train subset of the tuning, or all recoverable episodes of the other splits."""
     return train_episodes(quick) if split == "train" else split_episodes(split, quick)
+
+
+_MEMO: dict[tuple, EpisodeMetrics] = {}
+
+
+def metrics_of(name: str, sets: Sequence[dict[str, float]], split: str, tp: TuningParams,
+               quick: bool = False) -> list[EpisodeMetrics]:
+    """:func:`evaluate_gains` of ``sets`` on ``split``, each (controller, gains, split)
+    evaluated once per process (the scans' stored point is the verdicts' stored point)."""
+    key = [(name, tuple(sorted(g.items())), split, quick, tp) for g in sets]
+    todo = [i for i, k in enumerate(key) if k not in _MEMO]
+    if todo:
+        ms = evaluate_gains(name, [sets[i] for i in todo], episodes_of(split, quick), tp)
+        _MEMO.update({key[i]: m for i, m in zip(todo, ms, strict=True)})
+    return [_MEMO[k] for k in key]
 
 
 def metrics_dict(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
@@ -86,8 +101,8 @@ def scan_law(name: str, tp: TuningParams, quick: bool = False) -> dict[str, Any]
     sets = [dict(stored, **{key: v}) for v in values]
     out: dict[str, Any] = {"gain": key, "values": values, "stored": stored, "splits": {}}
     for split in SPLITS:
-        ms = evaluate_gains(name, sets, episodes_of(split, quick), tp)
-        out["splits"][split] = [metrics_dict(m, tp) for m in ms]
+        out["splits"][split] = [metrics_dict(m, tp)
+                                for m in metrics_of(name, sets, split, tp, quick)]
     return out
 
 
@@ -128,18 +143,15 @@ def verdicts(names: Sequence[str], tp: TuningParams | None = None,
     gains, paired ratio of median ITAE* with its 95 % bootstrap CI, wins/ties/losses; every
     rule of the stored gains on validation and test; ANFITSM-TDE vs Jin."""
     tp = tp or TuningParams()
-    test = episodes_of("test", quick)
-    val = episodes_of("validation", quick)
     out: dict[str, Any] = {}
-    stars: dict[str, np.ndarray] = {}
     for name in tqdm(names, desc="verdicts", leave=False):
         stored = registry.spec(name).stored()
         others = {k: g[name] for k, g in (("previous", PREVIOUS), ("original", ORIGINAL))
                   if name in g}
-        ms = evaluate_gains(name, [stored, *others.values()], test, tp)
-        stars[name] = ms[0].itae_star
-        v = summary(evaluate_gains(name, [stored], val, tp)[0], tp)
+        ms = metrics_of(name, [stored, *others.values()], "test", tp, quick)
+        v = summary(metrics_of(name, [stored], "validation", tp, quick)[0], tp)
         r: dict[str, Any] = {"gains": stored, "test": summary(ms[0], tp),
+                             "test_itae_star": ms[0].itae_star.tolist(),
                              "validation_rules": v["rules"],
                              "validation_admissible": v["admissible"]}
         for (k, g), m in zip(others.items(), ms[1:], strict=True):
@@ -149,12 +161,17 @@ def verdicts(names: Sequence[str], tp: TuningParams | None = None,
         out[name] = r
     if "anfitsm" in names:
         out["rho"] = rho_report()
-    if "anfitsm" in stars and "jin" in stars:
-        iv = paired_median_ratio_ci(stars["anfitsm"], stars["jin"])
-        out["anfitsm_vs_jin"] = {"ratio": dataclasses.asdict(iv),
-                                 "wins_ties_losses": win_counts(stars["anfitsm"],
-                                                                stars["jin"])}
+    if "anfitsm" in out and "jin" in out:
+        out["anfitsm_vs_jin"] = pair(out["anfitsm"], out["jin"])
     return out
+
+
+def pair(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    """Law a against law b on the test split (their verdicts): paired ratio of median ITAE*
+    with its 95 % bootstrap CI, wins/ties/losses of a."""
+    x, y = np.asarray(a["test_itae_star"]), np.asarray(b["test_itae_star"])
+    return {"ratio": dataclasses.asdict(paired_median_ratio_ci(x, y)),
+            "wins_ties_losses": win_counts(x, y)}
 
 
 def rho_report(gains: dict[str, float] | None = None) -> dict[str, Any]:
@@ -179,4 +196,4 @@ def rho_report(gains: dict[str, float] | None = None) -> dict[str, Any]:
 
 
 __all__ = ["ORIGINAL", "PREVIOUS", "QUANTILES", "SCAN_STEPS", "carry_over", "main_gain",
-           "rho_report", "scan_all", "scan_law", "scan_values", "verdicts"]
+           "pair", "rho_report", "scan_all", "scan_law", "scan_values", "verdicts"]
