@@ -342,7 +342,9 @@ def tune_controller(name: str, train: Sequence[SuiteEpisode], val: Sequence[Suit
                     seeds: Sequence[int],
                     workers: Callable | int = batched_map) -> dict[str, Any]:
     """The whole procedure for one controller: ``seeds`` optimiser runs, the best point
-    rounded, judged on train and validation, the previous stored gains beside it."""
+    rounded, judged on train and validation; the previous stored gains are kept instead if
+    they are admissible and better on train (the stored point is never worse than the one it
+    replaces on the tuning's own objective)."""
     t0 = time.perf_counter()
     spec = registry.spec(name)
     box = spec.box()
@@ -354,11 +356,16 @@ def tune_controller(name: str, train: Sequence[SuiteEpisode], val: Sequence[Suit
         runs, gains = [], {}
     prev = spec.stored()
     tr, tr_prev = evaluate(name, [gains, prev], train, tp)
+    chosen = f"seed {min(runs, key=lambda r: r['J'])['seed']}" if runs else "fixed"
+    if runs and tr_prev["admissible"] and tr_prev["J"] < tr["J"]:
+        # The seeds did not reach the gains they would replace: keep the better point.
+        gains, tr, chosen = dict(prev), tr_prev, "previous (better than every seed's optimum)"
     va = evaluate(name, [gains], val, tp)[0]
     return {"controller": name, "gains": gains, "box": box, "scales": spec.scales(),
             "runs": runs, "convergence": converged(runs, tp) if runs else None,
             "evaluations": sum(r["evaluations"] for r in runs) or 1,
-            "train": tr, "validation": va, "previous": {"gains": prev, "train": tr_prev},
+            "chosen": chosen, "train": tr, "validation": va,
+            "previous": {"gains": prev, "train": tr_prev},
             "on_bound": edge_gains(gains, box, spec.scales()),
             "seconds": time.perf_counter() - t0}
 

@@ -74,8 +74,9 @@ def tuning_table(rep: dict[str, Any]) -> str:
         conv = "–" if c is None else (f"{', '.join(_g(j) for j in c['J'])} "
                                       f"({c['relative_spread']:.1%}"
                                       f"{'' if c['converged'] else ', NOT converged'})")
+        prev = " (previous kept)" if r.get("chosen", "").startswith("previous") else ""
         lines.append(
-            f"| {registry.label(name)} | {_gains(r['gains'])} | {r['evaluations']} "
+            f"| {registry.label(name)} | {_gains(r['gains'])}{prev} | {r['evaluations']} "
             f"| {_g(r['train']['J'])} | {_rules(r['train'])} "
             f"| {_g(r['validation']['median_ITAE'])} | {_rules(r['validation'])} "
             f"| {_g(r['previous']['train']['J'])} | {conv} "
