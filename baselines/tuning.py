@@ -395,7 +395,8 @@ def gains_document(r: dict[str, Any], rep: dict[str, Any]) -> dict[str, Any]:
             "validation": {"median_ITAE": r["validation"]["median_ITAE"],
                            "n": r["validation"]["n"], "n_lost": r["validation"]["n_lost"]},
             "rules": {"train": rules(r["train"]), "validation": rules(r["validation"])},
-            "convergence": r["convergence"], "procedure": rep["procedure"],
+            "convergence": r["convergence"], "chosen": r["chosen"],
+            "procedure": rep["procedure"],
             "git_revision": rep["git_revision"], "date": rep["date"],
             "command": rep["command"]}
 
