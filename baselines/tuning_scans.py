@@ -27,10 +27,11 @@ from controllers.registry import make_controller
 from schonflies_env.robot.params import SimConfig
 from schonflies_env.sim.scenario import named_scenario
 
-SCAN_STEPS = tuple(range(-2, 3))
-"""chosen: 5 scan points per law, the stored main gain × 2^k, k = -2..2 (a factor 4 each side,
-clipped to the box): wide enough to show a ranking change, 5 × 583 episodes a law (what the
-shared 2-core machine affords)."""
+SCAN_STEPS = (-1, 0, 1)
+SCAN_FACTOR = 3.0
+"""chosen: 3 scan points per law, the stored main gain × 3^k, k = -1..1 (clipped to the box):
+a factor 3 each side shows where the ranking and the rules change; 3 × 583 episodes a law
+is what the shared 2-core machine affords (each point costs ~30 s of a core)."""
 QUANTILES = (0.5, 0.75, 0.9, 0.95, 1.0)
 """The rule quantiles whose train -> validation carry-over is reported (1.0: the maximum,
 the former rule)."""
@@ -57,7 +58,7 @@ def main_gain(name: str) -> str:
 def scan_values(name: str, center: float) -> list[float]:
     """:data:`SCAN_STEPS` around ``center`` inside the box of the main gain."""
     lo, hi = registry.spec(name).box()[main_gain(name)]
-    return sorted({float(min(hi, max(lo, center * 2.0**k))) for k in SCAN_STEPS})
+    return sorted({float(min(hi, max(lo, center * SCAN_FACTOR**k))) for k in SCAN_STEPS})
 
 
 SPLITS = ("train", "validation", "test")
@@ -195,5 +196,5 @@ def rho_report(gains: dict[str, float] | None = None) -> dict[str, Any]:
             "ITAE": float(res.itae[0, 0])}
 
 
-__all__ = ["ORIGINAL", "PREVIOUS", "QUANTILES", "SCAN_STEPS", "carry_over", "main_gain",
-           "pair", "rho_report", "scan_all", "scan_law", "scan_values", "verdicts"]
+__all__ = ["ORIGINAL", "PREVIOUS", "QUANTILES", "SCAN_FACTOR", "SCAN_STEPS", "carry_over",
+           "main_gain", "pair", "rho_report", "scan_all", "scan_law", "scan_values", "verdicts"]
