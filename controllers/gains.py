@@ -83,7 +83,7 @@ def provenance(name: str) -> str:
         return "tuned: controllers/gains (file missing)"
     b = doc["budget"]
     return (f"tuned: controllers/gains/{name}.json (python -m baselines.tuning --controller "
-            f"{name}; {b.get('evaluations', '?')} evaluations x {len(b.get('seeds', [1]))} "
+            f"{name}; {b.get('evaluations', '?')} evaluations over {len(b.get('seeds', [1]))} "
             f"optimiser seeds, suite {doc['suite_version']}, {doc['date'][:10]})")
 
 

@@ -1,12 +1,15 @@
 """The gains of every analytic controller and of the fault detector, each with its
 provenance ("Table II", "chosen: ... because ...", "tuned: ..."), and the one fair-tuning
-procedure's settings.  The robot's and the simulation's numbers are in
+procedure's settings.  A tuned gain's default is read from its controller's shipped gains
+file (``controllers/gains/NAME.json``, written by ``python -m baselines.tuning``), never
+copied by hand.  The robot's and the simulation's numbers are in
 :mod:`schonflies_env.robot.params`."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from controllers import gains as G
 from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ParameterError
 from schonflies_env.robot.params import param
@@ -37,18 +40,15 @@ class TDEControlParams:
     r2: float = param(7.0, "Table II: r2 (odd)", "")
     phi: float = param(1.5, "Table II: exponent phi of Eq. 29 (> r1/r2: nonsingular)", "")
     vartheta: float = param(
-        56.4,
-        "tuned: python -m baselines.tuning (differential evolution, 50 evaluations, 33 train "
-        "episodes; docs/controllers.md); Table II's 8e5 (printed phi_i in Eq. 33) makes the "
+        G.shipped("anfitsm", "vartheta"),
+        G.provenance("anfitsm") + "; Table II's 8e5 (printed phi_i in Eq. 33) makes the "
         "equilibrium rho = sqrt(vartheta |S|) ~66-180 1/s, far beyond what the TDE loop "
         "tolerates, so rho pinned to any cap",
         "",
     )
     gamma: float = param(
-        234.0,
-        "tuned: adaptation gain of Eq. 33 (not in the paper), python -m baselines.tuning "
-        "(differential evolution, 50 evaluations, 33 train episodes; docs/controllers.md)",
-        "",
+        G.shipped("anfitsm", "gamma"),
+        "adaptation gain of Eq. 33 (not in the paper), " + G.provenance("anfitsm"), "",
     )
     rho0: float = param(0.0, "chosen: rho(0) = 0, the adaptation starts from nothing", "1/s")
     rho_max: float = param(
@@ -89,8 +89,7 @@ class TDEControlParams:
 class JinParams:
     """The constant rho of Jin's TDC (Eq. 35 with rho = rho I, paper Section 6.1)."""
 
-    rho: float = param(3.11, "tuned: python -m baselines.tuning (differential evolution, "
-                    "50 evaluations, 33 train episodes; docs/controllers.md)", "1/s")
+    rho: float = param(G.shipped("jin", "rho"), G.provenance("jin"), "1/s")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("rho",), allow_zero=("rho",))
@@ -103,13 +102,12 @@ class SMCParams:
     s = e_dot + lam e;  tau = M^(Th_dd_d - lam e_dot) + C^ Th_dot + G^ - k sat(s / boundary).
     """
 
-    lam: float = param(28.2, "tuned: python -m baselines.tuning (differential evolution, "
-                    "50 evaluations; no admissible point found: least violation)", "1/s")
-    k: float = param(28.4, "tuned: python -m baselines.tuning (as lam)", "N m")
+    lam: float = param(G.shipped("smc", "lam"), G.provenance("smc"), "1/s")
+    k: float = param(G.shipped("smc", "k"), G.provenance("smc"), "N m")
     boundary: float = param(
-        4.57,
-        "tuned: python -m baselines.tuning (as lam); boundary-layer width on s, k/boundary "
-        "is the gain inside the layer",
+        G.shipped("smc", "boundary"),
+        G.provenance("smc") + "; boundary-layer width on s, k/boundary is the gain inside "
+        "the layer",
         "rad/s",
     )
 
@@ -121,8 +119,7 @@ class SMCParams:
 class CTCParams:
     """Computed-torque control on the nominal model: Kp = wn^2, Kd = 2 zeta wn."""
 
-    omega_n: float = param(35.7, "tuned: python -m baselines.tuning (differential evolution, "
-                        "50 evaluations; no admissible point found: least violation)", "rad/s")
+    omega_n: float = param(G.shipped("ctc", "omega_n"), G.provenance("ctc"), "rad/s")
     zeta: float = param(1.0, "chosen: critical damping of the nominal error dynamics", "")
 
     def __post_init__(self) -> None:
@@ -137,10 +134,9 @@ class ISMCParams:
     + G^ - k sat(s / boundary), int(e) frozen while the actuator saturates.
     """
 
-    lam: float = param(6.37, "tuned: python -m baselines.tuning (differential evolution, "
-                    "50 evaluations, 33 train episodes; docs/controllers.md)", "1/s")
-    k: float = param(26.9, "tuned: python -m baselines.tuning (as lam)", "N m")
-    boundary: float = param(1.85, "tuned: python -m baselines.tuning (as lam)", "rad/s")
+    lam: float = param(G.shipped("ismc", "lam"), G.provenance("ismc"), "1/s")
+    k: float = param(G.shipped("ismc", "k"), G.provenance("ismc"), "N m")
+    boundary: float = param(G.shipped("ismc", "boundary"), G.provenance("ismc"), "rad/s")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("lam", "k", "boundary"), allow_zero=("k",))
@@ -152,9 +148,8 @@ class PIDCTCParams:
     - Ki int(e) with the nominal error dynamics' poles at (s^2 + 2 zeta wn s + wn^2)(s + wi):
     Kd = 2 zeta wn + wi, Kp = wn^2 + 2 zeta wn wi, Ki = wn^2 wi."""
 
-    omega_n: float = param(14.0, "tuned: python -m baselines.tuning (differential evolution, "
-                        "50 evaluations; no admissible point found: least violation)", "rad/s")
-    omega_i: float = param(5.34, "tuned: python -m baselines.tuning (as omega_n)", "rad/s")
+    omega_n: float = param(G.shipped("pidctc", "omega_n"), G.provenance("pidctc"), "rad/s")
+    omega_i: float = param(G.shipped("pidctc", "omega_i"), G.provenance("pidctc"), "rad/s")
     zeta: float = param(1.0, "chosen: critical damping, as CTC", "")
 
     def __post_init__(self) -> None:
@@ -166,10 +161,9 @@ class PIDParams:
     """Joint PID with gravity feed-forward (:mod:`controllers.pid`), the industrial
     controller: tau = G^(Th) - Kp e - Kd e_dot - Ki int(e)."""
 
-    kp: float = param(643.0, "tuned: python -m baselines.tuning (differential evolution, "
-                      "50 evaluations, 33 train episodes; docs/controllers.md)", "N m/rad")
-    kd: float = param(17.0, "tuned: python -m baselines.tuning (as kp)", "N m s/rad")
-    ki: float = param(6.35, "tuned: python -m baselines.tuning (as kp)", "N m/(rad s)")
+    kp: float = param(G.shipped("pid", "kp"), G.provenance("pid"), "N m/rad")
+    kd: float = param(G.shipped("pid", "kd"), G.provenance("pid"), "N m s/rad")
+    ki: float = param(G.shipped("pid", "ki"), G.provenance("pid"), "N m/(rad s)")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("kp", "kd", "ki"), allow_zero=("kd", "ki"))
