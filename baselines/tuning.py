@@ -341,33 +341,89 @@ def tune_controller(name: str, train: Sequence[SuiteEpisode], val: Sequence[Suit
                     tp: TuningParams, population: int, generations: int,
                     seeds: Sequence[int],
                     workers: Callable | int = batched_map) -> dict[str, Any]:
-    """The whole procedure for one controller: ``seeds`` optimiser runs, the best point
-    rounded, judged on train and validation; the previous stored gains are kept instead if
-    they are admissible and better on train (the stored point is never worse than the one it
-    replaces on the tuning's own objective)."""
+    """The whole procedure for one controller: ``seeds`` optimiser runs, then
+    :func:`choose` among their optima and the previous stored gains."""
     t0 = time.perf_counter()
+    runs = [tune_one(name, train, tp, population, generations, s, workers) for s in seeds] \
+        if registry.spec(name).box() else []  # nothing free (Hsia's TDC): evaluated once
+    r = choose(name, runs, registry.spec(name).stored(), train, val, tp)
+    r["seconds"] = time.perf_counter() - t0
+    return r
+
+
+def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
+           train: Sequence[SuiteEpisode], val: Sequence[SuiteEpisode],
+           tp: TuningParams) -> dict[str, Any]:
+    """The stored point: among the seeds' optima (rounded to 3 digits) and the previous
+    gains that are admissible on train and tie with the best train objective (within
+    ``tie_rtol``), the one with the lowest validation median ITAE* of those admissible on
+    validation too (the suite's validation split is its model-selection split: a 33-episode
+    train median separates nearby optima by a few per cent, which does not carry over).
+    With none admissible on validation: the best on train, which the gate then refuses."""
     spec = registry.spec(name)
-    box = spec.box()
-    if box:
-        runs = [tune_one(name, train, tp, population, generations, s, workers) for s in seeds]
-        best = min(runs, key=lambda r: r["J"])
-        gains = {k: round_sig(v) for k, v in best["gains"].items()}
-    else:  # nothing free (Hsia's TDC): one evaluation of the fixed gains
-        runs, gains = [], {}
-    prev = spec.stored()
-    tr, tr_prev = evaluate(name, [gains, prev], train, tp)
-    chosen = f"seed {min(runs, key=lambda r: r['J'])['seed']}" if runs else "fixed"
-    if runs and tr_prev["admissible"] and tr_prev["J"] < tr["J"]:
-        # The seeds did not reach the gains they would replace: keep the better point.
-        gains, tr, chosen = dict(prev), tr_prev, "previous (better than every seed's optimum)"
-    va = evaluate(name, [gains], val, tp)[0]
-    return {"controller": name, "gains": gains, "box": box, "scales": spec.scales(),
-            "runs": runs, "convergence": converged(runs, tp) if runs else None,
+    cands: list[tuple[str, dict[str, float]]] = []
+    for run in sorted(runs, key=lambda r: r["J"]):
+        g = {k: round_sig(v) for k, v in run["gains"].items()}
+        if g not in [c[1] for c in cands]:
+            cands.append((f"seed {run['seed']}", g))
+    if dict(prev) not in [c[1] for c in cands]:
+        cands.append(("previous", dict(prev)))
+    trs = evaluate(name, [g for _, g in cands], train, tp)
+    jbest = min(t["J"] for t in trs)
+    ok = [i for i, t in enumerate(trs) if t["admissible"]
+          and t["J"] <= (1.0 + tp.tie_rtol) * jbest] or [0]
+    vas = dict(zip(ok, evaluate(name, [cands[i][1] for i in ok], val, tp), strict=True))
+    good = [i for i in ok if vas[i]["admissible"]]
+    best = min(good, key=lambda i: vas[i]["median_ITAE"]) if good else \
+        min(ok, key=lambda i: trs[i]["J"])
+    iprev = next(i for i, c in enumerate(cands) if c[0] == "previous" or c[1] == dict(prev))
+    gains = cands[best][1]
+    return {"controller": name, "gains": gains, "box": spec.box(), "scales": spec.scales(),
+            "runs": list(runs), "convergence": converged(runs, tp) if runs else None,
             "evaluations": sum(r["evaluations"] for r in runs) or 1,
-            "chosen": chosen, "train": tr, "validation": va,
-            "previous": {"gains": prev, "train": tr_prev},
-            "on_bound": edge_gains(gains, box, spec.scales()),
-            "seconds": time.perf_counter() - t0}
+            "chosen": cands[best][0] if runs else "fixed", "train": trs[best],
+            "validation": vas[best], "previous": {"gains": dict(prev), "train": trs[iprev]},
+            "candidates": [{"source": c[0], "gains": c[1], "train_J": trs[i]["J"],
+                            "validation_median": vas[i]["median_ITAE"] if i in vas else None,
+                            "validation_admissible": vas[i]["admissible"] if i in vas else None}
+                           for i, c in enumerate(cands)],
+            "on_bound": edge_gains(gains, spec.box(), spec.scales())}
+
+
+def reselect(out: Path, names: Sequence[str], gains_dir: Path | None,
+             log: Callable[[str], Any] = print) -> dict[str, Any]:
+    """:func:`choose` again on the optimiser runs saved in ``OUT`` (no new search): for a
+    run made before the choice rule; rewrites ``OUT/tuning.json`` and the gains files."""
+    rep = merged_report(out)
+    tp = TuningParams(**{k: tuple(v) if isinstance(v, list) else v
+                         for k, v in rep["procedure"].items()})
+    train = [e for e in load_suite(check=False).episodes if e.id in set(rep["train_episodes"])]
+    train.sort(key=lambda e: rep["train_episodes"].index(e.id))
+    val = split_episodes("validation", rep["quick"])
+    rep["procedure"], rep["refused"], rep["written"] = dataclasses.asdict(tp), {}, {}
+    for name in names:
+        old = rep["controllers"][name]
+        r = choose(name, old["runs"], old["previous"]["gains"], train, val, tp)
+        r["seconds"] = old.get("seconds", 0.0)
+        rep["controllers"][name] = r
+        log(line(r))
+        _store(name, r, rep, gains_dir, log)
+    (out / "tuning.json").write_text(json.dumps(rep, indent=1, default=float))
+    return rep
+
+
+def _store(name: str, r: dict[str, Any], rep: dict[str, Any], gains_dir: Path | None,
+           log: Callable[[str], Any]) -> None:
+    """The validation gate, then the gains file (if ``gains_dir`` and anything is free)."""
+    try:
+        refuse_unless_valid(name, r["gains"], r["validation"])
+    except TuningRefused as exc:
+        rep["refused"][name] = str(exc)
+        log(f"  REFUSED {exc}")
+        return
+    if gains_dir is not None and r["gains"]:
+        path = G.write_gains_file(G.gains_path(name, gains_dir), gains_document(r, rep))
+        rep["written"][name] = str(path)
 
 
 def git_revision() -> str:
@@ -425,15 +481,7 @@ def tune_all(names: Sequence[str], quick: bool = False, tp: TuningParams | None 
         r = tune_controller(name, train, val, tp, pop, gens, seeds, workers)
         rep["controllers"][name] = r
         log(line(r))
-        try:
-            refuse_unless_valid(name, r["gains"], r["validation"])
-        except TuningRefused as exc:
-            rep["refused"][name] = str(exc)
-            log(f"  REFUSED {exc}")
-            continue
-        if gains_dir is not None and r["gains"]:
-            path = G.write_gains_file(G.gains_path(name, gains_dir), gains_document(r, rep))
-            rep["written"][name] = str(path)
+        _store(name, r, rep, gains_dir, log)
     return rep
 
 
@@ -448,7 +496,7 @@ def line(r: dict[str, Any]) -> str:
             f"previous gains {pv['J']:.4g})  validation median {va['median_ITAE']:.4g} "
             f"({'admissible' if va['admissible'] else 'NOT admissible'}){c}"
             f"{'  ON BOUND ' + str(r['on_bound']) if r['on_bound'] else ''}  "
-            f"{r['seconds']:.0f} s")
+            f"  chosen: {r.get('chosen', '?')}  {r['seconds']:.0f} s")
 
 
 def merged_report(out: Path) -> dict[str, Any]:
@@ -492,6 +540,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="the 1-D sensitivity scans and their figures (docs/figures)")
     ap.add_argument("--no-tune", action="store_true",
                     help="only the scans/docs from OUT/tuning.json")
+    ap.add_argument("--reselect", action="store_true",
+                    help="choose the stored points again from the optimiser runs in OUT "
+                    "(no new search) and rewrite the gains files")
     args = ap.parse_args(argv)
     for mod in args.imports:
         importlib.import_module(mod)
@@ -502,7 +553,9 @@ def main(argv: list[str] | None = None) -> int:
     from baselines import tuning_report as R  # the report draws figures: imported on use
 
     args.out.mkdir(parents=True, exist_ok=True)
-    if args.no_tune:
+    if args.reselect:
+        rep = reselect(args.out, names, args.gains_dir or G.GAINS_DIR)
+    elif args.no_tune:
         rep = merged_report(args.out)
     else:
         gains_dir = args.gains_dir or (args.out / "gains" if args.quick else G.GAINS_DIR)

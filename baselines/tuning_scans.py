@@ -44,10 +44,11 @@ PREVIOUS = {
 """The gains the first fair tuning stored (commit 56f70fb, max-over-episodes rules): what the
 re-tuned gains replace."""
 ORIGINAL = {
-    "anfitsm": {"vartheta": 8e5, "gamma": 1e6}, "jin": {"rho": 5.0},
+    "anfitsm": {"vartheta": 8e5, "gamma": 1e6, "rho_max": 5.0}, "jin": {"rho": 5.0},
     "smc": {"lam": 20.0, "k": 30.0, "boundary": 2.0}, "ctc": {"omega_n": 20.0},
 }
-"""The gains before the first fair tuning (commit 56f70fb^; the other laws had placeholders)."""
+"""The gains before the first fair tuning (commit 56f70fb^, ANFITSM-TDE's cap rho_max = 5 1/s of
+9b2fb41^; the other laws had placeholders)."""
 
 
 def main_gain(name: str) -> str:

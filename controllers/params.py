@@ -268,6 +268,10 @@ class TuningParams:
         0.02, "chosen: the seeds' best objectives within 2 % of each other count as the same "
         "optimum (the objective is a median over 33 episodes: its resolution between nearby "
         "gains is ~1 %)", "")
+    tie_rtol: float = param(
+        0.10, "chosen: candidates (the seeds' optima, the previous gains) within 10 % of the "
+        "best train objective tie, and the validation split decides between them: on Jin's "
+        "1-D plateau the seeds' optima differ by 5 % on train, 20 % on test (measured)", "")
     quick_population: int = param(5, "chosen: --quick (CI) population (scipy's minimum 5)", "")
     quick_generations: int = param(1, "chosen: --quick (CI) generations", "")
     quick_seeds: tuple = param((1,), "chosen: --quick (CI) one optimiser seed", "")
