@@ -150,11 +150,13 @@ def _at_loss(true_rows: np.ndarray, lost: np.ndarray) -> list[dict[str, float | 
     return out
 
 
-def _effort(tv: np.ndarray, nlim: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, ...]:
+def _effort(tv: np.ndarray, nlim: np.ndarray, steps: np.ndarray, L: float,
+            duration: float) -> tuple[np.ndarray, ...]:
     """(chatter, saturation share) per episode: the closed loop's mean |Δτ| of the worst
-    actuator over k >= 2, and its largest fraction of periods at the limit."""
+    actuator over k >= 2 (:func:`baselines.runner.effort`), and the largest time an
+    actuator spent at the limit over the episode's duration (the reference's)."""
     chatter = tv.max(axis=1) / np.maximum(steps - 1, 1)
-    share = nlim.max(axis=1) / np.maximum(steps, 1)
+    share = nlim.max(axis=1) * L / duration
     return chatter, share
 
 
@@ -180,7 +182,6 @@ def run_compiled(policies: Sequence[Policy], episodes: Sequence[Any],
 
     budgets = [_budget(e) for e in episodes]
     L = SimConfig().sample_time
-    kend = int(round(trajectory.duration / L))
     out: list[EpisodeRecord] = []
     step = COMPILED_BATCH if task else len(episodes)
     for p in policies:
@@ -201,7 +202,6 @@ def run_compiled(policies: Sequence[Policy], episodes: Sequence[Any],
                     else [None] * len(eps))
             for j, e in enumerate(eps):
                 lost = not math.isnan(lt[j])
-                steps = int(round(lt[j] / L)) if lost else kend
                 out.append(EpisodeRecord(
                     policy=p.name, itae_star=float(res.itae_star[0, j]), lost=lost,
                     lost_at=float(lt[j]) if lost else None, itae=float(res.itae[0, j]),
@@ -209,8 +209,7 @@ def run_compiled(policies: Sequence[Policy], episodes: Sequence[Any],
                     itae_task=float(crit_task[j, 0]), itase_task=float(crit_task[j, 1]),
                     iase_task=float(crit_task[j, 2]), policy_spec=p.spec, policy_kind=p.kind,
                     chatter=float(res.mean_dtau[0, j]), chatter_budget=budgets[lo + j],
-                    saturation_share=float(round(res.time_at_limit[0, j] / L)
-                                           / max(steps, 1)),
+                    saturation_share=float(res.time_at_limit[0, j] / trajectory.duration),
                     wall_time=wall, at_loss=loss[j], fidelity=fidelity_name(fidelity, e),
                     **tags(e)))
     return out
@@ -312,8 +311,8 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
     wall = (time.perf_counter() - t0) / n
     lost = meter.lost_k >= 0
     steps = np.where(lost, meter.lost_k, meter.k)
-    chatter, share = _effort(meter.tv, meter.nlim, steps)
     L = batch.sim.sample_time
+    chatter, share = _effort(meter.tv, meter.nlim, steps, L, trajectory.duration)
     loss = _at_loss(meter.last_true[None], lost)
     out = []
     for j, e in enumerate(episodes):

@@ -47,8 +47,8 @@ class EpisodeRecord:
     :param failed: the policy broke the episode (non-finite or mis-shaped action, an
         exception); ``failure`` says why; such a record is excluded from statistics.
     :param chatter: mean |Δτ| per control period of the saturated command, worst actuator
-        [N m] (k >= 2 to the loss); ``saturation_share`` the largest fraction of periods
-        an actuator spent at the torque limit.
+        [N m] (k >= 2 to the loss); ``saturation_share`` the largest time an actuator
+        spent at the torque limit over the episode's duration (the reference's).
     :param at_loss: a lost run's state at its last sample before the loss:
         ``kinetic_energy`` ½Θ̇ᵀMΘ̇ [J] (nominal inertia) and ``peak_speed`` [rad/s].
     """
