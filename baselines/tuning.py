@@ -54,6 +54,7 @@ from baselines.admissibility import EpisodeMetrics
 from baselines.benchmark.suite import PATHS, SUITE_FILE, SUITE_VERSION, SuiteEpisode, load_suite
 from baselines.engine import evaluate as engine_evaluate
 from baselines.engine import resolve_policy
+from baselines.engine.executors import add_arguments, make_executor
 from controllers import gains as G
 from controllers import registry
 from controllers.params import TuningParams
@@ -487,6 +488,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="CI: 6 episodes, a population of 5 over 1 generation, one seed")
     ap.add_argument("--seeds", type=int, nargs="*", default=None)
+    add_arguments(ap)
     ap.add_argument("--gains-dir", type=Path, default=None,
                     help="where to write the gains files (default: controllers/gains for a "
                     "full run of a shipped controller, OUT/gains otherwise)")
@@ -517,7 +519,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         gains_dir = args.gains_dir or (args.out / "gains" if args.quick else G.GAINS_DIR)
         t0 = time.perf_counter()
-        rep = tune_all(names, quick=args.quick, seeds=args.seeds, gains_dir=gains_dir)
+        with make_executor(args.executor, args.ray_address, args.workers) as ex:
+            rep = tune_all(names, quick=args.quick, seeds=args.seeds, gains_dir=gains_dir,
+                           workers=batched_map if args.executor == "local" else ex.map)
         rep["seconds"] = time.perf_counter() - t0
         (args.out / "tuning.json").write_text(json.dumps(rep, indent=1, default=float))
         print(f"tuning: {len(rep['controllers'])} controllers in {rep['seconds']:.0f} s; "

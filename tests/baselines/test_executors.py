@@ -1,4 +1,4 @@
-"""The executor seam (baselines/engine/executors.py, chunks.py, de_map.py) on real runtimes:
+"""The executor seam (baselines/engine/executors.py, chunks.py; the tuning's DE through an executor's map) on real runtimes:
 a process pool and a real local Ray (no mocks) give the same per-episode records as the
 local loop, the same tuning result, survive a worker killed in the middle of a task, refuse
 an unreachable cluster within a bounded time, and a core install never imports ray.
@@ -107,9 +107,9 @@ def test_tuning_result_is_identical(executor) -> None:
     executor's map gives the vectorised in-process run's result, history and all."""
     tp = TuningParams()
     eps = tuning.train_episodes(quick=True)[::2]  # the fault-free episode of each path
-    args = ("ctc", eps, tp, tp.quick_population, tp.quick_generations)
+    args = ("ctc", eps, tp, tp.quick_population, tp.quick_generations, 0)
     ref = tuning.tune_one(*args)
-    got = tuning.tune_one(*args, executor=executor)
+    got = tuning.tune_one(*args, workers=executor.map)  # one population member per task
     assert got == ref
     assert ref["evaluations"] == tp.quick_population * (tp.quick_generations + 1)
 
