@@ -1,4 +1,5 @@
-"""The executor seam (baselines/engine/executors.py, chunks.py; the tuning's DE through an executor's map) on real runtimes:
+"""The executor seam (baselines/engine/executors.py, chunks.py; the tuning's DE through an
+executor's map) on real runtimes:
 a process pool and a real local Ray (no mocks) give the same per-episode records as the
 local loop, the same tuning result, survive a worker killed in the middle of a task, refuse
 an unreachable cluster within a bounded time, and a core install never imports ray.
