@@ -41,3 +41,22 @@ def test_document_code_runs_as_written(i: int, tmp_path: Path) -> None:
                          text=True, timeout=1200)
     assert out.returncode == 0, out.stderr[-2000:]
     assert _rows(out.stdout) == _rows(shown), out.stdout
+
+
+def rewrite_outputs() -> None:
+    """Regenerate the document's expected outputs from its code blocks (after a change of
+    the shipped gains or laws): ``python tests/engine/test_own_controller_doc.py``."""
+    import tempfile
+
+    text = DOC.read_text()
+    for code, shown in _blocks():
+        with tempfile.TemporaryDirectory() as d:
+            (Path(d) / "snippet.py").write_text(code)
+            out = subprocess.run([sys.executable, "snippet.py"], cwd=d, capture_output=True,
+                                 text=True, check=True).stdout
+        text = text.replace(shown, out.strip() + "\n", 1)
+    DOC.write_text(text)
+
+
+if __name__ == "__main__":
+    rewrite_outputs()
