@@ -124,6 +124,24 @@ def admissible(m: EpisodeMetrics, tp: TuningParams) -> bool:
     return all(j["ok"] for j in judge(m, tp).values())
 
 
+def policy_verdicts(records: Sequence[Any], tp: TuningParams | None = None
+                    ) -> dict[str, dict[str, Any]]:
+    """The rules applied to every policy of a run, learned or analytic, on its recoverable
+    episodes (the engine's records; failed ones left out): policy -> {"admissible",
+    "rules"}.  The same statistics the tuning judges a gain set by."""
+    tp = tp or TuningParams()
+    by: dict[str, list[Any]] = {}
+    for r in records:
+        if not r.failed and r.track == "recoverable":
+            by.setdefault(r.policy, []).append(r)
+    out = {}
+    for pol, rs in by.items():
+        m = EpisodeMetrics.from_records(rs)
+        rules = judge(m, tp)
+        out[pol] = {"admissible": all(j["ok"] for j in rules.values()), "rules": rules}
+    return out
+
+
 def violation(m: EpisodeMetrics, tp: TuningParams) -> float:
     """Σ over the rules of max(0, statistic / threshold - 1): 0 exactly when admissible."""
     return sum(max(0.0, j["statistic"] / j["threshold"] - 1.0) for j in judge(m, tp).values())
@@ -145,4 +163,4 @@ def carry_over_rate(train: Sequence[EpisodeMetrics], val: Sequence[EpisodeMetric
 
 
 __all__ = ["RULES", "EpisodeMetrics", "Rule", "admissible", "carry_over_rate",
-           "chatter_budget", "judge", "violation"]
+           "chatter_budget", "judge", "policy_verdicts", "violation"]

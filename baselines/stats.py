@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import warnings
 import zlib
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -602,16 +602,25 @@ def _fmt_p(p: float) -> str:
     return format_number(p, 2) if p >= 1e-3 else f"{p:.1e}"
 
 
-def _ranked(summary: Summary) -> list[PolicySummary]:
-    def key(s: PolicySummary) -> tuple[float, float, str]:
+def _ranked(summary: Summary, admissible: Mapping[str, bool | None] | None = None
+            ) -> list[PolicySummary]:
+    """Best median first; with ``admissible``, the admissible policies (and those not
+    judged, None) ranked before the inadmissible ones."""
+    adm = admissible or {}
+
+    def key(s: PolicySummary) -> tuple[bool, float, float, str]:
         med, mean = s.median.estimate, s.mean.estimate
-        return (math.inf if med is None else med, math.inf if mean is None else mean, s.policy)
+        return (adm.get(s.policy) is False, math.inf if med is None else med,
+                math.inf if mean is None else mean, s.policy)
 
     return sorted(summary.policies, key=key)
 
 
-def leaderboard_markdown(summary: Summary) -> str:
-    """Markdown leaderboard of :func:`summarise`, one row per policy, best median first.
+def leaderboard_markdown(summary: Summary,
+                         admissible: Mapping[str, bool | None] | None = None) -> str:
+    """Markdown leaderboard of :func:`summarise`, one row per policy, best median first;
+    with ``admissible`` (policy -> the admissibility rules' verdict), inadmissible policies
+    are marked and ranked apart, after every admissible one.
 
     Columns: policy, episodes, lost, median and mean ITAE* [CI], difference of medians vs
     the baseline [CI], win rate vs the baseline [Wilson CI] with W/T/L counts, sign-test p.
@@ -627,19 +636,22 @@ def leaderboard_markdown(summary: Summary) -> str:
         f"| Δmedian vs {base} [{ci}] | win rate vs {base} [{ci}] (W/T/L) | sign-test p |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for s in _ranked(summary):
+    for s in _ranked(summary, admissible):
         c = s.comparison
         if c is None:
             name, diff, win, p = f"{s.policy} (baseline)", "—", "—", "—"
         else:
             name, diff, p = s.policy, _fmt_interval(c.median_diff), _fmt_p(c.sign_test_p)
             win = f"{_fmt_rate(c.win_rate)} ({c.wins}/{c.ties}/{c.losses})"
+        if (admissible or {}).get(s.policy) is False:
+            name += " — inadmissible"
         lines.append(f"| {name} | {s.n} | {s.n_lost} | {_fmt_interval(s.median)} "
                      f"| {_fmt_interval(s.mean)} | {diff} | {win} | {p} |")
     return "\n".join(lines) + "\n"
 
 
-def leaderboard_json(summary: Summary) -> dict[str, Any]:
+def leaderboard_json(summary: Summary,
+                     admissible: Mapping[str, bool | None] | None = None) -> dict[str, Any]:
     """JSON-serialisable leaderboard: the run's settings and one row per policy, best first.
 
     Each row holds ``policy``, ``baseline`` (bool), ``episodes``, ``lost``, ``median`` and
@@ -649,9 +661,10 @@ def leaderboard_json(summary: Summary) -> dict[str, Any]:
     :param summary: output of :func:`summarise`.
     """
     rows = []
-    for s in _ranked(summary):
+    for s in _ranked(summary, admissible):
         rows.append({
             "policy": s.policy, "baseline": s.comparison is None, "episodes": s.n,
+            "admissible": (admissible or {}).get(s.policy),
             "lost": s.n_lost, "median": asdict(s.median), "mean": asdict(s.mean),
             "vs_baseline": None if s.comparison is None else asdict(s.comparison)})
     settings = {k: v for k, v in summary.to_dict().items() if k != "policies"}

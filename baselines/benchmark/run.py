@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from baselines import stats
+from baselines.admissibility import policy_verdicts
 from baselines.benchmark import fdi as fdi_bench
 from baselines.benchmark.robustness import json_row as fidelity_json_row
 from baselines.benchmark.robustness import markdown as fidelity_markdown
@@ -183,13 +184,22 @@ def _effort_markdown(rows: list[dict[str, Any]]) -> list[str]:
     lines = ["## Effort on the recoverable track", "",
              "Median over episodes [95 % percentile-bootstrap CI] of the chattering measure "
              "mean |Δτ| (worst actuator, N m per period), the episodes with any time at the "
-             "torque limit, and the fault-free episodes whose mean |Δτ| exceeds their "
-             "(noise-scaled) chattering budget.", "",
+             "torque limit, the fault-free episodes whose mean |Δτ| exceeds their "
+             "(noise-scaled) chattering budget, and the admissibility rules' statistics "
+             "(quantiles over the episodes, as the tuning judges a gain set).", "",
              "| policy | median mean\\|Δτ\\| [N m] | episodes at the limit | over the "
-             "chatter budget |", "|---|---:|---:|---:|"]
+             "chatter budget | limit rule | chatter rule | admissible |",
+             "|---|---:|---:|---:|---:|---:|---|"]
     for r in rows:
+        adm = r.get("admissibility") or {}
+        rules = adm.get("rules", {})
+        cells = [f"{stats.format_number(rules[k]['statistic'])} (bound "
+                 f"{stats.format_number(rules[k]['threshold'])})" if k in rules else "—"
+                 for k in ("limit", "chatter")]
+        verdict = {True: "yes", False: "**no**"}.get(adm.get("admissible"), "—")
         lines.append(f"| {r['policy']} | {_interval_md(stats.Interval(**r['chatter_median']))}"
-                     f" | {r['at_limit']}/{r['episodes']} | {r['over_budget']}/{r['judged']} |")
+                     f" | {r['at_limit']}/{r['episodes']} | {r['over_budget']}/{r['judged']} "
+                     f"| {cells[0]} | {cells[1]} | {verdict} |")
     return lines + [""]
 
 
@@ -227,12 +237,16 @@ def write_report(records: list[EpisodeRecord], episodes: Sequence[SuiteEpisode],
     unrec = [r for r in scored(records) if r.track == "unrecoverable"]
     loss = stats.unrecoverable_summary(unrec) if unrec else None
     rest_rows = rest_summary(records, n_resamples) if unrec else []
-    pols = [r["policy"] for r in stats.leaderboard_json(summ)["rows"]]  # ranked
+    verdicts = policy_verdicts(records)
+    adm = {p: v["admissible"] for p, v in verdicts.items()}
+    pols = [r["policy"] for r in stats.leaderboard_json(summ, adm)["rows"]]  # ranked
     eff = effort_rows(records, pols, n_resamples)
+    for row in eff:
+        row["admissibility"] = verdicts.get(row["policy"])
     failed = [r for r in records if r.failed]
     doc = {"meta": meta, "itae_star": "ITAE with the termination charge "
            "(the environment's -return; baselines.engine.records)",
-           "recoverable": stats.leaderboard_json(summ),
+           "recoverable": stats.leaderboard_json(summ, adm),
            "per_kind": {k: stats.leaderboard_json(s) for k, s in per_kind.items()},
            "unrecoverable": {"time_to_loss": None if loss is None else loss.to_dict(),
                              "state_at_loss": rest_rows},
@@ -241,7 +255,10 @@ def write_report(records: list[EpisodeRecord], episodes: Sequence[SuiteEpisode],
                       for r in failed]}
     (out / "leaderboard.json").write_text(json.dumps(doc, indent=1))
     lines = _intro(meta, episodes, n_resamples) + [
-        "## Recoverable track (the main score)", "", stats.leaderboard_markdown(summ),
+        "## Recoverable track (the main score)", "", stats.leaderboard_markdown(summ, adm),
+        "Admissibility (the tuning's rules, docs/controllers.md, applied to every policy "
+        "on these episodes): a policy marked inadmissible is ranked after every admissible "
+        "one; see the effort table for its statistics.", "",
         "## Per fault kind (recoverable track)", ""]
     for k, sm in per_kind.items():
         lines += [f"### {k}", "", stats.leaderboard_markdown(sm)]
