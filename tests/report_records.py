@@ -1,14 +1,10 @@
 """A results folder in the evaluation engine's record contract, made from the current code.
 
-Until ``baselines.engine`` (issue 20) writes ``records.jsonl`` / ``meta.json`` itself, the
-report's tests need a folder in that schema: :func:`write_results` runs a handful of suite v1
-test episodes through :func:`baselines.runner.run_suite` (the benchmark's own path) for a few
-registered controllers, optionally one shipped SB3 residual agent through
-:func:`baselines.rl.leaderboard.run_batch`, and writes one record per (policy, episode) with
-the contract's field names.  The FDI part is the real ``fdi.json`` of
-``python -m baselines.benchmark --quick`` (kept in ``tests/data/fdi_quick.json``).
-
-Swap this for the engine's output once it lands: the report reads only the folder.
+The report's tests read a folder the evaluation engine writes: :func:`write_results` scores
+a handful of suite v1 test episodes with :func:`baselines.engine.evaluate` for a few
+registered controllers, a user's Python controller and a shipped SB3 residual agent, and
+writes them with :func:`baselines.engine.write_records`.  The FDI part is the real
+``fdi.json`` of ``python -m baselines.benchmark --quick`` (``tests/data/fdi_quick.json``).
 """
 
 from __future__ import annotations
@@ -55,22 +51,6 @@ def pick_episodes(per_kind: int = 1) -> list[Any]:
     return out
 
 
-def _actuators(e: Any) -> list[int]:
-    return sorted({f.actuator + 1 for f in e.scenario.faults})
-
-
-def _base(e: Any, policy: str, spec: str, kind: str, seed: int) -> dict[str, Any]:
-    return {"policy": policy, "policy_spec": spec, "policy_kind": kind, "scenario": e.id,
-            "split": e.split, "track": e.track, "family": e.family, "kind": e.kind,
-            "level": e.level, "path": e.path, "actuators": _actuators(e), "fidelity": "ideal",
-            "itae_task": None, "itase_task": None, "iase_task": None, "failed": False,
-            "failure": None, "fdi": None, "seed": seed}
-
-
-def _finite(x: float) -> float | None:
-    return None if not math.isfinite(x) else float(x)
-
-
 def fdi_fields(residual: np.ndarray, t: np.ndarray, e: Any) -> dict[str, Any]:
     """The record's ``fdi``: the TDE residual (K+1, 4) of one run against the quick
     benchmark's operating-point thresholds from the warm-up on (first alarm, the actuators
@@ -86,82 +66,28 @@ def fdi_fields(residual: np.ndarray, t: np.ndarray, e: Any) -> dict[str, Any]:
             "detected": bool(hit.size and t[hit[-1]] >= onset)}
 
 
-def controller_records(episodes: Sequence[Any], names: Sequence[str]) -> list[dict[str, Any]]:
-    """Records of registered controllers, one :func:`run_suite` per path, with the TDE
-    residual's FDI (Eq. 42) on every run."""
+def fdi_of(episodes: Sequence[Any], names: Sequence[str]) -> dict[tuple[str, str], Any]:
+    """(policy label, episode id) -> the ``fdi`` field: the TDE residual (Eq. 42) of every
+    registered controller's run against the quick benchmark's thresholds (the engine does
+    not fill ``fdi`` yet; the report's FDI pages read it)."""
     from baselines.runner import run_suite
-    from baselines.tuning import chatter_budget
     from controllers import registry
     from controllers.fdi import TDEResidual
-    from controllers.params import TuningParams
     from controllers.registry import make_controller
 
     ctrls = {n: make_controller(n) for n in names}
-    out = []
+    out = {}
     for path in dict.fromkeys(e.path for e in episodes):
         eps = [e for e in episodes if e.path == path]
-        seeds = [0 if e.scenario.seed is None else int(e.scenario.seed) for e in eps]
         res = run_suite(ctrls, [e.scenario for e in eps], trajectory=eps[0].trajectory,
-                        seeds=seeds, progress=False, residual=TDEResidual(), logs=("residual",))
-        dur = eps[0].trajectory.duration
+                        progress=False, residual=TDEResidual(), logs=("residual",))
         r_log = res.logs["residual"]
-        t = np.linspace(0.0, dur, next(iter(r_log.values())).shape[0])
-        for i, n in enumerate(res.controllers):
+        t = np.linspace(0.0, eps[0].trajectory.duration,
+                        next(iter(r_log.values())).shape[0])
+        for n in res.controllers:
             for j, e in enumerate(eps):
-                lt = float(res.loss_time[i, j])
-                rec = _base(e, registry.label(n), n, "compiled", seeds[j])
-                rec.update(itae_star=float(res.itae_star[i, j]), itae=float(res.itae[i, j]),
-                           itase=float(res.itase[i, j]), iase=float(res.iase[i, j]),
-                           lost=not math.isnan(lt), lost_at=_finite(lt),
-                           chatter=float(res.mean_dtau[i, j]),
-                           chatter_budget=_finite(chatter_budget(e.scenario, TuningParams())),
-                           saturation_share=float(res.time_at_limit[i, j]) / dur,
-                           wall_time=res.wall_time / res.itae.size,
-                           fdi=fdi_fields(r_log[n][:, j], t, e))
-                out.append(rec)
+                out[registry.label(n), e.id] = fdi_fields(r_log[n][:, j], t, e)
     return out
-
-
-def python_records(episodes: Sequence[Any], policy: Any, name: str,
-                   spec: str) -> list[dict[str, Any]]:
-    """Records of a user's own Python controller (SB3's predict contract, stateless), through
-    the native vector environment as :func:`baselines.rl.leaderboard.run_batch` runs it."""
-    from baselines.rl.leaderboard import run_batch
-
-    out = []
-    for path in dict.fromkeys(e.path for e in episodes):
-        eps = [e for e in episodes if e.path == path]
-        for e, r in zip(eps, run_batch(policy, "none", {}, eps), strict=True):
-            rec = _base(e, name, spec, "python", int(e.seed))
-            rec.update(itae_star=r["itae_charged"], itae=r["ITAE"], itase=r["ITASE"],
-                       iase=r["IASE"], lost=r["lost"],
-                       lost_at=r["t_end"] if r["lost"] else None, chatter=None,
-                       chatter_budget=None, saturation_share=None, wall_time=None)
-            out.append(rec)
-    return out
-
-
-def agent_records(episodes: Sequence[Any], run_dir: Path) -> tuple[str, list[dict[str, Any]]]:
-    """Records of one trained residual agent (``train.py`` run directory)."""
-    from baselines.rl.agents import ALGOS
-    from baselines.rl.leaderboard import run_batch
-
-    meta = json.loads((run_dir / "run.json").read_text())
-    kw = {k: v for k, v in (meta["config"].get("env_kwargs") or {}).items()
-          if k not in ("scenario", "trajectory")}
-    model = ALGOS[meta["algo"]].load(run_dir / "model.zip", device="cpu")
-    name = f"{meta['algo'].upper()} residual on {meta['base']} (seed {meta['seed']})"
-    out = []
-    for path in dict.fromkeys(e.path for e in episodes):
-        eps = [e for e in episodes if e.path == path]
-        for e, r in zip(eps, run_batch(model, meta["base"], kw, eps), strict=True):
-            rec = _base(e, name, str(run_dir), "residual", int(e.seed))
-            rec.update(itae_star=r["itae_charged"], itae=r["ITAE"], itase=r["ITASE"],
-                       iase=r["IASE"], lost=r["lost"],
-                       lost_at=r["t_end"] if r["lost"] else None, chatter=None,
-                       chatter_budget=None, saturation_share=None, wall_time=None)
-            out.append(rec)
-    return name, out
 
 
 def _git_revision(root: Path) -> str:
@@ -199,32 +125,32 @@ def make_meta(records: list[dict[str, Any]], policies: list[dict[str, Any]],
 def write_results(out: Path, names: Sequence[str] = CONTROLLERS, agent: bool = True,
                   fdi: bool = True, episodes: Sequence[Any] | None = None,
                   python: bool = True, agents: Sequence[str] = (AGENT,)) -> Path:
-    """A results folder: records.jsonl + meta.json (+ fdi.json) in the contract's schema
-    (``episodes``: suite episodes, default :func:`pick_episodes`; ``python``: add a user's
-    Python controller, the tests' PD; ``agent``: add the shipped ``agents``)."""
-    from support import PD
+    """A results folder written by the evaluation engine (records.jsonl + meta.json, +
+    fdi.json): ``names`` registered controllers, a user's Python controller (``python``: the
+    tests' ``support:PD400``) and the shipped ``agents`` (``agent``) on ``episodes``
+    (default :func:`pick_episodes`); the registered controllers' records get the TDE
+    residual's ``fdi`` (:func:`fdi_of`)."""
+    import dataclasses
 
-    from controllers import registry
+    from baselines.engine import evaluate, resolve_policy, write_records
+    from baselines.engine.provenance import provenance
 
     episodes = list(episodes) if episodes is not None else pick_episodes()
-    records = controller_records(episodes, names)
-    policies = [{"name": registry.label(n), "spec": n, "kind": "compiled"} for n in names]
+    specs: list[Any] = list(names)
     if python:
-        name, spec = "PD (user, Python)", "support:PD"
-        records += python_records(episodes, PD(kp=400.0, kd=20.0), name, spec)
-        policies.append({"name": name, "spec": spec, "kind": "python"})
-    for a in agents if agent else ():
-        run_dir = Path(__file__).resolve().parents[1] / "baselines/rl/trained" / a
-        name, recs = agent_records(episodes, run_dir)
-        records += recs
-        policies.append({"name": name, "spec": str(run_dir), "kind": "residual",
-                         "run_dir": str(run_dir)})
-    out.mkdir(parents=True, exist_ok=True)
-    with (out / "records.jsonl").open("w") as fh:
-        for r in records:
-            fh.write(json.dumps(r) + "\n")
-    meta = make_meta(records, policies, "tests/report_records.py")
-    (out / "meta.json").write_text(json.dumps(meta, indent=1))
+        specs.append(resolve_policy("support:PD400", name="PD (user, Python)"))
+    root = Path(__file__).resolve().parents[1] / "baselines/rl/trained"
+    specs += [str(root / a) for a in (agents if agent else ())]
+    records = evaluate(episodes, specs, progress=False)
+    fdis = fdi_of(episodes, names)
+    records = [dataclasses.replace(r, fdi=fdis.get((r.policy, r.scenario))) for r in records]
+    pols = []
+    for s in specs:
+        p = s if not isinstance(s, str) else resolve_policy(s)
+        pols.append(p.describe())
+    meta = make_meta([r.to_dict() for r in records], pols, "tests/report_records.py")
+    meta.update({k: v for k, v in provenance().items() if k not in meta})
+    write_records(out, records, meta)
     if fdi:
         shutil.copy(FDI_QUICK, out / "fdi.json")
     return out

@@ -48,6 +48,13 @@ class PD(Controller):
         return -self.kp * e - self.kd * ed
 
 
+class PD400(PD):
+    """The report fixture's user controller (``support:PD400``, re-made from its spec)."""
+
+    def __init__(self, **kw) -> None:
+        super().__init__(kp=400.0, kd=20.0, **kw)
+
+
 def workspace_grid(n: int = 4) -> np.ndarray:
     """Poses on an n^4 grid spanning the default workspace (corners included)."""
     axes = [np.linspace(*WORKSPACE[k], n) for k in ("x", "y", "z", "psi")]
