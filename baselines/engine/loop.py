@@ -344,12 +344,15 @@ def trace_vector(policy: Policy, episode: Any, trajectory: TrajectoryConfig
 
     rec = run_vector(policy, [episode], trajectory, task=False, meters=[make])[0]
     t = tm[0]
-    k = len(t.torque)
-    end = (int(round(rec.lost_at / SimConfig().sample_time)) if rec.lost else k - 1) + 1
-    out = {"t": np.arange(k) * SimConfig().sample_time}
+    L = SimConfig().sample_time
+    k1 = int(round(trajectory.duration / L)) + 1
+    end = (int(round(rec.lost_at / L)) if rec.lost else k1 - 1) + 1
+    out = {"t": np.arange(k1) * L}
     for name in ("joint_error", "torque", "task_error"):
-        a = np.stack(getattr(t, name))[:, 0]
-        a[end:] = np.nan
+        a = np.full((k1, 4), np.nan)
+        got = np.stack(getattr(t, name))[:, 0]
+        n = min(len(got), end, k1)
+        a[:n] = got[:n]
         out[name] = a
     return rec, out
 
