@@ -346,7 +346,7 @@ def trace_vector(policy: Policy, episode: Any, trajectory: TrajectoryConfig
     t = tm[0]
     L = SimConfig().sample_time
     k1 = int(round(trajectory.duration / L)) + 1
-    end = (int(round(rec.lost_at / L)) if rec.lost else k1 - 1) + 1
+    end = int(round(rec.lost_at / L)) if rec.lost else k1  # NaN from the loss on
     out = {"t": np.arange(k1) * L}
     for name in ("joint_error", "torque", "task_error"):
         a = np.full((k1, 4), np.nan)
