@@ -17,6 +17,7 @@ weights are compared.  Every row checks that its records equal local's.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import sys
@@ -100,7 +101,9 @@ def rl_rows(rl_args: list[str], workers: int) -> list:
             if any(r["rc"] != 0 for r in res):
                 raise RuntimeError(f"{name} sweep failed: {res}")
             dirs[name] = d
-            out.append((name, wall, [r["wall_s"] for r in res]))
+            cpu = [json.loads((d / f"s{r['seed']}" / "run.json").read_text())["segments"][-1]
+                   ["cpu_s"] for r in res]
+            out.append((name, wall, [r["wall_s"] for r in res], cpu))
         same = all(sweep.same_weights(dirs["sequential"] / s, dirs["ray"] / s)
                    for s in ("s0", "s1"))
     return out + [same]
@@ -113,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timesteps", type=int, default=70000,
                     help="per seed (full mode): 10 PPO updates of the recipe")
     ap.add_argument("--no-rl", action="store_true", help="skip the RL sweep")
+    ap.add_argument("--no-suite", action="store_true", help="skip the suite (RL sweep only)")
     args = ap.parse_args(argv)
     names = list(registry.names())
     episodes = scored_episodes(load_suite(check=False), args.quick)
@@ -120,10 +124,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"suite: {len(episodes)} episodes x {len(names)} controllers "
           f"({'--quick subset' if args.quick else 'the whole test split'}), "
           f"{args.workers} workers")
-    rows = suite_rows(episodes, names, args.workers)
-    print("| executor | start [s] | run [s] | run / local | records = local | overhead per "
-          "task: suite / no-op [ms] |")
-    print("|---|---:|---:|---:|---|---:|")
+    rows = [] if args.no_suite else suite_rows(episodes, names, args.workers)
+    if rows:
+        print("| executor | start [s] | run [s] | run / local | records = local | overhead "
+              "per task: suite / no-op [ms] |")
+        print("|---|---:|---:|---:|---|---:|")
     for name, start, run, ratio, same, ov in rows:
         ovs = "—" if ov is None else f"{ov[0] * 1e3:.1f} / {ov[1] * 1e3:.2f}"
         print(f"| {name} | {start:.1f} | {run:.1f} | {ratio:.3f} | {'yes' if same else 'NO'} "
@@ -132,13 +137,17 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_rl:
         rl_args = QUICK_RL if args.quick else [
             "--timesteps", str(args.timesteps), "--eval-freq", "1000000", "--no-initial-eval"]
-        start, (_, t_seq, runs_seq), (_, t_ray, runs_ray), same = rl_rows(rl_args, args.workers)
+        start, seq, ray, same = rl_rows(rl_args, args.workers)
+        t_seq, t_ray = seq[1], ray[1]
         print(f"RL sweep, 2 seeds, train.py {' '.join(rl_args)}:")
-        print("| way | wall [s] | per run [s] |")
-        print("|---|---:|---|")
-        print(f"| sequential (this process) | {t_seq:.1f} | {', '.join(map(str, runs_seq))} |")
-        print(f"| ray (one actor per seed; start {start:.1f} s apart) | {t_ray:.1f} | "
-              f"{', '.join(map(str, runs_ray))} |")
+        print("| way | wall [s] | per run: wall / CPU [s] (the learn() segment) | cores the "
+              "runs got (CPU / wall) |")
+        print("|---|---:|---|---:|")
+        for label, (_, wall, runs, cpu) in (
+                ("sequential (this process)", seq),
+                (f"ray (one actor per seed; start {start:.1f} s apart)", ray)):
+            pairs = ", ".join(f"{w:.1f} / {c:.1f}" for w, c in zip(runs, cpu, strict=True))
+            print(f"| {label} | {wall:.1f} | {pairs} | {sum(cpu) / wall:.2f} |")
         print(f"speed-up sequential / ray: {t_seq / t_ray:.2f}x; weights identical: "
               f"{'yes' if same else 'NO'}")
         ok = ok and same
