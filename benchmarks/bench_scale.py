@@ -140,8 +140,8 @@ def main(argv: list[str] | None = None) -> int:
         start, seq, ray, same = rl_rows(rl_args, args.workers)
         t_seq, t_ray = seq[1], ray[1]
         print(f"RL sweep, 2 seeds, train.py {' '.join(rl_args)}:")
-        print("| way | wall [s] | per run: wall / CPU [s] (the learn() segment) | cores the "
-              "runs got (CPU / wall) |")
+        print("| way | wall [s] | per run: wall of the run / CPU of its learn() [s] | cores "
+              "the runs got (learn CPU / wall) |")
         print("|---|---:|---|---:|")
         for label, (_, wall, runs, cpu) in (
                 ("sequential (this process)", seq),
