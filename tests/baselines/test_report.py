@@ -154,13 +154,15 @@ def test_episode_pages_resimulate_the_records(report_dir: Path) -> None:
     man = json.loads((report_dir / "report.json").read_text())
     eps = man["episodes"]
     done = [e for e in eps if e["resimulated"]]
-    assert {e["policy"] for e in done} == {"ANFITSM-TDE", "CTC", "SMC"}
+    # every kind re-simulates: compiled laws on the runner, the user's Python controller
+    # and the residual agent on the engine's vector loop (baselines.engine.loop.trace_vector)
+    assert {e["policy"] for e in done} == {"ANFITSM-TDE", "CTC", "SMC", "PD (user, Python)",
+                                           "CTC + PPO (ppo_ctc_s0)"}
     assert ("CTC", "v1-test-0002") in {(e["policy"], e["scenario"]) for e in eps}
     for e in done:
         assert e["itae_match"], e
         assert (report_dir / e["href"].replace(".html", ".gif")).stat().st_size > 10_000
-    skipped = [e for e in eps if not e["resimulated"]]
-    assert skipped and all("hook" in e["note"] for e in skipped)
+    assert all(e["resimulated"] for e in eps)
 
 
 def test_the_gif_decodes_to_its_frames(tmp_path: Path) -> None:
