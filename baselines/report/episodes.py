@@ -81,7 +81,9 @@ def resimulate_compiled(rec: dict[str, Any], episode: Any) -> Trace:
     from schonflies_env.task import observation as O
 
     residual = TDEResidual()
-    res = run_rows([make_controller(rec["policy_spec"])], [episode.scenario], [rec["seed"]],
+    # the scenario's own noise seed, as the engine runs it (the record's seed is the suite
+    # generator's)
+    res = run_rows([make_controller(rec["policy_spec"])], [episode.scenario], None,
                    trajectory=episode.trajectory, residual=residual,
                    logs=("obs", "torque", "task_error", "residual"))
     obs = res.logs["obs"][:, 0]
