@@ -37,9 +37,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenarios", type=int, default=100)
     ap.add_argument("--variants", action="store_true")
     ap.add_argument("--quick", action="store_true", help="10 scenarios (CI)")
+    ap.add_argument("--stride", type=int, default=None,
+                    help="the engine table on every STRIDE-th suite episode (default: all; "
+                    "--quick: 40)")
+    ap.add_argument("--engine-only", action="store_true", help="only the engine table")
     args = ap.parse_args(argv)
     if args.quick:
         args.scenarios = 10
+    stride = args.stride or (40 if args.quick else 1)
+    if args.engine_only:
+        engine_table(stride)
+        return 0
     rng = np.random.default_rng(2021)
     scs = [random_scenario(rng, f"random{i}") for i in range(args.scenarios)]
     ctrls = {n: make_controller(n) for n in names()}
@@ -55,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(ctrls)} controllers ({', '.join(ctrls)}) x {len(scs)} random scenarios "
           f"({noisy} noisy) = {n_ep} episodes: {dt:.1f} s ({lost} lost); "
           f"load average {os.getloadavg()[0]:.2f}")
-    engine_table(40 if args.quick else 1)
+    engine_table(stride)
     return 0
 
 
