@@ -153,8 +153,7 @@ def evaluate_gains(name: str, gain_sets: Sequence[dict[str, float]],
             part = (res.itae_star, ~np.isnan(res.loss_time),
                     res.time_at_limit / PATHS[path].duration, res.mean_dtau)
         else:
-            part = tuple(np.stack(a) for a in zip(*(python_metrics(c, scs, path)
-                                                    for c in ctrls), strict=True))
+            part = python_metrics(ctrls, scs, path)
         for key, a in zip(cols, part, strict=True):
             cols[key][:, idx] = a
     budget = np.array([A.chatter_budget(e.scenario, tp) for e in episodes])
@@ -163,24 +162,29 @@ def evaluate_gains(name: str, gain_sets: Sequence[dict[str, float]],
                            cols["sat"][i], cols["chatter"][i], budget) for i in range(n)]
 
 
-def python_metrics(ctrl: Controller, scenarios: Sequence[Scenario],
+def python_metrics(ctrls: Sequence[Controller], scenarios: Sequence[Scenario],
                    path: str) -> tuple[np.ndarray, ...]:
-    """(ITAE*, lost, share at the limit, mean |Δτ|) of a Python controller, one ``predict``
-    per control period for the whole batch, on the environment's own step (its return is
-    ITAE*; the effort measures count as the compiled runner does: from the second period
-    to the loss).  Temporary: the evaluation engine (issue 20) replaces this loop."""
-    traj = PATHS[path]
-    batch = EpisodeBatch(list(scenarios), None, None, traj, ERROR_BOUND, parallel=False)
+    """(ITAE*, lost, share at the limit, mean |Δτ|), each (len(ctrls), len(scenarios)), of
+    Python controllers: one batch of every (controller, scenario) row, one ``predict`` per
+    controller per control period on its rows, on the environment's own step (its return is
+    ITAE*; the effort measures count as the compiled runner does: from the second period to
+    the loss).  Temporary: the evaluation engine (issue 20) replaces this loop."""
+    traj, ns = PATHS[path], len(scenarios)
+    batch = EpisodeBatch(list(scenarios) * len(ctrls), None, None, traj, ERROR_BOUND,
+                         parallel=False)
     batch.reset()
     n, lim = batch.n, batch.sim.tau_max * (1.0 - 1e-12)
     ret, tv, nlim = np.zeros(n), np.zeros((n, 4)), np.zeros((n, 4))
-    tprev, lostk = np.zeros((n, 4)), np.full(n, -1)
-    state, start = None, np.ones(n, dtype=bool)
+    tprev, lostk, action = np.zeros((n, 4)), np.full(n, -1), np.zeros((n, 4))
+    states: list[Any] = [None] * len(ctrls)
+    start = np.ones(ns, dtype=bool)
     while not batch.ended.all():
         live = ~batch.ended
-        a, state = ctrl.predict(batch.obs, state, start)
-        start[:] = False
-        batch.step(np.where(live[:, None], a, 0.0), skip_ended=True)
+        for i, c in enumerate(ctrls):
+            rows = slice(i * ns, (i + 1) * ns)
+            action[rows], states[i] = c.predict(batch.obs[rows], states[i], start)
+        start = np.zeros(ns, dtype=bool)
+        batch.step(np.where(live[:, None], action, 0.0), skip_ended=True)
         ret += np.where(live, batch.reward, 0.0)
         k = batch.k
         lost_now = live & batch.terminated
@@ -193,7 +197,9 @@ def python_metrics(ctrl: Controller, scenarios: Sequence[Scenario],
     steps = np.where(lostk >= 0, lostk, batch.k_end)
     mean_dtau = tv.max(axis=1) / np.maximum(steps - 1, 1)
     share = nlim.max(axis=1) * batch.sim.sample_time / traj.duration
-    return -ret / batch.reward_scale, lostk >= 0, share, mean_dtau
+    shape = (len(ctrls), ns)
+    return tuple(a.reshape(shape) for a in (-ret / batch.reward_scale, lostk >= 0, share,
+                                             mean_dtau))
 
 
 def summary(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:

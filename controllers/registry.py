@@ -70,7 +70,8 @@ class ControllerSpec:
                                  f"got {b!r}")
         if self.gains_file is not None and self.stored is dict:
             path = Path(self.gains_file)
-            object.__setattr__(self, "stored", lambda: dict(G.read_gains_file(path)["gains"]))
+            object.__setattr__(self, "stored", lambda: dict(G.read_gains_file(path)["gains"])
+                               if path.is_file() else {})  # not tuned yet: its defaults
 
     def box(self) -> dict[str, tuple[float, float]]:
         """The search box, (low, high) per free gain, as floats."""

@@ -70,11 +70,12 @@ def test_python_path_equals_the_compiled_runner() -> None:
     metrics when it runs a compiled law through its predict."""
     eps = tuning.train_episodes(quick=True)[:2]
     ctrl = make_controller("jin")
-    res = run_suite({"jin": ctrl}, [e.scenario for e in eps], trajectory=eps[0].trajectory,
-                    progress=False)
-    got = tuning.python_metrics(make_controller("jin"), [e.scenario for e in eps], eps[0].path)
-    want = (res.itae_star[0], ~np.isnan(res.loss_time[0]),
-            res.time_at_limit[0] / eps[0].trajectory.duration, res.mean_dtau[0])
+    got = tuning.python_metrics([make_controller("jin"), make_controller("jin", rho=1.0)],
+                                [e.scenario for e in eps], eps[0].path)
+    res = run_suite({"jin": ctrl, "jin1": make_controller("jin", rho=1.0)},
+                    [e.scenario for e in eps], trajectory=eps[0].trajectory, progress=False)
+    want = (res.itae_star, ~np.isnan(res.loss_time),
+            res.time_at_limit / eps[0].trajectory.duration, res.mean_dtau)
     for g, w in zip(got, want, strict=True):
         np.testing.assert_allclose(g, w, rtol=1e-9, atol=1e-15)
 
