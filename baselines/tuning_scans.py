@@ -4,7 +4,7 @@ admissible on validation, for the quantile the rules use and for others (the evi
 behind :mod:`baselines.admissibility`); and the held-out verdicts of the stored gains
 against the gains they replace (paired ratios of median ITAE* with bootstrap CIs).
 
-Every evaluation goes through :func:`baselines.tuning.evaluate_gains`.
+Every evaluation goes through :func:`baselines.tuning_eval.evaluate_gains`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from baselines import admissibility as A
 from baselines.admissibility import EpisodeMetrics
 from baselines.runner import run_suite
 from baselines.stats import paired_median_ratio_ci, win_counts
-from baselines.tuning import evaluate_gains, split_episodes, summary, train_episodes
+from baselines.tuning_eval import evaluate_gains, split_episodes, summary, train_episodes
 from controllers import registry
 from controllers.params import TuningParams
 from controllers.registry import make_controller
