@@ -25,8 +25,10 @@ The rules (:data:`RULES`; thresholds and quantiles in :class:`controllers.params
   wears the transmission and is heard.  Judged on fault-free episodes only: under a fault
   the torque *must* move.
 
-Losses are not a rule: ITAE* (the objective) charges a lost episode at the error bound to the
-end, so a loss is priced where it happens.
+Losses are not a rule (a loss-share rule would leave CTC, which the chatter rule caps near
+ω_n = 20 rad/s, with no admissible point): ITAE* charges a lost episode at the error bound to
+the end, but the tuning's median objective feels losses only once they move the median, so
+a point may trade losses for a lower median (SMC's stored point: docs/controllers.md).
 """
 
 from __future__ import annotations
