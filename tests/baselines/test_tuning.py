@@ -66,16 +66,19 @@ def test_a_point_failing_validation_is_refused(tmp_path: Path) -> None:
 
 
 def test_tuning_metrics_are_the_runners() -> None:
-    """The tuning's metrics come from the engine's records: on the compiled path they are
-    the suite runner's own numbers (the Python path equals it: tests/engine)."""
+    """The tuning's metrics are the evaluation engine's records: on the compiled path the
+    suite runner's own numbers (the Python path equals it: tests/engine/)."""
     eps = tuning.train_episodes(quick=True)[:2]
-    res = run_suite({"jin": make_controller("jin")}, [e.scenario for e in eps],
-                    trajectory=eps[0].trajectory, progress=False)
-    m = tuning.evaluate_gains("jin", [{}], eps)[0]
-    want = (res.itae_star[0], ~np.isnan(res.loss_time[0]),
-            res.time_at_limit[0] / eps[0].trajectory.duration, res.mean_dtau[0])
-    for g, w in zip((m.itae_star, m.lost, m.saturation_share, m.chatter), want, strict=True):
-        np.testing.assert_array_equal(g, w)
+    sets = [{}, {"rho": 1.0}]
+    got = tuning.evaluate_gains("jin", sets, eps)
+    res = run_suite({"jin": make_controller("jin"), "jin1": make_controller("jin", rho=1.0)},
+                    [e.scenario for e in eps], trajectory=eps[0].trajectory, progress=False)
+    for i, m in enumerate(got):
+        want = (res.itae_star[i], ~np.isnan(res.loss_time[i]),
+                res.time_at_limit[i] / eps[0].trajectory.duration, res.mean_dtau[i])
+        for g, w in zip((m.itae_star, m.lost, m.saturation_share, m.chatter), want,
+                        strict=True):
+            np.testing.assert_array_equal(g, w)
 
 
 def build_pd(nominal=None, sim=None, **overrides) -> PD:

@@ -1,0 +1,110 @@
+"""The fair tuning's evaluation seam: the training and validation episodes, and every gain
+set of a controller on them as per-episode metrics (:func:`evaluate_gains`: the evaluation
+engine's records), summarised into the objective and the rules
+(:func:`summary`)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from baselines import admissibility as A
+from baselines.admissibility import EpisodeMetrics
+from baselines.benchmark.suite import PATHS, SuiteEpisode, load_suite
+from baselines.engine import evaluate as engine_evaluate
+from baselines.engine import resolve_policy
+from controllers.params import TuningParams
+from controllers.registry import make_controller
+
+PENALTY = 10.0
+"""chosen: objective offset of an inadmissible point; above any admissible median ITAE* (an
+episode never lost has |e|∞ <= 0.2 rad, so ITAE <= 4 · 0.2 · 3.5²/2 = 4.9)."""
+KINDS = ("bias", "loss_of_effectiveness", "drift", "intermittent")
+"""The recoverable fault kinds of the suite (stuck is always unrecoverable)."""
+def train_episodes(quick: bool = False, split: str = "train") -> list[SuiteEpisode]:
+    """The training subset (step 2): per path the fault-free episode, the top uncertainty and
+    noise levels, and per recoverable kind its level-2 and highest recoverable level
+    (earliest onset of each).  ``quick``: per path only the fault-free episode and the
+    level-2 bias (CI)."""
+    suite = load_suite(check=False)
+    out: list[SuiteEpisode] = []
+    for path in PATHS:
+        eps = suite.select(split=split, track="recoverable", path=path)
+
+        def first(pred: Any, among: list[SuiteEpisode] = eps) -> list[SuiteEpisode]:
+            return [e for e in among if pred(e)][:1]
+
+        chosen = first(lambda e: e.family == "fault-free")
+        if quick:
+            out += chosen + first(lambda e: e.kind == "bias" and e.level == 2)
+            continue
+        for fam in ("uncertainty", "noise"):
+            top = max((e.level or 0 for e in eps if e.family == fam), default=0)
+            chosen += first(lambda e, f=fam, t=top: e.family == f and e.level == t)
+        for kind in KINDS:
+            of = sorted((e for e in eps if e.family == "single" and e.kind == kind),
+                        key=lambda e: (e.level or 0, e.onset or 0.0))
+            chosen += first(lambda e: e.level == 2, of)
+            if of:
+                top = max(e.level or 0 for e in of)
+                if top != 2:
+                    chosen += first(lambda e, t=top: e.level == t, of)
+        out += chosen
+    return out
+
+
+def split_episodes(split: str, quick: bool = False) -> list[SuiteEpisode]:
+    """All recoverable episodes of a split (``quick``: the training subset's rule on it)."""
+    if quick:
+        return train_episodes(True, split=split)
+    return load_suite(check=False).select(split=split, track="recoverable")
+
+
+def evaluate_gains(name: str, gain_sets: Sequence[dict[str, float]],
+                   episodes: Sequence[SuiteEpisode], tp: TuningParams | None = None,
+                   progress: bool = False) -> list[EpisodeMetrics]:
+    """Every gain set of controller ``name`` on every episode: one :class:`EpisodeMetrics`
+    per gain set, episodes in the given order, from the evaluation engine's records (a
+    compiled law in the compiled fast path, any other :class:`Controller` on the engine's
+    vector loop: one ``predict`` per period for the whole batch of a gain set)."""
+    tp = tp or TuningParams()
+    pols = [resolve_policy(make_controller(name, **g), name=f"{name}#{i}")
+            for i, g in enumerate(gain_sets)]
+    recs = engine_evaluate(episodes, pols, task=False, progress=progress)
+    ids = tuple(e.id for e in episodes)
+    budget = np.array([A.chatter_budget(e.scenario, tp) for e in episodes])
+    out = []
+    for p in pols:
+        by = {r.scenario: r for r in recs if r.policy == p.name}
+        rs = [by[i] for i in ids]
+        out.append(EpisodeMetrics(ids, np.array([r.itae_star for r in rs]),
+                                  np.array([r.lost for r in rs]),
+                                  np.array([r.saturation_share for r in rs]),
+                                  np.array([r.chatter for r in rs]), budget))
+    return out
+
+
+def summary(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
+    """Median/mean ITAE*, losses, every rule, ``admissible`` and the objective ``J``."""
+    rules = A.judge(m, tp)
+    ok = all(r["ok"] for r in rules.values())
+    med = float(np.median(m.itae_star))
+    viol = A.violation(m, tp)
+    return {"median_ITAE": med, "mean_ITAE": float(np.mean(m.itae_star)),
+            "n": int(m.itae_star.size), "n_lost": int(m.lost.sum()), "rules": rules,
+            "admissible": ok, "violation": viol,
+            "J": med if ok else PENALTY + min(viol, 100.0) + min(med, 100.0)}
+
+
+def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
+             episodes: Sequence[SuiteEpisode], tp: TuningParams) -> list[dict[str, Any]]:
+    """:func:`summary` of every gain set on ``episodes``, each with its ``gains``."""
+    return [{"gains": dict(g), **summary(m, tp)}
+            for g, m in zip(gain_sets, evaluate_gains(name, gain_sets, episodes, tp),
+                            strict=True)]
+
+
+__all__ = ["KINDS", "PENALTY", "evaluate", "evaluate_gains",
+           "split_episodes", "summary", "train_episodes"]
