@@ -190,6 +190,7 @@ class EnvCore:
         parallel: bool | None = None,
         max_episode_steps: int | None = None,
         injection: str | None = None,
+        residual_filter: float | None = None,
     ) -> None:
         n = V.integer(n, "num_envs", lo=1, hi=MAX_ENVS, error=ValueError)
         if max_episode_steps is not None:
@@ -215,7 +216,7 @@ class EnvCore:
                                   parallel=parallel, effort_weight=effort_weight)
         self.base: BasePolicy | None = resolve_base(base, self.batch.nominal, self.batch.sim)
         self.agents = AgentBatch(self.batch, self.base, agent_period, residual_scale,
-                                 injection)
+                                 injection, residual_filter)
         self.action_space, self.observation_space = make_spaces(self.agents.obs_dim,
                                                                 self.batch.sim)
         self.max_episode_steps = max_episode_steps

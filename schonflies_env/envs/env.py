@@ -118,6 +118,8 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
       time-delay bases, only with a base).  `injection`: where the residual enters,
       "torque" (added to the base's command) or "acceleration" (added to Eq. 35's v
       inside a time-delay base's law, α in rad/s²); default per base (docs/rl.md).
+      `residual_filter`: T_f [s] of a first-order low pass on the residual, per control
+      period (0, the default: none; schonflies_env.envs.residual).
     * `error_bound` (0.2 rad), `reward_scale` (1.0), `effort_weight` (0.0), `nominal`
       (`RobotParams`, the controllers' and the reference's model), `sim` (`SimConfig`),
       `trajectory` (`TrajectoryConfig`), `render_mode` (None or "rgb_array").
@@ -153,6 +155,7 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
         effort_weight: float = 0.0,
         max_episode_steps: int | None = None,
         injection: str | None = None,
+        residual_filter: float | None = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         if isinstance(scenario, (list, tuple)):
@@ -160,7 +163,7 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
         self.render_mode = render_mode
         self.core = EnvCore(1, scenario, error_bound, reward_scale, nominal, sim, trajectory,
                             base, agent_period, residual_scale, effort_weight, False,
-                            max_episode_steps, injection)
+                            max_episode_steps, injection, residual_filter)
         self.action_space = self.core.action_space
         self.observation_space = self.core.observation_space
         self._done = True

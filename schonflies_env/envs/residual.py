@@ -14,6 +14,11 @@ The agent's residual enters at one of two injection points (``injection``):
   through the base's ``predict(..., accel_offset=rows)`` (see :class:`AccelerationBase`;
   the derivation of what it does on a TDE base is in ``controllers/tdc.py``).
 
+Optionally (``residual_filter`` = T_f > 0 s) the residual is low-passed per control period
+before it enters, f_j = f_{j-1} + β (α clip(a_RL) - f_{j-1}) with β = 1 - exp(-L / T_f)
+(f = 0 at an episode's start): a held residual that jumps every agent step then moves the
+command by at most β of the jump per period.
+
 where the base controller (a registered controller's name, or any
 :class:`BasePolicy`) runs at the control sample time L on every period,
 and the agent's residual a_RL is chosen every ``agent_period`` = k periods and held over
@@ -62,7 +67,13 @@ from schonflies_env.robot.params import RobotParams, SimConfig
 from schonflies_env.sim.plant import NOISE_BLOCK
 from schonflies_env.sim.scenario import Scenario
 from schonflies_env.task import observation as O
-from schonflies_env.task.episode import FL_TERM, FL_TRUNC, EpisodeBatch
+from schonflies_env.task.episode import (
+    FL_TERM,
+    FL_TRUNC,
+    OUT_PERIODS,
+    OUT_TORQUE,
+    EpisodeBatch,
+)
 
 DEFAULT_AGENT_PERIOD = 10
 """chosen: k = 10 control periods, k L = 2 ms (500 Hz) at L = 0.2 ms, for an agent on a
@@ -180,6 +191,62 @@ def _check_scale(residual_scale: float | None, base: BasePolicy | None,
     return V.real(residual_scale, "residual_scale", lo=0.0, error=ValueError)
 
 
+MAX_RESIDUAL_FILTER = 10.0
+"""chosen: the largest low-pass time constant accepted [s] (episodes last 3.5 s)."""
+
+
+def _check_filter(residual_filter: float | None, base: BasePolicy | None) -> float:
+    if residual_filter is None or residual_filter == 0:
+        return 0.0
+    if base is None:
+        raise ValueError("residual_filter needs a base controller (base='none' commands the "
+                         "torque directly)")
+    return V.real(residual_filter, "residual_filter", lo=0.0, hi=MAX_RESIDUAL_FILTER,
+                  error=ValueError)
+
+
+class EffortMeter:
+    """The tuning procedure's chattering measure of every episode, period by period.
+
+    Per episode: the total variation Σ_k |τ_k - τ_{k-1}| of the saturated command from the
+    second control period on, up to (not including) the period the robot is lost in, and
+    the periods stepped; :meth:`mean_dtau` = max over actuators of TV / (periods - 1), the
+    ``mean_dtau`` of :func:`baselines.runner.effort` (the admissibility rule's measure).
+    At a row's reset its finished episode's values move to ``last_tv`` /
+    ``last_periods`` (a vector environment resets in the step an episode ends).
+    """
+
+    def __init__(self, n: int) -> None:
+        self.tv = np.zeros((n, 4))
+        self.prev = np.zeros((n, 4))
+        self.periods = np.zeros(n, dtype=np.int64)
+        self.last_tv = np.full((n, 4), np.nan)
+        self.last_periods = np.zeros(n, dtype=np.int64)
+
+    def start(self, idx: np.ndarray) -> None:
+        """Rows ``idx`` begin new episodes."""
+        self.last_tv[idx] = self.tv[idx]
+        self.last_periods[idx] = self.periods[idx]
+        self.tv[idx] = 0.0
+        self.periods[idx] = 0
+
+    def period(self, batch: EpisodeBatch) -> None:
+        """Account the control period ``batch`` has just stepped."""
+        stepped = batch.out[:, OUT_PERIODS] > 0.0
+        self.periods += stepped
+        live = stepped & (batch.flags[:, FL_TERM] == 0)
+        tau = batch.out[:, OUT_TORQUE]
+        add = live & (self.periods >= 2)
+        self.tv[add] += np.abs(tau[add] - self.prev[add])
+        self.prev[live] = tau[live]
+
+    def mean_dtau(self, last: bool = False) -> np.ndarray:
+        """(N,) max over actuators of the mean |Δτ| per period [N m] of the running episodes
+        (``last``: of each row's previous, finished episode)."""
+        tv, k = (self.last_tv, self.last_periods) if last else (self.tv, self.periods)
+        return tv.max(axis=1) / np.maximum(k - 1, 1)
+
+
 class AgentBatch:
     """N episodes as an agent sees them: a base controller at L, the agent every k periods.
 
@@ -192,6 +259,7 @@ class AgentBatch:
         only with a base).
     :param injection: ``"torque"`` or ``"acceleration"`` (module docstring; default
         :func:`default_injection` of the base).
+    :param residual_filter: T_f [s] of the residual's low pass (0: none; module docstring).
 
     After :meth:`step`: ``obs`` (N, obs_dim), ``reward`` (N,), ``terminated``,
     ``truncated`` and the batch's per-period outputs of the last control period.
@@ -206,6 +274,7 @@ class AgentBatch:
         agent_period: int | None = None,
         residual_scale: float | None = None,
         injection: str | None = None,
+        residual_filter: float | None = None,
     ) -> None:
         if base is not None and not isinstance(base, BasePolicy):
             raise TypeError(f"base must be a BasePolicy or None, got {type(base).__name__}")
@@ -215,6 +284,10 @@ class AgentBatch:
         self.agent_period = _check_period(agent_period, base is not None)
         self.injection = _check_injection(injection, base)
         self.residual_scale = _check_scale(residual_scale, base, self.injection)
+        self.residual_filter = _check_filter(residual_filter, base)
+        self._beta = (1.0 - float(np.exp(-batch.sim.sample_time / self.residual_filter))
+                      if self.residual_filter > 0 else 1.0)
+        self.effort: EffortMeter | None = None
         if base is None:
             self.obs_dim = O.OBS_DIM
             self._bind_views()
@@ -227,6 +300,7 @@ class AgentBatch:
             self._pre_state = self.base_state.copy()  # memory before the coming period
             self.base_action = np.zeros((self.n, 4))
             self._res = np.zeros((self.n, 4))
+            self._filt = np.zeros((self.n, 4))  # the low-passed residual (residual_filter)
             self._bind_views()
 
     def _bind_views(self) -> None:
@@ -250,6 +324,13 @@ class AgentBatch:
         self.__dict__.update(state)
         self._bind_views()
 
+    def meter_effort(self) -> EffortMeter:
+        """Measure every episode's chattering from now on (:class:`EffortMeter`, in
+        ``effort``; costs ~10 µs per control period, so off unless asked for)."""
+        if self.effort is None:
+            self.effort = EffortMeter(self.n)
+        return self.effort
+
     @property
     def terminated(self) -> np.ndarray:
         return self.batch.terminated
@@ -266,7 +347,10 @@ class AgentBatch:
         b = self.batch
         b.reset(index, scenarios, seeds)
         idx = np.arange(self.n) if index is None else np.asarray(index, dtype=np.int64)
+        if self.effort is not None:
+            self.effort.start(idx)
         if self.base is not None:
+            self._filt[idx] = 0.0
             state = self.base.initial_state(len(idx))
             self._pre_state[idx] = state
             ub, state = self.base.predict(b.obs[idx], state)
@@ -284,7 +368,14 @@ class AgentBatch:
         :raises RuntimeError: an episode has ended (reset it first).
         """
         if self.base is None:
-            self.batch.step(action, self.agent_period)
+            if self.effort is None:
+                self.batch.step(action, self.agent_period)
+                return
+            for j in range(self.agent_period):  # one period at a time, measured
+                self.batch.step(action if j == 0 else None, 1, j > 0)
+                self.effort.period(self.batch)
+                if self._ended.any(axis=1).all():
+                    break
             return
         if action is not None:
             a = np.asarray(action)
@@ -302,26 +393,31 @@ class AgentBatch:
         rew[:] = 0.0
         ub, state = self.base_action, self.base_state
         k = self.agent_period
-        if self.injection == "acceleration":
+        meter, beta, filt = self.effort, self._beta, self._filt
+        if beta < 1.0:
+            filt += beta * (res - filt)
+            res = filt
+        accel = self.injection == "acceleration"
+        if accel:
             pred = base.predict
             ub, state = pred(b.obs, self._pre_state, accel_offset=res)  # type: ignore[call-arg]
-            for j in range(k):
+        for j in range(k):
+            if j and beta < 1.0:
+                filt += beta * (self._res - filt)
+            if accel:
                 if j:
                     ub, state = pred(b.obs, state, accel_offset=res)  # type: ignore[call-arg]
                 b.action[:] = ub
-                b.step(None, 1, j > 0)
-                rew += b.reward
-                if j + 1 < k and ended.any(axis=1).all():
-                    break
-        else:
-            for j in range(k):
+            else:
                 if j:
                     ub, state = base.predict(b.obs, state)
                 np.add(ub, res, out=b.action)
-                b.step(None, 1, j > 0)
-                rew += b.reward
-                if j + 1 < k and ended.any(axis=1).all():
-                    break
+            b.step(None, 1, j > 0)
+            rew += b.reward
+            if meter is not None:
+                meter.period(b)
+            if j + 1 < k and ended.any(axis=1).all():
+                break
         self._pre_state = state
         self.base_action, self.base_state = base.predict(b.obs, state)
         self.obs[:, :O.OBS_DIM] = b.obs
@@ -352,5 +448,6 @@ class BaseAlone:
         return "BaseAlone()"
 
 
-__all__ = ["BASE_FACTORY", "DEFAULT_AGENT_PERIOD", "INJECTIONS", "AccelerationBase",
-           "AgentBatch", "BaseAlone", "BasePolicy", "default_injection", "resolve_base"]
+__all__ = ["BASE_FACTORY", "DEFAULT_AGENT_PERIOD", "INJECTIONS", "MAX_RESIDUAL_FILTER",
+           "AccelerationBase", "AgentBatch", "BaseAlone", "BasePolicy", "EffortMeter",
+           "default_injection", "resolve_base"]

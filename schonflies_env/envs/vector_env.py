@@ -81,11 +81,12 @@ class SchonfliesFTCVectorEnv(CoreViews, VectorEnv):
         parallel: bool | None = None,
         max_episode_steps: int | None = None,
         injection: str | None = None,
+        residual_filter: float | None = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         self.core = EnvCore(num_envs, scenario, error_bound, reward_scale, nominal, sim,
                             trajectory, base, agent_period, residual_scale, effort_weight,
-                            parallel, max_episode_steps, injection)
+                            parallel, max_episode_steps, injection, residual_filter)
         n = self.core.n
         self.num_envs = n
         self.render_mode = render_mode

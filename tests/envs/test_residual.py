@@ -187,3 +187,68 @@ def test_defaults_and_bad_arguments():
     for bad in (np.array([np.nan, 0, 0, 0]), np.zeros(5)):
         with pytest.raises(ValueError, match="action must"):
             env.step(bad)
+
+
+def test_residual_filter_is_a_first_order_low_pass_of_the_held_residual():
+    """residual_filter = T_f: on a base that commands nothing (so the command is the
+    residual alone), a residual switched on at t = 0 and held enters as
+    α τ_max (1 - e^{-t/T_f}) at the period ends, and a switch back to 0 decays as
+    e^{-t/T_f}; 0 is no filter, bit for bit."""
+
+    class Zero(PD):
+        def torque(self, obs, state):
+            return np.zeros((obs.shape[0], 4))
+
+    alpha, tf, k = 0.05, 2e-3, 10
+    kw = {"trajectory": SHORT, "scenario": "nominal", "agent_period": k,
+          "residual_scale": alpha}
+    filt = gym.make(ENV_ID, base=Zero(), residual_filter=tf, **kw)
+    plain = gym.make(ENV_ID, base=Zero(), **kw)
+    zero = gym.make(ENV_ID, base=Zero(), residual_filter=0.0, **kw)
+    filt.reset(seed=0), plain.reset(seed=0), zero.reset(seed=0)
+    top = alpha * 30.0
+    for j in range(1, 6):
+        on = j <= 3
+        a = np.ones(4) if on else np.zeros(4)
+        _, _, _, _, i_plain = plain.step(a)
+        _, _, _, _, i_zero = zero.step(a)
+        assert np.array_equal(i_plain["torque"], i_zero["torque"])
+        assert np.allclose(i_plain["torque"], top if on else 0.0, rtol=0, atol=1e-12)
+        _, _, _, _, i_filt = filt.step(a)
+        t = j * k * L
+        want = top * (1.0 - np.exp(-t / tf)) if on else \
+            top * (1.0 - np.exp(-3 * k * L / tf)) * np.exp(-(t - 3 * k * L) / tf)
+        assert np.allclose(i_filt["torque"], want, rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="residual_filter"):
+        gym.make(ENV_ID, trajectory=SHORT, base=PD(), residual_filter=-1.0)
+    with pytest.raises(ValueError, match="residual_filter"):
+        gym.make(ENV_ID, trajectory=SHORT, residual_filter=0.01)
+
+
+@pytest.mark.parametrize("base_name", ["ctc", "anfitsm"])
+def test_effort_meter_is_the_tuning_procedures_chattering_measure(base_name):
+    """The residual core's per-period meter (the zero residual) and the compiled suite
+    runner's effort measure (baselines.runner.effort: the tuning procedure's) agree on a
+    noisy fault-free episode and on a faulty one."""
+    import dataclasses
+
+    from baselines.runner import run_suite
+    from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
+    from schonflies_env.sim.scenario import named_scenario
+
+    # the scenarios' own noise seeds: what both the runner and the environment use
+    scs = [dataclasses.replace(named_scenario(n), seed=11) for n in ("paper_noisy", "paper")]
+    res = run_suite({base_name: make_controller(base_name)}, scs, trajectory=SHORT,
+                    progress=False)
+    venv = SchonfliesFTCVectorEnv(2, scenario=scs, trajectory=SHORT, base=base_name)
+    meter = venv.core.agents.meter_effort()
+    venv.reset(seed=[0, 1])
+    done = np.zeros(2, dtype=bool)
+    got = np.zeros(2)
+    while not done.all():
+        _, _, term, trunc, _ = venv.step(np.zeros((2, 4)))
+        ended = (term | trunc) & ~done
+        got[ended] = meter.mean_dtau(last=True)[ended]
+        done |= ended
+    assert np.allclose(got, res.mean_dtau[0], rtol=1e-12, atol=0)
+    assert got[0] > 0

@@ -49,6 +49,14 @@ ppo:  # the headline recipe (docs/rl.md "Headline agents": 3 seeds per base)
       env_kwargs:
         injection: acceleration   # v <- v + α a_RL inside Eq. 35 (rad/s², independent of M~)
         residual_scale: 10.0      # ±10 rad/s²
+      # no smoothness term: admissible without one (docs/rl.md "One rule for everyone")
+    ctc:
+      n_timesteps: !!float 5e5  # the CPU budget of the admissible recipe (docs/rl.md)
+      env_kwargs:
+        # the smoothness term: a 0.2 s low pass on the residual; its own change per period
+        # is then <= (1 - exp(-L/T_f)) 2 α τ_max = 0.018 N m < the 0.03 N m budget,
+        # whatever the policy (without it: 0.30-0.40 N m, ~13x the budget; docs/rl.md)
+        residual_filter: 0.2
   eval_freq: 100000
   eval_scenarios: 8
   checkpoint_freq: 200000
