@@ -7,6 +7,11 @@ Shared by ``train.py`` (training, the evaluation callback) and :mod:`baselines.s
   policy (an SB3 features extractor), so a saved model consumes the environment's own
   observation and needs no wrapper to be replayed.
 * :func:`env_kwargs_from_config` — YAML ``env_kwargs`` to ``gym.make`` keyword arguments.
+* :class:`StackedResidualFeatures` / :class:`FrameStacked` — the same features of each of
+  the last n observations (a frame-stacked agent, SB3's ``VecFrameStack`` at training), and
+  the stacking inside ``predict`` at scoring time (the stack is the policy's ``state``).
+* :func:`load_policy` — the agent of a run directory as an object with SB3's ``predict``
+  (PPO, SAC, TD3, RecurrentPPO, frame-stacked, behaviour cloning).
 * :func:`run_episode` / :func:`score_policy` — one deterministic episode per suite entry
   for anything with SB3's ``predict`` (an SB3 model or an analytic
   :class:`~controllers.base.Controller`), reporting ITAE, ITASE, IASE from ``info`` at the
@@ -15,15 +20,18 @@ Shared by ``train.py`` (training, the evaluation callback) and :mod:`baselines.s
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -64,8 +72,10 @@ class ResidualTD3(_PolicyWarmup, TD3):
     """TD3 with the policy warm-up of :class:`_PolicyWarmup`."""
 
 
-ALGOS: dict[str, type[BaseAlgorithm]] = {"sac": ResidualSAC, "td3": ResidualTD3, "ppo": PPO}
-"""The algorithms ``train.py`` trains and :mod:`baselines.score` loads."""
+ALGOS: dict[str, type[BaseAlgorithm]] = {"sac": ResidualSAC, "td3": ResidualTD3, "ppo": PPO,
+                                         "recurrentppo": RecurrentPPO}
+"""The algorithms ``train.py`` trains and :mod:`baselines.score` loads (RecurrentPPO:
+sb3-contrib's PPO with an LSTM policy, ``MlpLstmPolicy``)."""
 
 ERROR_SCALE = 1e-3
 """chosen: e_0 = 1 mrad, the knee of the log-compressed joint error feature: ANFITSM-TDE
@@ -125,6 +135,82 @@ class ResidualFeatures(BaseFeaturesExtractor):
         if self._has_base:
             parts.append(obs[:, O.OBS_DIM:O.OBS_DIM + 4])
         return th.cat(parts, dim=1)
+
+
+def _frame_dim(dim: int) -> int:
+    """The single observation's length inside a stack of ``dim`` numbers."""
+    for d in (O.OBS_DIM + 4, O.OBS_DIM):
+        if dim % d == 0:
+            return d
+    raise ValueError(f"a stack of ({O.OBS_DIM},) or ({O.OBS_DIM + 4},) observations, got "
+                     f"({dim},)")
+
+
+class StackedResidualFeatures(BaseFeaturesExtractor):
+    """:class:`ResidualFeatures` of each of the n observations of a frame stack (oldest
+    first, SB3's ``VecFrameStack`` on a flat observation), concatenated: the same fixed
+    transform per frame, so a stacked agent sees what an MLP agent sees, n times."""
+
+    def __init__(self, observation_space: spaces.Box) -> None:
+        dim = int(observation_space.shape[0])
+        self.frame = _frame_dim(dim)
+        self.n_stack = dim // self.frame
+        one = spaces.Box(-np.inf, np.inf, (self.frame,), dtype=np.float32)
+        inner = ResidualFeatures(one)
+        super().__init__(observation_space, features_dim=inner.features_dim * self.n_stack)
+        self.inner = inner
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        n = obs.shape[0]
+        frames = obs.reshape(n * self.n_stack, self.frame)
+        return self.inner(frames).reshape(n, -1)
+
+
+class FrameStacked:
+    """A model trained on ``VecFrameStack(env, n_stack)`` as a policy of the plain
+    environment: ``predict`` keeps the last ``n_stack`` observations in ``state`` (zeros
+    before an episode's first, as ``VecFrameStack`` after a reset)."""
+
+    def __init__(self, model: Any, n_stack: int) -> None:
+        if n_stack < 1:
+            raise ValueError(f"n_stack must be >= 1, got {n_stack}")
+        self.model, self.n_stack = model, int(n_stack)
+
+    def predict(self, observation: np.ndarray, state: np.ndarray | None = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        obs = obs[None] if single else obs
+        n, d = obs.shape
+        stack = (np.zeros((n, d * self.n_stack), dtype=np.float32) if state is None
+                 else np.roll(np.asarray(state, dtype=np.float32), -d, axis=1))
+        if episode_start is not None and state is not None:
+            stack[np.asarray(episode_start, dtype=bool).reshape(n)] = 0.0
+        stack[:, -d:] = obs
+        action, _ = self.model.predict(stack, deterministic=deterministic)
+        return (action[0] if single else action), stack
+
+
+def load_policy(run: Path, which: str = "final") -> Any:
+    """The agent of a ``train.py`` run directory (or a shipped one, or a behaviour-cloning
+    run of :mod:`baselines.rl.offline`): an object with SB3's ``predict(obs, state,
+    episode_start, deterministic)``.  ``which``: ``final`` (model) or ``best``
+    (best_model, the best on validation)."""
+    if which not in ("final", "best"):
+        raise ValueError(f"which must be 'final' or 'best', got {which!r}")
+    meta = json.loads((Path(run) / "run.json").read_text())
+    stem = "model" if which == "final" else "best_model"
+    algo = meta["algo"]
+    if algo == "bc":
+        from baselines.rl.offline import BCPolicy
+
+        return BCPolicy.load(Path(run) / f"{stem}.pt")
+    if algo not in ALGOS:
+        raise ValueError(f"{run}: unknown algo {algo!r}; known: {sorted(ALGOS)} and 'bc'")
+    model = ALGOS[algo].load(Path(run) / f"{stem}.zip", device="cpu")
+    n_stack = int(meta.get("config", {}).get("frame_stack", 1) or 1)
+    return FrameStacked(model, n_stack) if n_stack > 1 else model
 
 
 def env_kwargs_from_config(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
@@ -217,8 +303,11 @@ __all__ = [
     "ALGOS",
     "BaseAlone",
     "EpisodeResult",
+    "FrameStacked",
     "ResidualFeatures",
+    "StackedResidualFeatures",
     "env_kwargs_from_config",
+    "load_policy",
     "make_env",
     "run_episode",
     "score_policy",

@@ -12,10 +12,22 @@ keeps one of each cell's two draws).  One deterministic episode per policy and s
 all scenarios of a policy in one batched vector environment.
 
 Statistics: :func:`baselines.stats.summarise` against the base (median ITAE* with a
-bootstrap 95 % CI, paired median ratio with CI, paired win rate, sign test).  Written:
-``leaderboard.md`` (one table per agent), ``records.json`` (every episode, with the RMS
-of the agent's residual) and
-``learning_curves.png`` (each run's validation curve, :func:`baselines.score.plot_curves`).
+bootstrap 95 % CI, paired median ratio with CI, paired win rate, sign test).
+
+**One rule for everyone** (the analytic laws' chattering rule, :func:`baselines.tuning.
+chatter_budget`): every agent and its base alone are also run on *every* fault-free
+episode of the test split on all three paths (no fault: the fault-free, noise and
+uncertainty families, 54 episodes), and an agent is **admissible** iff its mean |Δτ| per
+period (:mod:`baselines.rl.scoring`) stays within the episode's budget on each of them.
+The ranking table lists the admissible agents by ratio, the inadmissible ones apart;
+``vs base`` = max over those episodes of chatter / max(budget, the base's own chatter),
+i.e. whether the residual adds chattering where the base alone already exceeds the budget.
+
+Written: ``leaderboard.md`` (the ranking, then one table per agent), ``records.json``
+(every episode, with the RMS of the agent's residual and its chatter and budget),
+``admissibility.json`` (per agent and base: episodes judged, worst ratio, median and max
+chatter, the flag) and ``learning_curves.png`` (each run's validation curve,
+:func:`baselines.score.plot_curves`).
 """
 
 from __future__ import annotations
@@ -29,10 +41,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.rl.agents import ALGOS, env_kwargs_from_config
+from baselines.rl.agents import load_policy
+from baselines.rl.scoring import admissibility, fault_free, score_episodes
 from baselines.stats import EpisodeRecord, format_number, leaderboard_markdown, summarise
 from schonflies_env.envs.residual import BaseAlone
-from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 
 
 def test_episodes(path: str, n: int | None) -> list[Any]:
@@ -48,47 +60,42 @@ def test_episodes(path: str, n: int | None) -> list[Any]:
 
 def run_batch(policy: Any, base: str, env_kwargs: dict[str, Any],
               episodes: list[Any]) -> list[dict[str, Any]]:
-    """One deterministic episode of ``policy`` per suite episode, all in one native vector
-    environment; per episode ITAE* (-return / reward_scale, the termination charge
-    included), ITAE, ITASE, IASE, lost and the time it ended."""
-    from baselines.benchmark.suite import PATHS
+    """One deterministic episode of ``policy`` per suite episode (all on one path):
+    :func:`baselines.rl.scoring.score_episodes` (ITAE*, ITAE, ITASE, IASE, lost, t_end,
+    residual RMS, chatter and its budget)."""
+    return score_episodes(policy, base, env_kwargs, episodes)
 
-    kw = env_kwargs_from_config(env_kwargs)
-    c = float(kw.get("reward_scale", 1.0))
-    kw.update(scenario=[e.scenario for e in episodes],
-              trajectory=PATHS[episodes[0].path])
-    n = len(episodes)
-    venv = SchonfliesFTCVectorEnv(n, base=base, **kw)
-    obs, _ = venv.reset(seed=[int(e.seed) for e in episodes])
-    ret = np.zeros(n)
-    sq = np.zeros(n)  # sum over agent steps of the mean squared residual
-    steps = np.zeros(n, dtype=int)
-    done = np.zeros(n, dtype=bool)
-    out: list[dict[str, Any]] = [{} for _ in range(n)]
-    core = venv.core
-    torque = core.injection == "torque"
-    unit = core.residual_scale * (core.sim.tau_max if torque else 1.0)
-    dt = core.dt
-    while not done.all():
-        action, _ = policy.predict(obs, deterministic=True)
-        a = np.asarray(action, dtype=np.float64)
-        live = ~done
-        sq[live] += np.mean((unit * np.clip(a[live], -1.0, 1.0)) ** 2, axis=1)
-        obs, r, term, trunc, info = venv.step(a)
-        ret[live] += r[live]
-        steps[live] += 1
-        ended = live & (term | trunc)
-        fi = info.get("final_info", {})
-        for i in np.flatnonzero(ended):
-            lost = bool(fi["lost"][i])
-            out[i] = {"itae_charged": -ret[i] / c if lost else float(fi["ITAE"][i]),
-                      "ITAE": float(fi["ITAE"][i]), "ITASE": float(fi["ITASE"][i]),
-                      "IASE": float(fi["IASE"][i]), "lost": lost,
-                      "t_end": float(steps[i] * dt),
-                      "residual_rms": float(np.sqrt(sq[i] / steps[i])),
-                      "residual_unit": "N m" if torque else "rad/s^2"}
-        done |= ended
-    venv.close()
+
+def _run_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in (meta["config"].get("env_kwargs") or {}).items()
+            if k not in ("scenario", "trajectory")}
+
+
+def admissibility_of_run(run: Path, which: str = "final", per_path: int | None = None
+                         ) -> dict[str, Any]:
+    """The chattering rule on the agent of ``run`` and on its base alone, over every
+    fault-free episode of the test split on the three paths (module docstring;
+    ``per_path``: an evenly spread subset of that many per path, for quick checks)."""
+    from baselines.benchmark.suite import PATHS, load_suite
+
+    meta = json.loads((run / "run.json").read_text())
+    env_kwargs = _run_env_kwargs(meta)
+    policy = load_policy(run, which)
+    suite = load_suite()
+    out: dict[str, Any] = {}
+    per: dict[str, list[dict[str, Any]]] = {"agent": [], "base": []}
+    for path in PATHS:
+        eps = fault_free(suite.select(split="test", track="recoverable", path=path))
+        if per_path is not None and per_path < len(eps):
+            eps = [eps[i] for i in np.unique(np.linspace(0, len(eps) - 1, per_path)
+                                             .round().astype(int))]
+        for key, pol in (("base", BaseAlone()), ("agent", policy)):
+            per[key] += score_episodes(pol, meta["base"], env_kwargs, eps)
+    for key, recs in per.items():
+        out[key] = admissibility([r["chatter"] for r in recs],
+                                 [r["chatter_budget"] for r in recs])
+    out["vs_base"] = float(max(a["chatter"] / max(a["chatter_budget"], b["chatter"])
+                               for a, b in zip(per["agent"], per["base"], strict=True)))
     return out
 
 
@@ -100,12 +107,10 @@ def score_run(run: Path, which: str, episodes_n: int | None
     meta = json.loads((run / "run.json").read_text())
     algo, base = meta["algo"], meta["base"]
     sec = meta["config"]
-    env_kwargs = {k: v for k, v in (sec.get("env_kwargs") or {}).items()
-                  if k not in ("scenario", "trajectory")}
+    env_kwargs = _run_env_kwargs(meta)
     path = str(sec.get("suite_path", "paper"))
     eps = test_episodes(path, episodes_n)
-    model = ALGOS[algo].load(run / ("model.zip" if which == "final" else "best_model.zip"),
-                             device="cpu")
+    model = load_policy(run, which)
     base_name = f"{base} alone"
     agent_name = f"{base} + {algo} ({run.name}, {which})"
     records, residual = [], []
@@ -115,9 +120,66 @@ def score_run(run: Path, which: str, episodes_n: int | None
                 policy=name, scenario=e.id, track="recoverable", itae=r["itae_charged"],
                 lost=r["lost"], loss_time=r["t_end"] if r["lost"] else None,
                 itase=r["ITASE"], iase=r["IASE"]))
-            residual.append({"residual_rms": r["residual_rms"],
-                             "residual_unit": r["residual_unit"]})
+            residual.append({k: r[k] for k in ("residual_rms", "residual_unit", "chatter",
+                                               "chatter_budget")})
     return base_name, records, residual
+
+
+def _finite(obj: Any) -> Any:
+    """NaN and infinities as null (strict JSON)."""
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_finite(v) for v in obj]
+    return None if isinstance(obj, float) and not math.isfinite(obj) else obj
+
+
+def _adm_text(a: dict[str, Any] | None) -> str:
+    if a is None:
+        return ""
+    g = a["agent"]
+    return (f"; chatter median {format_number(g['median_chatter'])} max "
+            f"{format_number(g['max_chatter'])} N m, worst/budget "
+            f"{format_number(g['max_ratio'])} (base {format_number(a['base']['max_ratio'])}), "
+            f"admissible {g['admissible']}")
+
+
+def _ranking_row(name: str, ps: Any, lost_base: int, a: dict[str, Any] | None
+                 ) -> dict[str, Any]:
+    c = ps.comparison
+    r = c.median_ratio
+    return {"agent": name, "ratio": r.estimate, "low": r.low, "high": r.high,
+            "wins": c.wins, "losses": c.losses, "n": c.n_pairs, "lost": ps.n_lost,
+            "lost_base": lost_base, "adm": a}
+
+
+def ranking_markdown(rows: list[dict[str, Any]]) -> str:
+    """The ranking: admissible agents by median ratio to their base, then (apart) the
+    inadmissible ones and those not judged."""
+    head = ("| rank | agent | ratio to base [95 % CI] | W/L | lost: base → agent | chatter "
+            "median / max [N m] | worst / budget (base's) | vs base | admissible |\n"
+            "|---:|---|---|---|---|---|---|---|---|\n")
+
+    def line(i: int | str, r: dict[str, Any]) -> str:
+        a = r["adm"]
+        f = format_number
+        ch = (f"{f(a['agent']['median_chatter'])} / {f(a['agent']['max_chatter'])}"
+              if a else "–")
+        worst = f"{f(a['agent']['max_ratio'])} ({f(a['base']['max_ratio'])})" if a else "–"
+        flag = ("yes" if a["agent"]["admissible"] else "**no**") if a else "not judged"
+        return (f"| {i} | {r['agent']} | {f(r['ratio'])} [{f(r['low'])}, {f(r['high'])}] | "
+                f"{r['wins']}/{r['losses']} of {r['n']} | {r['lost_base']} → {r['lost']} | "
+                f"{ch} | {worst} | {f(a['vs_base']) if a else '–'} | {flag} |\n")
+
+    ok = sorted((r for r in rows if r["adm"] and r["adm"]["agent"]["admissible"]),
+                key=lambda r: r["ratio"])
+    rest = sorted((r for r in rows if r not in ok), key=lambda r: r["ratio"])
+    md = "## Ranking (admissible agents first; the chattering rule of the analytic laws)\n\n"
+    md += head + "".join(line(i + 1, r) for i, r in enumerate(ok))
+    if rest:
+        md += "\n### Inadmissible or not judged (ranked apart)\n\n" + head
+        md += "".join(line("–", r) for r in rest)
+    return md
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,28 +190,35 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--which", choices=("final", "best"), default="final")
     ap.add_argument("--n", type=int, default=60, help="test episodes (evenly spread subset)")
     ap.add_argument("--out", type=Path, default=Path("results") / "rl_suite")
+    ap.add_argument("--no-admissibility", action="store_true",
+                    help="skip the fault-free episodes of the chattering rule")
+    ap.add_argument("--fault-free-per-path", type=int, default=None, metavar="K",
+                    help="judge the chattering on K fault-free test episodes per path "
+                         "(None: all 18; a smaller K is a quick check, not the rule)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    md, allrec = [], []
+    md, allrec, rows, adm = [], [], [], {}
     for run in args.agents:
         base_name, recs, residual = score_run(run, args.which, args.n)
         allrec += [r.__dict__ | x | {"run": str(run)}
                    for r, x in zip(recs, residual, strict=True)]
         s = summarise(recs, base_name)
         md.append(f"## {run.name}\n\n{leaderboard_markdown(s)}\n")
+        if not args.no_admissibility:
+            adm[run.name] = admissibility_of_run(run, args.which, args.fault_free_per_path)
         for ps in s.policies:
             if ps.comparison is not None:
                 c = ps.comparison
                 r = c.median_ratio
-                print(f"{run.name}: n={ps.n} lost {ps.n_lost} (base "
-                      f"{next(p.n_lost for p in s.policies if p.policy == base_name)}), "
+                lost_base = next(p.n_lost for p in s.policies if p.policy == base_name)
+                rows.append(_ranking_row(run.name, ps, lost_base, adm.get(run.name)))
+                print(f"{run.name}: n={ps.n} lost {ps.n_lost} (base {lost_base}), "
                       f"median ratio {format_number(r.estimate)} [{format_number(r.low)}, "
                       f"{format_number(r.high)}], wins {c.wins}/{c.n_pairs} losses "
-                      f"{c.losses}", flush=True)
-    (args.out / "leaderboard.md").write_text("\n".join(md))
-    (args.out / "records.json").write_text(json.dumps(
-        [{k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-          for k, v in r.items()} for r in allrec], indent=1) + "\n")
+                      f"{c.losses}" + _adm_text(adm.get(run.name)), flush=True)
+    (args.out / "leaderboard.md").write_text(ranking_markdown(rows) + "\n" + "\n".join(md))
+    (args.out / "admissibility.json").write_text(json.dumps(_finite(adm), indent=1) + "\n")
+    (args.out / "records.json").write_text(json.dumps(_finite(allrec), indent=1) + "\n")
     runs = [r for r in args.agents if (r / "evaluations.csv").is_file()]
     if runs:
         from baselines.score import plot_curves

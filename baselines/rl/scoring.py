@@ -42,18 +42,25 @@ def _budgets(episodes: Sequence[Any]) -> list[float]:
 
 def score_episodes(policy: Any, base: str, env_kwargs: dict[str, Any],
                    episodes: Sequence[Any]) -> list[dict[str, Any]]:
-    """One deterministic episode of ``policy`` per suite episode (all on one path), in one
-    native vector environment made with ``env_kwargs`` (scenario and trajectory are the
-    episodes'); per episode a dict (module docstring; ``chatter`` and ``chatter_budget``
-    in N m)."""
+    """One deterministic episode of ``policy`` per episode, in one native vector environment
+    made with ``env_kwargs``; per episode a dict (module docstring; ``chatter`` and
+    ``chatter_budget`` in N m).
+
+    :param episodes: suite episodes (``scenario``, reset ``seed``, ``path``: all on one
+        path, whose reference is used) or anything with ``scenario`` and ``seed`` and no
+        ``path`` (then ``env_kwargs``' trajectory, e.g. the training callback's entries).
+    """
     from baselines.benchmark.suite import PATHS
 
-    paths = {e.path for e in episodes}
+    paths = {getattr(e, "path", None) for e in episodes}
     if len(paths) != 1:
         raise ValueError(f"score_episodes needs episodes of one path, got {sorted(paths)}")
     kw = env_kwargs_from_config(env_kwargs)
     c = float(kw.get("reward_scale", 1.0))
-    kw.update(scenario=[e.scenario for e in episodes], trajectory=PATHS[episodes[0].path])
+    path = paths.pop()
+    kw["scenario"] = [e.scenario for e in episodes]
+    if path is not None:
+        kw["trajectory"] = PATHS[path]
     n = len(episodes)
     venv = SchonfliesFTCVectorEnv(n, base=base, **kw)
     meter = venv.core.agents.meter_effort()

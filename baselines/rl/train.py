@@ -31,6 +31,7 @@ import contextlib
 import csv
 import dataclasses
 import json
+import math
 import os
 import platform
 import re
@@ -47,9 +48,9 @@ import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.logger import Logger, make_output_format
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStack, VecMonitor
 
-from baselines.rl.agents import ALGOS, env_kwargs_from_config, make_env, score_policy, summary
+from baselines.rl.agents import ALGOS, FrameStacked, env_kwargs_from_config, make_env
 from baselines.suite import SuiteEntry, check_training_seed, validation_suite
 from controllers import registry
 from schonflies_env import ENV_ID
@@ -62,7 +63,7 @@ CODE_PATHS = ("train.py", "configs", "baselines", "schonflies_env", "controllers
 # Keys of a config section that are not SB3 constructor arguments.
 _RUN_KEYS = ("n_timesteps", "policy", "n_envs", "env_kwargs", "eval_freq", "eval_scenarios",
              "checkpoint_freq", "residual_init", "per_base", "reward_normalisation",
-             "suite_path")
+             "suite_path", "frame_stack")
 SUITE_TRAIN = "suite-train-recoverable"
 """The training scenario spec of the benchmark suite: the recoverable track of suite v1's
 train split on one path (``suite_path``, default ``paper``); validation then runs that
@@ -245,14 +246,18 @@ class ScenarioRewardScale(VecEnvWrapper):
 
 
 def make_train_env(base: str, env_kwargs: dict[str, Any], n_envs: int, seed: int,
-                   weights: dict[str, float] | None = None) -> VecEnv:
+                   weights: dict[str, float] | None = None, frame_stack: int = 1) -> VecEnv:
     """n_envs training environments; sub-environment i is seeded with seed + i at its
     first reset and continues its stream after (baselines/suite.py: disjoint seeds);
-    with ``weights``, rewards scaled per scenario (:class:`ScenarioRewardScale`)."""
+    with ``weights``, rewards scaled per scenario (:class:`ScenarioRewardScale`); with
+    ``frame_stack`` = n > 1 the agent observes its last n observations (VecFrameStack;
+    scored through :class:`baselines.rl.agents.FrameStacked`)."""
     kw = env_kwargs_from_config(env_kwargs)
     venv: VecEnv = SchonfliesSB3VecEnv(num_envs=n_envs, base=base, **kw)
     if weights is not None:
         venv = ScenarioRewardScale(venv, weights)
+    if frame_stack > 1:
+        venv = VecFrameStack(venv, frame_stack)
     venv = VecMonitor(venv)
     venv.seed(seed)
     return venv
@@ -285,7 +290,7 @@ def residual_init(model: BaseAlgorithm, algo: str, log_std: float | None) -> Non
             last.weight.zero_()
             last.bias.zero_()
             model.actor_target.load_state_dict(model.actor.state_dict())
-        elif algo == "ppo":
+        elif algo in ("ppo", "recurrentppo"):
             model.policy.action_net.weight.zero_()
             model.policy.action_net.bias.zero_()
 
@@ -310,52 +315,111 @@ def build_model(algo: str, sec: dict[str, Any], env: VecEnv, seed: int,
 # --------------------------------------------------------------------------------------
 # callbacks
 # --------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class _Entry:
+    """A validation entry as :func:`baselines.rl.scoring.score_episodes` takes it."""
+
+    label: str
+    scenario: Any
+    seed: int
+
+
+EVAL_COLUMNS = ("timesteps", "mean_itae_charged", "mean_itae_finished", "n_lost", "n",
+                "per_scenario_itae_charged", "ratio_to_base", "chatter_mean",
+                "chatter_max_over_budget", "per_scenario_chatter")
+"""evaluations.csv: the validation curve (the first six columns as before)."""
+EARLY_STOP_MIN_DELTA = 0.01
+"""chosen: an evaluation improves on the best validation ratio if it is lower by more than
+1 % of it (8 validation episodes: smaller steps are noise)."""
+
+
 class ITAEEvalCallback(BaseCallback):
     """Every ``eval_freq`` timesteps (and before training): the deterministic policy on
-    the validation scenarios, one episode each; logs ``eval/mean_itae`` (finished
-    episodes), ``eval/mean_itae_charged`` (all, with the termination charge),
-    ``eval/n_lost``, appends a row to ``evaluations.csv`` and keeps ``best_model.zip``
-    (lowest charged mean)."""
+    the validation scenarios, one episode each, all in one batched environment
+    (:func:`baselines.rl.scoring.score_episodes`, the leaderboard's scoring).  Logs
+    (SB3 logger: progress.csv, TensorBoard) ``eval/mean_itae_charged`` (with the termination
+    charge), ``eval/mean_itae_finished``, ``eval/n_lost``, ``eval/ratio_to_base`` (median
+    ITAE* over median ITAE* of the base alone on the same episodes, as the leaderboard),
+    ``eval/chatter_mean`` (mean |Δτ| per period, N m, mean over the episodes) and
+    ``eval/chatter_max_over_budget`` (worst chatter / budget over the fault-free ones;
+    NaN if none); appends a row to ``evaluations.csv`` (:data:`EVAL_COLUMNS`) and keeps
+    ``best_model.zip`` (lowest charged mean).  ``early_stop`` = P > 0: training stops
+    once P evaluations in a row did not improve the best validation ratio by more than
+    :data:`EARLY_STOP_MIN_DELTA` (SB3's StopTrainingOnNoModelImprovement, on the ratio).
+    ``wrap``: what turns the model into the scored policy (a frame stack)."""
 
-    def __init__(self, eval_env: Any, entries: list, eval_freq: int, out: Path,
-                 reward_scale: float = 1.0, verbose: int = 1, initial: bool = True) -> None:
+    def __init__(self, base: str, eval_kwargs: dict[str, Any], entries: list, eval_freq: int,
+                 out: Path, verbose: int = 1, initial: bool = True, early_stop: int = 0,
+                 wrap: Any = None) -> None:
         super().__init__(verbose)
         self.initial = bool(initial)
-        self.eval_env = eval_env
-        self.reward_scale = float(reward_scale)
-        self.entries = entries
+        self.base, self.eval_kwargs = base, dict(eval_kwargs)
+        self.entries = [_Entry(e.label, e.scenario, int(e.reset_seed)) for e in entries]
         self.eval_freq = int(eval_freq)
         self.out = out
         self.csv = out / "evaluations.csv"
         self.best = np.inf
+        self.best_ratio = np.inf
+        self.early_stop, self.stale, self.stopped = int(early_stop), 0, False
+        self.wrap = wrap
         self.last_eval = -1
+        self._base_itae: np.ndarray | None = None
         if self.csv.is_file():  # resumed run: keep the history and the best so far
             with self.csv.open() as fh:
                 for row in csv.DictReader(fh):
                     self.best = min(self.best, float(row["mean_itae_charged"]))
+                    self.best_ratio = min(self.best_ratio,
+                                          float(row.get("ratio_to_base") or "inf"))
                     self.last_eval = max(self.last_eval, int(row["timesteps"]))
 
+    def _score(self, policy: Any) -> list[dict[str, Any]]:
+        from baselines.rl.scoring import score_episodes
+
+        return score_episodes(policy, self.base, self.eval_kwargs, self.entries)
+
     def _evaluate(self) -> None:
+        from schonflies_env.envs.residual import BaseAlone
+
         t0 = time.perf_counter()
-        res = score_policy(self.model, self.eval_env, self.entries, self.reward_scale)
-        s = summary(res)
+        if self._base_itae is None:
+            self._base_itae = np.array([r["itae_charged"] for r in self._score(BaseAlone())])
+        policy = self.model if self.wrap is None else self.wrap(self.model)
+        res = self._score(policy)
+        itae = np.array([r["itae_charged"] for r in res])
+        chat = np.array([r["chatter"] for r in res])
+        budget = np.array([r["chatter_budget"] for r in res])
+        done = [r["ITAE"] for r in res if not r["lost"]]
+        judged = np.isfinite(budget)
+        s = {"mean_itae_charged": float(itae.mean()),
+             "mean_itae_finished": float(np.mean(done)) if done else math.nan,
+             "n_lost": int(sum(r["lost"] for r in res)), "n": len(res),
+             "ratio_to_base": float(np.median(itae) / np.median(self._base_itae)),
+             "chatter_mean": float(chat.mean()),
+             "chatter_max_over_budget": float(np.max(chat[judged] / budget[judged]))
+             if judged.any() else math.nan}
         for k, v in s.items():
             self.logger.record(f"eval/{k}", v)
         new = not self.csv.is_file()
         with self.csv.open("a", newline="") as fh:
             w = csv.writer(fh)
             if new:
-                w.writerow(["timesteps", "mean_itae_charged", "mean_itae_finished", "n_lost",
-                            "n", "per_scenario_itae_charged"])
+                w.writerow(EVAL_COLUMNS)
             w.writerow([self.num_timesteps, s["mean_itae_charged"], s["mean_itae_finished"],
-                        s["n_lost"], s["n"], " ".join(f"{r.itae_charged:.6g}" for r in res)])
+                        s["n_lost"], s["n"], " ".join(f"{v:.6g}" for v in itae),
+                        s["ratio_to_base"], s["chatter_mean"], s["chatter_max_over_budget"],
+                        " ".join(f"{v:.6g}" for v in chat)])
         if s["mean_itae_charged"] < self.best:
             self.best = s["mean_itae_charged"]
             self.model.save(self.out / "best_model.zip")
+        if s["ratio_to_base"] < self.best_ratio * (1.0 - EARLY_STOP_MIN_DELTA):
+            self.best_ratio, self.stale = s["ratio_to_base"], 0
+        elif self.num_timesteps > 0:
+            self.stale += 1
         self.last_eval = self.num_timesteps
         if self.verbose:
             print(f"[eval] t={self.num_timesteps} mean ITAE (charged) "
-                  f"{s['mean_itae_charged']:.4g}, lost {s['n_lost']}/{s['n']} "
+                  f"{s['mean_itae_charged']:.4g}, ratio to base {s['ratio_to_base']:.4g}, "
+                  f"chatter {s['chatter_mean']:.4g} N m, lost {s['n_lost']}/{s['n']} "
                   f"({time.perf_counter() - t0:.1f} s)", flush=True)
 
     def _on_training_start(self) -> None:
@@ -368,6 +432,14 @@ class ITAEEvalCallback(BaseCallback):
     def _on_step(self) -> bool:
         if self.num_timesteps - self.last_eval >= self.eval_freq:
             self._evaluate()
+            if self.early_stop and self.stale >= self.early_stop:
+                self.stopped = True
+                self.logger.dump(self.num_timesteps)  # the last evaluation's curves
+                if self.verbose:
+                    print(f"[early stop] t={self.num_timesteps}: {self.stale} evaluations "
+                          f"without a better validation ratio (best {self.best_ratio:.4g})",
+                          flush=True)
+                return False
         return True
 
 
@@ -430,6 +502,8 @@ def _positive_flags(args: argparse.Namespace) -> None:
                     ("--checkpoint-freq", args.checkpoint_freq), ("--threads", args.threads)):
         if v is not None and v < 1:
             raise UsageError(f"{flag} must be >= 1, got {v}")
+    if args.early_stop < 0:
+        raise UsageError(f"--early-stop must be >= 0, got {args.early_stop}")
     if args.seed < 0:
         raise UsageError(f"--seed must be >= 0, got {args.seed}")
 
@@ -485,6 +559,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                     help="override env_kwargs of the config (values parsed as YAML)")
     ap.add_argument("--tensorboard-log", type=Path, default=None, metavar="DIR",
                     help="also write TensorBoard event files to DIR/<run name>")
+    ap.add_argument("--early-stop", type=int, default=0, metavar="P",
+                    help="stop after P evaluations without a better validation ratio to the "
+                         "base (0: never)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
@@ -607,9 +684,13 @@ def _main(argv: list[str] | None = None) -> int:
     with _setup(f"--out {out}"):
         out.mkdir(parents=True, exist_ok=True)
 
+    with _setup("frame_stack"):
+        n_stack = sec.get("frame_stack", 1) or 1
+        if isinstance(n_stack, bool) or not isinstance(n_stack, int) or n_stack < 1:
+            raise ValueError(f"frame_stack must be an integer >= 1, got {n_stack!r}")
     with _setup("environment arguments (env_kwargs)"):
-        env = make_train_env(args.base, train_kwargs, n_envs, seed, weights)
-        eval_env = make_env(args.base, eval_kwargs)
+        env = make_train_env(args.base, train_kwargs, n_envs, seed, weights, n_stack)
+        make_env(args.base, eval_kwargs).close()  # a bad argument fails here, not mid-run
     run_name = f"{args.algo}_{args.base}_s{seed}_{out.name}"
     logger = make_logger(out, args.tensorboard_log, run_name)
     ckpt_dir = out / "checkpoints"
@@ -639,11 +720,11 @@ def _main(argv: list[str] | None = None) -> int:
         CheckpointCallback(save_freq=max(ckpt_freq // n_envs, 1), save_path=str(ckpt_dir),
                            name_prefix="model", save_replay_buffer=True,
                            save_vecnormalize=True),
-        ITAEEvalCallback(eval_env, entries if entries is not None else
+        ITAEEvalCallback(args.base, eval_kwargs, entries if entries is not None else
                          validation_suite(int(sec.get("eval_scenarios", 4))),
                          int(sec.get("eval_freq", 10_000)), out,
-                         float(env_kwargs.get("reward_scale", 1.0)),
-                         initial=not args.no_initial_eval),
+                         initial=not args.no_initial_eval, early_stop=args.early_stop,
+                         wrap=(lambda m: FrameStacked(m, n_stack)) if n_stack > 1 else None),
     ]
     wall0, cpu0 = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=total - start_steps, callback=CallbackList(callbacks),
@@ -654,9 +735,10 @@ def _main(argv: list[str] | None = None) -> int:
                              "cpu_s": round(time.process_time() - cpu0, 2),
                              "host": platform.node(), "pid": os.getpid()})
     meta["timesteps_done"] = int(model.num_timesteps)
+    if callbacks[1].stopped:
+        meta["early_stopped"] = int(model.num_timesteps)
     meta_path.write_text(json.dumps(_jsonable(meta), indent=2) + "\n")
     env.close()
-    eval_env.close()
     print(f"saved {out / 'model.zip'} at {model.num_timesteps} timesteps", flush=True)
     return 0
 

@@ -32,7 +32,8 @@ def test_a_shipped_agent_is_a_complete_run(run: Path) -> None:
 
 def test_the_leaderboard_scores_a_shipped_agent(tmp_path: Path) -> None:
     run = next(r for r in RUNS if json.loads((r / "run.json").read_text())["base"] == "ctc")
-    assert leaderboard.main(["--agents", str(run), "--n", "3", "--out", str(tmp_path)]) == 0
+    assert leaderboard.main(["--agents", str(run), "--n", "3", "--out", str(tmp_path),
+                             "--fault-free-per-path", "1"]) == 0
     recs = json.loads((tmp_path / "records.json").read_text())
     assert len(recs) == 6 and {r["run"] for r in recs} == {str(run)}
     assert all(r["itae"] is not None and math.isfinite(r["itae"]) for r in recs)
@@ -43,3 +44,24 @@ def test_the_leaderboard_scores_a_shipped_agent(tmp_path: Path) -> None:
     md = (tmp_path / "leaderboard.md").read_text()
     assert f"## {run.name}" in md and "ctc alone (baseline)" in md
     assert (tmp_path / "learning_curves.png").stat().st_size > 0
+    # the chattering rule: agent and base judged on fault-free episodes, the flag ranked
+    assert all(r["chatter"] >= 0 for r in recs) and "chatter_budget" in recs[0]
+    adm = json.loads((tmp_path / "admissibility.json").read_text())[run.name]
+    assert adm["agent"]["n_judged"] == adm["base"]["n_judged"] == 3
+    flag = adm["agent"]["admissible"]
+    assert flag == (adm["agent"]["max_ratio"] <= 1.0)
+    assert ("Inadmissible" in md) == (not flag) and "## Ranking" in md
+
+
+def test_ranking_puts_inadmissible_agents_apart() -> None:
+    """An admissible agent with a worse ratio ranks above an inadmissible better one."""
+    def row(name: str, ratio: float, ok: bool) -> dict:
+        a = {"median_chatter": 0.01, "max_chatter": 0.02, "max_ratio": 0.5 if ok else 3.0,
+             "admissible": ok}
+        return {"agent": name, "ratio": ratio, "low": ratio, "high": ratio, "wins": 1,
+                "losses": 0, "n": 1, "lost": 0, "lost_base": 0,
+                "adm": {"agent": a, "base": a, "vs_base": 1.0}}
+
+    md = leaderboard.ranking_markdown([row("chatty", 0.1, False), row("smooth", 0.5, True)])
+    ranked, apart = md.split("Inadmissible")
+    assert "| 1 | smooth |" in ranked and "chatty" not in ranked and "chatty" in apart
