@@ -71,6 +71,16 @@ def _run_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
             if k not in ("scenario", "trajectory")}
 
 
+def baseline_of(meta: dict[str, Any]) -> tuple[str, Any]:
+    """(name, policy) an agent is compared with: its base alone (the zero residual on the
+    agent's own environment) or, for a behaviour-cloning run, the law it cloned."""
+    if meta["algo"] == "bc":
+        from controllers.registry import make_controller
+
+        return f"{meta['expert']} (expert)", make_controller(meta["expert"])
+    return f"{meta['base']} alone", BaseAlone()
+
+
 def admissibility_of_run(run: Path, which: str = "final", per_path: int | None = None
                          ) -> dict[str, Any]:
     """The chattering rule on the agent of ``run`` and on its base alone, over every
@@ -89,7 +99,7 @@ def admissibility_of_run(run: Path, which: str = "final", per_path: int | None =
         if per_path is not None and per_path < len(eps):
             eps = [eps[i] for i in np.unique(np.linspace(0, len(eps) - 1, per_path)
                                              .round().astype(int))]
-        for key, pol in (("base", BaseAlone()), ("agent", policy)):
+        for key, pol in (("base", baseline_of(meta)[1]), ("agent", policy)):
             per[key] += score_episodes(pol, meta["base"], env_kwargs, eps)
     for key, recs in per.items():
         out[key] = admissibility([r["chatter"] for r in recs],
@@ -111,10 +121,11 @@ def score_run(run: Path, which: str, episodes_n: int | None
     path = str(sec.get("suite_path", "paper"))
     eps = test_episodes(path, episodes_n)
     model = load_policy(run, which)
-    base_name = f"{base} alone"
-    agent_name = f"{base} + {algo} ({run.name}, {which})"
+    base_name, base_policy = baseline_of(meta)
+    agent_name = (f"{meta['expert']} cloned ({run.name})" if algo == "bc" else
+                  f"{base} + {algo} ({run.name}, {which})")
     records, residual = [], []
-    for name, pol in ((base_name, BaseAlone()), (agent_name, model)):
+    for name, pol in ((base_name, base_policy), (agent_name, model)):
         for e, r in zip(eps, run_batch(pol, base, env_kwargs, eps), strict=True):
             records.append(EpisodeRecord(
                 policy=name, scenario=e.id, track="recoverable", itae=r["itae_charged"],
