@@ -67,8 +67,12 @@ def run_batch(policy: Any, base: str, env_kwargs: dict[str, Any],
 
 
 def _run_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in (meta["config"].get("env_kwargs") or {}).items()
-            if k not in ("scenario", "trajectory")}
+    """The agent's environment as deployed: its env_kwargs with the config's (or, for an
+    agent shipped before the key existed, run.json's) ``deploy_env_kwargs`` over them."""
+    kw = {**(meta["config"].get("env_kwargs") or {}),
+          **(meta["config"].get("deploy_env_kwargs") or {}),
+          **(meta.get("deploy_env_kwargs") or {})}
+    return {k: v for k, v in kw.items() if k not in ("scenario", "trajectory")}
 
 
 def baseline_of(meta: dict[str, Any]) -> tuple[str, Any]:

@@ -6,7 +6,11 @@ Writes ``model.zip`` (the final model with its optimizers' state cleared: Adam k
 moment buffers per weight, two thirds of a PPO file; actions are unchanged, and training
 resumed from a shipped model restarts those moments), ``run.json`` (plus ``shipped_from``,
 the run's directory name; a config file given by an absolute path keeps only its name) and
-``evaluations.csv`` (the validation curve).  The result is a run directory like any other:
+``evaluations.csv`` (the validation curve).  ``--deploy KEY=VALUE ...`` records
+``deploy_env_kwargs`` in run.json (how the agent is deployed, e.g.
+``residual_filter=0.2``; for a run trained before its config had the key), with
+``deploy_added_at_ship: true``; shipping a shipped agent onto itself only rewrites its
+run.json.  The result is a run directory like any other:
 ``python -m baselines.rl.leaderboard --agents baselines/rl/trained/*`` scores it.
 """
 
@@ -37,21 +41,28 @@ def clear_optimizer_state(model) -> int:
     return len(seen)
 
 
-def ship(run: Path, out: Path) -> Path:
-    """Write the slimmed agent of ``run`` to ``out`` (created); returns the model path."""
+def ship(run: Path, out: Path, deploy: dict | None = None) -> Path:
+    """Write the slimmed agent of ``run`` to ``out`` (created); returns the model path.
+    ``deploy``: env kwargs of the deployed agent recorded in run.json (module docstring)."""
     meta = json.loads((run / "run.json").read_text())
-    model = ALGOS[meta["algo"]].load(run / "model.zip", device="cpu")
-    clear_optimizer_state(model)
-    out.mkdir(parents=True, exist_ok=True)
-    model.save(out / "model.zip")
-    if (run / "evaluations.csv").exists():
-        shutil.copyfile(run / "evaluations.csv", out / "evaluations.csv")
+    in_place = out.exists() and out.resolve() == run.resolve()
+    if not in_place:
+        model = ALGOS[meta["algo"]].load(run / "model.zip", device="cpu")
+        clear_optimizer_state(model)
+        out.mkdir(parents=True, exist_ok=True)
+        model.save(out / "model.zip")
+        if (run / "evaluations.csv").exists():
+            shutil.copyfile(run / "evaluations.csv", out / "evaluations.csv")
     # run.json as it was, but a config file outside the repository keeps only its name (the
     # whole section it held is in "config")
     cf = Path(str(meta.get("config_file", "")))
     if cf.is_absolute():
         meta["config_file"] = cf.name
-    meta["shipped_from"] = run.name
+    if not in_place:
+        meta["shipped_from"] = run.name
+    if deploy:
+        meta["deploy_env_kwargs"] = {**(meta.get("deploy_env_kwargs") or {}), **deploy}
+        meta["deploy_added_at_ship"] = True
     (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
     return out / "model.zip"
 
@@ -61,12 +72,21 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path, help="a train.py run directory")
     ap.add_argument("out", type=Path, help="the shipped agent's directory")
+    ap.add_argument("--deploy", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="deploy_env_kwargs to record (values parsed as YAML)")
     args = ap.parse_args(argv)
     if not (args.run / "run.json").exists() or not (args.run / "model.zip").exists():
         print(f"error: {args.run} is not a finished train.py run (run.json, model.zip)",
               file=sys.stderr)
         return 2
-    path = ship(args.run, args.out)
+    from baselines.rl.train import _parse_overrides
+
+    try:
+        deploy = _parse_overrides(args.deploy)
+    except ValueError as exc:
+        print(f"error: --deploy: {exc}", file=sys.stderr)
+        return 2
+    path = ship(args.run, args.out, deploy)
     before = (args.run / "model.zip").stat().st_size
     print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB, was {before / 1e3:.0f} kB)")
     return 0

@@ -63,7 +63,7 @@ CODE_PATHS = ("train.py", "configs", "baselines", "schonflies_env", "controllers
 # Keys of a config section that are not SB3 constructor arguments.
 _RUN_KEYS = ("n_timesteps", "policy", "n_envs", "env_kwargs", "eval_freq", "eval_scenarios",
              "checkpoint_freq", "residual_init", "per_base", "reward_normalisation",
-             "suite_path", "frame_stack")
+             "suite_path", "frame_stack", "deploy_env_kwargs")
 SUITE_TRAIN = "suite-train-recoverable"
 """The training scenario spec of the benchmark suite: the recoverable track of suite v1's
 train split on one path (``suite_path``, default ``paper``); validation then runs that
@@ -647,7 +647,12 @@ def _main(argv: list[str] | None = None) -> int:
     if norm != "none" and scenario != SUITE_TRAIN:
         raise UsageError(f"reward_normalisation {norm!r} needs scenario {SUITE_TRAIN!r} (a "
                          "fixed list of scenarios to weigh)")
-    train_kwargs, eval_kwargs = dict(env_kwargs), dict(env_kwargs)
+    with _setup("deploy_env_kwargs"):
+        deploy = sec.get("deploy_env_kwargs") or {}
+        if not isinstance(deploy, dict):
+            raise ValueError(f"deploy_env_kwargs must be a mapping, got {type(deploy).__name__}")
+    # validation sees the agent as deployed (the leaderboard applies the same kwargs)
+    train_kwargs, eval_kwargs = dict(env_kwargs), {**env_kwargs, **deploy}
     entries = None
     weights = None
     if scenario == SUITE_TRAIN:

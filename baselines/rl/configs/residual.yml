@@ -13,6 +13,10 @@
 #                                    training scenario (needs env_kwargs.scenario:
 #                                    suite-train-recoverable; the env's reward stays -ITAE)
 #   suite_path                       path of the suite's episodes (paper, high-psi, low-psi)
+#   deploy_env_kwargs                env_kwargs of the deployed agent only (validation and
+#                                    the leaderboard), e.g. residual_filter: the agent is
+#                                    trained without them
+#   frame_stack                      n > 1: the agent observes its last n observations
 # env_kwargs.scenario: random (taxonomy draws) or suite-train-recoverable (suite v1's train
 # split, recoverable track, on suite_path; validation on its validation split).
 # policy_kwargs: features_extractor_class as "module:Class", activation_fn by name.
@@ -51,11 +55,12 @@ ppo:  # the headline recipe (docs/rl.md "Headline agents": 3 seeds per base)
         residual_scale: 10.0      # ±10 rad/s²
       # no smoothness term: admissible without one (docs/rl.md "One rule for everyone")
     ctc:
-      n_timesteps: !!float 5e5  # the CPU budget of the admissible recipe (docs/rl.md)
-      env_kwargs:
-        # the smoothness term: a 0.2 s low pass on the residual; its own change per period
-        # is then <= (1 - exp(-L/T_f)) 2 α τ_max = 0.018 N m < the 0.03 N m budget,
-        # whatever the policy (without it: 0.30-0.40 N m, ~13x the budget; docs/rl.md)
+      # the smoothness term: the agent is deployed (validated and scored) behind a 0.2 s low
+      # pass on its residual; the residual's own change per period is then
+      # <= (1 - exp(-L/T_f)) 2 α τ_max = 0.018 N m < the 0.03 N m budget whatever the
+      # policy (without it: 0.30-0.40 N m, ~13x the budget).  Trained without it: training
+      # through the filter learns ~4x slower (docs/rl.md "One rule for everyone").
+      deploy_env_kwargs:
         residual_filter: 0.2
   eval_freq: 100000
   eval_scenarios: 8

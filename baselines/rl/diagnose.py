@@ -1,0 +1,103 @@
+"""Why an off-policy agent trails: its critic against the returns it predicts, its
+exploration and its action scale, measured on the training distribution.
+
+    python -m baselines.rl.diagnose --agents baselines/rl/trained/sac_ctc_s0 ... [--n 8]
+
+For each SAC/TD3 run (PPO: its value function V(s) in place of Q(s, a), for comparison):
+the deterministic agent on ``--n`` episodes of the suite's train
+split (the scenarios it trained on), rewards as in training (x reward_scale x
+1/ITAE*_base of the scenario, run.json's ``base_itae``); per agent step the critic's
+Q(s, a) (the minimum over its twin heads, as in SAC's target), the Monte-Carlo discounted
+return G_t = Σ_k γ^k r_{t+k} of the same episode (the quantity Q estimates for the
+deterministic policy, up to the entropy bonus, which at a fixed ent_coef of 1e-3 is
+negligible), the policy's σ (SAC: exp of the actor's log σ; the exploration noise), and
+the residual in N m.  Printed per agent: the RMS and mean of Q - G (relative to the RMS
+of G), their correlation, mean σ, residual RMS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from baselines.rl.agents import ALGOS, env_kwargs_from_config
+
+
+def critic_vs_returns(run: Path, n: int = 8) -> dict[str, Any]:
+    """The measurements of the module docstring for one run."""
+    from baselines.benchmark.suite import PATHS
+    from baselines.rl.train import suite_entries, suite_scenarios
+    from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
+
+    meta = json.loads((run / "run.json").read_text())
+    sec = meta["config"]
+    model = ALGOS[meta["algo"]].load(run / "model.zip", device="cpu")
+    gamma = float(sec.get("gamma", 0.99))
+    path = str(sec.get("suite_path", "paper"))
+    train = suite_scenarios("train", path)
+    eps = [e for e in train if e.id in {x.label for x in suite_entries(train, n)}]
+    kw = env_kwargs_from_config({k: v for k, v in (sec.get("env_kwargs") or {}).items()
+                                 if k not in ("scenario", "trajectory")})
+    kw.update(scenario=[e.scenario for e in eps], trajectory=PATHS[path])
+    venv = SchonfliesFTCVectorEnv(len(eps), base=meta["base"], **kw)
+    w = np.array([1.0 / max(meta["base_itae"][e.id], 1e-4) for e in eps])
+    obs, _ = venv.reset(seed=[int(e.seed) for e in eps])
+    done = np.zeros(len(eps), dtype=bool)
+    q, r, sig, act, alive = [], [], [], [], []
+    while not done.all():
+        a, _ = model.predict(obs, deterministic=True)
+        with th.no_grad():
+            o = th.as_tensor(obs, dtype=th.float32)
+            if hasattr(model, "critic"):
+                qs = model.critic(o, th.as_tensor(a, dtype=th.float32))
+                q.append(th.min(th.cat(qs, dim=1), dim=1).values.numpy())
+            else:  # PPO: the value function of the (deterministic) policy
+                q.append(model.policy.predict_values(o).numpy()[:, 0])
+                sig.append(np.full(len(o), float(model.policy.log_std.exp().mean())))
+            if hasattr(getattr(model, "actor", None), "get_action_dist_params"):
+                _, log_std, _ = model.actor.get_action_dist_params(o)
+                sig.append(log_std.exp().mean(dim=1).numpy())
+        alive.append(~done)
+        obs, rew, term, trunc, _ = venv.step(a)
+        r.append(np.where(done, 0.0, rew * w))
+        act.append(a)
+        done |= term | trunc
+    venv.close()
+    q, r, live = np.array(q), np.array(r), np.array(alive)
+    g = np.zeros_like(r)
+    acc = np.zeros(r.shape[1])
+    for t in range(len(r) - 1, -1, -1):
+        acc = r[t] + gamma * acc
+        g[t] = acc
+    d = (q - g)[live]
+    unit = venv.core.residual_scale * (venv.core.sim.tau_max
+                                       if venv.core.injection == "torque" else 1.0)
+    return {"agent": run.name, "steps": int(live.sum()),
+            "rms_G": float(np.sqrt(np.mean(g[live] ** 2))),
+            "mean_Q_minus_G": float(d.mean()), "rms_Q_minus_G": float(np.sqrt(np.mean(d ** 2))),
+            "corr_Q_G": float(np.corrcoef(q[live], g[live])[0, 1]),
+            "mean_sigma": float(np.mean(sig)) if sig else float("nan"),
+            "residual_rms": float(unit * np.sqrt(np.mean(np.clip(np.array(act), -1, 1)[live]
+                                                       ** 2)))}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The CLI (module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--agents", nargs="+", type=Path, required=True)
+    ap.add_argument("--n", type=int, default=8, help="train episodes (evenly spread)")
+    args = ap.parse_args(argv)
+    for run in args.agents:
+        m = critic_vs_returns(run, args.n)
+        print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                       for k, v in m.items()), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
