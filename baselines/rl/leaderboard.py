@@ -75,6 +75,24 @@ def _run_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in kw.items() if k not in ("scenario", "trajectory")}
 
 
+_BASELINE_CACHE: dict[str, list[dict[str, Any]]] = {}
+
+
+def _score_baseline(meta: dict[str, Any], env_kwargs: dict[str, Any],
+                    episodes: list[Any]) -> list[dict[str, Any]]:
+    """:func:`score_episodes` of an agent's baseline, computed once per baseline,
+    environment and episodes within a process (the seeds of one base share it).  The zero
+    residual passes any low pass unchanged (f stays 0), so ``residual_filter`` is not
+    part of the key."""
+    kw = {k: v for k, v in env_kwargs.items() if k != "residual_filter"}
+    key = json.dumps([meta["algo"] == "bc", meta.get("expert"), meta["base"], kw,
+                      [e.id for e in episodes]], sort_keys=True, default=str)
+    if key not in _BASELINE_CACHE:
+        _BASELINE_CACHE[key] = score_episodes(baseline_of(meta)[1], meta["base"], env_kwargs,
+                                              episodes)
+    return _BASELINE_CACHE[key]
+
+
 def baseline_of(meta: dict[str, Any]) -> tuple[str, Any]:
     """(name, policy) an agent is compared with: its base alone (the zero residual on the
     agent's own environment) or, for a behaviour-cloning run, the law it cloned."""
@@ -103,8 +121,8 @@ def admissibility_of_run(run: Path, which: str = "final", per_path: int | None =
         if per_path is not None and per_path < len(eps):
             eps = [eps[i] for i in np.unique(np.linspace(0, len(eps) - 1, per_path)
                                              .round().astype(int))]
-        for key, pol in (("base", baseline_of(meta)[1]), ("agent", policy)):
-            per[key] += score_episodes(pol, meta["base"], env_kwargs, eps)
+        per["base"] += _score_baseline(meta, env_kwargs, eps)
+        per["agent"] += score_episodes(policy, meta["base"], env_kwargs, eps)
     for key, recs in per.items():
         out[key] = admissibility([r["chatter"] for r in recs],
                                  [r["chatter_budget"] for r in recs])
@@ -125,12 +143,13 @@ def score_run(run: Path, which: str, episodes_n: int | None
     path = str(sec.get("suite_path", "paper"))
     eps = test_episodes(path, episodes_n)
     model = load_policy(run, which)
-    base_name, base_policy = baseline_of(meta)
+    base_name = baseline_of(meta)[0]
     agent_name = (f"{meta['expert']} cloned ({run.name})" if algo == "bc" else
                   f"{base} + {algo} ({run.name}, {which})")
     records, residual = [], []
-    for name, pol in ((base_name, base_policy), (agent_name, model)):
-        for e, r in zip(eps, run_batch(pol, base, env_kwargs, eps), strict=True):
+    for name, scored in ((base_name, _score_baseline(meta, env_kwargs, eps)),
+                         (agent_name, run_batch(model, base, env_kwargs, eps))):
+        for e, r in zip(eps, scored, strict=True):
             records.append(EpisodeRecord(
                 policy=name, scenario=e.id, track="recoverable", itae=r["itae_charged"],
                 lost=r["lost"], loss_time=r["t_end"] if r["lost"] else None,

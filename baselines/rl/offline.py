@@ -111,7 +111,7 @@ def train_bc(obs: np.ndarray, act: np.ndarray, hidden: tuple[int, ...] = (128, 1
             opt.zero_grad()
             loss.backward()
             opt.step()
-            tot += float(loss) * len(idx)
+            tot += loss.item() * len(idx)
         losses.append(tot / len(x))
     return BCPolicy(net, hidden), losses
 

@@ -53,6 +53,16 @@ def test_the_leaderboard_scores_a_shipped_agent(tmp_path: Path) -> None:
     assert ("Inadmissible" in md) == (not flag) and "## Ranking" in md
 
 
+def test_shipped_ctc_agents_are_deployed_behind_the_filter() -> None:
+    """The recipe's smoothness term (residual.yml: deploy_env_kwargs) reaches the scoring."""
+    ctc = [r for r in RUNS if json.loads((r / "run.json").read_text())["base"] == "ctc"
+           and json.loads((r / "run.json").read_text())["algo"] == "ppo"]
+    assert ctc
+    for run in ctc:
+        kw = leaderboard._run_env_kwargs(json.loads((run / "run.json").read_text()))
+        assert kw["residual_filter"] == 0.2 and "scenario" not in kw
+
+
 def test_ranking_puts_inadmissible_agents_apart() -> None:
     """An admissible agent with a worse ratio ranks above an inadmissible better one."""
     def row(name: str, ratio: float, ok: bool) -> dict:
