@@ -43,13 +43,18 @@ ppo: &ppo  # frame-stacked
 
 recurrentppo:
   <<: *ppo
+  # chosen for the CPU budget: an LSTM PPO update runs at ~43 agent steps/s here with the
+  # MLP's 10 epochs and 64 units (against ~400 for the MLP), so 5 epochs, 32 units, 60k steps
+  n_timesteps: !!float 6e4
+  n_epochs: 5
+  eval_freq: 20000
   frame_stack: 1
   policy: MlpLstmPolicy
   policy_kwargs:
     net_arch: [128, 128]
     log_std_init: -1.5
     ortho_init: false
-    lstm_hidden_size: 64       # chosen: small, one layer (the MLP's width is in net_arch)
+    lstm_hidden_size: 32       # chosen: small, one layer (the MLP's width is in net_arch)
     n_lstm_layers: 1
     shared_lstm: false
     enable_critic_lstm: true
