@@ -46,7 +46,11 @@ def ship(run: Path, out: Path, deploy: dict | None = None) -> Path:
     ``deploy``: env kwargs of the deployed agent recorded in run.json (module docstring)."""
     meta = json.loads((run / "run.json").read_text())
     in_place = out.exists() and out.resolve() == run.resolve()
-    if not in_place:
+    if meta["algo"] == "bc" and not in_place:  # a behaviour-cloning run: already small
+        out.mkdir(parents=True, exist_ok=True)
+        for name in ("model.pt", "losses.csv"):
+            shutil.copyfile(run / name, out / name)
+    elif not in_place:
         model = ALGOS[meta["algo"]].load(run / "model.zip", device="cpu")
         clear_optimizer_state(model)
         out.mkdir(parents=True, exist_ok=True)
@@ -64,7 +68,7 @@ def ship(run: Path, out: Path, deploy: dict | None = None) -> Path:
         meta["deploy_env_kwargs"] = {**(meta.get("deploy_env_kwargs") or {}), **deploy}
         meta["deploy_added_at_ship"] = True
     (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
-    return out / "model.zip"
+    return out / ("model.pt" if meta["algo"] == "bc" else "model.zip")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--deploy", nargs="*", default=[], metavar="KEY=VALUE",
                     help="deploy_env_kwargs to record (values parsed as YAML)")
     args = ap.parse_args(argv)
-    if not (args.run / "run.json").exists() or not (args.run / "model.zip").exists():
+    if not (args.run / "run.json").exists() or not any(
+            (args.run / m).exists() for m in ("model.zip", "model.pt")):
         print(f"error: {args.run} is not a finished train.py run (run.json, model.zip)",
               file=sys.stderr)
         return 2
@@ -87,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --deploy: {exc}", file=sys.stderr)
         return 2
     path = ship(args.run, args.out, deploy)
-    before = (args.run / "model.zip").stat().st_size
+    before = next((args.run / m).stat().st_size for m in ("model.zip", "model.pt")
+                  if (args.run / m).exists())
     print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB, was {before / 1e3:.0f} kB)")
     return 0
 

@@ -7,10 +7,11 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from baselines.rl import leaderboard
-from baselines.rl.agents import ALGOS
+from baselines.rl.agents import ALGOS, load_policy
 
 TRAINED = Path(__file__).resolve().parents[2] / "baselines" / "rl" / "trained"
 RUNS = sorted(p for p in TRAINED.iterdir() if p.is_dir()) if TRAINED.is_dir() else []
@@ -24,6 +25,10 @@ def test_there_are_shipped_agents() -> None:
 def test_a_shipped_agent_is_a_complete_run(run: Path) -> None:
     meta = json.loads((run / "run.json").read_text())
     assert meta["timesteps_done"] >= meta["timesteps"] > 0
+    if meta["algo"] == "bc":  # behaviour cloning (baselines/rl/offline.py)
+        assert load_policy(run).predict(np.zeros(25))[0].shape == (4,)
+        assert (run / "losses.csv").read_text().startswith("epoch,mse")
+        return
     model = ALGOS[meta["algo"]].load(run / "model.zip", device="cpu")
     assert model.num_timesteps == meta["timesteps_done"]
     header = (run / "evaluations.csv").read_text().splitlines()[0]
