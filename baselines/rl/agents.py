@@ -10,8 +10,6 @@ Shared by ``train.py`` (training, the evaluation callback) and :mod:`baselines.s
 * :class:`StackedResidualFeatures` / :class:`FrameStacked` — the same features of each of
   the last n observations (a frame-stacked agent, SB3's ``VecFrameStack`` at training), and
   the stacking inside ``predict`` at scoring time (the stack is the policy's ``state``).
-* :func:`load_policy` — the agent of a run directory as an object with SB3's ``predict``
-  (PPO, SAC, TD3, RecurrentPPO, frame-stacked, behaviour cloning).
 * :func:`run_episode` / :func:`score_policy` — one deterministic episode per suite entry
   for anything with SB3's ``predict`` (an SB3 model or an analytic
   :class:`~controllers.base.Controller`), reporting ITAE, ITASE, IASE from ``info`` at the
@@ -20,11 +18,9 @@ Shared by ``train.py`` (training, the evaluation callback) and :mod:`baselines.s
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -192,27 +188,6 @@ class FrameStacked:
         return (action[0] if single else action), stack
 
 
-def load_policy(run: Path, which: str = "final") -> Any:
-    """The agent of a ``train.py`` run directory (or a shipped one, or a behaviour-cloning
-    run of :mod:`baselines.rl.offline`): an object with SB3's ``predict(obs, state,
-    episode_start, deterministic)``.  ``which``: ``final`` (model) or ``best``
-    (best_model, the best on validation)."""
-    if which not in ("final", "best"):
-        raise ValueError(f"which must be 'final' or 'best', got {which!r}")
-    meta = json.loads((Path(run) / "run.json").read_text())
-    stem = "model" if which == "final" else "best_model"
-    algo = meta["algo"]
-    if algo == "bc":
-        from baselines.rl.offline import BCPolicy
-
-        return BCPolicy.load(Path(run) / f"{stem}.pt")
-    if algo not in ALGOS:
-        raise ValueError(f"{run}: unknown algo {algo!r}; known: {sorted(ALGOS)} and 'bc'")
-    model = ALGOS[algo].load(Path(run) / f"{stem}.zip", device="cpu")
-    n_stack = int(meta.get("config", {}).get("frame_stack", 1) or 1)
-    return FrameStacked(model, n_stack) if n_stack > 1 else model
-
-
 def env_kwargs_from_config(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
     """``gym.make`` keyword arguments from a YAML ``env_kwargs`` mapping.
 
@@ -307,7 +282,6 @@ __all__ = [
     "ResidualFeatures",
     "StackedResidualFeatures",
     "env_kwargs_from_config",
-    "load_policy",
     "make_env",
     "run_episode",
     "score_policy",

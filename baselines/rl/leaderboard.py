@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.rl.agents import load_policy
+from baselines.rl.policies import load_policy
 from baselines.rl.scoring import admissibility, fault_free, score_episodes
 from baselines.stats import EpisodeRecord, format_number, leaderboard_markdown, summarise
 from schonflies_env.envs.residual import BaseAlone
@@ -66,7 +66,7 @@ def run_batch(policy: Any, base: str, env_kwargs: dict[str, Any],
     return score_episodes(policy, base, env_kwargs, episodes)
 
 
-def _run_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
+def run_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
     """The agent's environment as deployed: its env_kwargs with the config's (or, for an
     agent shipped before the key existed, run.json's) ``deploy_env_kwargs`` over them."""
     kw = {**(meta["config"].get("env_kwargs") or {}),
@@ -111,7 +111,7 @@ def admissibility_of_run(run: Path, which: str = "final", per_path: int | None =
     from baselines.benchmark.suite import PATHS, load_suite
 
     meta = json.loads((run / "run.json").read_text())
-    env_kwargs = _run_env_kwargs(meta)
+    env_kwargs = run_env_kwargs(meta)
     policy = load_policy(run, which)
     suite = load_suite()
     out: dict[str, Any] = {}
@@ -139,7 +139,7 @@ def score_run(run: Path, which: str, episodes_n: int | None
     meta = json.loads((run / "run.json").read_text())
     algo, base = meta["algo"], meta["base"]
     sec = meta["config"]
-    env_kwargs = _run_env_kwargs(meta)
+    env_kwargs = run_env_kwargs(meta)
     path = str(sec.get("suite_path", "paper"))
     eps = test_episodes(path, episodes_n)
     model = load_policy(run, which)

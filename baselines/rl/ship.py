@@ -84,13 +84,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {args.run} is not a finished train.py run (run.json, model.zip)",
               file=sys.stderr)
         return 2
-    from baselines.rl.train import _parse_overrides
+    import yaml
 
-    try:
-        deploy = _parse_overrides(args.deploy)
-    except ValueError as exc:
-        print(f"error: --deploy: {exc}", file=sys.stderr)
-        return 2
+    deploy = {}
+    for item in args.deploy:
+        key, sep, val = item.partition("=")
+        if not sep or not key:
+            print(f"error: --deploy expects key=value, got {item!r}", file=sys.stderr)
+            return 2
+        deploy[key] = yaml.safe_load(val)
     path = ship(args.run, args.out, deploy)
     before = next((args.run / m).stat().st_size for m in ("model.zip", "model.pt")
                   if (args.run / m).exists())

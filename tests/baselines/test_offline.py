@@ -55,9 +55,9 @@ def test_dataset_loads_and_replays(dataset) -> None:
 
 def test_behaviour_cloning_trains_saves_and_scores(dataset, tmp_path: Path) -> None:
     from baselines.rl import offline
-    from baselines.rl.agents import load_policy
     from baselines.rl.datasets import dataset_id
     from baselines.rl.leaderboard import baseline_of
+    from baselines.rl.policies import load_policy
 
     out = tmp_path / "bc"
     assert offline.main(["--dataset", dataset_id("ctc", "paper", quick=True), "--out",

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from baselines.rl import leaderboard
-from baselines.rl.agents import ALGOS, load_policy
+from baselines.rl.agents import ALGOS
+from baselines.rl.policies import load_policy
 
 TRAINED = Path(__file__).resolve().parents[2] / "baselines" / "rl" / "trained"
 RUNS = sorted(p for p in TRAINED.iterdir() if p.is_dir()) if TRAINED.is_dir() else []
@@ -64,7 +65,7 @@ def test_shipped_ctc_agents_are_deployed_behind_the_filter() -> None:
            and json.loads((r / "run.json").read_text())["algo"] == "ppo"]
     assert ctc
     for run in ctc:
-        kw = leaderboard._run_env_kwargs(json.loads((run / "run.json").read_text()))
+        kw = leaderboard.run_env_kwargs(json.loads((run / "run.json").read_text()))
         assert kw["residual_filter"] == 0.2 and "scenario" not in kw
 
 

@@ -16,7 +16,8 @@ import pytest
 import yaml
 from support import config_section
 
-from baselines.rl.agents import ALGOS, FrameStacked, load_policy
+from baselines.rl.agents import ALGOS, FrameStacked
+from baselines.rl.policies import load_policy
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT_TRAJECTORY = {"motion_time": 0.3, "dwell_start": 0.05, "dwell_end": 0.05}
