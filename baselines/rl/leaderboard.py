@@ -66,12 +66,18 @@ def run_batch(policy: Any, base: str, env_kwargs: dict[str, Any],
     return score_episodes(policy, base, env_kwargs, episodes)
 
 
+DEPLOY_OVERRIDE: dict[str, Any] = {}
+"""``--deploy KEY=VALUE``: deployment kwargs over every agent's own (a what-if, e.g. another
+residual_filter)."""
+
+
 def run_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
     """The agent's environment as deployed: its env_kwargs with the config's (or, for an
-    agent shipped before the key existed, run.json's) ``deploy_env_kwargs`` over them."""
+    agent shipped before the key existed, run.json's) ``deploy_env_kwargs`` over them, and
+    ``--deploy`` over those."""
     kw = {**(meta["config"].get("env_kwargs") or {}),
           **(meta["config"].get("deploy_env_kwargs") or {}),
-          **(meta.get("deploy_env_kwargs") or {})}
+          **(meta.get("deploy_env_kwargs") or {}), **DEPLOY_OVERRIDE}
     return {k: v for k, v in kw.items() if k not in ("scenario", "trajectory")}
 
 
@@ -229,7 +235,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fault-free-per-path", type=int, default=None, metavar="K",
                     help="judge the chattering on K fault-free test episodes per path "
                          "(None: all 18; a smaller K is a quick check, not the rule)")
+    ap.add_argument("--deploy", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="deployment env kwargs over every agent's (values parsed as YAML)")
     args = ap.parse_args(argv)
+    import yaml
+
+    DEPLOY_OVERRIDE.clear()
+    for item in args.deploy:
+        key, sep, val = item.partition("=")
+        if not sep or not key:
+            ap.error(f"--deploy expects key=value, got {item!r}")
+        DEPLOY_OVERRIDE[key] = yaml.safe_load(val)
     args.out.mkdir(parents=True, exist_ok=True)
     md, allrec, rows, adm = [], [], [], {}
     for run in args.agents:
