@@ -250,19 +250,23 @@ class TraceMeter:
 
 def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryConfig,
                task: bool = True, fidelity: Any = None,
-               meters: Sequence[Any] = ()) -> list[EpisodeRecord]:
+               meters: Sequence[Any] = (), on_env: Any = None) -> list[EpisodeRecord]:
     """One episode of ``policy`` per suite episode, all in one native vector environment,
     deterministic; an episode whose action is non-finite or mis-shaped, or whose
     ``predict`` raised, is recorded as failed with the reason (the rest go on).
 
     :param meters: factories ``make(batch) -> meter`` of more ``meter(batch, periods)``
         callables to run after every period (e.g. :class:`TraceMeter`), built after the
-        reset."""
+        reset.
+    :param on_env: called with the vector environment after its reset (a caller that needs
+        the environment's resolved arguments: residual scale, injection)."""
     n = len(episodes)
     venv = SchonfliesFTCVectorEnv(n, scenario=[e.scenario for e in episodes],
                                   trajectory=trajectory, fidelity=fidelity, **policy.env_kwargs)
     t0 = time.perf_counter()
     obs, _ = venv.reset(seed=[int(e.seed) for e in episodes])
+    if on_env is not None:
+        on_env(venv)
     batch = venv.core.batch
     meter = EffortMeter(batch, task)
     extra = [make(batch) for make in meters]

@@ -123,6 +123,8 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
     * `fidelity`: the plant's drive train, "ideal" (default: the rigid plant), "industrial",
       "worn" or a dict of the effects' parameters (docs/fidelity.md); the controllers'
       model stays rigid.  None keeps each scenario's own (`Scenario.fidelity`).
+      `residual_filter`: T_f [s] of a first-order low pass on the residual, per control
+      period (0, the default: none; schonflies_env.envs.residual).
     * `error_bound` (0.2 rad), `reward_scale` (1.0), `effort_weight` (0.0), `nominal`
       (`RobotParams`, the controllers' and the reference's model), `sim` (`SimConfig`),
       `trajectory` (`TrajectoryConfig`), `render_mode` (None or "rgb_array").
@@ -159,6 +161,7 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
         max_episode_steps: int | None = None,
         injection: str | None = None,
         fidelity: FidelitySpec = None,
+        residual_filter: float | None = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         if isinstance(scenario, (list, tuple)):
@@ -167,7 +170,8 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
         self.render_mode = render_mode
         self.core = EnvCore(1, scenario, error_bound, reward_scale, nominal, sim, trajectory,
                             base, agent_period, residual_scale, effort_weight, False,
-                            max_episode_steps, injection, fidelity)
+                            max_episode_steps, injection, fidelity,
+                            residual_filter)
         self.action_space = self.core.action_space
         self.observation_space = self.core.observation_space
         self._done = True
