@@ -13,6 +13,7 @@ from controllers.params import RESIDUAL_SCALE_TDE, RESIDUAL_SCALE_TORQUE
 from schonflies_env import ENV_ID
 from schonflies_env.envs.residual import (
     DEFAULT_AGENT_PERIOD,
+    BaseAlone,
 )
 from schonflies_env.task import observation as O
 
@@ -227,28 +228,24 @@ def test_residual_filter_is_a_first_order_low_pass_of_the_held_residual():
 
 @pytest.mark.parametrize("base_name", ["ctc", "anfitsm"])
 def test_effort_meter_is_the_tuning_procedures_chattering_measure(base_name):
-    """The residual core's per-period meter (the zero residual) and the compiled suite
-    runner's effort measure (baselines.runner.effort: the tuning procedure's) agree on a
-    noisy fault-free episode and on a faulty one."""
+    """The evaluation engine's per-period meter on the residual core (the zero residual:
+    the engine's vector loop) and the compiled suite runner's effort measure
+    (baselines.runner.effort: the tuning procedure's) agree on a noisy fault-free episode
+    and on a faulty one."""
     import dataclasses
 
+    from baselines.engine.loop import run_vector
+    from baselines.engine.policies import Policy
     from baselines.runner import run_suite
-    from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
+    from baselines.suite import random_episode
     from schonflies_env.sim.scenario import named_scenario
 
     # the scenarios' own noise seeds: what both the runner and the environment use
     scs = [dataclasses.replace(named_scenario(n), seed=11) for n in ("paper_noisy", "paper")]
     res = run_suite({base_name: make_controller(base_name)}, scs, trajectory=SHORT,
                     progress=False)
-    venv = SchonfliesFTCVectorEnv(2, scenario=scs, trajectory=SHORT, base=base_name)
-    meter = venv.core.agents.meter_effort()
-    venv.reset(seed=[0, 1])
-    done = np.zeros(2, dtype=bool)
-    got = np.zeros(2)
-    while not done.all():
-        _, _, term, trunc, _ = venv.step(np.zeros((2, 4)))
-        ended = (term | trunc) & ~done
-        got[ended] = meter.mean_dtau(last=True)[ended]
-        done |= ended
+    eps = [random_episode(f"e{i}", sc, i, "test") for i, sc in enumerate(scs)]
+    pol = Policy("alone", "alone", "residual", BaseAlone(), {"base": base_name})
+    got = np.array([r.chatter for r in run_vector(pol, eps, SHORT, task=False)])
     assert np.allclose(got, res.mean_dtau[0], rtol=1e-12, atol=0)
     assert got[0] > 0
