@@ -17,7 +17,7 @@ END = ("ITAE", "ITASE", "IASE", "lost")
 
 
 def test_variants_are_registered_with_a_time_limit():
-    assert "SchonfliesFTC-v0" in IDS and len(IDS) == 7
+    assert "SchonfliesFTC-v0" in IDS and len(IDS) == 9
     for env_id in IDS:
         spec = gym.spec(env_id)
         assert spec.max_episode_steps == VARIANTS[env_id]["max_episode_steps"]
