@@ -252,7 +252,7 @@ def bench_fidelity(acts: np.ndarray, repeats: int, n_steps: int) -> list[tuple[s
         for fn in fns.values():
             fn()  # compile / warm
         best = {lv: 0.0 for lv in fns}
-        for _ in range(max(repeats, 2)):
+        for _ in range(2 * repeats + 1):  # best of 7 alternations (3 with --quick)
             for lv, fn in fns.items():
                 n, dt = fn()
                 best[lv] = max(best[lv], n / dt)

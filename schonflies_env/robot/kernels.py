@@ -372,11 +372,12 @@ def arm_in_block(Pb, S, CPS, SPS, i, j):
 @njit(**_kw_inline)
 def joint_friction(Pb, j, v):
     """Friction torque of a joint turning at v [rad/s] (docs/fidelity.md):
-    tau_f = f_v v + (f_c + (f_s - f_c) exp(-(v / v_s)^2)) v / sqrt(v^2 + eps^2),
-    viscous + Coulomb + Stribeck, the sign regularised over the width eps."""
+    tau_f = f_v v + (f_c + (f_s - f_c) / (1 + (v / v_s)^2)) v / sqrt(v^2 + eps^2),
+    viscous + Coulomb + Stribeck (Hess and Soom's rational form: no transcendental, so the
+    block's loop stays vectorised), the sign regularised over the width eps."""
     reg = v / math.sqrt(v * v + Pb[P_EPS2, j])
     w = v * Pb[P_IVS, j]
-    return Pb[P_FV, j] * v + (Pb[P_FC, j] + Pb[P_FSC, j] * math.exp(-w * w)) * reg
+    return Pb[P_FV, j] * v + (Pb[P_FC, j] + Pb[P_FSC, j] / (1.0 + w * w)) * reg
 
 
 @njit(**_kw)  # not inlined: compiled once for RK4's four stages (half the compile, same speed)

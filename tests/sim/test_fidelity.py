@@ -110,7 +110,7 @@ def _energy_gap(sample_time: float, fid: Fidelity) -> tuple[float, float]:
 
     def friction(v):
         fc, fs, fv, vs, eps = fr
-        return fv * v + (fc + (fs - fc) * np.exp(-(v / vs) ** 2)) * v / np.sqrt(v * v + eps**2)
+        return fv * v + (fc + (fs - fc) / (1.0 + (v / vs) ** 2)) * v / np.sqrt(v * v + eps**2)
 
     n = int(round(0.2 / sample_time))
     for k in range(n):
