@@ -213,3 +213,36 @@ def test_drive_effect_agrees_with_mujoco(robot, effect):
         g1, g2 = (np.abs(rows[-1, :4] - _drive_run(robot, fid, tau, seconds, s)[:4]).max()
                   for s in (1, 2))
         assert g1 <= 2e-5 and g1 / g2 > 10.0, (g1, g2)
+
+
+def test_coulomb_friction_agrees_with_mujoco_frictionloss_while_sliding(robot):
+    """MuJoCo's friction loss (a dry-friction constraint) against the plant's regularised
+    Coulomb torque f_c v / sqrt(v^2 + eps^2), 50 ms from a state where every joint slides
+    (|thetadot| > 0.6 rad/s throughout): the two differ by at most f_c eps^2 / (2 v_min^2),
+    so the gap must fall as eps^2 and stay under the bound that torque gap gives."""
+    from schonflies_env.robot.kinematics import joint_velocity
+    from schonflies_env.sim.scenario import Scenario
+    Xd = np.array([0.13696169, -0.23021329, -0.45902648, -1.93388946])
+    assert np.abs(joint_velocity(robot, HOME_POSE, Xd)).min() > 1.3
+    tau, fc, seconds = gravity_vector(robot, HOME_POSE), 0.5, 0.05
+
+    def run(fid):
+        pl = Plant(robot, [Scenario(fidelity=fid)])
+        pl.reset(HOME_POSE, Xd)
+        vmin = np.inf
+        for _ in range(int(round(seconds / pl.config.sample_time))):
+            pl.step(tau[None])
+            vmin = min(vmin, np.abs(pl.true[0, 4:]).min())
+        return pl.state[0].copy(), vmin
+
+    _, rows = mm.simulate(robot, HOME_POSE, Xd, tau, seconds, 1e-4, drive={"frictionloss": fc})
+    gaps = {}
+    for eps in (0.01, 0.005):
+        state, vmin = run({"coulomb": fc, "static": fc, "friction_width": eps})
+        assert vmin > 0.6
+        gaps[eps] = np.abs(rows[-1, :4] - state[:4]).max()
+        dtau = fc * eps**2 / (2 * vmin**2)  # the torque gap's bound while sliding
+        assert gaps[eps] <= dtau / robot.i_a * seconds**2 / 2, (eps, gaps[eps])
+    assert 3.5 < gaps[0.01] / gaps[0.005] < 4.5, gaps  # the regularisation's eps^2
+    rigid, _ = run({})
+    assert np.abs(state[:4] - rigid[:4]).max() > 1e4 * gaps[0.005]  # friction is seen
