@@ -3,7 +3,10 @@
 One control period: saturate the command (|τ_i| <= τ_max), apply the fault (Eqs. 26-27,
 44), integrate the task-space state [𝒳, 𝒳̇] with ``substeps`` RK4 steps, measure
 [Θ, Θ̇] (closed-form IK and J^-1 = J_theta^-1 J_X, no forward kinematics) and add the
-scenario's sensor noise.  The same compiled step serves one environment and a batch.
+scenario's sensor noise.  The same compiled step serves one environment and a batch.  A
+scenario's drive train (``Scenario.fidelity``, docs/fidelity.md) adds command and measurement
+delay, the torque loop, gear loss, reflected inertia, joint friction and the encoder inside
+that period; the ideal one (default) takes exactly the rigid path.
 
 One stepping path: :meth:`Plant.step` and the episode kernel
 (:mod:`schonflies_env.task.episode`) both call :func:`plant_period` on the plant's own
