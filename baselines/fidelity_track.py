@@ -2,7 +2,7 @@
 fidelity level of the plant (docs/fidelity.md), paired against itself on the ideal plant.
 
     python -m baselines.fidelity_track [--quick] [--levels ideal industrial worn]
-                                       [--out results/fidelity]
+                                       [--path paper] [--out results/fidelity]
 
 The controllers keep their nominal rigid model and their registered gains (tuned on the
 ideal plant); only the plant changes (``run_suite(..., fidelity=level)``, the suite runner's
@@ -106,19 +106,23 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the benchmark's quick subset")
     ap.add_argument("--levels", nargs="+", default=list(LEVEL_NAMES), choices=LEVEL_NAMES)
+    ap.add_argument("--path", choices=sorted(PATHS), default=None,
+                    help="only the test episodes of this reference path")
     ap.add_argument("--out", type=Path, default=None, help="also write fidelity.md/.json here")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     levels = list(dict.fromkeys(["ideal", *args.levels]))  # the ratio's reference first
     t0 = time.perf_counter()
     suite = load_suite(check=not args.quick)
-    eps = [e for e in scored_episodes(suite, args.quick) if e.track == TRACK]
+    eps = [e for e in scored_episodes(suite, args.quick) if e.track == TRACK
+           and (args.path is None or e.path == args.path)]
     names = list(registry.names())
     runs = run_levels(eps, names, levels, progress=not args.no_progress)
     rows = summarise_levels(runs, names, levels, N_RESAMPLES[args.quick])
     md = markdown(rows)
     head = (f"Robustness track: suite v1 test split, {TRACK} track, {len(eps)} episodes"
-            f"{' (--quick subset)' if args.quick else ''}, levels {', '.join(levels)}; "
+            f"{' (--quick subset)' if args.quick else ''}"
+            f"{f', path {args.path}' if args.path else ''}, levels {', '.join(levels)}; "
             f"{time.perf_counter() - t0:.0f} s\n")
     print(head)
     print(md)
