@@ -2,7 +2,7 @@
 fidelity level of the plant (docs/fidelity.md), paired against itself on the ideal plant.
 
     python -m baselines.fidelity_track [--quick] [--levels ideal industrial worn]
-                                       [--out results/fidelity]
+                                       [--path paper] [--out results/fidelity]
 
 The controllers keep their nominal rigid model and their registered gains (tuned on the
 ideal plant); only the plant changes (``evaluate(..., fidelity=level)``: the evaluation
@@ -25,7 +25,7 @@ from typing import Any
 
 from baselines.benchmark.robustness import TRACK, json_row, markdown, summarise_levels
 from baselines.benchmark.run import N_RESAMPLES, scored_episodes
-from baselines.benchmark.suite import SuiteEpisode, load_suite
+from baselines.benchmark.suite import PATHS, SuiteEpisode, load_suite
 from baselines.engine import EpisodeRecord, evaluate
 from controllers import registry
 from schonflies_env.sim.fidelity import LEVEL_NAMES
@@ -46,18 +46,22 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the benchmark's quick subset")
     ap.add_argument("--levels", nargs="+", default=list(LEVEL_NAMES), choices=LEVEL_NAMES)
+    ap.add_argument("--path", choices=sorted(PATHS), default=None,
+                    help="only the test episodes of this reference path")
     ap.add_argument("--out", type=Path, default=None, help="also write fidelity.md/.json here")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     levels = list(dict.fromkeys(["ideal", *args.levels]))  # the ratio's reference first
     t0 = time.perf_counter()
     suite = load_suite(check=not args.quick)
-    eps = [e for e in scored_episodes(suite, args.quick) if e.track == TRACK]
+    eps = [e for e in scored_episodes(suite, args.quick) if e.track == TRACK
+           and (args.path is None or e.path == args.path)]
     records = run_levels(eps, list(registry.names()), levels, progress=not args.no_progress)
     rows = summarise_levels(records, levels, N_RESAMPLES[args.quick])
     md = markdown(rows)
     head = (f"Robustness track: suite v1 test split, {TRACK} track, {len(eps)} episodes"
-            f"{' (--quick subset)' if args.quick else ''}, levels {', '.join(levels)}; "
+            f"{' (--quick subset)' if args.quick else ''}"
+            f"{f', path {args.path}' if args.path else ''}, levels {', '.join(levels)}; "
             f"{time.perf_counter() - t0:.0f} s\n")
     print(head)
     print(md)
