@@ -34,7 +34,7 @@ from schonflies_env.task import observation as O
 SB3_ALGOS = ("ppo", "sac", "td3", "a2c", "ddpg")
 """SB3 algorithms tried, in order, for a ``.zip`` without a ``run.json`` beside it."""
 ENV_KEYS = ("agent_period", "residual_scale", "injection", "reward_scale", "effort_weight",
-            "error_bound")
+            "error_bound", "residual_filter")
 """Environment arguments of a trained agent's run that its episodes are scored with (the
 scenario and the path come from the suite episode)."""
 
@@ -158,7 +158,11 @@ def _from_path(path: Path, spec: str, name: str | None) -> Policy:
         pol = _from_object(model, spec, name or f"{algo} ({run_dir.name})")
         pol.run_dir = run_dir if meta else None
         return pol
-    kw = dict((meta.get("config") or {}).get("env_kwargs") or meta.get("env_kwargs") or {})
+    cfg = meta.get("config") or {}
+    # the agent as deployed: its training env_kwargs, then the deploy-time ones (a residual
+    # filter the recipe deploys it behind: docs/rl.md)
+    kw = {**(cfg.get("env_kwargs") or meta.get("env_kwargs") or {}),
+          **(cfg.get("deploy_env_kwargs") or {}), **(meta.get("deploy_env_kwargs") or {})}
     env_kwargs = {k: kw[k] for k in ENV_KEYS if k in kw}
     env_kwargs["base"] = base
     want = O.OBS_DIM + 4

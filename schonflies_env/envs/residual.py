@@ -311,8 +311,6 @@ class AgentBatch:
         b = self.batch
         b.reset(index, scenarios, seeds)
         idx = np.arange(self.n) if index is None else np.asarray(index, dtype=np.int64)
-        if self.effort is not None:
-            self.effort.start(idx)
         if self.base is not None:
             self._filt[idx] = 0.0
             state = self.base.initial_state(len(idx))
@@ -332,14 +330,7 @@ class AgentBatch:
         :raises RuntimeError: an episode has ended (reset it first).
         """
         if self.base is None:
-            if self.effort is None:
-                self.batch.step(action, self.agent_period)
-                return
-            for j in range(self.agent_period):  # one period at a time, measured
-                self.batch.step(action if j == 0 else None, 1, j > 0)
-                self.effort.period(self.batch)
-                if self._ended.any(axis=1).all():
-                    break
+            self.batch.step(action, self.agent_period)
             return
         if action is not None:
             a = np.asarray(action)
