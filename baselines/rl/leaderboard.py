@@ -41,9 +41,10 @@ from typing import Any
 
 import numpy as np
 
+from baselines.engine.records import EpisodeRecord
 from baselines.rl.policies import load_policy
 from baselines.rl.scoring import admissibility, fault_free, score_episodes
-from baselines.stats import EpisodeRecord, format_number, leaderboard_markdown, summarise
+from baselines.stats import format_number, leaderboard_markdown, summarise
 from schonflies_env.envs.residual import BaseAlone
 
 
@@ -157,9 +158,11 @@ def score_run(run: Path, which: str, episodes_n: int | None
                          (agent_name, run_batch(model, base, env_kwargs, eps))):
         for e, r in zip(eps, scored, strict=True):
             records.append(EpisodeRecord(
-                policy=name, scenario=e.id, track="recoverable", itae=r["itae_charged"],
-                lost=r["lost"], loss_time=r["t_end"] if r["lost"] else None,
-                itase=r["ITASE"], iase=r["IASE"]))
+                policy=name, scenario=e.id, track="recoverable", itae_star=r["itae_charged"],
+                lost=r["lost"], lost_at=r["t_end"] if r["lost"] else None, itae=r["ITAE"],
+                itase=r["ITASE"], iase=r["IASE"], chatter=r["chatter"],
+                chatter_budget=r["chatter_budget"], policy_kind="residual", split=e.split,
+                family=e.family, kind=e.kind, path=e.path, seed=int(e.seed)))
             residual.append({k: r[k] for k in ("residual_rms", "residual_unit", "chatter",
                                                "chatter_budget")})
     return base_name, records, residual
@@ -250,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     md, allrec, rows, adm = [], [], [], {}
     for run in args.agents:
         base_name, recs, residual = score_run(run, args.which, args.n)
-        allrec += [r.__dict__ | x | {"run": str(run)}
+        allrec += [r.to_dict() | x | {"run": str(run)}
                    for r, x in zip(recs, residual, strict=True)]
         s = summarise(recs, base_name)
         md.append(f"## {run.name}\n\n{leaderboard_markdown(s)}\n")
