@@ -271,7 +271,6 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
     meter = EffortMeter(batch, task)
     extra = [make(batch) for make in meters]
     batch.meters.extend([meter, *extra])
-    c = policy.reward_scale
     ret = np.zeros(n)
     done = np.zeros(n, dtype=bool)
     failure: list[str | None] = [None] * n
@@ -313,9 +312,18 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
             batch.meters.remove(m)
         venv.close()
     wall = (time.perf_counter() - t0) / n
+    return _vector_records(policy, episodes, trajectory, task, fidelity, meter, ret, crit,
+                           failure, wall, batch.sim.sample_time)
+
+
+def _vector_records(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryConfig,
+                    task: bool, fidelity: Any, meter: EffortMeter, ret: np.ndarray,
+                    crit: np.ndarray, failure: list[str | None], wall: float,
+                    L: float) -> list[EpisodeRecord]:
+    """The records of :func:`run_vector`'s batch from its meter and sums (L: its sample
+    time)."""
     lost = meter.lost_k >= 0
     steps = np.where(lost, meter.lost_k, meter.k)
-    L = batch.sim.sample_time
     chatter, share = _effort(meter.tv, meter.nlim, steps, L, trajectory.duration)
     loss = _at_loss(meter.last_true[None], lost)
     out = []
@@ -325,7 +333,7 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
             continue
         ts = meter.task_sums[j] * L if task else np.full(3, math.nan)
         out.append(EpisodeRecord(
-            policy=policy.name, itae_star=float(-ret[j] / c), lost=bool(lost[j]),
+            policy=policy.name, itae_star=float(-ret[j] / policy.reward_scale), lost=bool(lost[j]),
             lost_at=float(meter.lost_k[j] * L) if lost[j] else None, itae=float(crit[j, 0]),
             itase=float(crit[j, 1]), iase=float(crit[j, 2]), itae_task=float(ts[0]),
             itase_task=float(ts[1]), iase_task=float(ts[2]), policy_spec=policy.spec,
