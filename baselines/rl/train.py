@@ -581,25 +581,21 @@ def _setup(what: str) -> Iterator[None]:
         raise UsageError(f"{what}: {msg}") from None
 
 
-def _main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    _positive_flags(args)
-    out: Path = args.out
-    th.set_num_threads(args.threads)
-    meta_path = out / "run.json"
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} is a file, not a directory")
+def _run_config(args: argparse.Namespace, meta_path: Path
+                ) -> tuple[dict[str, Any], dict[str, Any], int, int]:
+    """(run.json's meta, the config section, the seed, the total timesteps) of a new or
+    resumed run."""
     if args.resume:
-        meta = _read_run(meta_path, out)
+        meta = _read_run(meta_path, args.out)
         if meta["algo"] != args.algo or meta["base"] != args.base:
-            raise UsageError(f"--resume: {out} is a {meta['algo']}/{meta['base']} run, not "
+            raise UsageError(f"--resume: {args.out} is a {meta['algo']}/{meta['base']} run, not "
                              f"{args.algo}/{args.base}")
         sec = meta["config"]
         seed = meta["seed"]
         total = int(args.timesteps) if args.timesteps is not None else meta["timesteps"]
     else:
         if meta_path.is_file():
-            raise UsageError(f"{out} already holds a run: use --resume or another --out")
+            raise UsageError(f"{args.out} already holds a run: use --resume or another --out")
         with _setup(f"--config {args.config}"):
             sec = load_config(args.config, args.algo, args.base)
             env_kw = sec.get("env_kwargs") or {}
@@ -624,8 +620,13 @@ def _main(argv: list[str] | None = None) -> int:
                          "stable_baselines3": __import__("stable_baselines3").__version__},
             "torch_threads": args.threads, "segments": [],
         }
-    if total < 1:
-        raise UsageError(f"--timesteps must be >= 1, got {total}")
+    return meta, sec, seed, total
+
+
+def _episodes(args: argparse.Namespace, sec: dict[str, Any], meta: dict[str, Any]
+              ) -> tuple[dict[str, Any], dict[str, Any], list[Any] | None, dict[str, float] | None]:
+    """(training env kwargs, validation env kwargs, validation episodes or None, the
+    base-ITAE reward weights or None) of the config."""
     env_kwargs = dict(sec.get("env_kwargs") or {})
     scenario = env_kwargs.setdefault("scenario", "random")
     if scenario not in TRAIN_SCENARIOS:
@@ -671,6 +672,42 @@ def _main(argv: list[str] | None = None) -> int:
             print(f"base ITAE* on {len(train_eps)} training scenarios: median "
                   f"{np.median(itae):.4g} ({time.perf_counter() - t0:.1f} s); rewards x "
                   f"1/ITAE*_base (an episode of the base returns -{c:g})", flush=True)
+    return train_kwargs, eval_kwargs, entries, weights
+
+
+def _model(args: argparse.Namespace, sec: dict[str, Any], env: VecEnv, seed: int, out: Path,
+           ckpt_dir: Path) -> BaseAlgorithm:
+    """The model: resumed from its last checkpoint, or built from the config."""
+    run_name = f"{args.algo}_{args.base}_s{seed}_{out.name}"
+    logger = make_logger(out, args.tensorboard_log, run_name)
+    if args.resume:
+        try:
+            model = load_checkpoint(args.algo, ckpt_dir, env)
+        except RuntimeError as exc:
+            raise UsageError(str(exc)) from None
+        model.set_logger(logger)
+        env.seed(seed)  # the scenario stream restarts; networks and buffer carry over
+        print(f"resumed {out} at {model.num_timesteps} timesteps"
+              + (f" (replay buffer {model.replay_buffer.size()} transitions)"
+                 if hasattr(model, "replay_buffer") else ""), flush=True)
+    else:
+        with _setup(f"--config {args.config} (hyperparameters)"):
+            model = build_model(args.algo, sec, env, seed, out, logger)
+    return model
+
+
+def _main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    _positive_flags(args)
+    out: Path = args.out
+    th.set_num_threads(args.threads)
+    meta_path = out / "run.json"
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a directory")
+    meta, sec, seed, total = _run_config(args, meta_path)
+    if total < 1:
+        raise UsageError(f"--timesteps must be >= 1, got {total}")
+    train_kwargs, eval_kwargs, entries, weights = _episodes(args, sec, meta)
     with _setup("n_envs / --seed"):
         n_envs = sec.get("n_envs", 1)
         if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
@@ -686,22 +723,8 @@ def _main(argv: list[str] | None = None) -> int:
     with _setup("environment arguments (env_kwargs)"):
         env = make_train_env(args.base, train_kwargs, n_envs, seed, weights, n_stack)
         make_env(args.base, eval_kwargs).close()  # a bad argument fails here, not mid-run
-    run_name = f"{args.algo}_{args.base}_s{seed}_{out.name}"
-    logger = make_logger(out, args.tensorboard_log, run_name)
     ckpt_dir = out / "checkpoints"
-    if args.resume:
-        try:
-            model = load_checkpoint(args.algo, ckpt_dir, env)
-        except RuntimeError as exc:
-            raise UsageError(str(exc)) from None
-        model.set_logger(logger)
-        env.seed(seed)  # the scenario stream restarts; networks and buffer carry over
-        print(f"resumed {out} at {model.num_timesteps} timesteps"
-              + (f" (replay buffer {model.replay_buffer.size()} transitions)"
-                 if hasattr(model, "replay_buffer") else ""), flush=True)
-    else:
-        with _setup(f"--config {args.config} (hyperparameters)"):
-            model = build_model(args.algo, sec, env, seed, out, logger)
+    model = _model(args, sec, env, seed, out, ckpt_dir)
     start_steps = int(model.num_timesteps)
     meta["timesteps"] = total
     meta_path.write_text(json.dumps(_jsonable(meta), indent=2) + "\n")
