@@ -43,9 +43,12 @@ def test_the_leaderboard_scores_a_shipped_agent(tmp_path: Path) -> None:
     recs = json.loads((tmp_path / "records.json").read_text())
     assert len(recs) == 6 and {r["run"] for r in recs} == {str(run)}
     assert all(r["itae"] is not None and math.isfinite(r["itae"]) for r in recs)
-    # the engine's records: the agent's command moves (chatter), its base's as measured alone
+    alone = [r["residual_rms"] for r in recs if r["policy"] == "ctc alone"]
+    agent = [r["residual_rms"] for r in recs if r["policy"] != "ctc alone"]
+    assert alone == [0.0] * 3 and all(0.0 < v <= 9.0 for v in agent)  # |r| <= α τ_max = 9 N m
+    assert {r["residual_unit"] for r in recs} == {"N m"}
+    # the engine's records: the command moves (chatter) for the agent and its base alike
     assert all(r["chatter"] is not None and r["chatter"] > 0.0 for r in recs)
-    assert {r["policy_kind"] for r in recs} == {"compiled", "residual"}
     md = (tmp_path / "leaderboard.md").read_text()
     assert f"## {run.name}" in md and "ctc alone (baseline)" in md
     assert (tmp_path / "learning_curves.png").stat().st_size > 0
@@ -54,7 +57,7 @@ def test_the_leaderboard_scores_a_shipped_agent(tmp_path: Path) -> None:
     adm = json.loads((tmp_path / "admissibility.json").read_text())[run.name]
     assert adm["agent"]["n_judged"] == adm["base"]["n_judged"] == 3
     flag = adm["agent"]["admissible"]
-    assert flag == (adm["agent"]["max_ratio"] <= 1.0)
+    assert flag == (adm["agent"]["statistic"] <= 1.0)  # the tuning's quantile rule
     assert ("Inadmissible" in md) == (not flag) and "## Ranking" in md
 
 
