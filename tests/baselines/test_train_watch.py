@@ -103,8 +103,10 @@ def test_partially_observable_agents_train_and_score(tmp_path: Path, algo: str, 
     meta = json.loads((out / "run.json").read_text())
     from baselines.suite import validation_suite
 
-    eps = [type("E", (), {"scenario": e.scenario, "seed": e.reset_seed})()
-           for e in validation_suite(2)]
+    import dataclasses
+
+    # the validation episodes on the training run's own reference (path None)
+    eps = [dataclasses.replace(e, path=None) for e in validation_suite(2)]
     kw = {**meta["env_kwargs"], "scenario": "random"}
     res = score_episodes(policy, "ctc", kw, eps)
     assert all(np.isfinite(r["itae_charged"]) and r["chatter"] >= 0 for r in res)
