@@ -101,9 +101,9 @@ def test_partially_observable_agents_train_and_score(tmp_path: Path, algo: str, 
     assert p.returncode == 0, p.stderr[-3000:]
     policy = load_policy(out)
     meta = json.loads((out / "run.json").read_text())
-    from baselines.suite import validation_suite
-
     import dataclasses
+
+    from baselines.suite import validation_suite
 
     # the validation episodes on the training run's own reference (path None)
     eps = [dataclasses.replace(e, path=None) for e in validation_suite(2)]
