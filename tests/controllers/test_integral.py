@@ -47,11 +47,11 @@ REST = TrajectoryConfig(motion_time=0.3, dwell_start=0.05, dwell_end=1.5)
 def test_integral_removes_a_constant_bias(with_i: str, without_i: str) -> None:
     ctrls = {with_i: make_controller(with_i)}
     if without_i == "pid_noi":
-        # the tuned K_i = 6.35 has an integral time K_p/K_i ~ 100 s (tuning found integral
-        # action of no use within a 3.5 s episode); the structure is tested with
-        # K_p/K_i = 0.13 s
-        ctrls[with_i] = make_controller("pid", ki=5000.0)
-        ctrls[without_i] = make_controller("pid", ki=0.0)
+        # the structure, not the tuned gains (which change with every re-tuning): a damped
+        # PD (K_p = 643, K_d = 17, the first tuning's) with K_p/K_i = 0.13 s, against K_i = 0
+        pd = {"kp": 643.0, "kd": 17.0}
+        ctrls[with_i] = make_controller("pid", ki=5000.0, **pd)
+        ctrls[without_i] = make_controller("pid", ki=0.0, **pd)
     elif without_i == "smc":  # same λ, k, Φ_b as the integral SMC
         p = ISMCParams()
         ctrls[without_i] = make_controller("smc", lam=p.lam, k=p.k, boundary=p.boundary)
