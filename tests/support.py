@@ -96,3 +96,25 @@ def config_section(algo: str, trajectory: dict | None = None) -> dict:
     if trajectory is not None:
         sec["env_kwargs"]["trajectory"] = dict(trajectory)
     return sec
+
+
+def env_return(name: str, scenario, seed: int = 0) -> tuple[float, dict, bool]:
+    """(return, last info, terminated) of one ``gym.make`` episode of a registered controller
+    on ``scenario`` with the SHORT reference (the environment's own loop, the yardstick of
+    the runner's and the engine's scores)."""
+    import gymnasium as gym
+
+    from controllers.registry import make_controller
+    from schonflies_env import ENV_ID
+
+    env = gym.make(ENV_ID, scenario=scenario, trajectory=SHORT)
+    obs, _ = env.reset(seed=seed)
+    ctrl, state, start, ret = make_controller(name), None, True, 0.0
+    while True:
+        a, state = ctrl.predict(obs, state, np.array([start]))
+        start = False
+        obs, r, term, trunc, info = env.step(a)
+        ret += float(r)
+        if term or trunc:
+            env.close()
+            return ret, info, bool(term)

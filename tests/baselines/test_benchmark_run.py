@@ -10,10 +10,9 @@ import math
 import re
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
-from support import SHORT
+from support import SHORT, env_return
 
 from baselines import stats
 from baselines.benchmark import fdi as fdi_bench
@@ -21,23 +20,8 @@ from baselines.benchmark.run import BASELINE, run_policies, write_report
 from baselines.benchmark.suite import load_suite
 from controllers import registry
 from controllers.registry import make_controller
-from schonflies_env import ENV_ID
 from schonflies_env.sim.faults import Fault
 from schonflies_env.sim.scenario import named_scenario
-
-
-def _env_return(name: str, sc) -> tuple[float, dict, bool]:
-    env = gym.make(ENV_ID, scenario=sc, trajectory=SHORT)
-    obs, _ = env.reset(seed=0)
-    ctrl, state, start, ret = make_controller(name), None, True, 0.0
-    while True:
-        a, state = ctrl.predict(obs, state, np.array([start]))
-        start = False
-        obs, r, term, trunc, info = env.step(a)
-        ret += float(r)
-        if term or trunc:
-            env.close()
-            return ret, info, bool(term)
 
 
 @pytest.mark.parametrize("lose", [True, False])
@@ -47,7 +31,7 @@ def test_itae_star_is_the_environment_return(lose: bool) -> None:
         Fault(0, "stuck", onset=0.08, magnitude=-1.0),
         Fault(2, "loss_of_effectiveness", onset=0.08, magnitude=0.9))) if lose \
         else named_scenario("paper_nofault")
-    ret, info, term = _env_return("ctc", sc)
+    ret, info, term = env_return("ctc", sc)
     assert term == lose
     from baselines.runner import run_suite
     res = run_suite({"ctc": make_controller("ctc")}, [sc], trajectory=SHORT, progress=False)

@@ -16,7 +16,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-from support import SHORT
+from support import SHORT, env_return
 
 from baselines.benchmark.suite import load_suite
 from baselines.engine import PolicyError, evaluate, resolve_policy
@@ -81,24 +81,10 @@ def test_compiled_law_equals_its_python_wrapper(name: str, episodes: list) -> No
             assert _close(x.at_loss["kinetic_energy"], y.at_loss["kinetic_energy"], 1e-9)
 
 
-def _env_return(name: str, ep) -> tuple[float, dict]:
-    env = gym.make(ENV_ID, scenario=ep.scenario, trajectory=SHORT)
-    obs, _ = env.reset(seed=int(ep.seed))
-    ctrl, state, start, ret = make_controller(name), None, True, 0.0
-    while True:
-        a, state = ctrl.predict(obs, state, np.array([start]))
-        start = False
-        obs, r, term, trunc, info = env.step(a)
-        ret += float(r)
-        if term or trunc:
-            env.close()
-            return ret, info
-
-
 @pytest.mark.parametrize("name", ["anfitsm", "ctc"])
 def test_record_itae_star_is_the_environment_return(name: str, episodes: list) -> None:
     for ep in episodes[::3]:
-        ret, info = _env_return(name, ep)
+        ret, info, _ = env_return(name, ep.scenario, int(ep.seed))
         for rec in (run_compiled([resolve_policy(name)], [ep], SHORT)[0],
                     run_vector(resolve_policy(Wrapped(name), name="w"), [ep], SHORT)[0]):
             assert abs(rec.itae_star - (-ret)) <= 1e-12 * max(1.0, abs(ret)), (rec, ret)
