@@ -26,6 +26,17 @@ from pathlib import Path
 import numpy as np
 
 OUT = Path(__file__).parent / "data" / "ideal_traces.json"
+GAINS_AT_RECORDING = {"anfitsm": {"vartheta": 56.4, "gamma": 234.0},
+                      "smc": {"lam": 28.2, "k": 28.4, "boundary": 4.57},
+                      "ctc": {"omega_n": 35.7}}
+"""The registered gains at 920c800, when the traces were recorded: the test checks the plant,
+so the controllers are pinned to them (the fair tuning has re-tuned the registry since)."""
+
+
+def controller(name: str):
+    from controllers.registry import make_controller
+
+    return make_controller(name, **GAINS_AT_RECORDING.get(name, {}))
 PLANT_STEPS = 3000
 
 
@@ -42,9 +53,8 @@ def env_case(env_id: str, ctrl_name: str, seed: int | None, **kw) -> dict:
     import gymnasium as gym
 
     import schonflies_env  # noqa: F401
-    from controllers.registry import make_controller
     env = gym.make(env_id, **kw)
-    ctrl = make_controller(ctrl_name)
+    ctrl = controller(ctrl_name)
     obs, _ = env.reset(seed=seed)
     state, start = None, True
     O, R, I = [obs], [], []
@@ -64,14 +74,13 @@ def env_case(env_id: str, ctrl_name: str, seed: int | None, **kw) -> dict:
 
 
 def batch_case(**kw) -> dict:
-    from controllers.registry import make_controller
     from schonflies_env.sim.scenario import random_scenario
     from schonflies_env.task.episode import EpisodeBatch
     rng = np.random.default_rng(11)
     scs = [random_scenario(rng) for _ in range(70)]
     batch = EpisodeBatch(scs, parallel=True, **kw)
     obs = batch.reset()
-    ctrl = make_controller("ctc")
+    ctrl = controller("ctc")
     state = None
     start = np.ones(batch.n, dtype=bool)
     O, R, F = [obs.copy()], [], []
@@ -88,12 +97,11 @@ def batch_case(**kw) -> dict:
 
 def rows_case(**kw) -> dict:
     from baselines.runner import run_rows
-    from controllers.registry import make_controller
     from schonflies_env.sim.scenario import named_scenario, random_scenario
     scs = [named_scenario("paper"), named_scenario("paper_noisy"),
            random_scenario(np.random.default_rng(5))]
     names = ["anfitsm", "smc", "ctc"]
-    ctrls = [make_controller(n) for n in names for _ in scs]
+    ctrls = [controller(n) for n in names for _ in scs]
     res = run_rows(ctrls, scs * 3, seeds=[3] * 9, logs=("obs", "true", "torque", "delivered"),
                    **kw)
     return {"criteria": digest(res.criteria), "itae_star": digest(res.itae_star),
