@@ -14,6 +14,7 @@ MuJoCo's ``mj_forward`` rate, control steps over Pendulum-v1's ``env.step`` rate
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import platform
 import sys
 import time
@@ -33,7 +34,7 @@ from schonflies_env.robot import dynamics as dyn
 from schonflies_env.robot import kernels as K
 from schonflies_env.robot import kinematics as kin
 from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
-from schonflies_env.sim.plant import Plant
+from schonflies_env.sim.plant import Plant, plant_row
 from schonflies_env.sim.scenario import named_scenario
 
 REPEATS = 3
@@ -55,17 +56,18 @@ def _eval_loop(ws, nb, n):
     for _ in range(n):
         w = ws
         K.accel_block(w[K.BW_P], w[K.BW_S], w[K.BW_TAU], w[K.BW_FE], w[K.BW_XDD], w[K.BW_A],
-                      w[K.BW_QI], w[K.BW_Y], w[K.BW_ST], w[K.BW_CPS], w[K.BW_SPS], nb)
+                      w[K.BW_QI], w[K.BW_Y], w[K.BW_ST], w[K.BW_CPS], w[K.BW_SPS], nb,
+                      False)  # no joint friction: the rigid plant's dynamics
         acc += ws[K.BW_XDD][2, 0]
     return acc
 
 
 def _eval_block(p: np.ndarray, pose: np.ndarray, tau: np.ndarray, nb: int):
     ws = K.new_block(nb)
-    ws[K.BW_P][:] = p[:, None]
+    ws[K.BW_P][:] = p[:K.N_BLOCK_PARAMS, None]  # the rows a block reads (robot, friction)
     ws[K.BW_S][:4] = pose[:, None]
     ws[K.BW_S][4:] = 0.1
-    ws[K.BW_TAU][:] = tau[:, None]
+    ws[K.BW_TAU][:4] = tau[:, None]  # the joint torque rows (the lag rows: ideal, unused)
     return ws
 
 
@@ -83,7 +85,8 @@ def main(argv: list[str] | None = None) -> None:
     robot = RobotParams()
     sim = SimConfig()
     sc = named_scenario("paper")
-    p = robot.as_array()
+    # the plant's parameter row (the robot, then its drive train: ideal here)
+    p = plant_row(dataclasses.replace(sc, faults=()), robot, sim)
     G = dyn.gravity_vector(robot, HOME_POSE)
     rows: list[tuple[str, float, str]] = []
 
