@@ -24,7 +24,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
+# this checkout first, then the tests' fixtures: tests/ alone would shadow the packages
+# `controllers` and `baselines` with its test folders of the same names (namespace packages)
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 from report_records import pick_episodes, resample_full, write_results  # noqa: E402
 
