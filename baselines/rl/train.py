@@ -64,7 +64,7 @@ CODE_PATHS = ("train.py", "configs", "baselines", "schonflies_env", "controllers
 # Keys of a config section that are not SB3 constructor arguments.
 _RUN_KEYS = ("n_timesteps", "policy", "n_envs", "env_kwargs", "eval_freq", "eval_scenarios",
              "checkpoint_freq", "residual_init", "per_base", "reward_normalisation",
-             "suite_path", "frame_stack", "deploy_env_kwargs")
+             "suite_path", "frame_stack", "deploy_env_kwargs", "train_fidelity")
 SUITE_TRAIN = "suite-train-recoverable"
 """The training scenario spec of the benchmark suite: the recoverable track of suite v1's
 train split on one path (``suite_path``, default ``paper``); validation then runs that
@@ -635,6 +635,9 @@ def _episodes(args: argparse.Namespace, sec: dict[str, Any], meta: dict[str, Any
     norm = sec.get("reward_normalisation", "none") or "none"
     if norm not in NORMALISATIONS:
         raise UsageError(f"reward_normalisation must be one of {NORMALISATIONS}, got {norm!r}")
+    if sec.get("train_fidelity") is not None and scenario != SUITE_TRAIN:
+        raise UsageError(f"train_fidelity needs scenario {SUITE_TRAIN!r} (a random family "
+                         "draws its own plant: its 'fidelity' field)")
     if norm != "none" and scenario != SUITE_TRAIN:
         raise UsageError(f"reward_normalisation {norm!r} needs scenario {SUITE_TRAIN!r} (a "
                          "fixed list of scenarios to weigh)")
@@ -656,8 +659,10 @@ def _episodes(args: argparse.Namespace, sec: dict[str, Any], meta: dict[str, Any
                                     int(sec.get("eval_scenarios", 6)))
         traj = {k: (list(v) if isinstance(v, tuple) else v)
                 for k, v in dataclasses.asdict(PATHS[path]).items()}
-        train_kwargs.update(scenario=ScenarioPool(tuple(e.scenario for e in train_eps),
-                                                  name=SUITE_TRAIN), trajectory=traj)
+        with _setup("train_fidelity"):  # domain randomisation of the drive train
+            pool = ScenarioPool(tuple(e.scenario for e in train_eps), name=SUITE_TRAIN,
+                                fidelity=sec.get("train_fidelity"))
+        train_kwargs.update(scenario=pool, trajectory=traj)
         eval_kwargs.update(scenario="paper", trajectory=traj)
         if norm == "base_itae":
             t0 = time.perf_counter()

@@ -149,6 +149,24 @@ def _fidelity_spec(v: Any) -> Any:
     return out
 
 
+def draw_fidelity(spec: Any, rng: np.random.Generator) -> Fidelity:
+    """The drive train of one draw of a checked spec (:func:`_fidelity_spec`): no draw for
+    None (ideal) or a level name; one uniform draw per range of a dict, in its key order."""
+    if spec is None:
+        return IDEAL
+    if isinstance(spec, str):
+        return level(spec)
+    kw: dict[str, Any] = {}
+    for k, r in spec.items():
+        if k == "level":
+            kw[k] = r
+        elif k in FIDELITY_INTS:
+            kw[k] = int(rng.integers(r[0], r[1] + 1))
+        else:
+            kw[k] = float(rng.uniform(r[0], r[1]))
+    return Fidelity.from_dict(kw)
+
+
 def content_hash(scenario: Scenario) -> str:
     """First :data:`HASH_DIGITS` hex digits of SHA-256 of the scenario's content (its
     ``to_dict`` without the name, keys sorted, floats as ``repr``: platform-independent)."""
@@ -261,21 +279,8 @@ class ScenarioFamily:
         object.__setattr__(self, "fidelity", _fidelity_spec(self.fidelity))
 
     def draw_fidelity(self, rng: np.random.Generator) -> Fidelity:
-        """The drive train of one draw (no draw for None or a level name)."""
-        spec = self.fidelity
-        if spec is None:
-            return IDEAL
-        if isinstance(spec, str):
-            return level(spec)
-        kw: dict[str, Any] = {}
-        for k, r in spec.items():
-            if k == "level":
-                kw[k] = r
-            elif k in FIDELITY_INTS:
-                kw[k] = int(rng.integers(r[0], r[1] + 1))
-            else:
-                kw[k] = float(rng.uniform(r[0], r[1]))
-        return Fidelity.from_dict(kw)
+        """The drive train of one draw (:func:`draw_fidelity` of the family's spec)."""
+        return draw_fidelity(self.fidelity, rng)
 
     # ------------------------------------------------------------------ drawing
     def draw(self, rng: np.random.Generator, name: str | None = None) -> Scenario:
@@ -411,12 +416,21 @@ class ScenarioPool:
     A draw consumes one ``rng.integers(len(scenarios))`` and returns the scenario as it is
     (its own name, noise seed and ``meta``), so a reward wrapper can key on its name.
 
+    Domain randomisation of the drive train (docs/fidelity.md): with ``fidelity`` each draw
+    then replaces the scenario's plant by one drawn from it, after the scenario's own draw
+    (so ``fidelity=None`` draws exactly as before).
+
     :param scenarios: the scenarios (at least one).
     :param name: the pool's name (for ``repr`` and logs; the drawn scenarios keep theirs).
+    :param fidelity: None (each scenario's own plant), a family-style fidelity spec (a level
+        name, or a dict of the effects' parameters with numbers or [lo, hi] ranges, see
+        :class:`ScenarioFamily`), or a list of them: a mixture, one component chosen
+        uniformly per draw (``rng.integers``) and then drawn.
     """
 
     scenarios: tuple[Scenario, ...]
     name: str = "pool"
+    fidelity: Any = None
 
     def __post_init__(self) -> None:
         sc = tuple(self.scenarios) if isinstance(self.scenarios, (list, tuple)) else None
@@ -426,14 +440,27 @@ class ScenarioPool:
         if bad:
             raise ScenarioError(f"a ScenarioPool holds Scenario objects, got {bad[0]}")
         object.__setattr__(self, "scenarios", sc)
+        fid = self.fidelity
+        if isinstance(fid, (list, tuple)):
+            if not fid:
+                raise ScenarioError("ScenarioPool fidelity: a mixture needs at least one spec")
+            fid = tuple(_fidelity_spec(f) for f in fid)
+        elif fid is not None:
+            fid = (_fidelity_spec(fid),)
+        object.__setattr__(self, "fidelity", fid)
 
     def __len__(self) -> int:
         return len(self.scenarios)
 
     def draw(self, rng: np.random.Generator) -> Scenario:
-        """One of the scenarios, uniformly from ``rng``."""
-        return self.scenarios[int(rng.integers(len(self.scenarios)))]
+        """One of the scenarios, uniformly from ``rng`` (then its plant, with ``fidelity``)."""
+        sc = self.scenarios[int(rng.integers(len(self.scenarios)))]
+        if self.fidelity is None:
+            return sc
+        mix = self.fidelity
+        spec = mix[int(rng.integers(len(mix)))] if len(mix) > 1 else mix[0]
+        return dataclasses.replace(sc, fidelity=draw_fidelity(spec, rng))
 
 
 __all__ = ["DEFAULT_FAMILY", "TAXONOMY_KINDS", "ScenarioFamily", "ScenarioPool",
-           "content_hash", "resolve_family"]
+           "content_hash", "draw_fidelity", "resolve_family"]

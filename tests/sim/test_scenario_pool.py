@@ -47,3 +47,53 @@ def test_base_alone_is_the_base() -> None:
         oa, ra, *_ = a.step(pol.predict(oa)[0])
         ob, rb, *_ = b.step(np.zeros(4))
         assert np.array_equal(oa, ob) and ra == rb
+
+
+DR = ("ideal", {"level": "industrial", "coulomb": [0.25, 0.6], "static": [0.6, 0.9],
+                "friction_width": 0.0075,
+                "command_delay": [0, 1]})
+
+
+def test_pool_draws_the_plant_per_episode_from_its_mixture() -> None:
+    """Domain randomisation: every reset's plant is a draw of one mixture component (its
+    ranges respected), in ``info``, and the same seed gives the same plant."""
+    scs = tuple(random_scenario(np.random.default_rng(s), name=f"p{s}") for s in range(3))
+    env = gym.make("SchonfliesFTC-v0", scenario=ScenarioPool(scs, fidelity=DR),
+                   trajectory=SHORT)
+    seen = set()
+    for seed in range(16):
+        _, info = env.reset(seed=seed)
+        fid = env.unwrapped.scenario.fidelity
+        assert info["fidelity"] == fid.to_dict()
+        if fid.is_ideal:
+            seen.add("ideal")
+            continue
+        seen.add("industrial")
+        assert 0.25 <= fid.coulomb <= 0.6 and 0.6 <= fid.static <= 0.9
+        assert fid.command_delay in (0, 1) and fid.gear_ratio == 10.0  # the level's rest
+        assert env.unwrapped.scenario.name in {"p0", "p1", "p2"}
+    assert seen == {"ideal", "industrial"}
+    again = gym.make("SchonfliesFTC-v0", scenario=ScenarioPool(scs, fidelity=DR),
+                     trajectory=SHORT)
+    for seed in (3, 11):
+        env.reset(seed=seed)
+        again.reset(seed=seed)
+        assert env.unwrapped.scenario == again.unwrapped.scenario
+
+
+def test_pool_without_fidelity_draws_as_before() -> None:
+    """fidelity=None consumes one integer per draw: the scenarios as they are."""
+    scs = tuple(random_scenario(np.random.default_rng(s), name=f"p{s}") for s in range(5))
+    r1, r2 = np.random.default_rng(7), np.random.default_rng(7)
+    pool = ScenarioPool(scs)
+    assert [pool.draw(r1) for _ in range(9)] == [scs[int(r2.integers(5))] for _ in range(9)]
+
+
+@pytest.mark.parametrize("bad", [[], "nope", {"coulomb": [-1.0, 0.5]},
+                                 [{"level": "worn", "coulomb": [1.0, 2.0]}]])
+def test_pool_refuses_a_bad_fidelity_spec(bad) -> None:
+    """An empty mixture, an unknown level, a negative friction, a static range below the
+    Coulomb range: ScenarioError at construction."""
+    scs = (random_scenario(np.random.default_rng(0), name="p0"),)
+    with pytest.raises(ScenarioError):
+        ScenarioPool(scs, fidelity=bad)
