@@ -34,7 +34,7 @@ from schonflies_env.task import observation as O
 SB3_ALGOS = ("ppo", "sac", "td3", "a2c", "ddpg")
 """SB3 algorithms tried, in order, for a ``.zip`` without a ``run.json`` beside it."""
 ENV_KEYS = ("agent_period", "residual_scale", "injection", "reward_scale", "effort_weight",
-            "error_bound", "residual_filter")
+            "error_bound", "residual_filter", "base_gains")
 """Environment arguments of a trained agent's run that its episodes are scored with (the
 scenario and the path come from the suite episode)."""
 

@@ -17,13 +17,19 @@ nominal, trajectory and sample time) is rebuilt rather than pickled.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
-from schonflies_env.envs.residual import AgentBatch, BasePolicy, BaseSpec, resolve_base
+from schonflies_env.envs.residual import (
+    AgentBatch,
+    BasePolicy,
+    BaseSpec,
+    check_base_gains,
+    resolve_base,
+)
 from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
@@ -197,6 +203,7 @@ class EnvCore:
         injection: str | None = None,
         fidelity: FidelitySpec = None,
         residual_filter: float | None = None,
+        base_gains: Mapping[str, float] | None = None,
     ) -> None:
         n = V.integer(n, "num_envs", lo=1, hi=MAX_ENVS, error=ValueError)
         if max_episode_steps is not None:
@@ -222,7 +229,9 @@ class EnvCore:
         self.batch = EpisodeBatch(first, nominal, sim, trajectory, error_bound, reward_scale,
                                   parallel=parallel, effort_weight=effort_weight,
                                   fidelity=fidelity)
-        self.base: BasePolicy | None = resolve_base(base, self.batch.nominal, self.batch.sim)
+        check_base_gains(base_gains, base)  # before the batch is built: nothing half-made
+        self.base: BasePolicy | None = resolve_base(base, self.batch.nominal, self.batch.sim,
+                                                    base_gains)
         self.agents = AgentBatch(self.batch, self.base, agent_period, residual_scale,
                                  injection, residual_filter)
         self.action_space, self.observation_space = make_spaces(self.agents.obs_dim,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -124,7 +125,8 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
       "worn" or a dict of the effects' parameters (docs/fidelity.md); the controllers'
       model stays rigid.  None keeps each scenario's own (`Scenario.fidelity`).
       `residual_filter`: T_f [s] of a first-order low pass on the residual, per control
-      period (0, the default: none; schonflies_env.envs.residual).
+      period (0, the default: none; schonflies_env.envs.residual).  `base_gains`: gains
+      of the named base over the project's (e.g. those a trained agent's run pins).
     * `error_bound` (0.2 rad), `reward_scale` (1.0), `effort_weight` (0.0), `nominal`
       (`RobotParams`, the controllers' and the reference's model), `sim` (`SimConfig`),
       `trajectory` (`TrajectoryConfig`), `render_mode` (None or "rgb_array").
@@ -162,6 +164,7 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
         injection: str | None = None,
         fidelity: FidelitySpec = None,
         residual_filter: float | None = None,
+        base_gains: Mapping[str, float] | None = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         if isinstance(scenario, (list, tuple)):
@@ -171,7 +174,7 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
         self.core = EnvCore(1, scenario, error_bound, reward_scale, nominal, sim, trajectory,
                             base, agent_period, residual_scale, effort_weight, False,
                             max_episode_steps, injection, fidelity,
-                            residual_filter)
+                            residual_filter, base_gains)
         self.action_space = self.core.action_space
         self.observation_space = self.core.observation_space
         self._done = True

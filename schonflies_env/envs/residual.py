@@ -56,7 +56,7 @@ environment, scenarios and seeds as a trained agent.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -151,15 +151,35 @@ def _factory():
     return _FACTORY[0]
 
 
-def resolve_base(base: BaseSpec, nominal: RobotParams, sim: SimConfig) -> BasePolicy | None:
-    """A base controller from a registered name (:func:`controllers.registry.names`),
-    ``"none"`` / None (no base), or a :class:`BasePolicy` (used as is)."""
+def check_base_gains(gains: object, base: BaseSpec) -> dict[str, float]:
+    """``base_gains``: None or a mapping of gain name -> finite number, only with a base
+    given by name (an instance carries its own gains)."""
+    if gains is None:
+        return {}
+    if not isinstance(gains, Mapping) or not all(isinstance(k, str) for k in gains):
+        raise ValueError(f"base_gains must be a mapping of gain name -> number, got "
+                         f"{type(gains).__name__}")
+    if not isinstance(base, str) or base == "none":
+        raise ValueError("base_gains needs a base controller given by name (an instance "
+                         "carries its own gains; base='none' has none)")
+    return {k: V.real(v, f"base_gains.{k}", error=ValueError) for k, v in gains.items()}
+
+
+def resolve_base(base: BaseSpec, nominal: RobotParams, sim: SimConfig,
+                 gains: Mapping[str, float] | None = None) -> BasePolicy | None:
+    """A base controller from a registered name (:func:`controllers.registry.names`) with
+    the project's gains, or ``gains`` over them (``base_gains``: e.g. the gains an agent was
+    trained on, pinned in its run); ``"none"`` / None (no base), or a :class:`BasePolicy`
+    (used as is)."""
+    gains = check_base_gains(gains, base)
     if base is None or (isinstance(base, str) and base == "none"):
         return None
     if isinstance(base, str):
         try:
-            return _factory()(base, nominal=nominal, sim=sim)
+            return _factory()(base, nominal=nominal, sim=sim, **gains)
         except ValueError as err:
+            if gains:
+                raise ValueError(f"base {base!r} with base_gains {gains}: {err}") from None
             raise ValueError(f"unknown base controller {base!r} ({err}); or 'none', or a "
                              "controller instance") from None
     if isinstance(base, BasePolicy):
@@ -403,4 +423,4 @@ class BaseAlone:
 
 __all__ = ["BASE_FACTORY_GROUP", "DEFAULT_AGENT_PERIOD", "INJECTIONS", "MAX_RESIDUAL_FILTER",
            "AccelerationBase", "AgentBatch", "BaseAlone", "BasePolicy",
-           "default_injection", "resolve_base", "set_base_factory"]
+           "check_base_gains", "default_injection", "resolve_base", "set_base_factory"]

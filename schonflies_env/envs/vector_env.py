@@ -26,7 +26,7 @@ SB3 expects, so :mod:`schonflies_env.envs.sb3` adds nothing but the format.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -84,11 +84,13 @@ class SchonfliesFTCVectorEnv(CoreViews, VectorEnv):
         injection: str | None = None,
         fidelity: FidelitySpec = None,
         residual_filter: float | None = None,
+        base_gains: Mapping[str, float] | None = None,
     ) -> None:
         check_render_mode(render_mode, self.metadata)
         self.core = EnvCore(num_envs, scenario, error_bound, reward_scale, nominal, sim,
                             trajectory, base, agent_period, residual_scale, effort_weight,
-                            parallel, max_episode_steps, injection, fidelity, residual_filter)
+                            parallel, max_episode_steps, injection, fidelity, residual_filter,
+                            base_gains)
         n = self.core.n
         self.num_envs = n
         self.render_mode = render_mode

@@ -19,6 +19,7 @@ from support import config_section
 
 from baselines.rl.agents import ALGOS, make_env
 from baselines.rl.ship import ship
+from controllers import registry
 
 ROOT = Path(__file__).resolve().parents[2]
 TRAIN = ROOT / "train.py"
@@ -54,6 +55,8 @@ def test_default_command_writes_a_loadable_model(tmp_path: Path) -> None:
     assert meta["env_kwargs"]["scenario"] == "suite-train-recoverable"  # the recipe
     assert meta["env_kwargs"]["injection"] == "acceleration"  # its anfitsm entry
     assert len(meta["base_itae"]) == 60
+    # the base's gains as trained, pinned (a re-tuning does not move the agent's base)
+    assert meta["env_kwargs"]["base_gains"] == registry.spec("anfitsm").stored() != {}
     assert re.fullmatch(r"[0-9a-f]{40}", meta["git"]["commit"] or "")
     model = ALGOS["sac"].load(out / "model.zip", device="cpu")
     assert model.num_timesteps == 2000

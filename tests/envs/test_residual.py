@@ -249,3 +249,28 @@ def test_effort_meter_is_the_tuning_procedures_chattering_measure(base_name):
     got = np.array([r.chatter for r in run_vector(pol, eps, SHORT, task=False)])
     assert np.allclose(got, res.mean_dtau[0], rtol=1e-12, atol=0)
     assert got[0] > 0
+
+
+def test_base_gains_build_the_base_with_those_gains():
+    """``base_gains`` (the gains a trained agent's run pins): the env's base is the named
+    law with those gains, bit for bit the episode of that law given as an instance."""
+    kw = dict(trajectory=SHORT, scenario="paper")
+    pinned = gym.make(ENV_ID, base="ctc", base_gains={"omega_n": 35.7}, **kw)
+    given = gym.make(ENV_ID, base=make_controller("ctc", omega_n=35.7), **kw)
+    today = gym.make(ENV_ID, base="ctc", **kw)
+    rets = []
+    for env in (pinned, given, today):
+        env.reset(seed=3)
+        r, done = 0.0, False
+        while not done:
+            _, rew, term, trunc, _ = env.step(np.zeros(4))
+            r, done = r + rew, term or trunc
+        rets.append(r)
+    assert rets[0] == rets[1]
+    assert rets[0] != rets[2] or make_controller("ctc").params.omega_n == 35.7
+    for bad, msg in (({"nope": 1.0}, "unknown override"), ({"omega_n": float("nan")}, "finite"),
+                     ([35.7], "mapping")):
+        with pytest.raises(ValueError, match=msg):
+            gym.make(ENV_ID, base="ctc", base_gains=bad, **kw)
+    with pytest.raises(ValueError, match="by name"):
+        gym.make(ENV_ID, base="none", base_gains={"omega_n": 1.0}, **kw)
