@@ -3,6 +3,8 @@ fidelity level of the plant (docs/fidelity.md), paired against itself on the ide
 
     python -m baselines.fidelity_track [--quick] [--levels ideal industrial worn]
                                        [--path paper] [--out results/fidelity]
+                                       [--policies anfitsm runs/ppo_anfitsm_s0 ...]
+                                       [--baseline ANFITSM-TDE]
 
 The controllers keep their nominal rigid model and their registered gains (tuned on the
 ideal plant); only the plant changes (``evaluate(..., fidelity=level)``: the evaluation
@@ -49,6 +51,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--path", choices=sorted(PATHS), default=None,
                     help="only the test episodes of this reference path")
     ap.add_argument("--out", type=Path, default=None, help="also write fidelity.md/.json here")
+    ap.add_argument("--policies", nargs="+", default=None, metavar="POLICY",
+                    help="policies (registered names, package.module:Object, SB3 .zip files "
+                         "or train.py run directories; default: every registered controller)")
+    ap.add_argument("--baseline", default=None, metavar="LABEL",
+                    help="also pair every policy against this one at each level (its label, "
+                         "e.g. 'ANFITSM-TDE')")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     levels = list(dict.fromkeys(["ideal", *args.levels]))  # the ratio's reference first
@@ -56,9 +64,14 @@ def main(argv: list[str] | None = None) -> int:
     suite = load_suite(check=not args.quick)
     eps = [e for e in scored_episodes(suite, args.quick) if e.track == TRACK
            and (args.path is None or e.path == args.path)]
-    records = run_levels(eps, list(registry.names()), levels, progress=not args.no_progress)
-    rows = summarise_levels(records, levels, N_RESAMPLES[args.quick])
-    md = markdown(rows)
+    policies = args.policies or list(registry.names())
+    records = run_levels(eps, policies, levels, progress=not args.no_progress)
+    labels = set(r.policy for r in records)
+    if args.baseline is not None and args.baseline not in labels:
+        ap.error(f"--baseline {args.baseline!r} is not a policy of this run "
+                 f"({', '.join(sorted(labels))})")
+    rows = summarise_levels(records, levels, N_RESAMPLES[args.quick], args.baseline)
+    md = markdown(rows, args.baseline)
     head = (f"Robustness track: suite v1 test split, {TRACK} track, {len(eps)} episodes"
             f"{' (--quick subset)' if args.quick else ''}"
             f"{f', path {args.path}' if args.path else ''}, levels {', '.join(levels)}; "
@@ -70,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         (args.out / "fidelity.md").write_text(head + "\n" + md + "\n")
         (args.out / "fidelity.json").write_text(json.dumps(
             {"track": TRACK, "quick": args.quick, "levels": levels,
+             "policies": policies, "baseline": args.baseline,
              "rows": [json_row(r) for r in rows]}, indent=1) + "\n")
     return 0
 
