@@ -122,6 +122,47 @@ class EpisodeRecord:
         return cls(**kw)
 
 
+REQUIRED_FIELDS: dict[str, type] = {
+    "policy": str, "policy_kind": str, "scenario": str, "track": str, "family": str,
+    "kind": str, "path": str, "actuators": list, "fidelity": str, "lost": bool,
+    "failed": bool,
+}
+"""Record fields a ``records.jsonl`` line must carry, with their JSON types (the writer
+writes every field; a reader cannot default these)."""
+NUMBER_FIELDS = tuple(f.name for f in fields(EpisodeRecord)
+                      if f.type in ("float", "float | None"))
+"""Numeric record fields: a finite JSON number or null (not measured, or a failed run)."""
+
+
+def check_record(d: Any, where: str) -> dict[str, Any]:
+    """``d``, one decoded ``records.jsonl`` line, if its fields have their JSON types
+    (:data:`REQUIRED_FIELDS`, :data:`NUMBER_FIELDS`); :meth:`EpisodeRecord.from_dict` and
+    the record's own checks do the rest (unknown fields, track, ``lost_at``).
+
+    :param where: names the line in a message (``path:line``).
+    :raises ValueError: the message names ``where``, the field and what was expected.
+    """
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: expected a JSON object (one episode record)")
+    for name, typ in REQUIRED_FIELDS.items():
+        if name not in d:
+            raise ValueError(f"{where}: record lacks the field {name!r} "
+                             f"(schema {SCHEMA} of baselines.engine.records)")
+        if not isinstance(d[name], typ):
+            raise ValueError(f"{where}: field {name!r} must be a JSON "
+                             f"{typ.__name__}, got {d[name]!r}")
+    for name in NUMBER_FIELDS:
+        v = d.get(name)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                              or not math.isfinite(v)):
+            raise ValueError(f"{where}: field {name!r} must be a finite number or "
+                             f"null, got {v!r}")
+    if not d["failed"] and d.get("itae_star") is None:
+        raise ValueError(f"{where}: field 'itae_star' is null but the run did not "
+                         "fail ('failed': false)")
+    return d
+
+
 def _atomic_write(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same folder: a reader
     never sees a half-written file."""
@@ -147,12 +188,26 @@ def write_records(out: str | Path, records: Sequence[EpisodeRecord],
     return out / RECORDS_FILE
 
 
+def _parse(line: str, where: str) -> EpisodeRecord:
+    """One ``records.jsonl`` line; every problem a ValueError naming ``where``."""
+    try:
+        d = json.loads(line)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{where}: not valid JSON ({exc})") from exc
+    d = check_record(d, where)
+    try:
+        return EpisodeRecord.from_dict(d)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from exc
+
+
 def read_records(folder: str | Path) -> tuple[list[EpisodeRecord], dict[str, Any]]:
     """The records and meta of a results folder.
 
     :raises FileNotFoundError: the folder or one of its two files is missing.
-    :raises ValueError: an empty or inconsistent file, or another schema version (the
-        message names the file and what was expected).
+    :raises ValueError: an empty or inconsistent file, a line that is not a record of the
+        schema (:func:`check_record`, :class:`EpisodeRecord`'s checks), or another schema
+        version (the message names the file, the line and what was expected).
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -166,10 +221,11 @@ def read_records(folder: str | Path) -> tuple[list[EpisodeRecord], dict[str, Any
     if meta.get("schema") != SCHEMA:
         raise ValueError(f"{folder / META_FILE}: record schema {meta.get('schema')!r}, "
                          f"expected {SCHEMA} (rerun the benchmark with this version)")
-    lines = [ln for ln in (folder / RECORDS_FILE).read_text().splitlines() if ln.strip()]
-    if not lines:
-        raise ValueError(f"{folder / RECORDS_FILE}: no records")
-    recs = [EpisodeRecord.from_dict(json.loads(ln)) for ln in lines]
+    path = folder / RECORDS_FILE
+    recs = [_parse(ln, f"{path}:{i}")
+            for i, ln in enumerate(path.read_text().splitlines(), 1) if ln.strip()]
+    if not recs:
+        raise ValueError(f"{path}: empty; expected at least one episode record")
     if meta.get("n_records") not in (None, len(recs)):
         raise ValueError(f"{folder / RECORDS_FILE}: {len(recs)} records, {META_FILE} says "
                          f"{meta['n_records']} (an interrupted write?)")
@@ -181,5 +237,5 @@ def scored(records: Iterable[EpisodeRecord]) -> list[EpisodeRecord]:
     return [r for r in records if not r.failed]
 
 
-__all__ = ["KINDS", "META_FILE", "RECORDS_FILE", "SCHEMA", "TRACKS", "EpisodeRecord",
-           "read_records", "scored", "write_records"]
+__all__ = ["KINDS", "META_FILE", "NUMBER_FIELDS", "RECORDS_FILE", "REQUIRED_FIELDS", "SCHEMA",
+           "TRACKS", "EpisodeRecord", "check_record", "read_records", "scored", "write_records"]

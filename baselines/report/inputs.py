@@ -1,34 +1,24 @@
 """Reading a results folder: ``records.jsonl`` + ``meta.json`` (+ ``fdi.json``), validated.
 
 The folder is what the evaluation engine writes (one JSON object per episode record, the
-schema of ``baselines.engine.records``) and what the benchmark adds (``fdi.json``).  Every
-problem is a :class:`ReportInputError` naming the file, the line or field, and what was
-expected, before anything is written.
+schema of ``baselines.engine.records``, read and type-checked by the engine's own reader)
+and what the benchmark adds (``fdi.json``).  Every problem is a :class:`ReportInputError`
+naming the file, the line or field, and what was expected, before anything is written.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from baselines.benchmark.suite import SUITE_FILE, SUITE_VERSION
+from baselines.engine import records as engine_records
 from baselines.report.params import SCHEMA
 
-RECORD_FIELDS = {
-    "policy": str, "policy_kind": str, "scenario": str, "track": str, "family": str,
-    "kind": str, "path": str, "actuators": list, "fidelity": str, "lost": bool,
-    "failed": bool,
-}
-"""Record fields the report needs, with their JSON types (the others are optional)."""
-NUMBER_FIELDS = ("itae_star", "itae", "itase", "iase", "lost_at", "chatter", "chatter_budget",
-                 "saturation_share", "wall_time")
-"""Numeric record fields (null allowed: not measured, or a failed run)."""
 META_FIELDS = ("schema", "suite_version", "baseline", "policies")
-TRACKS = ("recoverable", "unrecoverable")
 
 
 class ReportInputError(ValueError):
@@ -58,49 +48,16 @@ def _json(path: Path) -> Any:
         raise ReportInputError(f"{path}: not valid JSON ({exc})") from exc
 
 
-def _check_record(r: Any, where: str) -> dict[str, Any]:
-    if not isinstance(r, dict):
-        raise ReportInputError(f"{where}: expected a JSON object (one episode record)")
-    for name, typ in RECORD_FIELDS.items():
-        if name not in r:
-            raise ReportInputError(f"{where}: record lacks the field {name!r} "
-                                   f"(schema {SCHEMA} of baselines.engine.records)")
-        if not isinstance(r[name], typ):
-            raise ReportInputError(f"{where}: field {name!r} must be a JSON "
-                                   f"{typ.__name__}, got {r[name]!r}")
-    if r["track"] not in TRACKS:
-        raise ReportInputError(f"{where}: field 'track' must be one of {TRACKS}, "
-                               f"got {r['track']!r}")
-    for name in NUMBER_FIELDS:
-        v = r.get(name)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
-                              or not math.isfinite(v)):
-            raise ReportInputError(f"{where}: field {name!r} must be a finite number or "
-                                   f"null, got {v!r}")
-    if not r["failed"] and r.get("itae_star") is None:
-        raise ReportInputError(f"{where}: field 'itae_star' is null but the run did not "
-                               "fail ('failed': false)")
-    if r["lost"] and r.get("lost_at") is None:
-        raise ReportInputError(f"{where}: a lost run needs 'lost_at' (s)")
-    return r
-
-
-def read_records(path: Path) -> list[dict[str, Any]]:
-    """``records.jsonl``: one validated record per non-blank line."""
-    if not path.is_file():
-        raise ReportInputError(f"{path}: missing; expected the evaluation engine's episode "
-                               "records, one JSON object per line")
-    out = []
-    for i, line in enumerate(path.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise ReportInputError(f"{path}:{i}: not valid JSON ({exc})") from exc
-        out.append(_check_record(rec, f"{path}:{i}"))
-    if not out:
-        raise ReportInputError(f"{path}: empty; expected at least one episode record")
+def read_records(root: Path) -> list[dict[str, Any]]:
+    """``root/records.jsonl`` through the engine's reader
+    (:func:`baselines.engine.records.read_records`: one validated record per non-blank
+    line), as JSON-ready dicts; a (policy, scenario, fidelity) seen twice is refused."""
+    try:
+        recs, _ = engine_records.read_records(root)
+    except (FileNotFoundError, ValueError) as exc:
+        raise ReportInputError(str(exc)) from exc
+    out = [r.to_dict() for r in recs]
+    path = root / engine_records.RECORDS_FILE
     seen = set()
     for i, r in enumerate(out):
         key = (r["policy"], r["scenario"], r["fidelity"])
@@ -149,7 +106,7 @@ def read_results(root: str | Path) -> Results:
                                "records.jsonl and meta.json (python -m baselines.benchmark "
                                "--out DIR)")
     meta = read_meta(root / "meta.json")
-    records = read_records(root / "records.jsonl")
+    records = read_records(root)
     names = {p["name"] for p in meta["policies"]}
     unknown = sorted({r["policy"] for r in records} - names)
     if unknown:
