@@ -87,23 +87,18 @@ def tuning_table(rep: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def convergence_figure(rep: dict[str, Any], path: Path) -> Path:
-    """Best objective against evaluations, one line per optimiser seed, per controller."""
-    tuned = [(n, r) for n, r in rep["controllers"].items() if r["runs"]]
-    cols = 4
-    rows = max(1, -(-len(tuned) // cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
-    for ax, (name, r) in zip(axes.flat, tuned, strict=False):
-        for run in r["runs"]:
-            ax.plot(run["history_evaluations"], run["history"], marker=".",
-                    label=f"seed {run['seed']}")
-        ax.set_title(registry.label(name), fontsize=9)
-        ax.set_yscale("log")
-        ax.set_xlabel("evaluations", fontsize=8)
-        ax.tick_params(labelsize=7)
-    for ax in list(axes.flat)[len(tuned):]:
+def _grid(n: int, cols: int = 4) -> tuple[Any, Any]:
+    """A figure with one small panel per law, ``cols`` to a row (at least one row)."""
+    rows = max(1, -(-n // cols))
+    return plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
+
+
+def _save_grid(fig: Any, axes: Any, used: int, ylabel: str, path: Path) -> Path:
+    """The panels after the first ``used`` blanked, the first one's y label and legend, the
+    figure saved to ``path`` and closed."""
+    for ax in list(axes.flat)[used:]:
         ax.axis("off")
-    axes.flat[0].set_ylabel("best J (median ITAE*)", fontsize=8)
+    axes.flat[0].set_ylabel(ylabel, fontsize=8)
     axes.flat[0].legend(fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -112,12 +107,25 @@ def convergence_figure(rep: dict[str, Any], path: Path) -> Path:
     return path
 
 
+def convergence_figure(rep: dict[str, Any], path: Path) -> Path:
+    """Best objective against evaluations, one line per optimiser seed, per controller."""
+    tuned = [(n, r) for n, r in rep["controllers"].items() if r["runs"]]
+    fig, axes = _grid(len(tuned))
+    for ax, (name, r) in zip(axes.flat, tuned, strict=False):
+        for run in r["runs"]:
+            ax.plot(run["history_evaluations"], run["history"], marker=".",
+                    label=f"seed {run['seed']}")
+        ax.set_title(registry.label(name), fontsize=9)
+        ax.set_yscale("log")
+        ax.set_xlabel("evaluations", fontsize=8)
+        ax.tick_params(labelsize=7)
+    return _save_grid(fig, axes, len(tuned), "best J (median ITAE*)", path)
+
+
 def scans_figure(scans: dict[str, Any], path: Path) -> Path:
     """Median ITAE* against each law's main gain on train, validation and test; hollow
     markers: the point breaks a rule on that split; dotted line: the stored value."""
-    cols = 4
-    rows = max(1, -(-len(scans) // cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
+    fig, axes = _grid(len(scans))
     for ax, (name, s) in zip(axes.flat, scans.items(), strict=False):
         for split, (color, marker) in SPLIT_STYLE.items():
             pts = s["splits"][split]
@@ -133,15 +141,7 @@ def scans_figure(scans: dict[str, Any], path: Path) -> Path:
             axis.set_minor_formatter(NullFormatter())
         ax.set_title(f"{registry.label(name)}: {s['gain']}", fontsize=9)
         ax.tick_params(labelsize=7)
-    for ax in list(axes.flat)[len(scans):]:
-        ax.axis("off")
-    axes.flat[0].set_ylabel("median ITAE*", fontsize=8)
-    axes.flat[0].legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save_grid(fig, axes, len(scans), "median ITAE*", path)
 
 
 def scans_table(scans: dict[str, Any]) -> str:
