@@ -32,16 +32,27 @@ SPEC = ControllerSpec(name="plugin_pd", label="Plugin PD",
 
 
 @pytest.fixture
-def installed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+def declare(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """``declare(dist, entry)``: a distribution ``dist`` (version 0.1) on sys.path whose
+    ``entry_points.txt`` declares ``entry`` in the controllers' group; the registry will
+    load its plugins again."""
+    def make(dist: str, entry: str) -> None:
+        info = tmp_path / f"{dist}-0.1.dist-info"
+        info.mkdir()
+        (info / "METADATA").write_text(
+            f"Metadata-Version: 2.1\nName: {dist.replace('_', '-')}\nVersion: 0.1\n")
+        (info / "entry_points.txt").write_text(f"[{registry.ENTRY_POINT_GROUP}]\n{entry}\n")
+        monkeypatch.syspath_prepend(str(tmp_path))
+        monkeypatch.setattr(registry, "_PLUGINS_LOADED", [])
+
+    return make
+
+
+@pytest.fixture
+def installed(tmp_path: Path, declare):
     """A distribution on sys.path that declares one controller entry point."""
     (tmp_path / "plugin_pkg_x.py").write_text(PLUGIN)
-    dist = tmp_path / "plugin_pkg_x-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: plugin-pkg-x\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text(
-        f"[{registry.ENTRY_POINT_GROUP}]\nplugin_pd = plugin_pkg_x:SPEC\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr(registry, "_PLUGINS_LOADED", [])
+    declare("plugin_pkg_x", "plugin_pd = plugin_pkg_x:SPEC")
     yield
     registry.unregister("plugin_pd")
     sys.modules.pop("plugin_pkg_x", None)
@@ -56,13 +67,7 @@ def test_an_installed_plugin_is_registered(installed) -> None:
     assert pol.kind == "python" and pol.name == "Plugin PD"
 
 
-def test_a_broken_plugin_is_named(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    dist = tmp_path / "broken_pkg_y-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-pkg-y\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text(
-        f"[{registry.ENTRY_POINT_GROUP}]\nbroken = no_such_module_y:SPEC\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr(registry, "_PLUGINS_LOADED", [])
+def test_a_broken_plugin_is_named(declare) -> None:
+    declare("broken_pkg_y", "broken = no_such_module_y:SPEC")
     with pytest.raises(RuntimeError, match="broken"):
         registry.load_plugins()
