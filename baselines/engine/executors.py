@@ -100,6 +100,22 @@ class MapStats:
     def overhead_per_task_s(self) -> float:
         return self.overhead_s / max(self.tasks, 1)
 
+    def add(self, compute_s: float, pid: int, sent: float) -> None:
+        """One task done: its compute seconds, the process that ran it, and when the driver
+        sent it (``time.perf_counter()``; the round trip runs to now)."""
+        self.tasks += 1
+        self.compute_s += compute_s
+        self.overhead_s += time.perf_counter() - sent - compute_s
+        self.pids.add(pid)
+
+    def finish(self, t0: float, desc: str | bool | None) -> MapStats:
+        """The map's wall time since ``t0``; its summary on stderr when the map has a
+        ``desc``."""
+        self.wall_s = time.perf_counter() - t0
+        if desc:
+            print(f"{desc}: {self.summary()}", file=sys.stderr, flush=True)
+        return self
+
     def summary(self) -> str:
         mean = self.compute_s / max(self.tasks, 1)
         again = f", {self.resubmitted} resubmitted after a worker died" if self.resubmitted \
@@ -153,11 +169,6 @@ def _bar(total: int, desc: str | bool | None) -> tqdm:
     return tqdm(total=total, desc=desc or None, unit="task", disable=not desc, leave=False)
 
 
-def _report(stats: MapStats, desc: str | bool | None) -> None:
-    if desc:
-        print(f"{desc}: {stats.summary()}", file=sys.stderr, flush=True)
-
-
 class LocalExecutor:
     """A loop in this process (the default; nothing new imported)."""
 
@@ -178,14 +189,9 @@ class LocalExecutor:
                 ts = time.perf_counter()
                 res, comp, pid = timed_call(fn, it)
                 out.append(res)
-                st.tasks += 1
-                st.compute_s += comp
-                st.overhead_s += time.perf_counter() - ts - comp
-                st.pids.add(pid)
+                st.add(comp, pid, ts)
                 bar.update()
-        st.wall_s = time.perf_counter() - t0
-        self.stats = st
-        _report(st, desc)
+        self.stats = st.finish(t0, desc)
         return out
 
     def close(self) -> None:
@@ -270,16 +276,11 @@ class ProcessExecutor:
                     i, ts = inflight.pop(fut)
                     res, comp, pid = fut.result()  # a task's own error propagates
                     out[i] = res
-                    st.tasks += 1
-                    st.compute_s += comp
-                    st.overhead_s += time.perf_counter() - ts - comp
-                    st.pids.add(pid)
+                    st.add(comp, pid, ts)
                     bar.update()
                 if broken:
                     self._requeue(inflight, tries, todo, st)
-        st.wall_s = time.perf_counter() - t0
-        self.stats = st
-        _report(st, desc)
+        self.stats = st.finish(t0, desc)
         return out
 
     def _requeue(self, inflight: dict[Any, tuple[int, float]], tries: list[int],
@@ -413,15 +414,10 @@ class RayExecutor:
                     i, a, ts = inflight.pop(ref)
                     res, comp, pid = ray.get(ref)  # a task's own error propagates
                     out[i] = res
-                    st.tasks += 1
-                    st.compute_s += comp
-                    st.overhead_s += time.perf_counter() - ts - comp
-                    st.pids.add(pid)
+                    st.add(comp, pid, ts)
                     idle.append(a)
                     bar.update()
-        st.wall_s = time.perf_counter() - t0
-        self.stats = st
-        _report(st, desc)
+        self.stats = st.finish(t0, desc)
         return out
 
     def close(self) -> None:
