@@ -35,7 +35,7 @@ from schonflies_env.robot import kernels as K
 from schonflies_env.robot import kinematics as kin
 from schonflies_env.robot.params import HOME_POSE, RobotParams, SimConfig
 from schonflies_env.sim.plant import Plant, plant_row
-from schonflies_env.sim.scenario import named_scenario
+from schonflies_env.sim.scenario import Scenario, named_scenario
 
 REPEATS = 3
 
@@ -71,26 +71,13 @@ def _eval_block(p: np.ndarray, pose: np.ndarray, tau: np.ndarray, nb: int):
     return ws
 
 
-def main(argv: list[str] | None = None) -> None:
-    global REPEATS
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true",
-                    help="a few seconds: fewer steps, best of 2 (CI smoke run)")
-    args = ap.parse_args(argv)
-    scale = 0.02 if args.quick else 1.0
-    if args.quick:
-        REPEATS = 2
-    t_start = time.perf_counter()
+N = 1024
+"""Robots of the batched rows."""
 
-    robot = RobotParams()
-    sim = SimConfig()
-    sc = named_scenario("paper")
-    # the plant's parameter row (the robot, then its drive train: ideal here)
-    p = plant_row(dataclasses.replace(sc, faults=()), robot, sim)
-    G = dyn.gravity_vector(robot, HOME_POSE)
-    rows: list[tuple[str, float, str]] = []
 
-    # Warm up (compile or load the cache).
+def warm_up(robot: RobotParams, sc: Scenario, p: np.ndarray, G: np.ndarray) -> tuple[Plant, float]:
+    """Compile or load every kernel the rows time; the single-robot plant and the
+    seconds it took."""
     t0 = time.perf_counter()
     Plant(robot, [sc]).reset(HOME_POSE)
     pl = Plant(robot, [sc])
@@ -98,9 +85,13 @@ def main(argv: list[str] | None = None) -> None:
     pl.step(G[None])
     Plant(robot, [sc] * 4, parallel=True).reset(HOME_POSE)
     _eval_loop(_eval_block(p, HOME_POSE, G, 1), 1, 10)
-    warm = time.perf_counter() - t0
+    return pl, time.perf_counter() - t0
 
-    # Model evaluations.
+
+def eval_rows(robot: RobotParams, p: np.ndarray, G: np.ndarray, X: np.ndarray,
+              tau: np.ndarray, scale: float) -> list[tuple[str, float, str]]:
+    """Model evaluations: the compiled block kernel, then the public API on ``X``."""
+    rows = []
     n_eval = int(2_000_000 * scale)
     for nb in (1, K.BLOCK):
         ws = _eval_block(p, HOME_POSE, G, nb)
@@ -108,10 +99,7 @@ def main(argv: list[str] | None = None) -> None:
                                               (n_eval // nb) * nb)[1])
         rows.append((f"forward dynamics, compiled loop, block of {nb}", rate, "evals/s"))
 
-    N = 1024
-    X = np.tile(HOME_POSE, (N, 1)) + np.linspace(-0.05, 0.05, N)[:, None] * [1, 0.5, 0.2, 1]
     Xd = np.full((N, 4), 0.1)
-    tau = np.tile(G, (N, 1))
     rate = best_rate(lambda: (dyn.forward_dynamics(robot, X, Xd, tau), N)[1])
     rows.append((f"forward_dynamics() public API, batch N={N}", rate, "evals/s"))
     th = kin.inverse_kinematics(robot, X)
@@ -120,8 +108,14 @@ def main(argv: list[str] | None = None) -> None:
     rows.append((f"joint_space_model() (FK + M, C, G), batch N={N}", rate, "evals/s"))
     rate = best_rate(lambda: (dyn.joint_space_model(robot, th[:1], thd[:1], X[:1]), 1)[1])
     rows.append(("joint_space_model() single", rate, "evals/s"))
+    return rows
 
-    # Control steps (one period L = 0.2 ms, integration included).
+
+def step_rows(robot: RobotParams, sc: Scenario, pl: Plant, G: np.ndarray, X: np.ndarray,
+              tau: np.ndarray, scale: float) -> list[tuple[str, float, str]]:
+    """Control steps (one period L = 0.2 ms, integration included): the single-robot plant
+    ``pl`` first, then a batch of N from ``X``, serial and threaded."""
+    rows = []
     n_single = int(50_000 * scale)
 
     def single() -> int:
@@ -131,8 +125,7 @@ def main(argv: list[str] | None = None) -> None:
             pl.step(tau1)
         return n_single
 
-    rate_single = best_rate(single)
-    rows.append(("Plant.step, single robot", rate_single, "control steps/s"))
+    rows.append(("Plant.step, single robot", best_rate(single), "control steps/s"))
     for parallel in (False, True):
         pb = Plant(robot, [sc] * N, parallel=parallel)
         pb.reset(X)
@@ -147,9 +140,14 @@ def main(argv: list[str] | None = None) -> None:
         r = best_rate(batch)
         label = f"Plant.step, batch N={N}, {'threads=' + str(numba.get_num_threads()) if parallel else 'serial'}"  # noqa: E501
         rows.append((label, r, "control steps/s"))
+    return rows
 
-    # Baseline: solve_ivp over the public API, one robot, one control period per call.
-    n_base = int(200 * scale) + (5 if args.quick else 20)
+
+def baseline_rows(robot: RobotParams, sim: SimConfig, G: np.ndarray, scale: float,
+                  quick: bool, rate_single: float) -> list[tuple[str, float, str]]:
+    """Baseline: solve_ivp over the public API, one robot, one control period per call;
+    and the single-robot plant's ``rate_single`` over it."""
+    n_base = int(200 * scale) + (5 if quick else 20)
 
     def baseline() -> int:
         s = np.r_[HOME_POSE, np.zeros(4)]
@@ -161,11 +159,15 @@ def main(argv: list[str] | None = None) -> None:
         return n_base
 
     rate_base = best_rate(baseline, repeats=1)
-    rows.append(("baseline: solve_ivp(RK45) over the public API, single", rate_base,
-                 "control steps/s"))
-    rows.append(("  ratio compiled Plant.step / baseline", rate_single / rate_base, "x"))
+    return [("baseline: solve_ivp(RK45) over the public API, single", rate_base,
+             "control steps/s"),
+            ("  ratio compiled Plant.step / baseline", rate_single / rate_base, "x")]
 
-    yard = Yardsticks(quick=args.quick)
+
+def print_table(rows: list[tuple[str, float, str]], sim: SimConfig, warm: float, quick: bool,
+                t_start: float) -> None:
+    """The Markdown table of ``rows`` with the yardsticks' columns, under the header."""
+    yard = Yardsticks(quick=quick)
     L = sim.sample_time
     print(f"# bench_plant — {platform.processor() or platform.machine()}, "
           f"{numba.get_num_threads()} numba threads, L = {L * 1e3:g} ms, "
@@ -187,6 +189,32 @@ def main(argv: list[str] | None = None) -> None:
           "control steps/s over its env.step/s.")
     print("Target: single-robot control steps >= 20,000/s.  "
           f"Total {time.perf_counter() - t_start:.1f} s.")
+
+
+def main(argv: list[str] | None = None) -> None:
+    global REPEATS
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true",
+                    help="a few seconds: fewer steps, best of 2 (CI smoke run)")
+    args = ap.parse_args(argv)
+    scale = 0.02 if args.quick else 1.0
+    if args.quick:
+        REPEATS = 2
+    t_start = time.perf_counter()
+
+    robot = RobotParams()
+    sim = SimConfig()
+    sc = named_scenario("paper")
+    # the plant's parameter row (the robot, then its drive train: ideal here)
+    p = plant_row(dataclasses.replace(sc, faults=()), robot, sim)
+    G = dyn.gravity_vector(robot, HOME_POSE)
+    pl, warm = warm_up(robot, sc, p, G)
+    X = np.tile(HOME_POSE, (N, 1)) + np.linspace(-0.05, 0.05, N)[:, None] * [1, 0.5, 0.2, 1]
+    tau = np.tile(G, (N, 1))
+    rows = eval_rows(robot, p, G, X, tau, scale)
+    steps = step_rows(robot, sc, pl, G, X, tau, scale)
+    rows += steps + baseline_rows(robot, sim, G, scale, args.quick, steps[0][1])
+    print_table(rows, sim, warm, args.quick, t_start)
 
 
 if __name__ == "__main__":
