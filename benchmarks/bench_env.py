@@ -423,35 +423,12 @@ def paper_time() -> str:
     return f"{dt:.1f} s wall (`python -m baselines.paper`, compile and figures included)"
 
 
-# ----------------------------------------------------------------------------- main
+# ----------------------------------------------------------------------------- tables
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true",
-                    help="a few seconds (CI smoke run): short runs, best of 1, and no "
-                         "profile, paper, PPO or memory part")
-    ap.add_argument("--skip-paper", action="store_true")
-    ap.add_argument("--skip-ppo", action="store_true")
-    ap.add_argument("--skip-memory", action="store_true")
-    ap.add_argument("--skip-profile", action="store_true")
-    args = ap.parse_args(argv)
-    q = args.quick
-    repeats = 1 if q else 3
-    if q:
-        args.skip_paper = args.skip_ppo = args.skip_memory = args.skip_profile = True
-    print(f"# bench_env — {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} cores, numba {numba.__version__} "
-          f"({numba.config.THREADING_LAYER} layer, {numba.get_num_threads()} threads), "
-          f"load average at start {os.getloadavg()[0]:.2f}\n")
-    t0 = time.perf_counter()
-    acts = record_actions(max_steps=QUICK_STEPS if q else None)
-    print(f"recorded one ANFITSM-TDE episode on 'paper': {len(acts)} control steps "
-          f"{'(--quick: its start) ' if q else ''}"
-          f"({time.perf_counter() - t0:.1f} s, compile included)\n")
-    yard = Yardsticks(quick=q)
-    print(yard.header() + "\n")
-
+def table_single(acts: np.ndarray, repeats: int, yard: Yardsticks) -> None:
+    """The single environment's paths (:func:`bench_single`), with the quick start's share
+    of gym.make."""
     s = bench_single(acts, repeats)
     print("## Single environment (control steps/s, L = 0.2 ms)\n")
     print("| path | steps/s | simulated s / wall s | vs MuJoCo | vs Pendulum-v1 |")
@@ -462,6 +439,10 @@ def main(argv: list[str] | None = None) -> int:
     qs = s["quick start (ANFITSM-TDE predict + gym.make step)"]
     print(f"\nquick start / gym.make (same run): {qs / s['gym.make']:.0%}\n")
 
+
+def table_batch(acts: np.ndarray, repeats: int, yard: Yardsticks, q: bool) -> None:
+    """The native vector env over N, kernel and k (:func:`bench_batch`), then the same
+    runs with ANFITSM-TDE's batched predict."""
     print("## Batch (native vector env, same-step autoreset; threaded = numba prange over "
           "2 chunks; k = control periods per step, a torque agent holding its action)\n")
     print("| N | k | kernel | vector env steps/s | simulated s / wall s | vs MuJoCo | "
@@ -491,6 +472,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {n} | {mode} | {w:,.0f} | {w / v:.0%} |")
     print()
 
+
+def table_fidelity(acts: np.ndarray, repeats: int, q: bool) -> None:
+    """The industrial drive train's cost over the ideal plant (:func:`bench_fidelity`)."""
     steps = 30 if q else 300
     print("## Drive train: the industrial plant's step cost over the ideal one "
           "(docs/fidelity.md; same run, levels alternating; target <= 1.5x)\n")
@@ -500,44 +484,91 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {case} | {ideal:,.0f} | {ind:,.0f} | {ideal / ind:.2f}x |")
     print()
 
-    if not args.skip_profile:
-        try:
-            prof = profile_period()
-        except Exception as exc:  # private kernels: their signatures may change
-            print(f"profile unavailable: {type(exc).__name__}: {exc}\n")
-        else:
-            print("## Profile of one control period (compiled loops, one thread)\n")
-            print("| part | µs |")
-            print("|---|---:|")
-            for k, v in prof.items():
-                print(f"| {k} | {v:.2f} |")
-            print()
 
+def table_profile() -> None:
+    """Where a control period's time goes (:func:`profile_period`), or why it could not be
+    measured."""
+    try:
+        prof = profile_period()
+    except Exception as exc:  # private kernels: their signatures may change
+        print(f"profile unavailable: {type(exc).__name__}: {exc}\n")
+    else:
+        print("## Profile of one control period (compiled loops, one thread)\n")
+        print("| part | µs |")
+        print("|---|---:|")
+        for k, v in prof.items():
+            print(f"| {k} | {v:.2f} |")
+        print()
+
+
+def table_ppo(q: bool) -> None:
+    """PPO's training throughput here against Pendulum-v1 (:func:`bench_ppo`)."""
+    total, n_steps = (4096, 256) if q else (32768, 2048)
+    r = bench_ppo(total, n_steps)
+    pend = r["Pendulum-v1"]
+    print(f"## PPO training throughput (8 envs, n_steps = {n_steps}, "
+          f"{total} timesteps, torch 1 thread)\n")
+    print("| environment | env steps/s | vs Pendulum-v1 |")
+    print("|---|---:|---:|")
+    for k, v in r.items():
+        print(f"| {k} | {v:,.0f} | {v / pend:.0%} |")
+    print()
+
+
+def table_memory(acts: np.ndarray, q: bool) -> None:
+    """Resident memory over a long run of the single and the vector env
+    (:func:`memory_run`)."""
+    total = 100_000 if q else 1_000_000
+    print(f"## Resident memory over {total:,} steps (MB, 10 samples)\n")
+    for kind in ("single", "batch"):
+        m = memory_run(kind, total, acts)
+        label = "single env (gym.make)" if kind == "single" else \
+            "vector env N = 8, random scenarios"
+        print(f"* {label}: {' '.join(f'{x:.1f}' for x in m)}  "
+              f"(growth after the first sample: {m[-1] - m[0]:+.1f} MB)")
+    print()
+
+
+# ----------------------------------------------------------------------------- main
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true",
+                    help="a few seconds (CI smoke run): short runs, best of 1, and no "
+                         "profile, paper, PPO or memory part")
+    ap.add_argument("--skip-paper", action="store_true")
+    ap.add_argument("--skip-ppo", action="store_true")
+    ap.add_argument("--skip-memory", action="store_true")
+    ap.add_argument("--skip-profile", action="store_true")
+    args = ap.parse_args(argv)
+    q = args.quick
+    repeats = 1 if q else 3
+    if q:
+        args.skip_paper = args.skip_ppo = args.skip_memory = args.skip_profile = True
+    print(f"# bench_env — {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, numba {numba.__version__} "
+          f"({numba.config.THREADING_LAYER} layer, {numba.get_num_threads()} threads), "
+          f"load average at start {os.getloadavg()[0]:.2f}\n")
+    t0 = time.perf_counter()
+    acts = record_actions(max_steps=QUICK_STEPS if q else None)
+    print(f"recorded one ANFITSM-TDE episode on 'paper': {len(acts)} control steps "
+          f"{'(--quick: its start) ' if q else ''}"
+          f"({time.perf_counter() - t0:.1f} s, compile included)\n")
+    yard = Yardsticks(quick=q)
+    print(yard.header() + "\n")
+
+    table_single(acts, repeats, yard)
+    table_batch(acts, repeats, yard, q)
+    table_fidelity(acts, repeats, q)
+    if not args.skip_profile:
+        table_profile()
     if not args.skip_paper:
         print(f"Paper's full comparison: {paper_time()}\n")
-
     if not args.skip_ppo:
-        total, n_steps = (4096, 256) if q else (32768, 2048)
-        r = bench_ppo(total, n_steps)
-        pend = r["Pendulum-v1"]
-        print(f"## PPO training throughput (8 envs, n_steps = {n_steps}, "
-              f"{total} timesteps, torch 1 thread)\n")
-        print("| environment | env steps/s | vs Pendulum-v1 |")
-        print("|---|---:|---:|")
-        for k, v in r.items():
-            print(f"| {k} | {v:,.0f} | {v / pend:.0%} |")
-        print()
-
+        table_ppo(q)
     if not args.skip_memory:
-        total = 100_000 if q else 1_000_000
-        print(f"## Resident memory over {total:,} steps (MB, 10 samples)\n")
-        for kind in ("single", "batch"):
-            m = memory_run(kind, total, acts)
-            label = "single env (gym.make)" if kind == "single" else \
-                "vector env N = 8, random scenarios"
-            print(f"* {label}: {' '.join(f'{x:.1f}' for x in m)}  "
-                  f"(growth after the first sample: {m[-1] - m[0]:+.1f} MB)")
-        print()
+        table_memory(acts, q)
     try:
         layer = numba.threading_layer()
     except ValueError:  # no threaded kernel ran
