@@ -72,13 +72,15 @@ DEPLOY_OVERRIDE: dict[str, Any] = {}
 residual_filter)."""
 
 
-def run_env_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
+def run_env_kwargs(meta: dict[str, Any], deploy: dict[str, Any] | None = None
+                   ) -> dict[str, Any]:
     """The agent's environment as deployed: its env_kwargs with the config's (or, for an
     agent shipped before the key existed, run.json's) ``deploy_env_kwargs`` over them, and
-    ``--deploy`` over those."""
+    ``deploy`` (default ``--deploy``'s) over those."""
     kw = {**(meta["config"].get("env_kwargs") or {}),
           **(meta["config"].get("deploy_env_kwargs") or {}),
-          **(meta.get("deploy_env_kwargs") or {}), **DEPLOY_OVERRIDE}
+          **(meta.get("deploy_env_kwargs") or {}),
+          **(DEPLOY_OVERRIDE if deploy is None else deploy)}
     return {k: v for k, v in kw.items() if k not in ("scenario", "trajectory")}
 
 
@@ -138,15 +140,18 @@ def admissibility_of_run(run: Path, which: str = "final", per_path: int | None =
     return out
 
 
-def score_run(run: Path, which: str, episodes_n: int | None
+def score_run(run: Path, which: str, episodes_n: int | None,
+              deploy: dict[str, Any] | None = None
               ) -> tuple[str, list[EpisodeRecord], list[dict[str, Any]]]:
     """Records of the base alone and of the agent of ``run`` (``which``: final | best), and
     per record the RMS of the deterministic residual over the episode (its unit: N m for
-    the torque injection, rad/s² for the acceleration one; 0 for the base alone)."""
+    the torque injection, rad/s² for the acceleration one; 0 for the base alone).
+    ``deploy``: env kwargs over the agent's own for both (default ``--deploy``'s), e.g.
+    ``{"fidelity": "worn"}``: the agent and its base on another plant."""
     meta = json.loads((run / "run.json").read_text())
     algo, base = meta["algo"], meta["base"]
     sec = meta["config"]
-    env_kwargs = run_env_kwargs(meta)
+    env_kwargs = run_env_kwargs(meta, deploy)
     path = str(sec.get("suite_path", "paper"))
     eps = test_episodes(path, episodes_n)
     model = load_policy(run, which)

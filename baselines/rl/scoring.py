@@ -69,6 +69,7 @@ def score_episodes(policy: Any, base: str, env_kwargs: dict[str, Any],
     kw = env_kwargs_from_config(env_kwargs)
     kw.pop("scenario", None)
     traj = kw.pop("trajectory", None)
+    fidelity = kw.pop("fidelity", None)  # the engine's argument (the records carry it)
     path = paths.pop()
     traj = PATHS[path] if path is not None else (traj or TrajectoryConfig())
     rec_policy = _Recorded(policy)
@@ -82,7 +83,7 @@ def score_episodes(policy: Any, base: str, env_kwargs: dict[str, Any],
                    unit=core.residual_scale * (core.sim.tau_max if core.injection == "torque"
                                                else 1.0))
 
-    recs = run_vector(pol, list(episodes), traj, task=False, on_env=keep)
+    recs = run_vector(pol, list(episodes), traj, task=False, fidelity=fidelity, on_env=keep)
     acts = np.stack(rec_policy.actions) if rec_policy.actions else np.zeros((0, len(recs), 4))
     L = env["dt"] / env["k"]
     out = []

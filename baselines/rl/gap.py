@@ -1,0 +1,102 @@
+"""Residual agents across the sim-to-sim gap: every agent and its base alone on each plant
+fidelity level (docs/fidelity.md "Residual RL across the gap").
+
+    python -m baselines.rl.gap --agents baselines/rl/trained/ppo_anfitsm_s0 runs/dr/s0 ...
+        [--levels ideal industrial worn] [--n 60] [--out results/rl_gap]
+
+Per agent and level: the agent and its base alone (the zero residual on the agent's own
+environment and base gains, :func:`baselines.rl.leaderboard.score_run`) on the same held-out
+episodes (the recoverable test split of the agent's training path, ``--n`` evenly spread),
+both on that level's plant (``fidelity`` over the agent's deployment kwargs; the agent's
+and the base's model stay rigid).  Statistics: :func:`baselines.stats.summarise` against
+the base (median ITAE* with its bootstrap CI, the paired median ratio with CI, wins/losses).
+The agent's training plant is read from its run (``train_fidelity``: domain-randomised).
+Written: ``gap.md`` (one table), ``gap.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from baselines.rl.leaderboard import score_run
+from baselines.stats import Interval, format_number, summarise
+from schonflies_env.sim.fidelity import LEVEL_NAMES
+
+
+def trained_on(run: Path) -> str:
+    """"ideal" or "randomised" (a run whose config draws the plant: ``train_fidelity``)."""
+    meta = json.loads((run / "run.json").read_text())
+    return "randomised" if meta["config"].get("train_fidelity") else "ideal"
+
+
+def gap_rows(runs: list[Path], levels: list[str], n: int | None,
+             which: str = "final") -> list[dict[str, Any]]:
+    """One row per (agent, level): the agent's and its base's median ITAE* with CIs, the
+    paired median ratio agent / base with CI, wins and losses, lost counts."""
+    rows = []
+    for run in runs:
+        for lv in levels:
+            base_name, recs, _ = score_run(run, which, n, deploy={"fidelity": lv})
+            s = summarise(recs, base_name)
+            agent = next(p for p in s.policies if p.comparison is not None)
+            base = next(p for p in s.policies if p.policy == base_name)
+            c = agent.comparison
+            rows.append({"agent": run.name, "run": str(run), "trained_on": trained_on(run),
+                         "level": lv, "n": c.n_pairs, "lost_base": base.n_lost,
+                         "lost": agent.n_lost, "median": agent.median, "base_median": base.median,
+                         "ratio": c.median_ratio, "wins": c.wins, "losses": c.losses})
+            print(f"{run.name} @ {lv}: ratio {_iv(c.median_ratio)}, W/L {c.wins}/{c.losses}",
+                  flush=True)
+    return rows
+
+
+def _iv(iv: Interval | None) -> str:
+    if iv is None or iv.estimate is None:
+        return "—"
+    f = format_number
+    return f"{f(iv.estimate)} [{f(iv.low)}, {f(iv.high)}]"
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    lines = ["| agent | trained on | level | episodes | lost: base → agent | base median "
+             "ITAE* [95 % CI] | agent median ITAE* [95 % CI] | ratio to base [95 % CI, "
+             "paired] | W/L |", "|---|---|---|---:|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['agent']} | {r['trained_on']} | {r['level']} | {r['n']} | "
+                     f"{r['lost_base']} → {r['lost']} | {_iv(r['base_median'])} | "
+                     f"{_iv(r['median'])} | {_iv(r['ratio'])} | {r['wins']}/{r['losses']} |")
+    return "\n".join(lines)
+
+
+def _json(r: dict[str, Any]) -> dict[str, Any]:
+    def iv(x: Interval) -> dict[str, Any]:
+        return {"estimate": x.estimate, "low": x.low, "high": x.high}
+    return {**r, **{k: iv(r[k]) for k in ("median", "base_median", "ratio")}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--agents", nargs="+", type=Path, required=True, help="run directories")
+    ap.add_argument("--levels", nargs="+", default=list(LEVEL_NAMES), choices=LEVEL_NAMES)
+    ap.add_argument("--n", type=int, default=60, help="test episodes (evenly spread subset)")
+    ap.add_argument("--which", choices=("final", "best"), default="final")
+    ap.add_argument("--out", type=Path, default=Path("results") / "rl_gap")
+    args = ap.parse_args(argv)
+    for run in args.agents:
+        if not (run / "run.json").is_file():
+            ap.error(f"{run} is not a train.py run directory (no run.json)")
+    rows = gap_rows(args.agents, args.levels, args.n, args.which)
+    md = markdown(rows)
+    print(md)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "gap.md").write_text(md + "\n")
+    (args.out / "gap.json").write_text(json.dumps([_json(r) for r in rows], indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,28 @@
+"""The sim-to-sim gap table (baselines/rl/gap.py): an agent and its base alone on each plant
+fidelity level, on the same held-out episodes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from baselines.rl.gap import gap_rows, markdown
+from baselines.rl.leaderboard import score_run
+
+RUN = Path(__file__).resolve().parents[2] / "baselines/rl/trained/ppo_ctc_s0"
+
+
+def test_each_level_scores_the_agent_and_its_base_on_that_plant() -> None:
+    rows = gap_rows([RUN], ["ideal", "worn"], n=2)
+    ideal, worn = rows
+    assert (ideal["level"], worn["level"]) == ("ideal", "worn")
+    assert ideal["trained_on"] == "ideal" and ideal["n"] == worn["n"] == 2
+    # the ideal row is the leaderboard's own scoring of the agent (no fidelity given)
+    base_name, recs, _ = score_run(RUN, "final", 2)
+    by = {(r.policy, r.scenario): r.itae_star for r in recs}
+    assert sorted(v for (p, _), v in by.items() if p == base_name)[0] == \
+        min(ideal["base_median"].low, ideal["base_median"].estimate)
+    # another plant moves both the base's and the agent's episodes
+    assert worn["base_median"].estimate != ideal["base_median"].estimate
+    assert worn["median"].estimate != ideal["median"].estimate
+    md = markdown(rows)
+    assert md.count("| ppo_ctc_s0 | ideal |") == 2 and "| worn |" in md
