@@ -2,6 +2,8 @@
 
     python -m baselines.rl.leaderboard --agents runs/ppo_anfitsm_s0 runs/ppo_ctc_s0 \\
         --n 60 --out results/rl_suite
+    python -m baselines.rl.leaderboard --agents baselines/rl/trained/*/ --all-paths --n 0
+        # the full test split: every recoverable test episode of the three paths
 
 For every agent (a ``train.py`` run directory): the base alone (:class:`BaseAlone`, the
 zero residual) and the agent, both on the agent's own environment (its ``run.json`` env
@@ -141,26 +143,32 @@ def admissibility_of_run(run: Path, which: str = "final", per_path: int | None =
 
 
 def score_run(run: Path, which: str, episodes_n: int | None,
-              deploy: dict[str, Any] | None = None
+              deploy: dict[str, Any] | None = None, all_paths: bool = False
               ) -> tuple[str, list[EpisodeRecord], list[dict[str, Any]]]:
     """Records of the base alone and of the agent of ``run`` (``which``: final | best), and
     per record the RMS of the deterministic residual over the episode (its unit: N m for
     the torque injection, rad/s² for the acceleration one; 0 for the base alone).
     ``deploy``: env kwargs over the agent's own for both (default ``--deploy``'s), e.g.
-    ``{"fidelity": "worn"}``: the agent and its base on another plant."""
+    ``{"fidelity": "worn"}``: the agent and its base on another plant.  ``all_paths``: the
+    test episodes of every reference path (``episodes_n`` per path), not only the agent's
+    training path."""
     meta = json.loads((run / "run.json").read_text())
     algo, base = meta["algo"], meta["base"]
     sec = meta["config"]
     env_kwargs = run_env_kwargs(meta, deploy)
-    path = str(sec.get("suite_path", "paper"))
-    eps = test_episodes(path, episodes_n)
+    from baselines.benchmark.suite import PATHS
+
+    paths = sorted(PATHS) if all_paths else [str(sec.get("suite_path", "paper"))]
+    per_path = [test_episodes(p, episodes_n) for p in paths]  # score_episodes: one path each
+    eps = [e for part in per_path for e in part]
     model = load_policy(run, which)
     base_name = baseline_of(meta)[0]
     agent_name = (f"{meta['expert']} cloned ({run.name})" if algo == "bc" else
                   f"{base} + {algo} ({run.name}, {which})")
     records, residual = [], []
-    for name, scored in ((base_name, _score_baseline(meta, env_kwargs, eps)),
-                         (agent_name, run_batch(model, base, env_kwargs, eps))):
+    scored_base = [r for part in per_path for r in _score_baseline(meta, env_kwargs, part)]
+    scored_agent = [r for part in per_path for r in run_batch(model, base, env_kwargs, part)]
+    for name, scored in ((base_name, scored_base), (agent_name, scored_agent)):
         for e, r in zip(eps, scored, strict=True):
             records.append(EpisodeRecord(
                 policy=name, scenario=e.id, track="recoverable", itae_star=r["itae_charged"],
@@ -236,7 +244,11 @@ def main(argv: list[str] | None = None) -> int:
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--agents", nargs="+", type=Path, required=True, help="run directories")
     ap.add_argument("--which", choices=("final", "best"), default="final")
-    ap.add_argument("--n", type=int, default=60, help="test episodes (evenly spread subset)")
+    ap.add_argument("--n", type=int, default=60,
+                    help="test episodes per path (evenly spread subset; 0: all)")
+    ap.add_argument("--all-paths", action="store_true",
+                    help="the test split of all three reference paths, not only the agent's "
+                         "training path")
     ap.add_argument("--out", type=Path, default=Path("results") / "rl_suite")
     ap.add_argument("--no-admissibility", action="store_true",
                     help="skip the fault-free episodes of the chattering rule")
@@ -257,7 +269,8 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     md, allrec, rows, adm = [], [], [], {}
     for run in args.agents:
-        base_name, recs, residual = score_run(run, args.which, args.n)
+        base_name, recs, residual = score_run(run, args.which, args.n or None,
+                                              all_paths=args.all_paths)
         allrec += [r.to_dict() | x | {"run": str(run)}
                    for r, x in zip(recs, residual, strict=True)]
         s = summarise(recs, base_name)
