@@ -192,7 +192,8 @@ def resample_full(src: Path, out: Path, n_episodes: int = 927, n_policies: int =
     with (out / "records.jsonl").open("w") as fh:
         for r in out_recs:
             fh.write(json.dumps(r) + "\n")
-    (out / "meta.json").write_text(json.dumps({**meta, "policies": policies}, indent=1))
+    (out / "meta.json").write_text(json.dumps({**meta, "policies": policies,
+                                               "n_records": len(out_recs)}, indent=1))
     if (src / "fdi.json").is_file():
         shutil.copy(src / "fdi.json", out / "fdi.json")
     return out
