@@ -235,17 +235,25 @@ def _check_action(a: Any, n: int) -> tuple[np.ndarray | None, np.ndarray, str]:
 
 class TraceMeter:
     """Per control period, the signals an episode page draws: measured Θ − Θ_d, the
-    saturated command and the task error of every episode (lists of (N, 4) copies)."""
+    saturated command and the task error of the batch's episodes ``rows`` (default all;
+    lists of (len(rows), 4) copies)."""
 
-    def __init__(self, batch: EpisodeBatch) -> None:
-        self.joint_error = [batch.obs[:, O.THETA] - batch.obs[:, O.THETA_D]]
-        self.torque = [np.zeros((batch.n, 4))]
-        self.task_error = [batch.task_error.copy()]
+    def __init__(self, batch: EpisodeBatch, rows: Sequence[int] | None = None) -> None:
+        self.rows = (np.arange(batch.n) if rows is None
+                     else np.asarray(rows, dtype=np.intp).reshape(-1))
+        self.joint_error: list[np.ndarray] = []
+        self.torque = [np.zeros((len(self.rows), 4))]
+        self.task_error: list[np.ndarray] = []
+        self._log_errors(batch)
+
+    def _log_errors(self, batch: EpisodeBatch) -> None:
+        obs = batch.obs[self.rows]
+        self.joint_error.append(obs[:, O.THETA] - obs[:, O.THETA_D])
+        self.task_error.append(batch.task_error[self.rows])
 
     def __call__(self, batch: EpisodeBatch, periods: int) -> None:
-        self.joint_error.append(batch.obs[:, O.THETA] - batch.obs[:, O.THETA_D])
-        self.torque.append(batch.plant.torque[:, :4].copy())
-        self.task_error.append(batch.task_error.copy())
+        self._log_errors(batch)
+        self.torque.append(batch.plant.torque[self.rows, :4])
 
 
 def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryConfig,
@@ -343,30 +351,43 @@ def _vector_records(policy: Policy, episodes: Sequence[Any], trajectory: Traject
     return out
 
 
-def trace_vector(policy: Policy, episode: Any, trajectory: TrajectoryConfig
-                 ) -> tuple[EpisodeRecord, dict[str, np.ndarray]]:
-    """One episode of a policy on the vector-env path with its signals logged: (its
-    record, {"t", "joint_error", "torque", "task_error"} as (K+1, 4) arrays, NaN after the
-    episode ended)."""
+def trace_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryConfig,
+                 rows: Sequence[int] = (0,), fidelity: Any = None
+                 ) -> list[tuple[EpisodeRecord, dict[str, np.ndarray]]]:
+    """A batch of episodes of one path run by :func:`run_vector` as the engine runs it
+    (``episodes`` in one vector environment, in this order: a policy whose arithmetic
+    depends on the batch, such as a torch network's float32 inference, gives its records
+    only in their own batch, :func:`baselines.engine.evaluate.chunks`), with the signals of
+    the episodes ``rows`` logged: for each of them (its record, {"t", "joint_error",
+    "torque", "task_error"} as (K+1, 4) arrays, NaN after the episode ended).  One
+    episode: ``trace_vector(policy, [episode], trajectory)[0]``."""
+    rows = [int(i) for i in rows]
+    if not rows or not all(0 <= i < len(episodes) for i in rows):
+        raise ValueError(f"rows {rows} must name episodes of the batch of {len(episodes)}")
     tm: list[TraceMeter] = []
 
     def make(batch: EpisodeBatch) -> TraceMeter:
-        tm.append(TraceMeter(batch))
+        tm.append(TraceMeter(batch, rows))
         return tm[-1]
 
-    rec = run_vector(policy, [episode], trajectory, task=False, meters=[make])[0]
-    t = tm[0]
+    recs = run_vector(policy, episodes, trajectory, task=False, fidelity=fidelity,
+                      meters=[make])
     L = SimConfig().sample_time
     k1 = int(round(trajectory.duration / L)) + 1
-    end = int(round(rec.lost_at / L)) if rec.lost else k1  # NaN from the loss on
-    out = {"t": np.arange(k1) * L}
-    for name in ("joint_error", "torque", "task_error"):
-        a = np.full((k1, 4), np.nan)
-        got = np.stack(getattr(t, name))[:, 0]
-        n = min(len(got), end, k1)
-        a[:n] = got[:n]
-        out[name] = a
-    return rec, out
+    logs = {name: np.stack(getattr(tm[0], name)) for name in
+            ("joint_error", "torque", "task_error")}  # (periods + 1, len(rows), 4)
+    out = []
+    for j, i in enumerate(rows):
+        rec = recs[i]
+        end = int(round(rec.lost_at / L)) if rec.lost else k1  # NaN from the loss on
+        trace = {"t": np.arange(k1) * L}
+        for name, got in logs.items():
+            a = np.full((k1, 4), np.nan)
+            n = min(len(got), end, k1)
+            a[:n] = got[:n, j]
+            trace[name] = a
+        out.append((rec, trace))
+    return out
 
 
 __all__ = ["EffortMeter", "TraceMeter", "run_compiled", "run_vector", "tags", "trace_vector"]

@@ -112,7 +112,7 @@ def resimulate_engine(rec: dict[str, Any], episode: Any) -> Trace:
     from schonflies_env.robot.params import SimConfig
 
     pol = resolve_policy(rec["policy_spec"], name=rec["policy"])
-    again, tr = trace_vector(pol, episode, PATHS[episode.path])
+    again, tr = trace_vector(pol, [episode], PATHS[episode.path])[0]
     X = np.asarray(episode_reference(episode)["X"])
     return Trace(t=tr["t"], joint_error=tr["joint_error"], torque=tr["torque"],
                  pose=X + tr["task_error"], residual=None, reference_path=X,

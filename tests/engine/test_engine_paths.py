@@ -25,10 +25,12 @@ from controllers import registry
 from controllers.base import Controller
 from controllers.registry import make_controller
 from schonflies_env import ENV_ID
+from schonflies_env.robot.params import SimConfig
 
 FIELDS = ("itae_star", "itae", "itase", "iase", "itae_task", "itase_task", "iase_task",
           "chatter", "saturation_share")
 TRAINED = Path(__file__).resolve().parents[2] / "baselines" / "rl" / "trained"
+SHORT_L = SimConfig().sample_time
 
 
 class Wrapped(Controller):
@@ -132,6 +134,13 @@ class Broken(Controller):
         return tau
 
 
+class Slam(Broken):
+    """Full torque on every actuator: the episodes are lost within their first periods."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.ones((len(observation), 4)), state
+
+
 class WrongShape(Broken):
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         return np.zeros((len(observation), 3)), state
@@ -194,3 +203,43 @@ def test_bad_fidelity_fails_before_any_work(episodes: list) -> None:
 
     with pytest.raises(ScenarioError, match="unknown fidelity level"):
         evaluate(episodes[:1], ["ctc"], fidelity="shiny", progress=False)
+
+
+def test_trace_vector_runs_the_batch_and_traces_the_rows_asked_for(episodes: list) -> None:
+    """trace_vector is run_vector on the whole batch (the same records), with the signals of
+    the episodes asked for: for a float64 Python law, whose numbers do not depend on the
+    batch, each equals that episode's trace run alone (a batch of one), and a lost episode's
+    signals are NaN from its loss on."""
+    from baselines.engine.loop import trace_vector
+
+    eps = episodes[:2] + episodes[-2:]
+    rows = [3, 0, 2]
+    lost = 0
+    for pol in (resolve_policy(Wrapped("ctc"), name="CTC"), resolve_policy(Slam())):
+        got = trace_vector(pol, eps, SHORT, rows)
+        ref = run_vector(pol, eps, SHORT, task=False)
+        assert len(got) == len(rows)
+        lost += _rows_are_their_episodes(pol, eps, rows, got, ref)
+    assert lost == len(rows)  # Slam's
+    with pytest.raises(ValueError, match="rows"):
+        trace_vector(pol, eps, SHORT, [4])
+
+
+def _rows_are_their_episodes(pol, eps, rows, got, ref) -> int:
+    from baselines.engine.loop import trace_vector
+
+    for i, (rec, tr) in zip(rows, got, strict=True):
+        assert _comparable(rec) == _comparable(ref[i])
+        alone_rec, alone = trace_vector(pol, [eps[i]], SHORT)[0]
+        assert _comparable(alone_rec) == _comparable(rec)
+        assert set(tr) == {"t", "joint_error", "torque", "task_error"}
+        for k in tr:
+            np.testing.assert_array_equal(tr[k], alone[k], err_msg=f"{eps[i].id} {k}")
+        end = round(rec.lost_at / SHORT_L) if rec.lost else len(tr["t"])
+        assert np.isfinite(tr["joint_error"][:end]).all()
+        assert np.isnan(tr["joint_error"][end:]).all()
+    return sum(rec.lost for rec, _ in got)
+
+
+def _comparable(rec) -> dict:
+    return {k: v for k, v in rec.to_dict().items() if k != "wall_time"}
