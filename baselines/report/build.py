@@ -181,32 +181,54 @@ def suite_episodes() -> dict[str, Any]:
     return {e.id: e for e in load_suite(check=False).episodes}
 
 
-def render_episode(payload: dict[str, Any]) -> dict[str, Any]:
-    """Re-simulate one episode, write its GIF, return its plot and checks (module-level,
-    picklable payload: an executor's ``map`` may run it in another process)."""
-    rec, p = payload["record"], payload["params"]
-    ep = suite_episodes().get(rec["scenario"])
-    why = ("scenario is not an episode of this suite" if ep is None
-           else episodes.can_resimulate(rec))
-    if why is not None:
-        return {"note": why}
-    trace = episodes.RESIMULATORS[rec["policy_kind"]](rec, ep)
-    flags, first = episodes.alarms(trace, payload["thresholds"])
+def render_batch(payload: dict[str, Any]) -> list[dict[str, Any]]:
+    """Re-simulate the episode pages of one evaluation batch (one run for all of them,
+    :func:`baselines.report.episodes.evaluation_batch`), write their GIFs, return each
+    page's plot and checks (module-level, picklable payload: an executor's ``map`` may run
+    it in another process)."""
+    recs, p = payload["records"], payload["params"]
+    suite = suite_episodes()
+    lacking = [s for s in payload["batch"] if s not in suite]
+    notes: list[str | None] = []
+    for rec in recs:
+        if rec["scenario"] not in suite:
+            notes.append("scenario is not an episode of this suite")
+        elif lacking:
+            notes.append(f"the batch the engine ran this episode in holds scenarios that "
+                         f"are not episodes of this suite: {lacking[:3]}")
+        else:
+            notes.append(episodes.can_resimulate(rec))
+    todo = [k for k, why in enumerate(notes) if why is None]
+    traces: dict[int, episodes.Trace] = {}
+    if todo:
+        run = episodes.RESIMULATORS[recs[0]["policy_kind"]]
+        got = run([recs[k] for k in todo], [suite[s] for s in payload["batch"]])
+        traces = dict(zip(todo, got, strict=True))
+    return [{"note": why} if why is not None else
+            _render_page(recs[k], suite[recs[k]["scenario"]], traces[k], payload["gifs"][k],
+                         payload["thresholds"], p)
+            for k, why in enumerate(notes)]
+
+
+def _render_page(rec: dict[str, Any], ep: Any, trace: episodes.Trace, gif: str,
+                 thresholds: Any, p: ReportParams) -> dict[str, Any]:
+    """One re-simulated episode's GIF, plot and checks."""
+    flags, first = episodes.alarms(trace, thresholds)
     onsets = {f.actuator: f.onset for f in ep.scenario.faults}
     every = max(1, math.ceil(len(trace.t) / p.max_points))
     alarm = (rec.get("fdi") or {}).get("alarm_time")
     plot = figures.html(figures.episode(trace, onsets, first, alarm, every), "plot-episode")
-    gif = Path(payload["gif"])
-    gif.parent.mkdir(parents=True, exist_ok=True)
-    episodes.write_gif(trace, ep, flags, first, gif, p)
-    return {"note": None, "plot": plot, "gif": gif.name,
+    path = Path(gif)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    episodes.write_gif(trace, ep, flags, first, path, p)
+    return {"note": None, "plot": plot, "gif": path.name,
             "check": {"ok": episodes.itae_matches(trace, rec, p), "resim": trace.itae_star,
                       "record": rec["itae_star"], "rtol": p.itae_rtol},
             "alarms": [None if np.isnan(a) else float(a) for a in first]}
 
 
 def episode_page(site: Site, rec: dict[str, Any], done: dict[str, Any]) -> dict[str, Any]:
-    """One episode page from :func:`render_episode`'s result; its index entry."""
+    """One episode page from :func:`render_batch`'s result; its index entry."""
     name = f"episodes/{slug(rec['policy'], rec['scenario'])}.html"
     why, check = done["note"], done.get("check")
     info = {"policy": rec["policy"], "scenario": rec["scenario"], "href": name,
@@ -229,19 +251,32 @@ def _local_map(fn: Any, items: Sequence[Any], desc: str | None = None,
 def episode_pages(site: Site, extra: Sequence[str], progress: bool,
                   executor: Any = None) -> list[dict[str, Any]]:
     """The selected episode pages and their index; ``executor``: anything with the
-    evaluation engine's ``map(fn, items, desc=None) -> list`` (default: a plain loop)."""
+    evaluation engine's ``map(fn, items, desc=None) -> list`` (default: a plain loop), one
+    item per evaluation batch (the pages that share one are re-simulated by one run)."""
     res = site.res
     pairs = episodes.select(res.records, res.policies, extra)
     by = {(r["policy"], r["scenario"]): r for r in res.records if r["fidelity"] == "ideal"}
     fdi = res.fdi
     thr = None if fdi is None else fdi["operating_point"]["thresholds"]
-    payloads = [{"record": by[pair], "params": site.params, "thresholds": thr,
-                 "gif": str(site.out / "episodes" / f"{slug(*pair)}.gif")} for pair in pairs]
+    groups: dict[tuple[Any, ...], dict[str, Any]] = {}
+    where = []  # (group key, index in it) of each page
+    for pair in pairs:
+        rec = by[pair]
+        batch = episodes.evaluation_batch(rec, res.records)
+        key = (rec["policy"], rec["fidelity"], *batch)
+        g = groups.setdefault(key, {"records": [], "gifs": [], "batch": batch,
+                                    "params": site.params, "thresholds": thr})
+        where.append((key, len(g["records"])))
+        g["records"].append(rec)
+        g["gifs"].append(str(site.out / "episodes" / f"{slug(*pair)}.gif"))
+    items = list(groups.values())
     if executor is None:
-        results = _local_map(render_episode, payloads, "episode pages", progress)
+        done = _local_map(render_batch, items, "episode pages", progress)
     else:
-        results = executor.map(render_episode, payloads, desc="episode pages")
-    out = [episode_page(site, pl["record"], r) for pl, r in zip(payloads, results, strict=True)]
+        done = executor.map(render_batch, items, desc="episode pages")
+    results = dict(zip(groups, done, strict=True))
+    out = [episode_page(site, by[pair], results[key][k])
+           for pair, (key, k) in zip(pairs, where, strict=True)]
     site.page("episodes.html", "episodes.html.j2", "Episode pages", pages=out)
     return out
 

@@ -3,9 +3,12 @@
 A registered controller (``policy_kind`` "compiled", ``policy_spec`` a registry name) is
 re-run on its suite episode with its record's noise seed through the compiled runner
 (:func:`baselines.runner.run_rows`, the benchmark's path) with the TDE residual (Eq. 42)
-logged; the re-simulated ITAE* must equal the record's.  Other kinds need the evaluation
-engine's re-simulation hook: register one in :data:`RESIMULATORS` (kind -> function of
-(record, suite episode) -> :class:`Trace`); until then their pages say so.
+logged; the re-simulated ITAE* must equal the record's.  Any other policy is re-run on the
+engine's vector-env path in the batch of episodes the engine ran its record in
+(:func:`evaluation_batch`: a torch policy's float32 inference depends on the batch), one run
+per batch whatever the number of its pages.  Another kind needs a re-simulation hook:
+register one in :data:`RESIMULATORS` (kind -> function of (records, the suite episodes of
+their batch) -> their :class:`Trace`); until then its pages say so.
 
 The animation is drawn by the environment's own renderer
 (:class:`schonflies_env.envs.render.FrameRenderer`, what ``schonflies_env.envs.animate``
@@ -73,8 +76,53 @@ def select(records: Sequence[dict[str, Any]], policies: Sequence[str],
     return list(dict.fromkeys(out))
 
 
-def resimulate_compiled(rec: dict[str, Any], episode: Any) -> Trace:
-    """A registered controller on its suite episode, with the TDE residual logged."""
+@dataclass(frozen=True)
+class _Row:
+    """A record's stand-in for :func:`baselines.engine.evaluate.chunks` (what it groups by)."""
+
+    id: str
+    path: str
+    track: str
+
+
+def evaluation_batch(rec: dict[str, Any], records: Sequence[dict[str, Any]]) -> list[str]:
+    """The scenario ids of the episodes the evaluation engine ran ``rec``'s episode with, in
+    their order in the vector environment.
+
+    A compiled law's episodes share no arithmetic (the compiled loop's numbers of an episode
+    are its own): its batch is its episode.  Any other policy's batch is rebuilt with the
+    engine's own chunking (:func:`baselines.engine.evaluate.chunks`) from the policy's
+    records of the same fidelity in the order of the records file: the engine returns (and
+    :func:`baselines.engine.write_records` writes) a policy's records chunk after chunk,
+    each chunk in its batch's order, the chunks of a (path, track) in input order, so
+    chunking them again forms the same batches.  Records of one policy and fidelity from
+    several ``evaluate`` calls put together give other batches (the page's ITAE* check then
+    says so)."""
+    from baselines.engine.evaluate import chunks
+    from baselines.engine.policies import Policy
+
+    if rec["policy_kind"] == "compiled":
+        return [rec["scenario"]]
+    mine = [_Row(r["scenario"], r["path"], r["track"]) for r in records
+            if r["policy"] == rec["policy"] and r["fidelity"] == rec["fidelity"]]
+    pol = Policy(name=rec["policy"], spec=str(rec.get("policy_spec")),
+                 kind=rec["policy_kind"], obj=None)
+    for part in chunks([pol], mine, task=False):
+        ids = [e.id for e in part["episodes"]]
+        if rec["scenario"] in ids:
+            return ids
+    raise ValueError(f"record of {rec['policy']!r} on {rec['scenario']!r} is not among the "
+                     "records given")
+
+
+def resimulate_compiled(recs: Sequence[dict[str, Any]], batch: Sequence[Any]) -> list[Trace]:
+    """Registered controllers' records, each on its own suite episode (``batch``: the
+    records' episodes, :func:`evaluation_batch`), with the TDE residual logged."""
+    by_id = {e.id: e for e in batch}
+    return [_compiled(rec, by_id[rec["scenario"]]) for rec in recs]
+
+
+def _compiled(rec: dict[str, Any], episode: Any) -> Trace:
     from baselines.runner import run_rows
     from controllers.fdi import TDEResidual
     from controllers.registry import make_controller
@@ -103,21 +151,31 @@ def episode_bound() -> float:
 
 _RENDERERS: dict[tuple[str, float, float], Any] = {}
 
-def resimulate_engine(rec: dict[str, Any], episode: Any) -> Trace:
-    """Any other policy (a Python controller, an SB3 model or a residual agent), resolved
-    from its spec and re-run on the engine's vector-env path with its signals logged."""
+def resimulate_engine(recs: Sequence[dict[str, Any]], batch: Sequence[Any]) -> list[Trace]:
+    """Records of one other policy (a Python controller, an SB3 model or a residual agent),
+    resolved from its spec and re-run together with their batch mates (``batch``: the
+    evaluation batch of :func:`evaluation_batch`, in its order) on the engine's vector-env
+    path, their signals logged: one run for all of them."""
     from baselines.benchmark.suite import PATHS
     from baselines.engine.loop import trace_vector
     from baselines.engine.policies import resolve_policy
     from schonflies_env.robot.params import SimConfig
 
+    rec = recs[0]
+    if any(r["policy"] != rec["policy"] for r in recs):
+        raise ValueError("resimulate_engine re-runs the records of one policy at a time")
     pol = resolve_policy(rec["policy_spec"], name=rec["policy"])
-    again, tr = trace_vector(pol, [episode], PATHS[episode.path])[0]
-    X = np.asarray(episode_reference(episode)["X"])
-    return Trace(t=tr["t"], joint_error=tr["joint_error"], torque=tr["torque"],
-                 pose=X + tr["task_error"], residual=None, reference_path=X,
-                 tau_max=float(SimConfig().tau_max), error_bound=float(episode_bound()),
-                 itae_star=float(again.itae_star), warmup=0.0)
+    rows = [[e.id for e in batch].index(r["scenario"]) for r in recs]
+    out = []
+    for i, (again, tr) in zip(rows, trace_vector(pol, batch, PATHS[batch[0].path], rows),
+                              strict=True):
+        X = np.asarray(episode_reference(batch[i])["X"])
+        out.append(Trace(t=tr["t"], joint_error=tr["joint_error"], torque=tr["torque"],
+                         pose=X + tr["task_error"], residual=None, reference_path=X,
+                         tau_max=float(SimConfig().tau_max),
+                         error_bound=float(episode_bound()),
+                         itae_star=float(again.itae_star), warmup=0.0))
+    return out
 
 
 def episode_reference(episode: Any) -> dict[str, Any]:
@@ -127,11 +185,13 @@ def episode_reference(episode: Any) -> dict[str, Any]:
     return reference_table(RobotParams(), episode.trajectory, SimConfig().sample_time)
 
 
-RESIMULATORS: dict[str, Callable[[dict[str, Any], Any], Trace]] = {
+RESIMULATORS: dict[str, Callable[[Sequence[dict[str, Any]], Sequence[Any]], list[Trace]]] = {
     "compiled": resimulate_compiled, "python": resimulate_engine, "sb3": resimulate_engine,
     "residual": resimulate_engine}
-"""policy_kind -> re-simulation (compiled: the runner with the residual logged; the other
-kinds: the engine's vector loop, :func:`baselines.engine.loop.trace_vector`)."""
+"""policy_kind -> re-simulation of records of one policy with the suite episodes of their
+evaluation batch (:func:`evaluation_batch`) -> their traces (compiled: the runner with the
+residual logged, episode by episode; the other kinds: the engine's vector loop on the whole
+batch, :func:`baselines.engine.loop.trace_vector`)."""
 
 
 def can_resimulate(rec: dict[str, Any]) -> str | None:
@@ -229,5 +289,5 @@ def itae_matches(trace: Trace, rec: dict[str, Any], params: ReportParams) -> boo
     return math.isclose(a, b, rel_tol=params.itae_rtol, abs_tol=0.0)
 
 
-__all__ = ["RESIMULATORS", "Trace", "alarms", "can_resimulate", "itae_matches",
-           "resimulate_compiled", "select", "write_gif"]
+__all__ = ["RESIMULATORS", "Trace", "alarms", "can_resimulate", "evaluation_batch",
+           "itae_matches", "resimulate_compiled", "resimulate_engine", "select", "write_gif"]

@@ -160,12 +160,71 @@ def test_episode_pages_resimulate_the_records(report_dir: Path) -> None:
                                            "CTC + PPO (ppo_ctc_s0)"}
     assert ("CTC", "v1-test-0002") in {(e["policy"], e["scenario"]) for e in eps}
     for e in done:
-        # a torch policy's float32 inference depends on the batch it runs in (the record's
-        # batch of episodes vs the page's one): a lost episode's ITAE* can move with it
-        if e["policy"] != "CTC + PPO (ppo_ctc_s0)":
-            assert e["itae_match"], e
+        # the torch agent too: its page re-runs the record's own batch of episodes (its
+        # float32 inference depends on the batch, evaluation_batch)
+        assert e["itae_match"], e
         assert (report_dir / e["href"].replace(".html", ".gif")).stat().st_size > 10_000
     assert all(e["resimulated"] for e in eps)
+
+
+def test_evaluation_batch_is_the_engines(results_dir: Path) -> None:
+    """The batch a page re-runs is the chunk the evaluation engine ran the record in
+    (baselines.engine.evaluate.chunks of the episodes evaluate was given), rebuilt from the
+    records file alone; a compiled law's is its own episode."""
+    from report_records import pick_episodes
+
+    from baselines.engine.evaluate import chunks
+    from baselines.engine.policies import Policy
+    from baselines.report.episodes import evaluation_batch
+
+    recs = read_results(results_dir).records
+    eps = pick_episodes()
+    agents = 0
+    for r in recs:
+        got = evaluation_batch(r, recs)
+        if r["policy_kind"] == "compiled":
+            assert got == [r["scenario"]]
+            continue
+        agents += 1
+        pol = Policy(name=r["policy"], spec=r["policy_spec"], kind=r["policy_kind"], obj=None)
+        want = [[e.id for e in c["episodes"]] for c in chunks([pol], eps)]
+        assert got in want and r["scenario"] in got
+    assert agents == 2 * len(eps)  # the user's Python PD and the residual agent
+
+
+def test_pages_of_one_batch_are_one_run(results_dir: Path, tmp_path: Path,
+                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The Python PD's pages on three episodes of one batch re-run that batch once (and
+    each matches its record); the baseline's pages are their own."""
+    from baselines.report import episodes
+
+    src = tmp_path / "res"
+    src.mkdir()
+    keep = ("ANFITSM-TDE", "PD (user, Python)")
+    recs = [r for r in _records(results_dir) if r["policy"] in keep]
+    (src / "records.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    meta = json.loads((results_dir / "meta.json").read_text())
+    meta.update(policies=[p for p in meta["policies"] if p["name"] in keep],
+                n_records=len(recs))
+    (src / "meta.json").write_text(json.dumps(meta))
+    pd = [r for r in recs if r["policy"] == keep[1]]
+    batch = episodes.evaluation_batch(next(r for r in pd if r["family"] == "paper"), pd)
+    assert len(batch) >= 3
+    runs = []
+
+    def counted(rs, eps):
+        runs.append(([r["scenario"] for r in rs], [e.id for e in eps]))
+        return episodes.resimulate_engine(rs, eps)
+
+    monkeypatch.setitem(episodes.RESIMULATORS, "python", counted)
+    extra = [f"{keep[1]}:{s}" for s in batch[:2]]
+    build_report(src, tmp_path / "r", extra_episodes=extra, progress=False)
+    mine = [e for e in json.loads((tmp_path / "r" / "report.json").read_text())["episodes"]
+            if e["policy"] == keep[1]]
+    assert all(e["itae_match"] for e in mine)
+    assert len(mine) >= 3 and len(runs) == len({tuple(b) for _, b in runs})
+    assert next(scs for scs, b in runs if b == batch) == [
+        e["scenario"] for e in mine if e["scenario"] in batch]
 
 
 def test_the_gif_decodes_to_its_frames(tmp_path: Path) -> None:
