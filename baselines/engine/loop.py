@@ -18,6 +18,7 @@ gives the same record, ``tests/engine/test_engine_paths.py``).
 from __future__ import annotations
 
 import math
+import sys
 import time
 import traceback
 from collections.abc import Sequence
@@ -256,6 +257,27 @@ class TraceMeter:
         self.torque.append(batch.plant.torque[self.rows, :4])
 
 
+def _one_torch_thread() -> int | None:
+    """Torch inference on one thread while an episode loop runs (the previous count, or
+    None without torch): a float32 policy's actions depend on how many threads split its
+    matrix products, so one thread everywhere makes the same episode bit for bit the same
+    in-process, on a process pool, on Ray workers and on the report's re-simulation (and is
+    what training uses: ``train.py --threads 1``)."""
+    th = sys.modules.get("torch")
+    if th is None:
+        return None
+    old = int(th.get_num_threads())
+    if old != 1:
+        th.set_num_threads(1)
+    return old
+
+
+def _restore_torch_threads(old: int | None) -> None:
+    th = sys.modules.get("torch")
+    if old is not None and th is not None and old != 1:
+        th.set_num_threads(old)
+
+
 def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryConfig,
                task: bool = True, fidelity: Any = None,
                meters: Sequence[Any] = (), on_env: Any = None) -> list[EpisodeRecord]:
@@ -285,6 +307,7 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
     crit = np.zeros((n, 3))
     state: Any = None
     start = np.ones(n, dtype=bool)
+    threads = _one_torch_thread()
     try:
         while not done.all():
             try:
@@ -316,6 +339,7 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
                 meter.active[ended] = False
             done |= ended
     finally:
+        _restore_torch_threads(threads)
         for m in (meter, *extra):
             batch.meters.remove(m)
         venv.close()

@@ -243,3 +243,29 @@ def _rows_are_their_episodes(pol, eps, rows, got, ref) -> int:
 
 def _comparable(rec) -> dict:
     return {k: v for k, v in rec.to_dict().items() if k != "wall_time"}
+
+
+def test_the_episode_loop_runs_torch_on_one_thread(episodes) -> None:
+    """Inference is on one torch thread whatever the process's count (the same episode on
+    every executor), and the count is restored afterwards."""
+    import torch as th
+
+    from baselines.engine.loop import run_vector
+    from baselines.engine.policies import Policy
+
+    seen = []
+
+    class Probe:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            seen.append(th.get_num_threads())
+            return np.zeros((len(obs), 4)), state
+
+    old = th.get_num_threads()
+    th.set_num_threads(2)
+    try:
+        run_vector(Policy("probe", "<probe>", "python", Probe()), episodes[:1], SHORT,
+                   task=False)
+        assert seen and set(seen) == {1}
+        assert th.get_num_threads() == 2
+    finally:
+        th.set_num_threads(old)
