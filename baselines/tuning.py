@@ -403,6 +403,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="CI: 6 episodes, a population of 5 over 1 generation, one seed")
     ap.add_argument("--seeds", type=int, nargs="*", default=None)
+    ap.add_argument("--generations", type=int, default=None, metavar="G",
+                    help="a larger (or smaller) budget: differential-evolution generations "
+                         "(None: TuningParams.generations); the gains files record it")
     add_arguments(ap)
     ap.add_argument("--gains-dir", type=Path, default=None,
                     help="where to write the gains files (default: controllers/gains for a "
@@ -418,6 +421,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="choose the stored points again from the optimiser runs in OUT "
                     "(no new search) and rewrite the gains files")
     args = ap.parse_args(argv)
+    if args.generations is not None and args.generations < 1:
+        ap.error(f"--generations must be >= 1, got {args.generations}")
     for mod in args.imports:
         importlib.import_module(mod)
     names = args.controllers or list(registry.names())
@@ -436,7 +441,10 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         with make_executor(args.executor, args.ray_address, args.workers) as ex:
             # a process pool or Ray: one population member per task (scipy's workers=)
-            rep = tune_all(names, quick=args.quick, seeds=args.seeds, gains_dir=gains_dir,
+            tp = TuningParams() if args.generations is None else \
+                dataclasses.replace(TuningParams(), generations=args.generations)
+            rep = tune_all(names, quick=args.quick, tp=tp, seeds=args.seeds,
+                           gains_dir=gains_dir,
                            workers=batched_map if args.executor == "local" else ex.map)
         rep["seconds"] = time.perf_counter() - t0
         (args.out / "tuning.json").write_text(json.dumps(rep, indent=1, default=float))
