@@ -110,7 +110,9 @@ def baseline_of(meta: dict[str, Any]) -> tuple[str, Any]:
     if meta["algo"] == "bc":
         from controllers.registry import make_controller
 
-        return f"{meta['expert']} (expert)", make_controller(meta["expert"])
+        # the expert as it was cloned: its gains pinned in the run (``expert_gains``)
+        return f"{meta['expert']} (expert)", make_controller(meta["expert"],
+                                                             **meta.get("expert_gains", {}))
     return f"{meta['base']} alone", BaseAlone()
 
 

@@ -151,7 +151,12 @@ def main(argv: list[str] | None = None) -> int:
         w.writerow(["epoch", "mse"])
         w.writerows([i + 1, v] for i, v in enumerate(losses))
     expert, path = _expert_and_path(args.dataset)
+    from controllers import registry
+
     meta = {"algo": "bc", "base": "none", "expert": expert, "seed": args.seed,
+            # the expert's gains now (the dataset is assumed recorded with them): the
+            # leaderboard compares the clone with this expert, not a later re-tuning
+            "expert_gains": registry.spec(expert).stored(),
             "dataset": args.dataset, "samples": len(obs), "timesteps": len(obs) * args.epochs,
             "timesteps_done": len(obs) * args.epochs,
             "config": {"hidden": args.hidden, "epochs": args.epochs, "batch": args.batch,
