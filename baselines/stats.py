@@ -581,8 +581,9 @@ def format_cell(itae: float, lost: bool, loss_time: float | None, digits: int = 
     return format_number(itae, digits)
 
 
-def _fmt_interval(iv: Interval, digits: int = 3) -> str:
-    if iv.estimate is None:
+def format_interval(iv: Interval | None, digits: int = 3) -> str:
+    """``estimate [low, high]`` of an interval (``—`` for None or an undefined estimate)."""
+    if iv is None or iv.estimate is None:
         return "—"
     return (f"{format_number(iv.estimate, digits)} "
             f"[{format_number(iv.low, digits)}, {format_number(iv.high, digits)}]")
@@ -641,12 +642,12 @@ def leaderboard_markdown(summary: Summary,
         if c is None:
             name, diff, win, p = f"{s.policy} (baseline)", "—", "—", "—"
         else:
-            name, diff, p = s.policy, _fmt_interval(c.median_diff), _fmt_p(c.sign_test_p)
+            name, diff, p = s.policy, format_interval(c.median_diff), _fmt_p(c.sign_test_p)
             win = f"{_fmt_rate(c.win_rate)} ({c.wins}/{c.ties}/{c.losses})"
         if (admissible or {}).get(s.policy) is False:
             name += " — inadmissible"
-        lines.append(f"| {name} | {s.n} | {s.n_lost} | {_fmt_interval(s.median)} "
-                     f"| {_fmt_interval(s.mean)} | {diff} | {win} | {p} |")
+        lines.append(f"| {name} | {s.n} | {s.n_lost} | {format_interval(s.median)} "
+                     f"| {format_interval(s.mean)} | {diff} | {win} | {p} |")
     return "\n".join(lines) + "\n"
 
 

@@ -54,13 +54,6 @@ def summarise_levels(records: Sequence[EpisodeRecord], levels: Sequence[str],
     return rows
 
 
-def _iv(iv: stats.Interval | None) -> str:
-    if iv is None or iv.estimate is None:
-        return "—"
-    f = stats.format_number
-    return f"{f(iv.estimate)} [{f(iv.low)}, {f(iv.high)}]"
-
-
 def markdown(rows: Sequence[dict[str, Any]], baseline: str | None = None) -> str:
     """The rows as a Markdown table (a ``vs <baseline>`` column when a baseline is given)."""
     vs = f" ratio to {baseline} at the level [95 % CI, paired] |" if baseline else ""
@@ -68,9 +61,10 @@ def markdown(rows: Sequence[dict[str, Any]], baseline: str | None = None) -> str
              "degradation: median ratio to ideal [95 % CI, paired] |" + vs,
              "|---|---|---:|---:|---|---|" + ("---|" if baseline else "")]
     for r in rows:
-        extra = f" {_iv(r.get('vs_baseline'))} |" if baseline else ""
+        extra = f" {stats.format_interval(r.get('vs_baseline'))} |" if baseline else ""
         lines.append(f"| {r['policy']} | {r['level']} | {r['episodes']} | {r['lost']} | "
-                     f"{_iv(r['median_itae_star'])} | {_iv(r['degradation'])} |" + extra)
+                     f"{stats.format_interval(r['median_itae_star'])} | "
+                     f"{stats.format_interval(r['degradation'])} |" + extra)
     return "\n".join(lines)
 
 

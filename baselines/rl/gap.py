@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.rl.leaderboard import score_run
-from baselines.stats import Interval, format_number, summarise
+from baselines.stats import Interval, format_interval, summarise
 from schonflies_env.sim.fidelity import LEVEL_NAMES
 
 
@@ -49,16 +49,9 @@ def gap_rows(runs: list[Path], levels: list[str], n: int | None,
                          "level": lv, "n": c.n_pairs, "lost_base": base.n_lost,
                          "lost": agent.n_lost, "median": agent.median, "base_median": base.median,
                          "ratio": c.median_ratio, "wins": c.wins, "losses": c.losses})
-            print(f"{run.name} @ {lv}: ratio {_iv(c.median_ratio)}, W/L {c.wins}/{c.losses}",
-                  flush=True)
+            print(f"{run.name} @ {lv}: ratio {format_interval(c.median_ratio)}, "
+                  f"W/L {c.wins}/{c.losses}", flush=True)
     return rows
-
-
-def _iv(iv: Interval | None) -> str:
-    if iv is None or iv.estimate is None:
-        return "—"
-    f = format_number
-    return f"{f(iv.estimate)} [{f(iv.low)}, {f(iv.high)}]"
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
@@ -67,8 +60,9 @@ def markdown(rows: list[dict[str, Any]]) -> str:
              "paired] | W/L |", "|---|---|---|---:|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['agent']} | {r['trained_on']} | {r['level']} | {r['n']} | "
-                     f"{r['lost_base']} → {r['lost']} | {_iv(r['base_median'])} | "
-                     f"{_iv(r['median'])} | {_iv(r['ratio'])} | {r['wins']}/{r['losses']} |")
+                     f"{r['lost_base']} → {r['lost']} | {format_interval(r['base_median'])} | "
+                     f"{format_interval(r['median'])} | {format_interval(r['ratio'])} | "
+                     f"{r['wins']}/{r['losses']} |")
     return "\n".join(lines)
 
 
