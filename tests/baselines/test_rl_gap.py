@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from baselines.rl.gap import gap_rows, markdown
 from baselines.rl.leaderboard import score_run
 
@@ -18,9 +20,10 @@ def test_each_level_scores_the_agent_and_its_base_on_that_plant() -> None:
     assert ideal["trained_on"] == "ideal" and ideal["n"] == worn["n"] == 2
     # the ideal row is the leaderboard's own scoring of the agent (no fidelity given)
     base_name, recs, _ = score_run(RUN, "final", 2)
-    by = {(r.policy, r.scenario): r.itae_star for r in recs}
-    assert sorted(v for (p, _), v in by.items() if p == base_name)[0] == \
-        min(ideal["base_median"].low, ideal["base_median"].estimate)
+    base = [r.itae_star for r in recs if r.policy == base_name]
+    agent = [r.itae_star for r in recs if r.policy != base_name]
+    assert ideal["base_median"].estimate == np.median(base)
+    assert ideal["median"].estimate == np.median(agent)
     # another plant moves both the base's and the agent's episodes
     assert worn["base_median"].estimate != ideal["base_median"].estimate
     assert worn["median"].estimate != ideal["median"].estimate
