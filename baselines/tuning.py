@@ -15,16 +15,20 @@ Procedure (:class:`controllers.params.TuningParams`; docs/controllers.md §Fair 
    recoverable episodes) checks the result; the test split is never read here.
 3. **Admissible** (:mod:`baselines.admissibility`): a high quantile over the training
    episodes of the time at the torque limit and of the fault-free chatter over its budget.
-4. **Objective**: the median ITAE* over the training episodes if admissible, else
-   ``PENALTY`` + the violation + the median (so the optimiser still descends).
-5. **Optimiser** (:func:`run_de`): differential evolution in (log-)gain space, population
-   ``population`` from a seeded Latin hypercube, ``generations`` generations, no early stop
-   and no polishing: exactly population × (generations + 1) evaluations per optimiser seed,
-   for ``len(seeds)`` seeds; the seeds must reach the same objective within
-   ``converge_rtol`` (reported).  The best point over the seeds is rounded to 3 significant
-   digits, re-evaluated on train and validation, and **stored only if it is admissible on
-   validation** (else :class:`TuningRefused`, with the numbers), as a versioned gains file
-   (:mod:`controllers.gains`) that :mod:`controllers.params` and the registry load.
+4. **Objective** (:data:`baselines.tuning_eval.OBJECTIVE`): the geometric mean of ITAE* over
+   the training episodes if admissible, else ``PENALTY`` + the violation + the geometric mean
+   (so the optimiser still descends).
+5. **Optimiser** (:func:`run_de`, then :func:`polish`): differential evolution in (log-)gain
+   space, population ``population`` from a seeded Latin hypercube, ``generations``
+   generations, no early stop (the global stage: population × (generations + 1)
+   evaluations), then a bounded Nelder-Mead search from its best point for at most
+   ``polish_evaluations`` evaluations (the local stage: DE's end game is slow, a simplex on
+   a smooth objective of 1-3 gains is not), for ``len(seeds)`` seeds; the seeds must reach
+   the same objective within ``converge_rtol`` (reported).  The best point over the seeds
+   is rounded to 3 significant digits, re-evaluated on train and validation, and **stored
+   only if it is admissible on validation** (else :class:`TuningRefused`, with the numbers),
+   as a versioned gains file (:mod:`controllers.gains`) that :mod:`controllers.params` and
+   the registry load.
 
 Every episode evaluation goes through :func:`baselines.tuning_eval.evaluate_gains` (the
 evaluation engine's seam).
@@ -47,13 +51,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import differential_evolution
+from scipy.optimize import differential_evolution, minimize
 from scipy.stats import qmc
 
 from baselines.benchmark.suite import SUITE_FILE, SUITE_VERSION, SuiteEpisode, load_suite
 from baselines.engine.executors import add_arguments, make_executor
 from baselines.tuning_eval import (  # noqa: F401  (the seam, re-exported)
     KINDS,
+    OBJECTIVE,
     PENALTY,
     evaluate,
     evaluate_gains,
@@ -68,8 +73,6 @@ from schonflies_env.sim.scenario import Scenario, named_scenario
 
 BOUND_TOL = 0.01
 """chosen: a tuned gain within 1 % of its box's (log-)width of an edge is reported on_bound."""
-OBJECTIVE = ("median ITAE* over the train episodes if admissible, else 10 + violation + "
-             "median ITAE* (baselines.tuning.objective)")
 
 
 class TuningRefused(RuntimeError):
@@ -162,19 +165,67 @@ def round_sig(x: float, digits: int = 3) -> float:
     return float(f"{x:.{digits - 1}e}")
 
 
+class _Budget(Exception):
+    """The local stage's evaluation budget is spent."""
+
+
+def polish(fun: Callable[[np.ndarray], float], bounds: list[tuple[float, float]],
+           x0: np.ndarray, f0: float, evaluations: int) -> tuple[np.ndarray, float, list[float]]:
+    """The local stage: bounded Nelder-Mead from ``x0`` (objective ``f0``), at most
+    ``evaluations`` evaluations (stopped exactly there), its first simplex 5 % of each box
+    width away from ``x0`` towards the box's interior.
+
+    :returns: (best point, its objective, best objective after each evaluation)."""
+    lo, hi = np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
+    best = [np.asarray(x0, float), float(f0)]
+    history: list[float] = []
+
+    def counted(x: np.ndarray) -> float:
+        if len(history) >= evaluations:
+            raise _Budget
+        f = float(fun(np.clip(x, lo, hi)))
+        if f < best[1]:
+            best[:] = [np.clip(np.array(x, float), lo, hi), f]
+        history.append(best[1])
+        return f
+
+    step = 0.05 * (hi - lo)
+    simplex = [np.asarray(x0, float)]
+    for i in range(len(x0)):
+        v = np.array(x0, float)
+        v[i] += step[i] if v[i] + step[i] <= hi[i] else -step[i]
+        simplex.append(v)
+    if evaluations > 0:
+        try:  # xatol: 1e-4 of a log-gain (0.01 %), far below any gain's resolution
+            minimize(counted, x0, method="Nelder-Mead", bounds=bounds,
+                     options={"initial_simplex": np.array(simplex), "xatol": 1e-4,
+                              "fatol": 0.0, "maxfev": 10 * evaluations})
+        except _Budget:
+            pass
+    return best[0], best[1], history
+
+
 def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
              population: int, generations: int, seed: int,
-             workers: Callable | int = batched_map) -> dict[str, Any]:
-    """Step 5 for one controller and one optimiser seed: a fixed budget of evaluations."""
+             workers: Callable | int = batched_map, polish_evaluations: int = 0
+             ) -> dict[str, Any]:
+    """Step 5 for one controller and one optimiser seed: a fixed budget of evaluations,
+    ``population`` × (``generations`` + 1) of differential evolution, then at most
+    ``polish_evaluations`` of Nelder-Mead."""
     box = registry.spec(name).box()
     lo = to_search(name, {k: b[0] for k, b in box.items()})
     hi = to_search(name, {k: b[1] for k, b in box.items()})
     init = lo + qmc.LatinHypercube(d=len(box), seed=seed).random(population) * (hi - lo)
-    res, history = run_de(Objective(name, tuple(episodes), tp),
-                          list(zip(lo, hi, strict=True)), init, seed, generations, workers)
-    return {"seed": seed, "gains": from_search(name, res.x), "J": float(res.fun),
-            "evaluations": int(res.nfev), "history": history,
-            "history_evaluations": [population * (g + 2) for g in range(len(history))]}
+    fun = Objective(name, tuple(episodes), tp)
+    bounds = list(zip(lo, hi, strict=True))
+    res, history = run_de(fun, bounds, init, seed, generations, workers)
+    evals = [population * (g + 2) for g in range(len(history))]
+    x, f, local = polish(fun, bounds, res.x, float(res.fun), polish_evaluations)
+    history += local
+    evals += [int(res.nfev) + i + 1 for i in range(len(local))]
+    return {"seed": seed, "gains": from_search(name, x), "J": f,
+            "evaluations": int(res.nfev) + len(local), "de_evaluations": int(res.nfev),
+            "de_J": float(res.fun), "history": history, "history_evaluations": evals}
 
 
 def edge_gains(gains: dict[str, float], box: dict[str, tuple[float, float]],
@@ -212,12 +263,13 @@ def refuse_unless_valid(name: str, gains: dict[str, float], val: dict[str, Any])
 
 def tune_controller(name: str, train: Sequence[SuiteEpisode], val: Sequence[SuiteEpisode],
                     tp: TuningParams, population: int, generations: int,
-                    seeds: Sequence[int],
-                    workers: Callable | int = batched_map) -> dict[str, Any]:
+                    seeds: Sequence[int], workers: Callable | int = batched_map,
+                    polish_evaluations: int = 0) -> dict[str, Any]:
     """The whole procedure for one controller: ``seeds`` optimiser runs, then
     :func:`choose` among their optima and the previous stored gains."""
     t0 = time.perf_counter()
-    runs = [tune_one(name, train, tp, population, generations, s, workers) for s in seeds] \
+    runs = [tune_one(name, train, tp, population, generations, s, workers,
+                     polish_evaluations) for s in seeds] \
         if registry.spec(name).box() else []  # nothing free (Hsia's TDC): evaluated once
     r = choose(name, runs, registry.spec(name).stored(), train, val, tp)
     r["seconds"] = time.perf_counter() - t0
@@ -229,7 +281,7 @@ def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
            tp: TuningParams) -> dict[str, Any]:
     """The stored point: among the seeds' optima (rounded to 3 digits) and the previous
     gains that are admissible on train and tie with the best train objective (within
-    ``tie_rtol``), the one with the lowest validation median ITAE* of those admissible on
+    ``tie_rtol``), the one with the lowest validation objective of those admissible on
     validation too (the suite's validation split is its model-selection split: a 33-episode
     train median separates nearby optima by a few per cent, which does not carry over).
     With none admissible on validation: the best on train, which the gate then refuses."""
@@ -247,7 +299,7 @@ def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
           and t["J"] <= (1.0 + tp.tie_rtol) * jbest] or [0]
     vas = dict(zip(ok, evaluate(name, [cands[i][1] for i in ok], val, tp), strict=True))
     good = [i for i in ok if vas[i]["admissible"]]
-    best = min(good, key=lambda i: vas[i]["median_ITAE"]) if good else \
+    best = min(good, key=lambda i: vas[i]["J"]) if good else \
         min(ok, key=lambda i: trs[i]["J"])
     iprev = next(i for i, c in enumerate(cands) if c[0] == "previous" or c[1] == dict(prev))
     gains = cands[best][1]
@@ -257,6 +309,7 @@ def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
             "chosen": cands[best][0] if runs else "fixed", "train": trs[best],
             "validation": vas[best], "previous": {"gains": dict(prev), "train": trs[iprev]},
             "candidates": [{"source": c[0], "gains": c[1], "train_J": trs[i]["J"],
+                            "validation_J": vas[i]["J"] if i in vas else None,
                             "validation_median": vas[i]["median_ITAE"] if i in vas else None,
                             "validation_admissible": vas[i]["admissible"] if i in vas else None}
                            for i, c in enumerate(cands)],
@@ -318,10 +371,13 @@ def gains_document(r: dict[str, Any], rep: dict[str, Any]) -> dict[str, Any]:
             "suite_version": SUITE_VERSION, "suite_sha256": rep["suite_sha256"],
             "train_episodes": rep["train_episodes"], "seed": rep["seeds"][0],
             "budget": {"population": rep["population"], "generations": rep["generations"],
+                       "polish_evaluations": rep.get("polish_evaluations", 0),
                        "evaluations": r["evaluations"], "seeds": rep["seeds"]},
             "objective": {"definition": OBJECTIVE, "train": r["train"]["J"],
-                          "median_ITAE_train": r["train"]["median_ITAE"]},
-            "validation": {"median_ITAE": r["validation"]["median_ITAE"],
+                          "median_ITAE_train": r["train"]["median_ITAE"],
+                          "n_lost_train": r["train"]["n_lost"]},
+            "validation": {"J": r["validation"]["J"],
+                           "median_ITAE": r["validation"]["median_ITAE"],
                            "n": r["validation"]["n"], "n_lost": r["validation"]["n_lost"]},
             "rules": {"train": rules(r["train"]), "validation": rules(r["validation"])},
             "convergence": r["convergence"], "chosen": r["chosen"],
@@ -340,18 +396,20 @@ def tune_all(names: Sequence[str], quick: bool = False, tp: TuningParams | None 
     tp = tp or TuningParams()
     pop = tp.quick_population if quick else tp.population
     gens = tp.quick_generations if quick else tp.generations
+    polish = tp.quick_polish_evaluations if quick else tp.polish_evaluations
     seeds = list(seeds or (tp.quick_seeds if quick else tp.seeds))
     train, val = train_episodes(quick), split_episodes("validation", quick)
     rep: dict[str, Any] = {
         "procedure": dataclasses.asdict(tp), "quick": quick, "population": pop,
-        "generations": gens, "seeds": seeds, "train_episodes": [e.id for e in train],
+        "generations": gens, "polish_evaluations": polish, "seeds": seeds,
+        "train_episodes": [e.id for e in train],
         "validation_episodes": len(val), "suite_sha256": suite_sha256(),
         "git_revision": git_revision(),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "command": "python -m baselines.tuning " + " ".join(sys.argv[1:]),
         "controllers": {}, "refused": {}, "written": {}}
     for name in names:
-        r = tune_controller(name, train, val, tp, pop, gens, seeds, workers)
+        r = tune_controller(name, train, val, tp, pop, gens, seeds, workers, polish)
         rep["controllers"][name] = r
         log(line(r))
         _store(name, r, rep, gains_dir, log)
@@ -366,7 +424,8 @@ def line(r: dict[str, Any]) -> str:
                                  f"({'converged' if conv['converged'] else 'NOT converged'})")
     return (f"  {r['controller']:8s} {r['gains']}  evals {r['evaluations']}  train J "
             f"{tr['J']:.4g} ({'admissible' if tr['admissible'] else 'NOT admissible'}; "
-            f"previous gains {pv['J']:.4g})  validation median {va['median_ITAE']:.4g} "
+            f"previous gains {pv['J']:.4g})  validation J {va['J']:.4g} median "
+            f"{va['median_ITAE']:.4g} lost {va['n_lost']}/{va['n']} "
             f"({'admissible' if va['admissible'] else 'NOT admissible'}){c}"
             f"{'  ON BOUND ' + str(r['on_bound']) if r['on_bound'] else ''}  "
             f"  chosen: {r.get('chosen', '?')}  {r['seconds']:.0f} s")
@@ -382,8 +441,9 @@ def merged_report(out: Path) -> dict[str, Any]:
         raise FileNotFoundError(f"no tuning.json in {out} or its subfolders")
     rep = dict(parts[0], controllers={}, refused={}, written={})
     for p in parts:
-        for k in ("procedure", "population", "generations", "seeds", "train_episodes"):
-            if p[k] != rep[k]:
+        for k in ("procedure", "population", "generations", "polish_evaluations", "seeds",
+                  "train_episodes"):
+            if p.get(k) != rep.get(k):
                 raise ValueError(f"tuning runs in {out} differ in {k!r}: cannot merge")
         for k in ("controllers", "refused", "written"):
             rep[k].update(p[k])
@@ -406,6 +466,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--generations", type=int, default=None, metavar="G",
                     help="a larger (or smaller) budget: differential-evolution generations "
                          "(None: TuningParams.generations); the gains files record it")
+    ap.add_argument("--polish", type=int, default=None, metavar="N",
+                    help="the local stage's budget: Nelder-Mead evaluations per seed (None: "
+                         "TuningParams.polish_evaluations; 0: differential evolution only)")
     add_arguments(ap)
     ap.add_argument("--gains-dir", type=Path, default=None,
                     help="where to write the gains files (default: controllers/gains for a "
@@ -423,6 +486,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.generations is not None and args.generations < 1:
         ap.error(f"--generations must be >= 1, got {args.generations}")
+    if args.polish is not None and args.polish < 0:
+        ap.error(f"--polish must be >= 0, got {args.polish}")
     for mod in args.imports:
         importlib.import_module(mod)
     names = args.controllers or list(registry.names())
@@ -443,6 +508,8 @@ def main(argv: list[str] | None = None) -> int:
             # a process pool or Ray: one population member per task (scipy's workers=)
             tp = TuningParams() if args.generations is None else \
                 dataclasses.replace(TuningParams(), generations=args.generations)
+            if args.polish is not None:
+                tp = dataclasses.replace(tp, polish_evaluations=args.polish)
             rep = tune_all(names, quick=args.quick, tp=tp, seeds=args.seeds,
                            gains_dir=gains_dir,
                            workers=batched_map if args.executor == "local" else ex.map)

@@ -19,8 +19,18 @@ from controllers.params import TuningParams
 from controllers.registry import make_controller
 
 PENALTY = 10.0
-"""chosen: objective offset of an inadmissible point; above any admissible median ITAE* (an
-episode never lost has |e|∞ <= 0.2 rad, so ITAE <= 4 · 0.2 · 3.5²/2 = 4.9)."""
+"""chosen: objective offset of an inadmissible point; above any admissible objective (an
+episode never lost has |e|∞ <= 0.2 rad, so ITAE <= 4 · 0.2 · 3.5²/2 = 4.9, and a lost one is
+charged at that bound to the end: its ITAE* <= 4.9 too, so every geometric mean <= 4.9)."""
+OBJECTIVE = ("geometric mean of ITAE* over the train episodes if admissible, else 10 + "
+             "violation + geometric mean (baselines.tuning_eval.summary)")
+"""Why the geometric mean (docs/controllers.md §Fair tuning, measured): the median, the former
+objective, does not see a loss until half the episodes are lost, so a point may trade losses
+for a lower median (SMC's median-tuned point lost 107 of 362 test episodes, the gains it
+replaced 1); the arithmetic mean is decided by the 2-3 hardest episodes (train ITAE* spans two
+decades).  The geometric mean weighs a relative change on every episode alike and charges a
+loss (ITAE* ~1 against ~0.005 tracked) as a ~200x error on that episode; it is an average of
+smooth per-episode terms, so nearby gains have nearby objectives and optimiser seeds agree."""
 KINDS = ("bias", "loss_of_effectiveness", "drift", "intermittent")
 """The recoverable fault kinds of the suite (stuck is always unrecoverable)."""
 def train_episodes(quick: bool = False, split: str = "train") -> list[SuiteEpisode]:
@@ -86,16 +96,25 @@ def evaluate_gains(name: str, gain_sets: Sequence[dict[str, float]],
     return out
 
 
+def geometric_mean(x: np.ndarray) -> float:
+    """exp(mean log x): the tuning objective's average of ITAE* over episodes (ITAE* > 0 on
+    every real episode: the sensor noise alone keeps |e| > 0; floored at 1e-300 all the same)."""
+    return float(np.exp(np.mean(np.log(np.maximum(np.asarray(x, float), 1e-300)))))
+
+
 def summary(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
-    """Median/mean ITAE*, losses, every rule, ``admissible`` and the objective ``J``."""
+    """Geometric-mean/median/mean ITAE*, losses, every rule, ``admissible`` and the objective
+    ``J`` (:data:`OBJECTIVE`): the geometric mean of ITAE* over the episodes if admissible,
+    else ``PENALTY`` + the violation + the geometric mean (so the optimiser still descends)."""
     rules = A.judge(m, tp)
     ok = all(r["ok"] for r in rules.values())
-    med = float(np.median(m.itae_star))
+    gm = geometric_mean(m.itae_star)
     viol = A.violation(m, tp)
-    return {"median_ITAE": med, "mean_ITAE": float(np.mean(m.itae_star)),
+    return {"gmean_ITAE": gm, "median_ITAE": float(np.median(m.itae_star)),
+            "mean_ITAE": float(np.mean(m.itae_star)),
             "n": int(m.itae_star.size), "n_lost": int(m.lost.sum()), "rules": rules,
             "admissible": ok, "violation": viol,
-            "J": med if ok else PENALTY + min(viol, 100.0) + min(med, 100.0)}
+            "J": gm if ok else PENALTY + min(viol, 100.0) + min(gm, 100.0)}
 
 
 def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
@@ -106,5 +125,5 @@ def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
                             strict=True)]
 
 
-__all__ = ["KINDS", "PENALTY", "evaluate", "evaluate_gains",
+__all__ = ["KINDS", "OBJECTIVE", "PENALTY", "evaluate", "evaluate_gains", "geometric_mean",
            "split_episodes", "summary", "train_episodes"]

@@ -52,34 +52,37 @@ def tuning_table(rep: dict[str, Any]) -> str:
     """Per controller: gains, budget, train and validation objective and rules, the
     previous gains on the same objective, the seeds' optima."""
     tp = rep["procedure"]
+    polish = rep.get("polish_evaluations", 0)
+    per_seed = rep["population"] * (rep["generations"] + 1) + polish
     lines = [
         f"Differential evolution in (log-)gain space, population {rep['population']}, "
-        f"{rep['generations']} generations, no early stop, no polish, optimiser seeds "
-        f"{rep['seeds']}: {rep['population'] * (rep['generations'] + 1)} evaluations per "
-        f"seed for every tuned controller; {len(rep['train_episodes'])} train episodes, "
+        f"{rep['generations']} generations, no early stop, then Nelder-Mead for {polish} "
+        f"evaluations, optimiser seeds {rep['seeds']}: {per_seed} evaluations per seed for "
+        f"every tuned controller; {len(rep['train_episodes'])} train episodes, "
         f"{rep['validation_episodes']} validation episodes (recoverable track). Rules "
         f"(baselines/admissibility.py): limit = {tp['limit_quantile']:.0%} quantile over "
         f"the episodes of the share at the torque limit ≤ {tp['limit_fraction']:.0%}; "
         f"chatter = {tp['chatter_quantile']:.0%} quantile over the fault-free episodes of "
         f"mean |Δτ| / ({tp['chatter_budget']:g} N m × max(1, σ_θ̇ / "
-        f"{tp['noise_theta_dot']:g} rad/s)) ≤ 1. J = median ITAE* if admissible, else "
-        "10 + violation + median. ✗: rule broken.",
+        f"{tp['noise_theta_dot']:g} rad/s)) ≤ 1. J = geometric mean of ITAE* if "
+        "admissible, else 10 + violation + geometric mean. ✗: rule broken.",
         "",
-        "| controller | stored gains | evaluations | train J | train rules | validation "
-        "median ITAE* | validation rules | previous gains: train J | seeds' J (spread) "
-        "| on box edge |",
-        "|---|---|---|---|---|---|---|---|---|---|"]
+        "| controller | stored gains | evaluations | train J (lost) | train rules | "
+        "validation J | validation median ITAE* (lost) | validation rules | previous gains: "
+        "train J | seeds' J (spread) | on box edge |",
+        "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in rep["controllers"].items():
         c = r["convergence"]
         conv = "–" if c is None else (f"{', '.join(_g(j) for j in c['J'])} "
                                       f"({c['relative_spread']:.1%}"
                                       f"{'' if c['converged'] else ', NOT converged'})")
         prev = " (previous kept)" if r.get("chosen", "").startswith("previous") else ""
+        tr, va = r["train"], r["validation"]
         lines.append(
             f"| {registry.label(name)} | {_gains(r['gains'])}{prev} | {r['evaluations']} "
-            f"| {_g(r['train']['J'])} | {_rules(r['train'])} "
-            f"| {_g(r['validation']['median_ITAE'])} | {_rules(r['validation'])} "
-            f"| {_g(r['previous']['train']['J'])} | {conv} "
+            f"| {_g(tr['J'])} ({tr['n_lost']}/{tr['n']}) | {_rules(tr)} "
+            f"| {_g(va['J'])} | {_g(va['median_ITAE'])} ({va['n_lost']}/{va['n']}) "
+            f"| {_rules(va)} | {_g(r['previous']['train']['J'])} | {conv} "
             f"| {', '.join(r['on_bound']) or 'interior'} |")
     if rep.get("refused"):
         lines += ["", "Refused (fail on validation, not stored): "
@@ -119,20 +122,21 @@ def convergence_figure(rep: dict[str, Any], path: Path) -> Path:
         ax.set_yscale("log")
         ax.set_xlabel("evaluations", fontsize=8)
         ax.tick_params(labelsize=7)
-    return _save_grid(fig, axes, len(tuned), "best J (median ITAE*)", path)
+    return _save_grid(fig, axes, len(tuned), "best J (geometric mean ITAE*)", path)
 
 
 def scans_figure(scans: dict[str, Any], path: Path) -> Path:
-    """Median ITAE* against each law's main gain on train, validation and test; hollow
-    markers: the point breaks a rule on that split; dotted line: the stored value."""
+    """The objective's geometric mean of ITAE* against each law's main gain on train,
+    validation and test; hollow markers: the point breaks a rule on that split; dotted
+    line: the stored value."""
     fig, axes = _grid(len(scans))
     for ax, (name, s) in zip(axes.flat, scans.items(), strict=False):
         for split, (color, marker) in SPLIT_STYLE.items():
             pts = s["splits"][split]
-            y = [p["median_ITAE"] for p in pts]
+            y = [p["gmean_ITAE"] for p in pts]
             ax.plot(s["values"], y, color=color, lw=1, label=split)
             for x, p in zip(s["values"], pts, strict=True):
-                ax.plot([x], [p["median_ITAE"]], marker=marker, color=color,
+                ax.plot([x], [p["gmean_ITAE"]], marker=marker, color=color,
                         mfc=color if p["admissible"] else "none", ms=5)
         ax.axvline(s["stored"][s["gain"]], color="k", ls=":", lw=1)
         ax.set_xscale("log")
@@ -141,19 +145,21 @@ def scans_figure(scans: dict[str, Any], path: Path) -> Path:
             axis.set_minor_formatter(NullFormatter())
         ax.set_title(f"{registry.label(name)}: {s['gain']}", fontsize=9)
         ax.tick_params(labelsize=7)
-    return _save_grid(fig, axes, len(scans), "median ITAE*", path)
+    return _save_grid(fig, axes, len(scans), "geometric mean ITAE*", path)
 
 
 def scans_table(scans: dict[str, Any]) -> str:
-    """The scans' numbers: per law and point, median ITAE* per split and the rules."""
-    lines = ["| law | gain | value | train median (rules ok) | validation median (rules ok) "
-             "| test median (rules ok) |", "|---|---|---|---|---|---|"]
+    """The scans' numbers: per law and point and split, the geometric mean (the objective's
+    statistic) and the median of ITAE*, the losses and whether the rules hold."""
+    lines = ["| law | gain | value | train gmean / median, lost (rules ok) | validation | "
+             "test |", "|---|---|---|---|---|---|"]
     for name, s in scans.items():
         for i, v in enumerate(s["values"]):
             cells = []
             for split in S.SPLITS:
                 p = s["splits"][split][i]
-                cells.append(f"{_g(p['median_ITAE'])} ({'yes' if p['admissible'] else 'no'})")
+                cells.append(f"{_g(p['gmean_ITAE'])} / {_g(p['median_ITAE'])}, "
+                             f"{p['n_lost']}/{p['n']} ({'yes' if p['admissible'] else 'no'})")
             star = " (stored)" if abs(v / s["stored"][s["gain"]] - 1) < 1e-9 else ""
             lines.append(f"| {registry.label(name)} | {s['gain']} | {v:.3g}{star} | "
                          + " | ".join(cells) + " |")
@@ -242,30 +248,38 @@ def scans_and_verdicts(rep: dict[str, Any], out: Path,
 
 
 def verdicts_table(ver: dict[str, Any]) -> str:
-    """The held-out verdicts: stored vs previous (and original) gains on the test split."""
-    lines = ["Test split, recoverable track: stored gains vs the gains they replace, paired "
-             "ratio of median ITAE* (stored / other) with 95 % bootstrap CI (9999 "
-             "resamples), wins/ties/losses of the stored gains; the stored gains' rules on "
-             "validation and test.", "",
-             "| law | stored gains | test median ITAE* | vs previous (56f70fb) | W/T/L | vs "
-             "original | W/T/L | validation rules | test rules |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    """The held-out verdicts: stored vs :data:`baselines.tuning_scans.REFERENCES` gains on the
+    test split."""
+    refs = list(S.REFERENCES)
+    lines = ["Test split, recoverable track: stored gains vs earlier gain sets, paired ratio "
+             "of median ITAE* (stored / other) with 95 % bootstrap CI (9999 resamples), "
+             "wins/ties/losses of the stored gains, episodes lost by the other set; the "
+             "stored gains' test geometric mean and losses, their rules on validation and "
+             "test. 0791340: the median objective's gains; 56f70fb: the first fair tuning's "
+             "(max-over-episodes rules); original: before any tuning.", "",
+             "| law | stored gains | test gmean / median ITAE* | lost | "
+             + " | ".join(f"vs {k} | W/T/L | its lost" for k in refs)
+             + " | validation rules | test rules |",
+             "|---|---|---|---|" + "---|---|---|" * len(refs) + "---|---|"]
     for name, r in ver.items():
         if name in ("anfitsm_vs_jin", "rho"):
             continue
 
-        def cmp(k: str, r: dict[str, Any] = r) -> tuple[str, str]:
-            if k not in r:
-                return "–", "–"
-            iv = r[k]["ratio"]
-            return (f"{_g(iv['estimate'], 3)} [{_g(iv['low'], 3)}, {_g(iv['high'], 3)}]",
-                    "/".join(str(x) for x in r[k]["wins_ties_losses"]))
+        def cmp(k: str, r: dict[str, Any] = r) -> str:
+            if k not in r.get("vs", {}):
+                return "– | – | –"
+            c = r["vs"][k]
+            iv = c["ratio"]
+            return (f"{_g(iv['estimate'], 3)} [{_g(iv['low'], 3)}, {_g(iv['high'], 3)}] | "
+                    + "/".join(str(x) for x in c["wins_ties_losses"])
+                    + f" | {c['test']['n_lost']}")
 
-        (pv, pw), (ov, ow) = cmp("previous"), cmp("original")
+        t = r["test"]
         vr = {"rules": r["validation_rules"]}
         lines.append(f"| {registry.label(name)} | {_gains(r['gains'])} "
-                     f"| {_g(r['test']['median_ITAE'])} | {pv} | {pw} | {ov} | {ow} "
-                     f"| {_rules(vr)} | {_rules(r['test'])} |")
+                     f"| {_g(t['gmean_ITAE'])} / {_g(t['median_ITAE'])} | {t['n_lost']} | "
+                     + " | ".join(cmp(k) for k in refs)
+                     + f" | {_rules(vr)} | {_rules(t)} |")
     if "anfitsm_vs_jin" in ver:
         a = ver["anfitsm_vs_jin"]
         iv = a["ratio"]

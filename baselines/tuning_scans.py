@@ -2,7 +2,7 @@
 on the train, validation and test splits; the rate at which a train-admissible point stays
 admissible on validation, for the quantile the rules use and for others (the evidence
 behind :mod:`baselines.admissibility`); and the held-out verdicts of the stored gains
-against the gains they replace (paired ratios of median ITAE* with bootstrap CIs).
+against the gains they replace (paired ratios of median ITAE* with bootstrap CIs, losses).
 
 Every evaluation goes through :func:`baselines.tuning_eval.evaluate_gains`.
 """
@@ -41,14 +41,24 @@ PREVIOUS = {
     "ismc": {"lam": 6.37, "k": 26.9, "boundary": 1.85},
     "pidctc": {"omega_n": 14.0, "omega_i": 5.34}, "pid": {"kp": 643.0, "kd": 17.0, "ki": 6.35},
 }
-"""The gains the first fair tuning stored (commit 56f70fb, max-over-episodes rules): what the
-re-tuned gains replace."""
+"""The gains the first fair tuning stored (commit 56f70fb, max-over-episodes rules): the gains
+issue 21 measured out of sample."""
+MEDIAN_TUNED = {
+    "anfitsm": {"vartheta": 734.0, "gamma": 2.03e5}, "jin": {"rho": 6.07},
+    "smc": {"lam": 14.8, "k": 7.46, "boundary": 0.552}, "ctc": {"omega_n": 19.7},
+    "ismc": {"lam": 6.05, "k": 22.2, "boundary": 1.14},
+    "pidctc": {"omega_n": 14.0, "omega_i": 5.34}, "pid": {"kp": 983.0, "kd": 6.01, "ki": 4550.0},
+}
+"""The gains the quantile rules and the median objective stored (commit 0791340): what the
+geometric-mean objective's gains replace."""
 ORIGINAL = {
     "anfitsm": {"vartheta": 8e5, "gamma": 1e6, "rho_max": 5.0}, "jin": {"rho": 5.0},
     "smc": {"lam": 20.0, "k": 30.0, "boundary": 2.0}, "ctc": {"omega_n": 20.0},
 }
 """The gains before the first fair tuning (commit 56f70fb^, ANFITSM-TDE's cap rho_max = 5 1/s of
 9b2fb41^; the other laws had placeholders)."""
+REFERENCES = {"0791340": MEDIAN_TUNED, "56f70fb": PREVIOUS, "original": ORIGINAL}
+"""The gain sets the stored ones are judged against on the test split, by label."""
 
 
 def main_gain(name: str) -> str:
@@ -89,7 +99,8 @@ def metrics_dict(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
     """The scan's record of one point on one split: the summary and the per-episode rule
     measures (for the carry-over rates at other quantiles)."""
     s = summary(m, tp)
-    return {"median_ITAE": s["median_ITAE"], "n_lost": s["n_lost"], "n": s["n"],
+    return {"J": s["J"], "gmean_ITAE": s["gmean_ITAE"], "median_ITAE": s["median_ITAE"],
+            "n_lost": s["n_lost"], "n": s["n"],
             "admissible": s["admissible"], "rules": s["rules"],
             "saturation_share": m.saturation_share.tolist(),
             "chatter_ratio": m.chatter_ratio.tolist(), "itae_star": m.itae_star.tolist()}
@@ -141,25 +152,24 @@ def carry_over(scans: dict[str, Any], tp: TuningParams | None = None) -> dict[st
 
 def verdicts(names: Sequence[str], tp: TuningParams | None = None,
              quick: bool = False) -> dict[str, Any]:
-    """Per tuned law, on the test split: stored vs :data:`PREVIOUS` (and :data:`ORIGINAL`)
-    gains, paired ratio of median ITAE* with its 95 % bootstrap CI, wins/ties/losses; every
-    rule of the stored gains on validation and test; ANFITSM-TDE vs Jin."""
+    """Per tuned law, on the test split: stored vs each of :data:`REFERENCES`' gains, paired
+    ratio of median ITAE* with its 95 % bootstrap CI, wins/ties/losses, the losses of each;
+    every rule of the stored gains on validation and test; ANFITSM-TDE vs Jin."""
     tp = tp or TuningParams()
     out: dict[str, Any] = {}
     for name in tqdm(names, desc="verdicts", leave=False):
         stored = registry.spec(name).stored()
-        others = {k: g[name] for k, g in (("previous", PREVIOUS), ("original", ORIGINAL))
-                  if name in g}
+        others = {k: g[name] for k, g in REFERENCES.items() if name in g}
         ms = metrics_of(name, [stored, *others.values()], "test", tp, quick)
         v = summary(metrics_of(name, [stored], "validation", tp, quick)[0], tp)
         r: dict[str, Any] = {"gains": stored, "test": summary(ms[0], tp),
                              "test_itae_star": ms[0].itae_star.tolist(),
                              "validation_rules": v["rules"],
-                             "validation_admissible": v["admissible"]}
+                             "validation_admissible": v["admissible"], "vs": {}}
         for (k, g), m in zip(others.items(), ms[1:], strict=True):
             iv = paired_median_ratio_ci(ms[0].itae_star, m.itae_star)
-            r[k] = {"gains": g, "test": summary(m, tp), "ratio": dataclasses.asdict(iv),
-                    "wins_ties_losses": win_counts(ms[0].itae_star, m.itae_star)}
+            r["vs"][k] = {"gains": g, "test": summary(m, tp), "ratio": dataclasses.asdict(iv),
+                          "wins_ties_losses": win_counts(ms[0].itae_star, m.itae_star)}
         out[name] = r
     if "anfitsm" in names:
         out["rho"] = rho_report()
@@ -197,5 +207,6 @@ def rho_report(gains: dict[str, float] | None = None) -> dict[str, Any]:
             "ITAE": float(res.itae[0, 0])}
 
 
-__all__ = ["ORIGINAL", "PREVIOUS", "QUANTILES", "SCAN_FACTOR", "SCAN_STEPS", "carry_over",
-           "main_gain", "pair", "rho_report", "scan_all", "scan_law", "scan_values", "verdicts"]
+__all__ = ["MEDIAN_TUNED", "ORIGINAL", "PREVIOUS", "QUANTILES", "REFERENCES", "SCAN_FACTOR",
+           "SCAN_STEPS", "carry_over", "main_gain", "pair", "rho_report", "scan_all",
+           "scan_law", "scan_values", "verdicts"]

@@ -208,13 +208,15 @@ class TuningParams:
     docs/controllers.md §Fair tuning).
 
     Every controller's free gains are searched by differential evolution in log-gain space
-    with the same budget (``population`` × (``generations`` + 1) evaluations) on the same
-    training episodes of the benchmark suite's train split; the chosen point minimises the
-    median ITAE (Eq. 45) among the points that on every training episode (a) are never
-    lost, (b) sit at the torque limit at most ``limit_fraction`` of the time and (c) on a
-    fault-free episode keep the mean step-to-step torque change of every actuator within
-    ``chatter_budget`` × max(1, σ_θ̇ / ``noise_theta_dot``).  The
-    gains so chosen are stored in this module.
+    (``population`` × (``generations`` + 1) evaluations) and then Nelder-Mead
+    (``polish_evaluations``), the same budget for every controller, on the same training
+    episodes of the benchmark suite's train split; the chosen point minimises the geometric
+    mean of ITAE* (Eq. 45 with the termination charge) among the points whose
+    ``limit_quantile`` quantile of the time at the torque limit is at most
+    ``limit_fraction`` and whose ``chatter_quantile`` quantile of the fault-free mean
+    step-to-step torque change is within ``chatter_budget`` × max(1, σ_θ̇ /
+    ``noise_theta_dot``) (:mod:`baselines.admissibility`); it is stored only if it holds on
+    the validation split, in a gains file (:mod:`controllers.gains`) this module reads.
     """
 
     noise_theta: float = param(
@@ -255,12 +257,14 @@ class TuningParams:
     )
     population: int = param(
         6, "chosen: differential-evolution population (Latin-hypercube start), every "
-        "controller (bounded by the machine: 3 seeds x 24 evaluations x 33 episodes per "
-        "controller)", "")
+        "controller: the global stage only has to find the basin", "")
     generations: int = param(
-        3, "chosen (measured, docs/controllers.md §Convergence): generations after the "
-        "initial population, no early stop: 24 evaluations per optimiser seed, every "
-        "tuned controller", "")
+        4, "chosen: generations after the initial population, no early stop: 30 evaluations "
+        "of the global stage per optimiser seed, every tuned controller", "")
+    polish_evaluations: int = param(
+        60, "chosen (measured, docs/controllers.md §Fair tuning): Nelder-Mead evaluations "
+        "from the global stage's best point per optimiser seed: 90 evaluations per seed, "
+        "270 per controller (3 seeds x 33 episodes each, ~6 min of a core here)", "")
     seeds: tuple = param(
         (1, 2, 3), "chosen: three optimiser seeds per controller; the best of their optima "
         "is stored, their spread is the convergence evidence", "")
@@ -274,6 +278,8 @@ class TuningParams:
         "1-D plateau the seeds' optima differ by 5 % on train, 20 % on test (measured)", "")
     quick_population: int = param(5, "chosen: --quick (CI) population (scipy's minimum 5)", "")
     quick_generations: int = param(1, "chosen: --quick (CI) generations", "")
+    quick_polish_evaluations: int = param(
+        3, "chosen: --quick (CI) Nelder-Mead evaluations (the local stage runs in CI)", "")
     quick_seeds: tuple = param((1,), "chosen: --quick (CI) one optimiser seed", "")
 
     def __post_init__(self) -> None:
@@ -291,6 +297,10 @@ class TuningParams:
                 raise ParameterError(f"TuningParams.{name} must list distinct seeds, got {v!r}")
             object.__setattr__(self, name, tuple(V.seed(x, f"TuningParams.{name}",
                                                         ParameterError) for x in v))
+        for name in ("polish_evaluations", "quick_polish_evaluations"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+                raise ParameterError(f"TuningParams.{name} must be an int >= 0, got {v!r}")
         for name in ("population", "generations", "quick_population", "quick_generations"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < (5 if "population" in name else 1):

@@ -109,10 +109,10 @@ def test_tuning_result_is_identical(executor) -> None:
     tp = TuningParams()
     eps = tuning.train_episodes(quick=True)[::2]  # the fault-free episode of each path
     args = ("ctc", eps, tp, tp.quick_population, tp.quick_generations, 0)
-    ref = tuning.tune_one(*args)
-    got = tuning.tune_one(*args, workers=executor.map)  # one population member per task
-    assert got == ref
-    assert ref["evaluations"] == tp.quick_population * (tp.quick_generations + 1)
+    ref = tuning.tune_one(*args, polish_evaluations=2)
+    got = tuning.tune_one(*args, workers=executor.map, polish_evaluations=2)  # one member
+    assert got == ref  # per task
+    assert ref["evaluations"] == tp.quick_population * (tp.quick_generations + 1) + 2
 
 
 class KillOnce:

@@ -15,6 +15,7 @@ import pytest
 from support import PD, PDParams
 
 from baselines import tuning, tuning_report
+from baselines.admissibility import EpisodeMetrics
 from baselines.runner import run_suite
 from controllers import gains as G
 from controllers import registry
@@ -39,7 +40,8 @@ def test_quick_mode_runs_and_reports_every_edge_optimum(narrow, tmp_path: Path) 
     c = rep["controllers"]
     tp = TuningParams()
     assert c["hsia"]["evaluations"] == 1 and c["hsia"]["gains"] == {}
-    budget = tp.quick_population * (tp.quick_generations + 1) * len(tp.quick_seeds)
+    budget = (tp.quick_population * (tp.quick_generations + 1) + tp.quick_polish_evaluations) \
+        * len(tp.quick_seeds)
     assert c["jin"]["evaluations"] == c["jin_narrow"]["evaluations"] == budget
     lo, hi = c["jin_narrow"]["box"]["rho"]
     assert lo <= c["jin_narrow"]["gains"]["rho"] <= hi
@@ -145,6 +147,51 @@ def test_edge_gains() -> None:
     assert tuning.edge_gains({"a": 1.5}, {"a": (1.0, 100.0)}, {"a": "linear"}) == ["a"]
 
 
+def test_the_local_stage_spends_its_budget_exactly_and_descends() -> None:
+    """Nelder-Mead on a bowl whose centre is inside the box (found to 1e-3) and on one whose
+    centre is outside (the best point on the box's face): the budget is exact, the best-so-far
+    never rises, no point leaves the box."""
+    seen: list[np.ndarray] = []
+
+    def bowl(c: np.ndarray):
+        def f(x: np.ndarray) -> float:
+            seen.append(np.array(x))
+            return float(np.sum((x - c) ** 2))
+        return f
+
+    bounds = [(0.0, 1.0), (0.0, 2.0), (-1.0, 1.0)]
+    x0 = np.array([0.9, 0.2, 0.5])
+    for c, n in ((np.array([0.3, 1.1, -0.2]), 200), (np.array([1.5, 1.0, 0.0]), 120)):
+        seen.clear()
+        f = bowl(c)
+        x, fx, hist = tuning.polish(f, bounds, x0, f(x0), n)
+        assert len(hist) == n == len(seen) - 1
+        assert np.all(np.diff(hist) <= 0) and fx == hist[-1] <= float(np.sum((x0 - c) ** 2))
+        lo, hi = np.array(bounds).T
+        assert all(np.all((lo <= p) & (p <= hi)) for p in seen)
+        want = np.clip(c, lo, hi)
+        np.testing.assert_allclose(x, want, atol=1e-3)
+    assert tuning.polish(f, bounds, x0, 7.0, 0)[1:] == (7.0, [])
+
+
+def test_the_objective_charges_losses_the_median_does_not_see() -> None:
+    """Issue 21: a gain set that tracks 20 of 33 episodes well and loses 13 has the lower
+    median; the objective (geometric mean) prefers the one that loses none."""
+    def metrics(itae: np.ndarray, lost: np.ndarray):
+        n = itae.size
+        return EpisodeMetrics(("e",) * n, itae, lost, np.zeros(n), np.zeros(n),
+                                     np.ones(n))
+
+    tp = TuningParams()
+    losing = metrics(np.r_[np.full(20, 0.004), np.full(13, 1.0)], np.arange(33) >= 20)
+    steady = metrics(np.full(33, 0.005), np.zeros(33, bool))
+    a, b = tuning.summary(losing, tp), tuning.summary(steady, tp)
+    assert a["median_ITAE"] < b["median_ITAE"] and a["J"] > b["J"]
+    assert a["n_lost"] == 13 and math.isclose(b["J"], 0.005, rel_tol=1e-12)
+    assert math.isclose(a["J"], math.exp((20 * math.log(0.004) + 13 * math.log(1.0)) / 33),
+                        rel_tol=1e-12)
+
+
 def test_convergence_is_judged_on_the_seeds_objectives() -> None:
     tp = TuningParams()
     assert tuning.converged([{"J": 1.0}, {"J": 1.01}, {"J": 1.015}], tp)["converged"]
@@ -156,3 +203,29 @@ def test_bad_gains_file_names_the_field(tmp_path: Path) -> None:
     p.write_text(json.dumps({"schema": 1, "controller": "x"}))
     with pytest.raises(Exception, match="missing field"):
         G.read_gains_file(p)
+
+
+def test_the_held_out_tables_show_what_the_verdicts_measured() -> None:
+    """The docs' generated scans and verdicts tables (quick splits, Jin): every reference gain
+    set is a column, and each cell is the statistic recomputed here from fresh evaluations."""
+    from baselines import tuning_scans as S
+    from baselines.stats import paired_median_ratio_ci, win_counts
+
+    tp = TuningParams()
+    ver = S.verdicts(["jin"], tp, quick=True)
+    test = tuning.split_episodes("test", quick=True)
+    stored = registry.spec("jin").stored()
+    refs = {k: g["jin"] for k, g in S.REFERENCES.items()}
+    ms = tuning.evaluate_gains("jin", [stored, *refs.values()], test, tp)
+    row = tuning_report.verdicts_table(ver).split("| Jin TDC |")[1].split("\n")[0]
+    for (k, _), m in zip(refs.items(), ms[1:], strict=True):
+        iv = paired_median_ratio_ci(ms[0].itae_star, m.itae_star)
+        cell = f"{iv.estimate:.3g} [{iv.low:.3g}, {iv.high:.3g}] | " + "/".join(
+            map(str, win_counts(ms[0].itae_star, m.itae_star))) + f" | {int(m.lost.sum())}"
+        assert cell in row, (k, cell, row)
+    gm = tuning.summary(ms[0], tp)["gmean_ITAE"]
+    assert row.split(" | ")[1].startswith(f"{gm:.4g} / ")
+    scans = {"jin": S.scan_law("jin", tp, quick=True)}
+    table = tuning_report.scans_table(scans)
+    assert table.count("| Jin TDC | rho |") == len(S.scan_values("jin", stored["rho"]))
+    assert "(stored)" in table
