@@ -256,15 +256,16 @@ class TuningParams:
         "",
     )
     population: int = param(
-        6, "chosen: differential-evolution population (Latin-hypercube start), every "
-        "controller: the global stage only has to find the basin", "")
+        10, "chosen (measured, docs/controllers.md §Fair tuning): differential-evolution "
+        "population (Latin-hypercube start), every controller: at 6 the seeds of the 3-gain "
+        "laws ended in different basins (SMC 0.30 / 0.092 / 0.18)", "")
     generations: int = param(
-        4, "chosen: generations after the initial population, no early stop: 30 evaluations "
+        8, "chosen: generations after the initial population, no early stop: 90 evaluations "
         "of the global stage per optimiser seed, every tuned controller", "")
     polish_evaluations: int = param(
-        60, "chosen (measured, docs/controllers.md §Fair tuning): Nelder-Mead evaluations "
-        "from the global stage's best point per optimiser seed: 90 evaluations per seed, "
-        "270 per controller (3 seeds x 33 episodes each, ~6 min of a core here)", "")
+        90, "chosen: Nelder-Mead evaluations from the global stage's best point per "
+        "optimiser seed: 180 evaluations per seed, 540 per controller (33 episodes each, "
+        "~13-16 min of a core here)", "")
     seeds: tuple = param(
         (1, 2, 3), "chosen: three optimiser seeds per controller; the best of their optima "
         "is stored, their spread is the convergence evidence", "")
