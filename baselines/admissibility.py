@@ -27,8 +27,9 @@ The rules (:data:`RULES`; thresholds and quantiles in :class:`controllers.params
 
 Losses are not a rule (a loss-share rule would leave CTC, which the chatter rule caps near
 ω_n = 20 rad/s, with no admissible point): ITAE* charges a lost episode at the error bound to
-the end, but the tuning's median objective feels losses only once they move the median, so
-a point may trade losses for a lower median (SMC's stored point: docs/controllers.md).
+the end, and the tuning's objective, the geometric mean of ITAE* over the episodes
+(:data:`baselines.tuning_eval.OBJECTIVE`), charges every loss (the former median objective
+did not see losses below half the episodes: docs/controllers.md).
 """
 
 from __future__ import annotations

@@ -241,12 +241,15 @@ def edge_gains(gains: dict[str, float], box: dict[str, tuple[float, float]],
 
 
 def converged(runs: Sequence[dict[str, Any]], tp: TuningParams) -> dict[str, Any]:
-    """Whether the optimiser seeds reached the same objective within ``converge_rtol``."""
+    """Whether at least ``converge_seeds`` optimiser seeds reached the best objective within
+    ``converge_rtol`` (the same optimum found from that many independent starts)."""
     js = [r["J"] for r in runs]
     best = min(js)
     spread = (max(js) - best) / abs(best) if best else 0.0
+    agree = sum((j - best) <= tp.converge_rtol * abs(best) for j in js)
     return {"J": js, "relative_spread": spread, "rtol": tp.converge_rtol,
-            "converged": bool(spread <= tp.converge_rtol)}
+            "agreeing": int(agree), "needed": tp.converge_seeds,
+            "converged": bool(agree >= tp.converge_seeds)}
 
 
 def refuse_unless_valid(name: str, gains: dict[str, float], val: dict[str, Any]) -> None:
@@ -264,13 +267,24 @@ def refuse_unless_valid(name: str, gains: dict[str, float], val: dict[str, Any])
 def tune_controller(name: str, train: Sequence[SuiteEpisode], val: Sequence[SuiteEpisode],
                     tp: TuningParams, population: int, generations: int,
                     seeds: Sequence[int], workers: Callable | int = batched_map,
-                    polish_evaluations: int = 0) -> dict[str, Any]:
-    """The whole procedure for one controller: ``seeds`` optimiser runs, then
-    :func:`choose` among their optima and the previous stored gains."""
+                    polish_evaluations: int = 0, max_seeds: int | None = None,
+                    done: Sequence[dict[str, Any]] = ()) -> dict[str, Any]:
+    """The whole procedure for one controller: the optimiser runs of ``seeds``, then further
+    seeds (the next integers) until :func:`converged` or ``max_seeds`` runs (None: no
+    more), then :func:`choose` among their optima and the previous stored gains.  ``done``:
+    runs already made with this budget (a resumed tuning), reused by seed."""
     t0 = time.perf_counter()
-    runs = [tune_one(name, train, tp, population, generations, s, workers,
-                     polish_evaluations) for s in seeds] \
-        if registry.spec(name).box() else []  # nothing free (Hsia's TDC): evaluated once
+    have = {r["seed"]: r for r in done}
+
+    def run(s: int) -> dict[str, Any]:
+        return have[s] if s in have else tune_one(name, train, tp, population, generations,
+                                                  s, workers, polish_evaluations)
+
+    runs: list[dict[str, Any]] = []
+    if registry.spec(name).box():  # nothing free (Hsia's TDC): evaluated once
+        runs = [run(s) for s in seeds]
+        while not converged(runs, tp)["converged"] and len(runs) < (max_seeds or 0):
+            runs.append(run(max(r["seed"] for r in runs) + 1))
     r = choose(name, runs, registry.spec(name).stored(), train, val, tp)
     r["seconds"] = time.perf_counter() - t0
     return r
@@ -389,14 +403,18 @@ def gains_document(r: dict[str, Any], rep: dict[str, Any]) -> dict[str, Any]:
 def tune_all(names: Sequence[str], quick: bool = False, tp: TuningParams | None = None,
              seeds: Sequence[int] | None = None, gains_dir: Path | None = None,
              log: Callable[[str], Any] = print,
-             workers: Callable | int = batched_map) -> dict[str, Any]:
+             workers: Callable | int = batched_map,
+             done: dict[str, Sequence[dict[str, Any]]] | None = None) -> dict[str, Any]:
     """The procedure for ``names``: tune on train, validate, write each valid point's gains
     file into ``gains_dir`` (None: write none).  A point that fails validation is reported
-    under ``refused`` and not written."""
+    under ``refused`` and not written.  Further seeds until convergence (``max_seeds``) only
+    in a full run with the procedure's own seeds.  ``done``: per controller, optimiser runs
+    of an earlier run with the same budget (resumed)."""
     tp = tp or TuningParams()
     pop = tp.quick_population if quick else tp.population
     gens = tp.quick_generations if quick else tp.generations
     polish = tp.quick_polish_evaluations if quick else tp.polish_evaluations
+    more = None if quick or seeds else tp.max_seeds
     seeds = list(seeds or (tp.quick_seeds if quick else tp.seeds))
     train, val = train_episodes(quick), split_episodes("validation", quick)
     rep: dict[str, Any] = {
@@ -409,7 +427,8 @@ def tune_all(names: Sequence[str], quick: bool = False, tp: TuningParams | None 
         "command": "python -m baselines.tuning " + " ".join(sys.argv[1:]),
         "controllers": {}, "refused": {}, "written": {}}
     for name in names:
-        r = tune_controller(name, train, val, tp, pop, gens, seeds, workers, polish)
+        r = tune_controller(name, train, val, tp, pop, gens, seeds, workers, polish, more,
+                            (done or {}).get(name, ()))
         rep["controllers"][name] = r
         log(line(r))
         _store(name, r, rep, gains_dir, log)
@@ -421,7 +440,8 @@ def line(r: dict[str, Any]) -> str:
     tr, va, pv = r["train"], r["validation"], r["previous"]["train"]
     conv = r["convergence"]
     c = "" if conv is None else (f"  seeds J {', '.join(f'{j:.4g}' for j in conv['J'])} "
-                                 f"({'converged' if conv['converged'] else 'NOT converged'})")
+                                 f"({conv['agreeing']}/{len(conv['J'])} agree: "
+                                 f"{'converged' if conv['converged'] else 'NOT converged'})")
     return (f"  {r['controller']:8s} {r['gains']}  evals {r['evaluations']}  train J "
             f"{tr['J']:.4g} ({'admissible' if tr['admissible'] else 'NOT admissible'}; "
             f"previous gains {pv['J']:.4g})  validation J {va['J']:.4g} median "
@@ -452,6 +472,24 @@ def merged_report(out: Path) -> dict[str, Any]:
     return rep
 
 
+def earlier_runs(out: Path, tp: TuningParams, quick: bool) -> dict[str, list[dict[str, Any]]]:
+    """Per controller, the optimiser runs of ``OUT``'s earlier tuning if it used this budget
+    and these train episodes (else :class:`ValueError`: a resumed run must be the same
+    procedure)."""
+    if not (out / "tuning.json").is_file():
+        return {}
+    rep = merged_report(out)
+    want = {"population": tp.quick_population if quick else tp.population,
+            "generations": tp.quick_generations if quick else tp.generations,
+            "polish_evaluations": tp.quick_polish_evaluations if quick
+            else tp.polish_evaluations,
+            "train_episodes": [e.id for e in train_episodes(quick)]}
+    bad = [k for k, v in want.items() if rep.get(k) != v]
+    if bad:
+        raise ValueError(f"cannot resume from {out}: its run differs in {bad}")
+    return {n: c["runs"] for n, c in rep["controllers"].items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m baselines.tuning``: run the procedure, write the report and gains files."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -480,6 +518,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="the 1-D sensitivity scans and their figures (docs/figures)")
     ap.add_argument("--no-tune", action="store_true",
                     help="only the scans/docs from OUT/tuning.json")
+    ap.add_argument("--resume", action="store_true",
+                    help="reuse the optimiser runs in OUT/tuning.json made with the same "
+                    "budget and train episodes (only the missing seeds are run)")
     ap.add_argument("--reselect", action="store_true",
                     help="choose the stored points again from the optimiser runs in OUT "
                     "(no new search) and rewrite the gains files")
@@ -512,7 +553,8 @@ def main(argv: list[str] | None = None) -> int:
                 tp = dataclasses.replace(tp, polish_evaluations=args.polish)
             rep = tune_all(names, quick=args.quick, tp=tp, seeds=args.seeds,
                            gains_dir=gains_dir,
-                           workers=batched_map if args.executor == "local" else ex.map)
+                           workers=batched_map if args.executor == "local" else ex.map,
+                           done=earlier_runs(args.out, tp, args.quick) if args.resume else None)
         rep["seconds"] = time.perf_counter() - t0
         (args.out / "tuning.json").write_text(json.dumps(rep, indent=1, default=float))
         print(f"tuning: {len(rep['controllers'])} controllers in {rep['seconds']:.0f} s; "

@@ -57,7 +57,9 @@ def tuning_table(rep: dict[str, Any]) -> str:
     lines = [
         f"Differential evolution in (log-)gain space, population {rep['population']}, "
         f"{rep['generations']} generations, no early stop, then Nelder-Mead for {polish} "
-        f"evaluations, optimiser seeds {rep['seeds']}: {per_seed} evaluations per seed for "
+        f"evaluations, optimiser seeds {rep['seeds']} and further seeds until "
+        f"{tp.get('converge_seeds', 3)} agree within {tp['converge_rtol']:.0%} (at most "
+        f"{tp.get('max_seeds', len(rep['seeds']))}): {per_seed} evaluations per seed for "
         f"every tuned controller; {len(rep['train_episodes'])} train episodes, "
         f"{rep['validation_episodes']} validation episodes (recoverable track). Rules "
         f"(baselines/admissibility.py): limit = {tp['limit_quantile']:.0%} quantile over "
@@ -69,13 +71,14 @@ def tuning_table(rep: dict[str, Any]) -> str:
         "",
         "| controller | stored gains | evaluations | train J (lost) | train rules | "
         "validation J | validation median ITAE* (lost) | validation rules | previous gains: "
-        "train J | seeds' J (spread) | on box edge |",
+        "train J | seeds' J (agreeing) | on box edge |",
         "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in rep["controllers"].items():
         c = r["convergence"]
-        conv = "–" if c is None else (f"{', '.join(_g(j) for j in c['J'])} "
-                                      f"({c['relative_spread']:.1%}"
-                                      f"{'' if c['converged'] else ', NOT converged'})")
+        conv = "–" if c is None else (
+            f"{', '.join(_g(j) for j in c['J'])} ({c.get('agreeing', '?')}/{len(c['J'])} "
+            f"within {c['rtol']:.0%} of the best"
+            f"{'' if c['converged'] else ', NOT converged'})")
         prev = " (previous kept)" if r.get("chosen", "").startswith("previous") else ""
         tr, va = r["train"], r["validation"]
         lines.append(

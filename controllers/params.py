@@ -269,6 +269,12 @@ class TuningParams:
     seeds: tuple = param(
         (1, 2, 3), "chosen: three optimiser seeds per controller; the best of their optima "
         "is stored, their spread is the convergence evidence", "")
+    converge_seeds: int = param(
+        3, "chosen: the optimum counts as found when this many optimiser seeds reach the "
+        "best objective within converge_rtol (issue 21: at least three)", "")
+    max_seeds: int = param(
+        6, "chosen: further seeds (4, 5, ...) are run until converge_seeds agree, at most "
+        "this many in all (a seed costs 180 evaluations)", "")
     converge_rtol: float = param(
         0.02, "chosen: the seeds' best objectives within 2 % of each other count as the same "
         "optimum (the objective is a median over 33 episodes: its resolution between nearby "
@@ -298,6 +304,10 @@ class TuningParams:
                 raise ParameterError(f"TuningParams.{name} must list distinct seeds, got {v!r}")
             object.__setattr__(self, name, tuple(V.seed(x, f"TuningParams.{name}",
                                                         ParameterError) for x in v))
+        for name in ("converge_seeds", "max_seeds"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ParameterError(f"TuningParams.{name} must be an int >= 1, got {v!r}")
         for name in ("polish_evaluations", "quick_polish_evaluations"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:

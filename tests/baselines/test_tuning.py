@@ -196,6 +196,35 @@ def test_convergence_is_judged_on_the_seeds_objectives() -> None:
     tp = TuningParams()
     assert tuning.converged([{"J": 1.0}, {"J": 1.01}, {"J": 1.015}], tp)["converged"]
     assert not tuning.converged([{"J": 1.0}, {"J": 1.2}], tp)["converged"]
+    c = tuning.converged([{"J": j} for j in (1.3, 1.0, 1.01, 1.5, 1.015)], tp)  # 3 of 5
+    assert c["converged"] and c["agreeing"] == 3
+    assert not tuning.converged([{"J": 1.0}, {"J": 1.01}, {"J": 1.3}], tp)["converged"]
+
+
+def test_further_seeds_run_until_three_agree_and_a_resumed_run_reuses_its_seeds(
+        monkeypatch) -> None:
+    """Seeds 1-3 disagree (one stuck at J 2): seed 4 is run, and then three agree; a resumed
+    run with seeds 1-3 done runs only seed 4; at max_seeds it stops unconverged."""
+    calls: list[int] = []
+    js = {1: 1.0, 2: 2.0, 3: 1.01, 4: 1.005, 5: 1.0}
+
+    def fake(name, train, tp, pop, gens, seed, workers, polish):
+        calls.append(seed)
+        return {"seed": seed, "J": js[seed], "gains": {"rho": float(seed)}, "evaluations": 1}
+
+    monkeypatch.setattr(tuning, "tune_one", fake)
+    monkeypatch.setattr(tuning, "choose", lambda name, runs, *a: {"runs": runs})
+    tp = TuningParams()
+    r = tuning.tune_controller("jin", [], [], tp, 5, 1, [1, 2, 3], max_seeds=6)
+    assert calls == [1, 2, 3, 4] and len(r["runs"]) == 4
+    calls.clear()
+    r = tuning.tune_controller("jin", [], [], tp, 5, 1, [1, 2, 3], max_seeds=6,
+                               done=r["runs"][:3])
+    assert calls == [4]
+    calls.clear()
+    js[4] = 3.0
+    tuning.tune_controller("jin", [], [], tp, 5, 1, [1, 2, 3], max_seeds=4)
+    assert calls == [1, 2, 3, 4]
 
 
 def test_bad_gains_file_names_the_field(tmp_path: Path) -> None:
