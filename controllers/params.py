@@ -276,9 +276,9 @@ class TuningParams:
         6, "chosen: further seeds (4, 5, ...) are run until converge_seeds agree, at most "
         "this many in all (a seed costs 180 evaluations)", "")
     converge_rtol: float = param(
-        0.02, "chosen: the seeds' best objectives within 2 % of each other count as the same "
-        "optimum (the objective is a median over 33 episodes: its resolution between nearby "
-        "gains is ~1 %)", "")
+        0.02, "chosen: seeds whose best objectives are within 2 % of the best count as having "
+        "found the same optimum (2 % on the geometric mean is 2 % per episode on average; "
+        "ANFITSM-TDE's agreeing seeds 3 and 6 differ by 0.2 % on validation, measured)", "")
     tie_rtol: float = param(
         0.10, "chosen: candidates (the seeds' optima, the previous gains) within 10 % of the "
         "best train objective tie, and the validation split decides between them: on Jin's "
