@@ -69,12 +69,17 @@ def test_integral_removes_a_constant_bias(with_i: str, without_i: str) -> None:
 
 
 def test_pidctc_gains_place_the_poles() -> None:
-    p = PIDCTCParams()
-    kp, kd, ki = pidctc_gains(p)
+    """K_p, K_d, K_i are the coefficients of (p² + 2ζω_n p + ω_n²)(p + ω_i): checked on the
+    polynomial for the stored gains (the tuned ω_i = ω_n with ζ = 1 is a triple pole, whose
+    numerical roots are only good to ~eps^(1/3)), and on the roots for distinct poles."""
+    for p in (PIDCTCParams(), dataclasses.replace(PIDCTCParams(), omega_n=20.0, omega_i=4.0)):
+        kp, kd, ki = pidctc_gains(p)
+        want = np.polymul([1.0, 2 * p.zeta * p.omega_n, p.omega_n**2], [1.0, p.omega_i])
+        np.testing.assert_allclose([1.0, kd, kp, ki], want, rtol=1e-12)
     roots = np.roots([1.0, kd, kp, ki])
-    want = np.concatenate([np.roots([1.0, 2 * p.zeta * p.omega_n, p.omega_n**2]),
-                           [-p.omega_i]])
-    np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(want), rtol=1e-6,
+    poles = np.concatenate([np.roots([1.0, 2 * p.zeta * p.omega_n, p.omega_n**2]),
+                            [-p.omega_i]])
+    np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(poles), rtol=1e-6,
                                atol=1e-6)
 
 
