@@ -172,22 +172,23 @@ class _Budget(Exception):
 def polish(fun: Callable[[np.ndarray], float], bounds: list[tuple[float, float]],
            x0: np.ndarray, f0: float, evaluations: int) -> tuple[np.ndarray, float, list[float]]:
     """The local stage: bounded Nelder-Mead from ``x0`` (objective ``f0``), at most
-    ``evaluations`` evaluations (stopped exactly there), its first simplex 5 % of each box
-    width away from ``x0`` towards the box's interior.
+    ``evaluations`` evaluations (stopped exactly there; the first, at ``x0``, is ``f0``
+    looked up), its first simplex 5 % of each box width away from ``x0`` towards the box's
+    interior.
 
     :returns: (best point, its objective, best objective after each evaluation)."""
     lo, hi = np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
-    best = [np.asarray(x0, float), float(f0)]
-    history: list[float] = []
+    points, values = [np.asarray(x0, float)], [float(f0)]  # every point, x0 first
 
     def counted(x: np.ndarray) -> float:
-        if len(history) >= evaluations:
+        if len(values) > evaluations:
             raise _Budget
-        f = float(fun(np.clip(x, lo, hi)))
-        if f < best[1]:
-            best[:] = [np.clip(np.array(x, float), lo, hi), f]
-        history.append(best[1])
-        return f
+        points.append(np.clip(x, lo, hi))  # scipy clips to the bounds already; kept exact
+        # scipy's first point is x0, whose objective the global stage already has (the
+        # same number, measured): looked up, and counted, so the search path is unchanged
+        known = len(values) == 1 and np.array_equal(points[-1], points[0])
+        values.append(values[0] if known else float(fun(points[-1])))
+        return values[-1]
 
     step = 0.05 * (hi - lo)
     simplex = [np.asarray(x0, float)]
@@ -202,7 +203,8 @@ def polish(fun: Callable[[np.ndarray], float], bounds: list[tuple[float, float]]
                               "fatol": 0.0, "maxfev": 10 * evaluations})
         except _Budget:
             pass
-    return best[0], best[1], history
+    i = int(np.argmin(values))  # the first of equal values: x0 unless a point improved on it
+    return points[i], values[i], list(np.minimum.accumulate(values)[1:])
 
 
 def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
@@ -245,10 +247,8 @@ def converged(runs: Sequence[dict[str, Any]], tp: TuningParams) -> dict[str, Any
     ``converge_rtol`` (the same optimum found from that many independent starts)."""
     js = [r["J"] for r in runs]
     best = min(js)
-    spread = (max(js) - best) / abs(best) if best else 0.0
     agree = sum((j - best) <= tp.converge_rtol * abs(best) for j in js)
-    return {"J": js, "relative_spread": spread, "rtol": tp.converge_rtol,
-            "agreeing": int(agree), "needed": tp.converge_seeds,
+    return {"J": js, "rtol": tp.converge_rtol, "agreeing": int(agree),
             "converged": bool(agree >= tp.converge_seeds)}
 
 
@@ -411,9 +411,7 @@ def tune_all(names: Sequence[str], quick: bool = False, tp: TuningParams | None 
     in a full run with the procedure's own seeds.  ``done``: per controller, optimiser runs
     of an earlier run with the same budget (resumed)."""
     tp = tp or TuningParams()
-    pop = tp.quick_population if quick else tp.population
-    gens = tp.quick_generations if quick else tp.generations
-    polish = tp.quick_polish_evaluations if quick else tp.polish_evaluations
+    pop, gens, polish = tp.budget(quick)
     more = None if quick or seeds else tp.max_seeds
     seeds = list(seeds or (tp.quick_seeds if quick else tp.seeds))
     train, val = train_episodes(quick), split_episodes("validation", quick)
@@ -479,11 +477,8 @@ def earlier_runs(out: Path, tp: TuningParams, quick: bool) -> dict[str, list[dic
     if not (out / "tuning.json").is_file():
         return {}
     rep = merged_report(out)
-    want = {"population": tp.quick_population if quick else tp.population,
-            "generations": tp.quick_generations if quick else tp.generations,
-            "polish_evaluations": tp.quick_polish_evaluations if quick
-            else tp.polish_evaluations,
-            "train_episodes": [e.id for e in train_episodes(quick)]}
+    want = dict(zip(("population", "generations", "polish_evaluations"), tp.budget(quick),
+                    strict=True), train_episodes=[e.id for e in train_episodes(quick)])
     bad = [k for k, v in want.items() if rep.get(k) != v]
     if bad:
         raise ValueError(f"cannot resume from {out}: its run differs in {bad}")

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from scipy.stats import gmean
 
 from baselines import admissibility as A
 from baselines.admissibility import EpisodeMetrics
@@ -96,19 +97,13 @@ def evaluate_gains(name: str, gain_sets: Sequence[dict[str, float]],
     return out
 
 
-def geometric_mean(x: np.ndarray) -> float:
-    """exp(mean log x): the tuning objective's average of ITAE* over episodes (ITAE* > 0 on
-    every real episode: the sensor noise alone keeps |e| > 0; floored at 1e-300 all the same)."""
-    return float(np.exp(np.mean(np.log(np.maximum(np.asarray(x, float), 1e-300)))))
-
-
 def summary(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
     """Geometric-mean/median/mean ITAE*, losses, every rule, ``admissible`` and the objective
     ``J`` (:data:`OBJECTIVE`): the geometric mean of ITAE* over the episodes if admissible,
     else ``PENALTY`` + the violation + the geometric mean (so the optimiser still descends)."""
     rules = A.judge(m, tp)
     ok = all(r["ok"] for r in rules.values())
-    gm = geometric_mean(m.itae_star)
+    gm = float(gmean(m.itae_star))  # ITAE* > 0 on every episode: |e| never stays 0
     viol = A.violation(m, tp)
     return {"gmean_ITAE": gm, "median_ITAE": float(np.median(m.itae_star)),
             "mean_ITAE": float(np.mean(m.itae_star)),
@@ -125,5 +120,5 @@ def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
                             strict=True)]
 
 
-__all__ = ["KINDS", "OBJECTIVE", "PENALTY", "evaluate", "evaluate_gains", "geometric_mean",
-           "split_episodes", "summary", "train_episodes"]
+__all__ = ["KINDS", "OBJECTIVE", "PENALTY", "evaluate", "evaluate_gains", "split_episodes",
+           "summary", "train_episodes"]

@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.ticker import NullFormatter  # noqa: E402
 
 from baselines import tuning_scans as S  # noqa: E402
+from baselines.stats import Interval, format_interval  # noqa: E402
 from controllers import registry  # noqa: E402
 from controllers.params import (  # noqa: E402
     CTCParams,
@@ -39,6 +40,11 @@ def _g(x: float | None, d: int = 4) -> str:
     return "–" if x is None else f"{x:.{d}g}"
 
 
+def _iv(d: dict[str, Any]) -> str:
+    """A recorded interval (``dataclasses.asdict`` of a :class:`baselines.stats.Interval`)."""
+    return format_interval(Interval(**d))
+
+
 def _gains(g: dict[str, float]) -> str:
     return ", ".join(f"{k}={v:.3g}" for k, v in g.items()) or "none (Table II)"
 
@@ -52,14 +58,16 @@ def tuning_table(rep: dict[str, Any]) -> str:
     """Per controller: gains, budget, train and validation objective and rules, the
     previous gains on the same objective, the seeds' optima."""
     tp = rep["procedure"]
-    polish = rep.get("polish_evaluations", 0)
+    polish = rep.get("polish_evaluations", 0)  # older reports: no local stage,
+    more = tp.get("max_seeds", len(rep["seeds"]))  # no further seeds
+    agree = tp.get("converge_seeds", TuningParams().converge_seeds)
     per_seed = rep["population"] * (rep["generations"] + 1) + polish
     lines = [
         f"Differential evolution in (log-)gain space, population {rep['population']}, "
         f"{rep['generations']} generations, no early stop, then Nelder-Mead for {polish} "
         f"evaluations, optimiser seeds {rep['seeds']} and further seeds until "
-        f"{tp.get('converge_seeds', 3)} agree within {tp['converge_rtol']:.0%} (at most "
-        f"{tp.get('max_seeds', len(rep['seeds']))}): {per_seed} evaluations per seed for "
+        f"{agree} agree within {tp['converge_rtol']:.0%} (at most {more}): {per_seed} "
+        "evaluations per seed for "
         f"every tuned controller; {len(rep['train_episodes'])} train episodes, "
         f"{rep['validation_episodes']} validation episodes (recoverable track). Rules "
         f"(baselines/admissibility.py): limit = {tp['limit_quantile']:.0%} quantile over "
@@ -272,9 +280,7 @@ def verdicts_table(ver: dict[str, Any]) -> str:
             if k not in r.get("vs", {}):
                 return "– | – | –"
             c = r["vs"][k]
-            iv = c["ratio"]
-            return (f"{_g(iv['estimate'], 3)} [{_g(iv['low'], 3)}, {_g(iv['high'], 3)}] | "
-                    + "/".join(str(x) for x in c["wins_ties_losses"])
+            return (f"{_iv(c['ratio'])} | " + "/".join(str(x) for x in c["wins_ties_losses"])
                     + f" | {c['test']['n_lost']}")
 
         t = r["test"]
@@ -285,9 +291,8 @@ def verdicts_table(ver: dict[str, Any]) -> str:
                      + f" | {_rules(vr)} | {_rules(t)} |")
     if "anfitsm_vs_jin" in ver:
         a = ver["anfitsm_vs_jin"]
-        iv = a["ratio"]
         lines += ["", f"ANFITSM-TDE / Jin TDC, paired ratio of median ITAE* on the test split: "
-                  f"{_g(iv['estimate'], 3)} [{_g(iv['low'], 3)}, {_g(iv['high'], 3)}], "
+                  f"{_iv(a['ratio'])}, "
                   f"wins/ties/losses of ANFITSM-TDE {'/'.join(map(str, a['wins_ties_losses']))}."]
     if "rho" in ver:
         rho = ver["rho"]

@@ -99,7 +99,7 @@ def metrics_dict(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
     """The scan's record of one point on one split: the summary and the per-episode rule
     measures (for the carry-over rates at other quantiles)."""
     s = summary(m, tp)
-    return {"J": s["J"], "gmean_ITAE": s["gmean_ITAE"], "median_ITAE": s["median_ITAE"],
+    return {"gmean_ITAE": s["gmean_ITAE"], "median_ITAE": s["median_ITAE"],
             "n_lost": s["n_lost"], "n": s["n"],
             "admissible": s["admissible"], "rules": s["rules"],
             "saturation_share": m.saturation_share.tolist(),

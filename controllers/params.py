@@ -289,6 +289,12 @@ class TuningParams:
         3, "chosen: --quick (CI) Nelder-Mead evaluations (the local stage runs in CI)", "")
     quick_seeds: tuple = param((1,), "chosen: --quick (CI) one optimiser seed", "")
 
+    def budget(self, quick: bool = False) -> tuple[int, int, int]:
+        """(population, generations, polish_evaluations) of a full or a ``quick`` run."""
+        if quick:
+            return self.quick_population, self.quick_generations, self.quick_polish_evaluations
+        return self.population, self.generations, self.polish_evaluations
+
     def __post_init__(self) -> None:
         _check_positive(self, ("noise_theta", "noise_theta_dot", "chatter_budget",
                                "limit_fraction"),

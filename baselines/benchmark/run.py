@@ -87,12 +87,6 @@ def run_policies(episodes: Sequence[SuiteEpisode], policies: Sequence[Any],
                     fidelity=fidelity)
 
 
-def _interval_md(iv: stats.Interval, digits: int = 3) -> str:
-    f = stats.format_number
-    return "—" if iv.estimate is None else (f"{f(iv.estimate, digits)} [{f(iv.low, digits)}, "
-                                            f"{f(iv.high, digits)}]")
-
-
 def rest_summary(records: Sequence[EpisodeRecord], n_resamples: int) -> list[dict[str, Any]]:
     """Per policy on the unrecoverable track: median kinetic energy and peak joint speed at
     the loss (percentile bootstrap 95 % CIs) over its lost runs (the records' ``at_loss``)."""
@@ -116,7 +110,7 @@ def _rest_markdown(rows: list[dict[str, Any]]) -> str:
              "| policy | lost runs | kinetic energy ½Θ̇ᵀMΘ̇ [J] | peak joint speed [rad/s] |",
              "|---|---:|---:|---:|"]
     for r in rows:
-        cells = [("—" if r[k] is None else _interval_md(stats.Interval(**r[k])))
+        cells = [("—" if r[k] is None else stats.format_interval(stats.Interval(**r[k])))
                  for k in ("kinetic_energy", "peak_speed")]
         lines.append(f"| {r['policy']} | {r['lost']} | {cells[0]} | {cells[1]} |")
     return "\n".join(lines) + "\n"
@@ -197,7 +191,8 @@ def _effort_markdown(rows: list[dict[str, Any]]) -> list[str]:
                  f"{stats.format_number(rules[k]['threshold'])})" if k in rules else "—"
                  for k in ("limit", "chatter")]
         verdict = {True: "yes", False: "**no**"}.get(adm.get("admissible"), "—")
-        lines.append(f"| {r['policy']} | {_interval_md(stats.Interval(**r['chatter_median']))}"
+        chatter = stats.format_interval(stats.Interval(**r["chatter_median"]))
+        lines.append(f"| {r['policy']} | {chatter}"
                      f" | {r['at_limit']}/{r['episodes']} | {r['over_budget']}/{r['judged']} "
                      f"| {cells[0]} | {cells[1]} | {verdict} |")
     return lines + [""]

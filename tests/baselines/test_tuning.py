@@ -149,8 +149,9 @@ def test_edge_gains() -> None:
 
 def test_the_local_stage_spends_its_budget_exactly_and_descends() -> None:
     """Nelder-Mead on a bowl whose centre is inside the box (found to 1e-3) and on one whose
-    centre is outside (the best point on the box's face): the budget is exact, the best-so-far
-    never rises, no point leaves the box."""
+    centre is outside (the best point on the box's face): the budget is exact (x0's known
+    value counts as its first evaluation), the best-so-far never rises, no point leaves the
+    box."""
     seen: list[np.ndarray] = []
 
     def bowl(c: np.ndarray):
@@ -165,7 +166,7 @@ def test_the_local_stage_spends_its_budget_exactly_and_descends() -> None:
         seen.clear()
         f = bowl(c)
         x, fx, hist = tuning.polish(f, bounds, x0, f(x0), n)
-        assert len(hist) == n == len(seen) - 1
+        assert len(hist) == n and len(seen) == n  # x0's value passed in, not re-run
         assert np.all(np.diff(hist) <= 0) and fx == hist[-1] <= float(np.sum((x0 - c) ** 2))
         lo, hi = np.array(bounds).T
         assert all(np.all((lo <= p) & (p <= hi)) for p in seen)
@@ -238,7 +239,7 @@ def test_the_held_out_tables_show_what_the_verdicts_measured() -> None:
     """The docs' generated scans and verdicts tables (quick splits, Jin): every reference gain
     set is a column, and each cell is the statistic recomputed here from fresh evaluations."""
     from baselines import tuning_scans as S
-    from baselines.stats import paired_median_ratio_ci, win_counts
+    from baselines.stats import format_interval, paired_median_ratio_ci, win_counts
 
     tp = TuningParams()
     ver = S.verdicts(["jin"], tp, quick=True)
@@ -249,7 +250,7 @@ def test_the_held_out_tables_show_what_the_verdicts_measured() -> None:
     row = tuning_report.verdicts_table(ver).split("| Jin TDC |")[1].split("\n")[0]
     for (k, _), m in zip(refs.items(), ms[1:], strict=True):
         iv = paired_median_ratio_ci(ms[0].itae_star, m.itae_star)
-        cell = f"{iv.estimate:.3g} [{iv.low:.3g}, {iv.high:.3g}] | " + "/".join(
+        cell = f"{format_interval(iv)} | " + "/".join(
             map(str, win_counts(ms[0].itae_star, m.itae_star))) + f" | {int(m.lost.sum())}"
         assert cell in row, (k, cell, row)
     gm = tuning.summary(ms[0], tp)["gmean_ITAE"]

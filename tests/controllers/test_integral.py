@@ -72,10 +72,13 @@ def test_pidctc_gains_place_the_poles() -> None:
     """K_p, K_d, K_i are the coefficients of (p² + 2ζω_n p + ω_n²)(p + ω_i): checked on the
     polynomial for the stored gains (the tuned ω_i = ω_n with ζ = 1 is a triple pole, whose
     numerical roots are only good to ~eps^(1/3)), and on the roots for distinct poles."""
-    for p in (PIDCTCParams(), dataclasses.replace(PIDCTCParams(), omega_n=20.0, omega_i=4.0)):
+    distinct = dataclasses.replace(PIDCTCParams(), omega_n=20.0, omega_i=4.0)
+    for p in (PIDCTCParams(), distinct):
         kp, kd, ki = pidctc_gains(p)
         want = np.polymul([1.0, 2 * p.zeta * p.omega_n, p.omega_n**2], [1.0, p.omega_i])
         np.testing.assert_allclose([1.0, kd, kp, ki], want, rtol=1e-12)
+    p = distinct
+    kp, kd, ki = pidctc_gains(p)
     roots = np.roots([1.0, kd, kp, ki])
     poles = np.concatenate([np.roots([1.0, 2 * p.zeta * p.omega_n, p.omega_n**2]),
                             [-p.omega_i]])
