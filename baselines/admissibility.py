@@ -56,6 +56,9 @@ class EpisodeMetrics:
     :param saturation_share: largest share of the episode an actuator sat at the limit.
     :param chatter: largest mean |Δτ| per control period of an actuator [N m].
     :param chatter_budget: the episode's chatter budget [N m]; NaN: not judged (a fault).
+    :param scored: the episodes the objective and the limit rule read (None: all); the
+        others are judged by the chatter rule only (the train split's further fault-free
+        episodes, :func:`baselines.tuning_eval.chatter_episodes`).
     """
 
     scenario: tuple[str, ...]
@@ -64,6 +67,11 @@ class EpisodeMetrics:
     saturation_share: np.ndarray
     chatter: np.ndarray
     chatter_budget: np.ndarray
+    scored: np.ndarray | None = None
+
+    def scored_only(self, values: np.ndarray) -> np.ndarray:
+        """``values`` (one per episode) on the scored episodes."""
+        return values if self.scored is None else values[self.scored]
 
     @classmethod
     def from_records(cls, records: Sequence[Mapping[str, Any]]) -> EpisodeMetrics:
@@ -87,19 +95,26 @@ class EpisodeMetrics:
 class Rule:
     """One admissibility rule: the ``quantile`` (a TuningParams field) of a per-episode
     measure over the episodes it judges <= ``threshold`` (a TuningParams field, or 1.0 for
-    a measure already relative to its budget)."""
+    a measure already relative to its budget), on the training split × (1 - the
+    ``margin_field``, if any: the statistic's sampling spread between two draws of a split,
+    measured by :mod:`baselines.tuning_margin`)."""
 
     name: str
     values: Callable[[EpisodeMetrics], np.ndarray]
     quantile_field: str
     threshold_field: str | None
     measure: str
+    margin_field: str | None = None
 
-    def judge(self, m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
-        """{statistic, threshold, ok, n, worst, over}: the rule on these episodes."""
+    def judge(self, m: EpisodeMetrics, tp: TuningParams, train: bool = False
+              ) -> dict[str, Any]:
+        """{statistic, threshold, ok, n, worst, over}: the rule on these episodes
+        (``train``: the training split's threshold, with the margin)."""
         v = self.values(m)
         q = getattr(tp, self.quantile_field)
         thr = 1.0 if self.threshold_field is None else getattr(tp, self.threshold_field)
+        if train and self.margin_field is not None:
+            thr *= 1.0 - getattr(tp, self.margin_field)
         if v.size == 0:
             return {"statistic": 0.0, "threshold": thr, "quantile": q, "ok": True, "n": 0,
                     "worst": 0.0, "over": 0}
@@ -109,22 +124,24 @@ class Rule:
 
 
 RULES = (
-    Rule("limit", lambda m: m.saturation_share, "limit_quantile", "limit_fraction",
-         "share of the episode an actuator sits at the torque limit"),
+    Rule("limit", lambda m: m.scored_only(m.saturation_share), "limit_quantile",
+         "limit_fraction", "share of the episode an actuator sits at the torque limit"),
     Rule("chatter", lambda m: m.chatter_ratio, "chatter_quantile", None,
-         "mean |Δτ| per period over its noise-scaled budget, fault-free episodes"),
+         "mean |Δτ| per period over its noise-scaled budget, fault-free episodes",
+         "chatter_train_margin"),
 )
 """The rules, in the order of the reports."""
 
 
-def judge(m: EpisodeMetrics, tp: TuningParams) -> dict[str, dict[str, Any]]:
-    """Every rule of :data:`RULES` on these episodes."""
-    return {r.name: r.judge(m, tp) for r in RULES}
+def judge(m: EpisodeMetrics, tp: TuningParams, train: bool = False
+          ) -> dict[str, dict[str, Any]]:
+    """Every rule of :data:`RULES` on these episodes (``train``: with the margins)."""
+    return {r.name: r.judge(m, tp, train) for r in RULES}
 
 
-def admissible(m: EpisodeMetrics, tp: TuningParams) -> bool:
+def admissible(m: EpisodeMetrics, tp: TuningParams, train: bool = False) -> bool:
     """Every rule holds on these episodes."""
-    return all(j["ok"] for j in judge(m, tp).values())
+    return all(j["ok"] for j in judge(m, tp, train).values())
 
 
 def policy_verdicts(records: Sequence[Any], tp: TuningParams | None = None
@@ -145,21 +162,23 @@ def policy_verdicts(records: Sequence[Any], tp: TuningParams | None = None
     return out
 
 
-def violation(m: EpisodeMetrics, tp: TuningParams) -> float:
+def violation(m: EpisodeMetrics, tp: TuningParams, train: bool = False) -> float:
     """Σ over the rules of max(0, statistic / threshold - 1): 0 exactly when admissible."""
-    return sum(max(0.0, j["statistic"] / j["threshold"] - 1.0) for j in judge(m, tp).values())
+    return sum(max(0.0, j["statistic"] / j["threshold"] - 1.0)
+               for j in judge(m, tp, train).values())
 
 
 def carry_over_rate(train: Sequence[EpisodeMetrics], val: Sequence[EpisodeMetrics],
                     tp: TuningParams) -> dict[str, Any]:
-    """Of the gain sets admissible on train, the share admissible on validation too (per
-    rule and for all rules): the measure by which the rules' statistics were chosen."""
+    """Of the gain sets admissible on train (with the train margins), the share admissible
+    on validation too (per rule and for all rules): the measure by which the rules'
+    statistics were chosen."""
     out: dict[str, Any] = {}
     for name in [r.name for r in RULES] + ["all"]:
-        def ok(m: EpisodeMetrics, n: str = name) -> bool:
-            return admissible(m, tp) if n == "all" else judge(m, tp)[n]["ok"]
+        def ok(m: EpisodeMetrics, train: bool, n: str = name) -> bool:
+            return admissible(m, tp, train) if n == "all" else judge(m, tp, train)[n]["ok"]
 
-        both = [ok(v) for t, v in zip(train, val, strict=True) if ok(t)]
+        both = [ok(v, False) for t, v in zip(train, val, strict=True) if ok(t, True)]
         out[name] = {"train_admissible": len(both), "also_validation": int(sum(both)),
                      "rate": float(np.mean(both)) if both else math.nan}
     return out

@@ -14,7 +14,11 @@ Procedure (:class:`controllers.params.TuningParams`; docs/controllers.md §Fair 
    *train* split, recoverable track, on all three paths.  The validation split (all its
    recoverable episodes) checks the result; the test split is never read here.
 3. **Admissible** (:mod:`baselines.admissibility`): a high quantile over the training
-   episodes of the time at the torque limit and of the fault-free chatter over its budget.
+   episodes of the time at the torque limit, and of the chatter over its budget on every
+   fault-free episode of the train split (the subset's 9 and the 18 others,
+   :func:`baselines.tuning_eval.chatter_episodes`, read by this rule only), at most
+   1 - ``chatter_train_margin`` on train (:mod:`baselines.tuning_margin`) and 1 on
+   validation.
 4. **Objective** (:data:`baselines.tuning_eval.OBJECTIVE`): the geometric mean of ITAE* over
    the training episodes if admissible, else ``PENALTY`` + the violation + the geometric mean
    (so the optimiser still descends).
@@ -60,6 +64,7 @@ from baselines.tuning_eval import (  # noqa: F401  (the seam, re-exported)
     KINDS,
     OBJECTIVE,
     PENALTY,
+    chatter_episodes,
     evaluate,
     evaluate_gains,
     split_episodes,
@@ -120,6 +125,7 @@ class Objective:
     name: str
     episodes: tuple[SuiteEpisode, ...]
     tp: TuningParams
+    chatter_only: tuple[SuiteEpisode, ...] = ()
 
     def __call__(self, x: np.ndarray) -> float:
         return self.batch([x])[0]
@@ -127,8 +133,9 @@ class Objective:
     def batch(self, xs: Sequence[np.ndarray]) -> list[float]:
         """The objective of several points in one evaluation (one runner call per path)."""
         sets = [from_search(self.name, x) for x in xs]
-        return [float(summary(m, self.tp)["J"])
-                for m in evaluate_gains(self.name, sets, self.episodes, self.tp)]
+        return [float(summary(m, self.tp, train=True)["J"])
+                for m in evaluate_gains(self.name, sets, self.episodes, self.tp,
+                                        chatter_only=self.chatter_only)]
 
 
 def batched_map(fun: Callable[[np.ndarray], float], xs: Iterable[np.ndarray]) -> list[float]:
@@ -209,16 +216,17 @@ def polish(fun: Callable[[np.ndarray], float], bounds: list[tuple[float, float]]
 
 def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
              population: int, generations: int, seed: int,
-             workers: Callable | int = batched_map, polish_evaluations: int = 0
-             ) -> dict[str, Any]:
+             workers: Callable | int = batched_map, polish_evaluations: int = 0,
+             chatter_only: Sequence[SuiteEpisode] = ()) -> dict[str, Any]:
     """Step 5 for one controller and one optimiser seed: a fixed budget of evaluations,
     ``population`` × (``generations`` + 1) of differential evolution, then at most
-    ``polish_evaluations`` of Nelder-Mead."""
+    ``polish_evaluations`` of Nelder-Mead (``chatter_only``: the train split's further
+    fault-free episodes, which only the chatter rule reads)."""
     box = registry.spec(name).box()
     lo = to_search(name, {k: b[0] for k, b in box.items()})
     hi = to_search(name, {k: b[1] for k, b in box.items()})
     init = lo + qmc.LatinHypercube(d=len(box), seed=seed).random(population) * (hi - lo)
-    fun = Objective(name, tuple(episodes), tp)
+    fun = Objective(name, tuple(episodes), tp, tuple(chatter_only))
     bounds = list(zip(lo, hi, strict=True))
     res, history = run_de(fun, bounds, init, seed, generations, workers)
     evals = [population * (g + 2) for g in range(len(history))]
@@ -268,7 +276,8 @@ def tune_controller(name: str, train: Sequence[SuiteEpisode], val: Sequence[Suit
                     tp: TuningParams, population: int, generations: int,
                     seeds: Sequence[int], workers: Callable | int = batched_map,
                     polish_evaluations: int = 0, max_seeds: int | None = None,
-                    done: Sequence[dict[str, Any]] = ()) -> dict[str, Any]:
+                    done: Sequence[dict[str, Any]] = (),
+                    chatter_only: Sequence[SuiteEpisode] = ()) -> dict[str, Any]:
     """The whole procedure for one controller: the optimiser runs of ``seeds``, then further
     seeds (the next integers) until :func:`converged` or ``max_seeds`` runs (None: no
     more), then :func:`choose` among their optima and the previous stored gains.  ``done``:
@@ -278,21 +287,22 @@ def tune_controller(name: str, train: Sequence[SuiteEpisode], val: Sequence[Suit
 
     def run(s: int) -> dict[str, Any]:
         return have[s] if s in have else tune_one(name, train, tp, population, generations,
-                                                  s, workers, polish_evaluations)
+                                                  s, workers, polish_evaluations,
+                                                  chatter_only)
 
     runs: list[dict[str, Any]] = []
     if registry.spec(name).box():  # nothing free (Hsia's TDC): evaluated once
         runs = [run(s) for s in seeds]
         while not converged(runs, tp)["converged"] and len(runs) < (max_seeds or 0):
             runs.append(run(max(r["seed"] for r in runs) + 1))
-    r = choose(name, runs, registry.spec(name).stored(), train, val, tp)
+    r = choose(name, runs, registry.spec(name).stored(), train, val, tp, chatter_only)
     r["seconds"] = time.perf_counter() - t0
     return r
 
 
 def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
            train: Sequence[SuiteEpisode], val: Sequence[SuiteEpisode],
-           tp: TuningParams) -> dict[str, Any]:
+           tp: TuningParams, chatter_only: Sequence[SuiteEpisode] = ()) -> dict[str, Any]:
     """The stored point: among the seeds' optima (rounded to 3 digits) and the previous
     gains that are admissible on train and tie with the best train objective (within
     ``tie_rtol``), the one with the lowest validation objective of those admissible on
@@ -307,7 +317,7 @@ def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
             cands.append((f"seed {run['seed']}", g))
     if dict(prev) not in [c[1] for c in cands]:
         cands.append(("previous", dict(prev)))
-    trs = evaluate(name, [g for _, g in cands], train, tp)
+    trs = evaluate(name, [g for _, g in cands], train, tp, chatter_only, train=True)
     jbest = min(t["J"] for t in trs)
     ok = [i for i, t in enumerate(trs) if t["admissible"]
           and t["J"] <= (1.0 + tp.tie_rtol) * jbest] or [0]
@@ -340,10 +350,12 @@ def reselect(out: Path, names: Sequence[str], gains_dir: Path | None,
     train = [e for e in load_suite(check=False).episodes if e.id in set(rep["train_episodes"])]
     train.sort(key=lambda e: rep["train_episodes"].index(e.id))
     val = split_episodes("validation", rep["quick"])
+    chat = [e for e in load_suite(check=False).episodes
+            if e.id in set(rep.get("chatter_episodes", []))]
     rep["procedure"], rep["refused"], rep["written"] = dataclasses.asdict(tp), {}, {}
     for name in names:
         old = rep["controllers"][name]
-        r = choose(name, old["runs"], old["previous"]["gains"], train, val, tp)
+        r = choose(name, old["runs"], old["previous"]["gains"], train, val, tp, chat)
         r["seconds"] = old.get("seconds", 0.0)
         rep["controllers"][name] = r
         log(line(r))
@@ -383,7 +395,8 @@ def gains_document(r: dict[str, Any], rep: dict[str, Any]) -> dict[str, Any]:
 
     return {"schema": G.SCHEMA, "controller": r["controller"], "gains": r["gains"],
             "suite_version": SUITE_VERSION, "suite_sha256": rep["suite_sha256"],
-            "train_episodes": rep["train_episodes"], "seed": rep["seeds"][0],
+            "train_episodes": rep["train_episodes"],
+            "chatter_episodes": rep.get("chatter_episodes", []), "seed": rep["seeds"][0],
             "budget": {"population": rep["population"], "generations": rep["generations"],
                        "polish_evaluations": rep.get("polish_evaluations", 0),
                        "evaluations": r["evaluations"], "seeds": rep["seeds"]},
@@ -415,10 +428,11 @@ def tune_all(names: Sequence[str], quick: bool = False, tp: TuningParams | None 
     more = None if quick or seeds else tp.max_seeds
     seeds = list(seeds or (tp.quick_seeds if quick else tp.seeds))
     train, val = train_episodes(quick), split_episodes("validation", quick)
+    chat = chatter_episodes(quick)
     rep: dict[str, Any] = {
         "procedure": dataclasses.asdict(tp), "quick": quick, "population": pop,
         "generations": gens, "polish_evaluations": polish, "seeds": seeds,
-        "train_episodes": [e.id for e in train],
+        "train_episodes": [e.id for e in train], "chatter_episodes": [e.id for e in chat],
         "validation_episodes": len(val), "suite_sha256": suite_sha256(),
         "git_revision": git_revision(),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
@@ -426,7 +440,7 @@ def tune_all(names: Sequence[str], quick: bool = False, tp: TuningParams | None 
         "controllers": {}, "refused": {}, "written": {}}
     for name in names:
         r = tune_controller(name, train, val, tp, pop, gens, seeds, workers, polish, more,
-                            (done or {}).get(name, ()))
+                            (done or {}).get(name, ()), chat)
         rep["controllers"][name] = r
         log(line(r))
         _store(name, r, rep, gains_dir, log)
@@ -460,7 +474,7 @@ def merged_report(out: Path) -> dict[str, Any]:
     rep = dict(parts[0], controllers={}, refused={}, written={})
     for p in parts:
         for k in ("procedure", "population", "generations", "polish_evaluations", "seeds",
-                  "train_episodes"):
+                  "train_episodes", "chatter_episodes"):
             if p.get(k) != rep.get(k):
                 raise ValueError(f"tuning runs in {out} differ in {k!r}: cannot merge")
         for k in ("controllers", "refused", "written"):
@@ -482,6 +496,17 @@ def earlier_runs(out: Path, tp: TuningParams, quick: bool) -> dict[str, list[dic
     bad = [k for k, v in want.items() if rep.get(k) != v]
     if bad:
         raise ValueError(f"cannot resume from {out}: its run differs in {bad}")
+    rules = {k: v for k, v in dataclasses.asdict(tp).items() if "chatter" in k or "limit" in k}
+    old = {k: rep["procedure"].get(k) for k in rules}
+    chat = [e.id for e in chatter_episodes(quick)]
+    if old != rules or rep.get("chatter_episodes", []) != chat:
+        # an optimiser run is reused as it was made; choose() re-judges every candidate
+        # under the current rules, so this is exact only where the changed rule never binds
+        print(f"WARNING: {out}'s optimiser runs were made under other rules "
+              f"({ {k: (old[k], v) for k, v in rules.items() if old[k] != v} }, "
+              f"{len(rep.get('chatter_episodes', []))} -> {len(chat)} chatter-only episodes); "
+              "reused as made, their candidates re-judged under the current rules",
+              file=sys.stderr)
     return {n: c["runs"] for n, c in rep["controllers"].items()}
 
 

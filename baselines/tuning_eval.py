@@ -66,6 +66,25 @@ def train_episodes(quick: bool = False, split: str = "train") -> list[SuiteEpiso
     return out
 
 
+FAULT_FREE = ("fault-free", "uncertainty", "noise")
+"""The suite families without a fault: the episodes the chatter rule judges."""
+
+
+def chatter_episodes(quick: bool = False, split: str = "train") -> list[SuiteEpisode]:
+    """The split's further fault-free episodes, judged by the chatter rule only: every
+    recoverable episode of :data:`FAULT_FREE` families that :func:`train_episodes` lacks
+    (18 of the train split's 27; none in a ``quick`` run).  Why (docs/controllers.md §Fair
+    tuning, measured by :mod:`baselines.tuning_margin`): the training subset holds 9
+    fault-free episodes, not one per cell of the split, and a 90 % quantile of 9 values is
+    one of the 2 noisiest; the stored integral SMC and PID-CTC, on the rule's boundary on
+    those 9, exceeded it on the test split's 54."""
+    if quick:
+        return []
+    have = {e.id for e in train_episodes(False, split)}
+    return [e for e in load_suite(check=False).select(split=split, track="recoverable")
+            if e.family in FAULT_FREE and e.id not in have]
+
+
 def split_episodes(split: str, quick: bool = False) -> list[SuiteEpisode]:
     """All recoverable episodes of a split (``quick``: the training subset's rule on it)."""
     if quick:
@@ -75,17 +94,22 @@ def split_episodes(split: str, quick: bool = False) -> list[SuiteEpisode]:
 
 def evaluate_gains(name: str, gain_sets: Sequence[dict[str, float]],
                    episodes: Sequence[SuiteEpisode], tp: TuningParams | None = None,
-                   progress: bool = False) -> list[EpisodeMetrics]:
+                   progress: bool = False, chatter_only: Sequence[SuiteEpisode] = ()
+                   ) -> list[EpisodeMetrics]:
     """Every gain set of controller ``name`` on every episode: one :class:`EpisodeMetrics`
     per gain set, episodes in the given order, from the evaluation engine's records (a
     compiled law in the compiled fast path, any other :class:`Controller` on the engine's
-    vector loop: one ``predict`` per period for the whole batch of a gain set)."""
+    vector loop: one ``predict`` per period for the whole batch of a gain set).
+    ``chatter_only``: further episodes, after ``episodes``, that only the chatter rule reads
+    (``EpisodeMetrics.scored`` marks ``episodes``)."""
     tp = tp or TuningParams()
     pols = [resolve_policy(make_controller(name, **g), name=f"{name}#{i}")
             for i, g in enumerate(gain_sets)]
-    recs = engine_evaluate(episodes, pols, task=False, progress=progress)
-    ids = tuple(e.id for e in episodes)
-    budget = np.array([A.chatter_budget(e.scenario, tp) for e in episodes])
+    alls = list(episodes) + list(chatter_only)
+    recs = engine_evaluate(alls, pols, task=False, progress=progress)
+    ids = tuple(e.id for e in alls)
+    budget = np.array([A.chatter_budget(e.scenario, tp) for e in alls])
+    scored = None if not chatter_only else np.arange(len(alls)) < len(episodes)
     out = []
     for p in pols:
         by = {r.scenario: r for r in recs if r.policy == p.name}
@@ -93,32 +117,38 @@ def evaluate_gains(name: str, gain_sets: Sequence[dict[str, float]],
         out.append(EpisodeMetrics(ids, np.array([r.itae_star for r in rs]),
                                   np.array([r.lost for r in rs]),
                                   np.array([r.saturation_share for r in rs]),
-                                  np.array([r.chatter for r in rs]), budget))
+                                  np.array([r.chatter for r in rs]), budget, scored))
     return out
 
 
-def summary(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
-    """Geometric-mean/median/mean ITAE*, losses, every rule, ``admissible`` and the objective
-    ``J`` (:data:`OBJECTIVE`): the geometric mean of ITAE* over the episodes if admissible,
-    else ``PENALTY`` + the violation + the geometric mean (so the optimiser still descends)."""
-    rules = A.judge(m, tp)
+def summary(m: EpisodeMetrics, tp: TuningParams, train: bool = False) -> dict[str, Any]:
+    """Geometric-mean/median/mean ITAE*, losses (on the scored episodes), every rule
+    (``train``: with the train margins), ``admissible`` and the objective ``J``
+    (:data:`OBJECTIVE`): the geometric mean of ITAE* over the episodes if admissible, else
+    ``PENALTY`` + the violation + the geometric mean (so the optimiser still descends)."""
+    rules = A.judge(m, tp, train)
     ok = all(r["ok"] for r in rules.values())
-    gm = float(gmean(m.itae_star))  # ITAE* > 0 on every episode: |e| never stays 0
-    viol = A.violation(m, tp)
-    return {"gmean_ITAE": gm, "median_ITAE": float(np.median(m.itae_star)),
-            "mean_ITAE": float(np.mean(m.itae_star)),
-            "n": int(m.itae_star.size), "n_lost": int(m.lost.sum()), "rules": rules,
+    itae = m.scored_only(m.itae_star)
+    gm = float(gmean(itae))  # ITAE* > 0 on every episode: |e| never stays 0
+    viol = A.violation(m, tp, train)
+    return {"gmean_ITAE": gm, "median_ITAE": float(np.median(itae)),
+            "mean_ITAE": float(np.mean(itae)),
+            "n": int(itae.size), "n_lost": int(m.scored_only(m.lost).sum()), "rules": rules,
             "admissible": ok, "violation": viol,
             "J": gm if ok else PENALTY + min(viol, 100.0) + min(gm, 100.0)}
 
 
 def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
-             episodes: Sequence[SuiteEpisode], tp: TuningParams) -> list[dict[str, Any]]:
-    """:func:`summary` of every gain set on ``episodes``, each with its ``gains``."""
-    return [{"gains": dict(g), **summary(m, tp)}
-            for g, m in zip(gain_sets, evaluate_gains(name, gain_sets, episodes, tp),
+             episodes: Sequence[SuiteEpisode], tp: TuningParams,
+             chatter_only: Sequence[SuiteEpisode] = (), train: bool = False
+             ) -> list[dict[str, Any]]:
+    """:func:`summary` of every gain set on ``episodes`` (+ ``chatter_only`` for the chatter
+    rule; ``train``: the training split's margins), each with its ``gains``."""
+    return [{"gains": dict(g), **summary(m, tp, train)}
+            for g, m in zip(gain_sets, evaluate_gains(name, gain_sets, episodes, tp,
+                                                      chatter_only=chatter_only),
                             strict=True)]
 
 
-__all__ = ["KINDS", "OBJECTIVE", "PENALTY", "evaluate", "evaluate_gains", "split_episodes",
-           "summary", "train_episodes"]
+__all__ = ["FAULT_FREE", "KINDS", "OBJECTIVE", "PENALTY", "chatter_episodes", "evaluate",
+           "evaluate_gains", "split_episodes", "summary", "train_episodes"]

@@ -54,6 +54,18 @@ def _rules(s: dict[str, Any]) -> str:
                      for k, v in s["rules"].items())
 
 
+def _judged(rep: dict[str, Any]) -> str:
+    """Which train episodes the chatter rule read."""
+    n = len(rep.get("chatter_episodes", []))
+    return (f"the subset's and {n} further fault-free train episodes" if n else
+            "of the train subset")
+
+
+def _bound(tp: dict[str, Any]) -> str:
+    """The chatter rule's train threshold (older reports: no margin)."""
+    return f"{1.0 - tp.get('chatter_train_margin', 0.0):.3g}"
+
+
 def tuning_table(rep: dict[str, Any]) -> str:
     """Per controller: gains, budget, train and validation objective and rules, the
     previous gains on the same objective, the seeds' optima."""
@@ -72,9 +84,11 @@ def tuning_table(rep: dict[str, Any]) -> str:
         f"{rep['validation_episodes']} validation episodes (recoverable track). Rules "
         f"(baselines/admissibility.py): limit = {tp['limit_quantile']:.0%} quantile over "
         f"the episodes of the share at the torque limit ≤ {tp['limit_fraction']:.0%}; "
-        f"chatter = {tp['chatter_quantile']:.0%} quantile over the fault-free episodes of "
+        f"chatter = {tp['chatter_quantile']:.0%} quantile over the fault-free episodes "
+        f"({_judged(rep)}) of "
         f"mean |Δτ| / ({tp['chatter_budget']:g} N m × max(1, σ_θ̇ / "
-        f"{tp['noise_theta_dot']:g} rad/s)) ≤ 1. J = geometric mean of ITAE* if "
+        f"{tp['noise_theta_dot']:g} rad/s)) ≤ {_bound(tp)} on train, ≤ 1 on validation. "
+        "J = geometric mean of ITAE* if "
         "admissible, else 10 + violation + geometric mean. ✗: rule broken.",
         "",
         "| controller | stored gains | evaluations | train J (lost) | train rules | "

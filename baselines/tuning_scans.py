@@ -20,7 +20,13 @@ from baselines import admissibility as A
 from baselines.admissibility import EpisodeMetrics
 from baselines.runner import run_suite
 from baselines.stats import paired_median_ratio_ci, win_counts
-from baselines.tuning_eval import evaluate_gains, split_episodes, summary, train_episodes
+from baselines.tuning_eval import (
+    chatter_episodes,
+    evaluate_gains,
+    split_episodes,
+    summary,
+    train_episodes,
+)
 from controllers import registry
 from controllers.params import TuningParams
 from controllers.registry import make_controller
@@ -90,20 +96,23 @@ def metrics_of(name: str, sets: Sequence[dict[str, float]], split: str, tp: Tuni
     key = [(name, tuple(sorted(g.items())), split, quick, tp) for g in sets]
     todo = [i for i, k in enumerate(key) if k not in _MEMO]
     if todo:
-        ms = evaluate_gains(name, [sets[i] for i in todo], episodes_of(split, quick), tp)
+        ms = evaluate_gains(name, [sets[i] for i in todo], episodes_of(split, quick), tp,
+                            chatter_only=chatter_episodes(quick) if split == "train" else ())
         _MEMO.update({key[i]: m for i, m in zip(todo, ms, strict=True)})
     return [_MEMO[k] for k in key]
 
 
-def metrics_dict(m: EpisodeMetrics, tp: TuningParams) -> dict[str, Any]:
-    """The scan's record of one point on one split: the summary and the per-episode rule
-    measures (for the carry-over rates at other quantiles)."""
-    s = summary(m, tp)
+def metrics_dict(m: EpisodeMetrics, tp: TuningParams, train: bool = False) -> dict[str, Any]:
+    """The scan's record of one point on one split (``train``: with the train margins):
+    the summary and the per-episode rule measures (for the carry-over rates at other
+    quantiles), ITAE* and the time at the limit on the scored episodes."""
+    s = summary(m, tp, train)
     return {"gmean_ITAE": s["gmean_ITAE"], "median_ITAE": s["median_ITAE"],
             "n_lost": s["n_lost"], "n": s["n"],
             "admissible": s["admissible"], "rules": s["rules"],
-            "saturation_share": m.saturation_share.tolist(),
-            "chatter_ratio": m.chatter_ratio.tolist(), "itae_star": m.itae_star.tolist()}
+            "saturation_share": m.scored_only(m.saturation_share).tolist(),
+            "chatter_ratio": m.chatter_ratio.tolist(),
+            "itae_star": m.scored_only(m.itae_star).tolist()}
 
 
 def scan_law(name: str, tp: TuningParams, quick: bool = False) -> dict[str, Any]:
@@ -114,7 +123,7 @@ def scan_law(name: str, tp: TuningParams, quick: bool = False) -> dict[str, Any]
     sets = [dict(stored, **{key: v}) for v in values]
     out: dict[str, Any] = {"gain": key, "values": values, "stored": stored, "splits": {}}
     for split in SPLITS:
-        out["splits"][split] = [metrics_dict(m, tp)
+        out["splits"][split] = [metrics_dict(m, tp, split == "train")
                                 for m in metrics_of(name, sets, split, tp, quick)]
     return out
 
@@ -128,13 +137,15 @@ def scan_all(names: Sequence[str], tp: TuningParams | None = None,
 
 
 def _rebuilt(d: dict[str, Any]) -> EpisodeMetrics:
-    """EpisodeMetrics of the rule measures only (chatter budget 1: ratios already)."""
-    n = len(d["saturation_share"])
-    chat = np.full(n, np.nan)
-    chat[:len(d["chatter_ratio"])] = d["chatter_ratio"]
-    return EpisodeMetrics(("",) * n, np.asarray(d["itae_star"]), np.zeros(n, bool),
-                          np.asarray(d["saturation_share"]), np.nan_to_num(chat),
-                          np.where(np.isfinite(chat), 1.0, np.nan))
+    """EpisodeMetrics of the rule measures only: the scored episodes' time at the limit,
+    then one chatter-only episode per judged chatter ratio (budget 1: ratios already)."""
+    ns, nc = len(d["saturation_share"]), len(d["chatter_ratio"])
+    nan = np.full(ns, np.nan)
+    return EpisodeMetrics(("",) * (ns + nc), np.concatenate([d["itae_star"], np.ones(nc)]),
+                          np.zeros(ns + nc, bool),
+                          np.concatenate([d["saturation_share"], np.zeros(nc)]),
+                          np.concatenate([nan, d["chatter_ratio"]]),
+                          np.concatenate([nan, np.ones(nc)]), np.arange(ns + nc) < ns)
 
 
 def carry_over(scans: dict[str, Any], tp: TuningParams | None = None) -> dict[str, Any]:

@@ -255,6 +255,18 @@ class TuningParams:
         "of the fault-free episodes' chatter over budget, not its maximum",
         "",
     )
+    chatter_train_margin: float = param(
+        0.068,
+        "measured (python -m baselines.tuning_margin --draws 20, docs/controllers.md §Fair "
+        "tuning): on the training split the chatter statistic must stay this share below its "
+        "budget. 1 - 1/1.0723, the 95 % quantile of the statistic's ratio between "
+        "independent fresh draws of the test split's and the train split's fault-free cells "
+        "(seeds 9e6+, no split read) for the five chatter-bound laws' gains on the rule: a "
+        "point on the boundary failed such a draw in 56 % of the pairs, and the stored "
+        "integral SMC and PID-CTC failed the test split (1.01, 1.00); validation and test "
+        "judge at 1",
+        "",
+    )
     population: int = param(
         10, "chosen (measured, docs/controllers.md §Fair tuning): differential-evolution "
         "population (Latin-hypercube start), every controller: at 6 the seeds of the 3-gain "
@@ -301,7 +313,7 @@ class TuningParams:
                         allow_zero=("noise_theta", "noise_theta_dot", "limit_fraction"))
         object.__setattr__(self, "seed", V.seed(self.seed, "TuningParams.seed",
                                                 ParameterError))
-        for name in ("limit_quantile", "chatter_quantile"):
+        for name in ("limit_quantile", "chatter_quantile", "chatter_train_margin"):
             object.__setattr__(self, name, V.real(getattr(self, name), f"TuningParams.{name}",
                                                   lo=0.0, hi=1.0))
         for name in ("seeds", "quick_seeds"):

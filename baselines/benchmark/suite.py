@@ -251,32 +251,50 @@ def _verdict(sc: Scenario, path: str, nominal: RobotParams, sim: SimConfig) -> d
     return d
 
 
+def _episode(version: str, split: str, i: int, tags: dict[str, Any],
+             fam: ScenarioFamily | None, seed: int, nominal: RobotParams,
+             sim: SimConfig) -> SuiteEpisode:
+    """Episode ``i`` of a split's cells, drawn from ``seed``, with its track."""
+    path = tags["path"]
+    if fam is None:
+        base = named_scenario("paper")
+        sc = Scenario(name=f"paper-{path}", faults=base.faults,
+                      mass_scale=base.mass_scale, payload=base.payload, seed=seed)
+    else:
+        sc = fam.draw(np.random.default_rng(seed))
+    if tags["family"] == "combo":
+        tags = dict(tags, kind="+".join(f.kind for f in sc.faults))
+    v = _verdict(sc, path, nominal, sim)
+    return SuiteEpisode(
+        id=f"{version}-{split}-{i:04d}", split=split, family=tags["family"],
+        kind=tags["kind"], level=tags.get("level"), magnitude=tags.get("magnitude"),
+        onset=tags.get("onset"), path=path,
+        track="recoverable" if v["recoverable"] else "unrecoverable",
+        seed=seed, scenario=sc, feasibility=v)
+
+
 def build_suite(version: str = SUITE_VERSION) -> Suite:
     """The suite, deterministically from the seeds (nothing else is random)."""
     if version != SUITE_VERSION:
         raise ValueError(f"this code builds suite {SUITE_VERSION}, not {version!r}")
     nominal, sim = RobotParams(), SimConfig()
-    episodes = []
-    for split in SPLITS:
-        for i, (tags, fam) in enumerate(_cells(split)):
-            seed = SPLIT_SEED0[split] + i
-            path = tags["path"]
-            if fam is None:
-                base = named_scenario("paper")
-                sc = Scenario(name=f"paper-{path}", faults=base.faults,
-                              mass_scale=base.mass_scale, payload=base.payload, seed=seed)
-            else:
-                sc = fam.draw(np.random.default_rng(seed))
-            if tags["family"] == "combo":
-                tags = dict(tags, kind="+".join(f.kind for f in sc.faults))
-            v = _verdict(sc, path, nominal, sim)
-            episodes.append(SuiteEpisode(
-                id=f"{version}-{split}-{i:04d}", split=split, family=tags["family"],
-                kind=tags["kind"], level=tags.get("level"), magnitude=tags.get("magnitude"),
-                onset=tags.get("onset"), path=path,
-                track="recoverable" if v["recoverable"] else "unrecoverable",
-                seed=seed, scenario=sc, feasibility=v))
-    return Suite(version, tuple(episodes))
+    return Suite(version, tuple(
+        _episode(version, split, i, tags, fam, SPLIT_SEED0[split] + i, nominal, sim)
+        for split in SPLITS for i, (tags, fam) in enumerate(_cells(split))))
+
+
+def fresh_draw(like: str, seed0: int, families: tuple[str, ...]) -> list[SuiteEpisode]:
+    """The cells of split ``like`` whose family is in ``families``, drawn afresh from the
+    seeds ``seed0`` + cell index (a split's cells with new random draws: the sampling
+    spread of a statistic over a split, measured without reading any split's episodes);
+    ids ``fresh<seed0>-<split>-<index>``."""
+    if like not in SPLITS:
+        raise ValueError(f"unknown split {like!r}; known: {', '.join(SPLITS)}")
+    if any(0 <= seed0 - s0 < 1_000_000 for s0 in SPLIT_SEED0.values()):
+        raise ValueError(f"seed0 {seed0} falls in a split's seed range {SPLIT_SEED0}")
+    nominal, sim = RobotParams(), SimConfig()
+    return [_episode(f"fresh{seed0}", like, i, tags, fam, seed0 + i, nominal, sim)
+            for i, (tags, fam) in enumerate(_cells(like)) if tags["family"] in families]
 
 
 def _canonical(d: Any) -> Any:
@@ -365,4 +383,4 @@ if __name__ == "__main__":
 
 
 __all__ = ["PATHS", "SPLITS", "SUITE_FILE", "SUITE_VERSION", "Suite", "SuiteEpisode",
-           "build_suite", "check_suite", "load_suite", "write_suite"]
+           "build_suite", "check_suite", "fresh_draw", "load_suite", "write_suite"]

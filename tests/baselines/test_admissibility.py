@@ -49,6 +49,39 @@ def test_chatter_rule_judges_fault_free_episodes_only() -> None:
     assert A.violation(loud, tp) == pytest.approx(0.05 / 0.03 - 1.0)
 
 
+def test_the_chatter_margin_binds_on_train_only() -> None:
+    """A set at 99 % of its budget holds on a held-out split and fails the training split's
+    threshold, 1 - chatter_train_margin; the limit rule has no margin."""
+    tp = TuningParams()
+    assert tp.chatter_train_margin > 0.01
+    m = metrics([0.0] * 10, [0.99 * 0.03] * 10)
+    assert A.admissible(m, tp) and not A.admissible(m, tp, train=True)
+    j = A.judge(m, tp, train=True)["chatter"]
+    assert j["threshold"] == pytest.approx(1.0 - tp.chatter_train_margin)
+    assert A.violation(m, tp, train=True) == pytest.approx(
+        0.99 / (1.0 - tp.chatter_train_margin) - 1.0)
+    assert A.judge(m, tp, train=True)["limit"]["threshold"] == tp.limit_fraction
+    lax = dataclasses.replace(tp, chatter_train_margin=0.0)
+    assert A.admissible(m, lax, train=True)
+
+
+def test_chatter_only_episodes_enter_the_chatter_rule_alone() -> None:
+    """Unscored episodes (the train split's further fault-free ones) change the chatter
+    statistic but neither the limit rule's episodes nor the scored ITAE*."""
+    tp = TuningParams()
+    base = metrics([0.02] * 2 + [0.0] * 8, [0.01] * 10)
+    sat = np.concatenate([base.saturation_share, np.zeros(30)])
+    chat = np.concatenate([base.chatter, np.full(30, 0.05)])
+    m = dataclasses.replace(
+        base, scenario=base.scenario + ("x",) * 30,
+        itae_star=np.concatenate([base.itae_star, np.ones(30)]), lost=np.zeros(40, bool),
+        saturation_share=sat, chatter=chat, chatter_budget=np.full(40, 0.03),
+        scored=np.arange(40) < 10)
+    assert A.judge(m, tp)["limit"] == A.judge(base, tp)["limit"]  # 30 zeros not counted
+    assert A.judge(m, tp)["chatter"]["n"] == 40 and not A.judge(m, tp)["chatter"]["ok"]
+    assert m.scored_only(m.itae_star).tolist() == base.itae_star.tolist()
+
+
 def test_violation_is_zero_exactly_when_admissible() -> None:
     tp = TuningParams()
     rng = np.random.default_rng(0)

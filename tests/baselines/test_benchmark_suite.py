@@ -10,10 +10,12 @@ import pytest
 
 from baselines.benchmark.suite import (
     PATHS,
+    SPLIT_SEED0,
     SPLITS,
     SUITE_FILE,
     SUITE_VERSION,
     check_suite,
+    fresh_draw,
     load_suite,
 )
 from baselines.suite import HELDOUT_SEED0, TRAIN_SEED_END, VALIDATION_SEED0
@@ -114,3 +116,20 @@ def test_paths_inside_workspace_and_well_conditioned() -> None:
         assert kin.conditioning(nominal, X[::10]).max() < 10.0, name
     psis = np.array([[c.psi_start, c.psi_end] for c in PATHS.values()])
     assert psis.min() < 0.75 and psis.max() > 1.1  # the psi range is a factor
+
+
+def test_a_fresh_draw_is_the_splits_cells_with_new_seeds(suite) -> None:
+    """fresh_draw: the same cells (family, level, path) as the split it imitates, other
+    scenarios, the same draw twice for the same seeds, and no seed of a split's range."""
+    fams = ("fault-free", "uncertainty", "noise")
+    a, b = fresh_draw("train", 9_000_000, fams), fresh_draw("train", 9_000_000, fams)
+    cells = [(e.family, e.level, e.path) for e in suite.select(split="train")
+             if e.family in fams]
+    assert [(e.family, e.level, e.path) for e in a] == cells
+    assert a == b
+    drawn = {e.scenario for e in a if e.family == "fault-free"}
+    assert not drawn & {e.scenario for e in suite.episodes}
+    with pytest.raises(ValueError, match="seed range"):
+        fresh_draw("train", SPLIT_SEED0["test"] + 5, fams)
+    with pytest.raises(ValueError, match="unknown split"):
+        fresh_draw("holdout", 9_000_000, fams)

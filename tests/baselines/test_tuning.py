@@ -132,11 +132,28 @@ def test_shipped_gains_file_reproduces_its_objective_and_holds_on_validation(pat
         k: tuple(v) if isinstance(v, list) else v for k, v in doc["procedure"].items()})
     suite = {e.id: e for e in tuning.load_suite(check=False).episodes}
     train = [suite[i] for i in doc["train_episodes"]]
-    r = tuning.evaluate(name, [doc["gains"]], train, tp)[0]
+    chat = [suite[i] for i in doc.get("chatter_episodes", [])]
+    r = tuning.evaluate(name, [doc["gains"]], train, tp, chat, train=True)[0]
+    assert r["admissible"], json.dumps(r["rules"])  # with the train margin
     assert math.isclose(r["J"], doc["objective"]["train"], rel_tol=1e-9)
     val = tuning.evaluate(name, [doc["gains"]], tuning.split_episodes("validation"), tp)[0]
     assert val["admissible"], json.dumps(val["rules"])
     assert math.isclose(val["median_ITAE"], doc["validation"]["median_ITAE"], rel_tol=1e-9)
+
+
+def test_the_chatter_rule_reads_every_fault_free_train_episode() -> None:
+    """The training subset's 9 fault-free episodes and the 18 chatter-only ones are the train
+    split's 27 fault-free recoverable episodes, one per (path, cell), none twice."""
+    sub, extra = tuning.train_episodes(), tuning.chatter_episodes()
+    ff = [e for e in tuning.load_suite(check=False).select(split="train",
+                                                           track="recoverable")
+          if e.family in ("fault-free", "uncertainty", "noise")]
+    judged = [e for e in sub if e.family in ("fault-free", "uncertainty", "noise")] + extra
+    assert len(extra) == 18 and len(judged) == len(ff) == 27
+    assert sorted(e.id for e in judged) == sorted(e.id for e in ff)
+    assert not {e.id for e in extra} & {e.id for e in sub}
+    assert len({(e.path, e.family, e.level) for e in judged}) == 27
+    assert tuning.chatter_episodes(quick=True) == []
 
 
 def test_edge_gains() -> None:
@@ -209,7 +226,7 @@ def test_further_seeds_run_until_three_agree_and_a_resumed_run_reuses_its_seeds(
     calls: list[int] = []
     js = {1: 1.0, 2: 2.0, 3: 1.01, 4: 1.005, 5: 1.0}
 
-    def fake(name, train, tp, pop, gens, seed, workers, polish):
+    def fake(name, train, tp, pop, gens, seed, workers, polish, chatter_only=()):
         calls.append(seed)
         return {"seed": seed, "J": js[seed], "gains": {"rho": float(seed)}, "evaluations": 1}
 
