@@ -1,7 +1,7 @@
 """The chatter rule's train-side margin, measured: how far the rule's statistic moves between
 two independent draws of a split's fault-free cells, for gains that sit on the rule.
 
-    python -m baselines.tuning_margin [--draws N] [--controller NAME ...] [--out DIR]
+    python -m baselines.tuning_margin [--draws N] [--controller NAME ...] [--out DIR] [--quick]
 
 Why a margin (docs/controllers.md §Fair tuning, measured): every tuned law the chatter rule
 binds ends on its boundary on train (statistic 0.999-1.000 of its budget), and a point on a
@@ -130,13 +130,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--draws", type=int, default=10)
     ap.add_argument("--controller", dest="controllers", nargs="*", default=list(CHATTER_BOUND))
     ap.add_argument("--out", type=Path, default=Path("results/tuning_margin"))
+    ap.add_argument("--quick", action="store_true",
+                    help="CI: 2 draws of CTC only (the path runs; the number is not the margin)")
+    ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.draws, args.controllers = 2, ["ctc"]
     if args.draws < 2:
         ap.error(f"--draws must be >= 2, got {args.draws}")
     unknown = set(args.controllers) - set(registry.names())
     if unknown:
         ap.error(f"unknown controllers {sorted(unknown)}; known: {', '.join(registry.names())}")
-    res = measure(args.controllers, args.draws)
+    res = measure(args.controllers, args.draws, progress=not args.no_progress)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "margin.json").write_text(json.dumps(res, indent=1, default=float))
     print(table(res))
