@@ -82,8 +82,10 @@ def provenance(name: str) -> str:
     except ParameterError:
         return "tuned: controllers/gains (file missing)"
     b = doc["budget"]
+    # the seeds run: the first ones and any further ones until they agreed
+    runs = len((doc.get("convergence") or {}).get("J") or b.get("seeds", [1]))
     return (f"tuned: controllers/gains/{name}.json (python -m baselines.tuning --controller "
-            f"{name}; {b.get('evaluations', '?')} evaluations over {len(b.get('seeds', [1]))} "
+            f"{name}; {b.get('evaluations', '?')} evaluations over {runs} "
             f"optimiser seeds, suite {doc['suite_version']}, {doc['date'][:10]})")
 
 
