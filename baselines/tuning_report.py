@@ -280,8 +280,10 @@ def verdicts_table(ver: dict[str, Any]) -> str:
              "of median ITAE* (stored / other) with 95 % bootstrap CI (9999 resamples), "
              "wins/ties/losses of the stored gains, episodes lost by the other set; the "
              "stored gains' test geometric mean and losses, their rules on validation and "
-             "test. 0791340: the median objective's gains; 56f70fb: the first fair tuning's "
-             "(max-over-episodes rules); original: before any tuning.", "",
+             "test. afa1ad0: the geometric-mean objective's gains under the former chatter "
+             "rule (9 fault-free train episodes, no margin); 0791340: the median objective's "
+             "gains; 56f70fb: the first fair tuning's (max-over-episodes rules); original: "
+             "before any tuning.", "",
              "| law | stored gains | test gmean / median ITAE* | lost | "
              + " | ".join(f"vs {k} | W/T/L | its lost" for k in refs)
              + " | validation rules | test rules |",

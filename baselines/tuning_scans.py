@@ -63,7 +63,17 @@ ORIGINAL = {
 }
 """The gains before the first fair tuning (commit 56f70fb^, ANFITSM-TDE's cap rho_max = 5 1/s of
 9b2fb41^; the other laws had placeholders)."""
-REFERENCES = {"0791340": MEDIAN_TUNED, "56f70fb": PREVIOUS, "original": ORIGINAL}
+GMEAN_TUNED = {
+    "anfitsm": {"vartheta": 1180.0, "gamma": 2.53e5}, "jin": {"rho": 9.99},
+    "smc": {"lam": 20.8, "k": 30.0, "boundary": 2.12}, "ctc": {"omega_n": 19.7},
+    "ismc": {"lam": 13.1, "k": 30.0, "boundary": 2.72},
+    "pidctc": {"omega_n": 13.4, "omega_i": 13.4},
+    "pid": {"kp": 1650.0, "kd": 16.9, "ki": 15400.0},
+}
+"""The gains the geometric-mean objective stored with the former chatter rule (9 fault-free
+train episodes, no margin; commit afa1ad0): what the margin's gains replace."""
+REFERENCES = {"afa1ad0": GMEAN_TUNED, "0791340": MEDIAN_TUNED, "56f70fb": PREVIOUS,
+              "original": ORIGINAL}
 """The gain sets the stored ones are judged against on the test split, by label."""
 
 
@@ -218,6 +228,6 @@ def rho_report(gains: dict[str, float] | None = None) -> dict[str, Any]:
             "ITAE": float(res.itae[0, 0])}
 
 
-__all__ = ["MEDIAN_TUNED", "ORIGINAL", "PREVIOUS", "QUANTILES", "REFERENCES", "SCAN_FACTOR",
-           "SCAN_STEPS", "carry_over", "main_gain", "pair", "rho_report", "scan_all",
+__all__ = ["GMEAN_TUNED", "MEDIAN_TUNED", "ORIGINAL", "PREVIOUS", "QUANTILES", "REFERENCES",
+           "SCAN_FACTOR", "SCAN_STEPS", "carry_over", "main_gain", "pair", "rho_report", "scan_all",
            "scan_law", "scan_values", "verdicts"]
