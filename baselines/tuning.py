@@ -45,6 +45,7 @@ import dataclasses
 import datetime
 import hashlib
 import importlib
+import itertools
 import json
 import math
 import subprocess
@@ -172,6 +173,30 @@ def round_sig(x: float, digits: int = 3) -> float:
     return float(f"{x:.{digits - 1}e}")
 
 
+def round_sig_dir(x: float, up: bool, digits: int = 3) -> float:
+    """``x`` to ``digits`` significant digits, rounded up or down (toward +-inf)."""
+    if x == 0 or not math.isfinite(x):
+        return x
+    e = math.floor(math.log10(abs(x))) - digits + 1
+    q = x / 10.0**e
+    n = math.ceil(q - 1e-9) if up else math.floor(q + 1e-9)  # an exact 3-digit x stays
+    return float(f"{n * 10.0**e:.{digits - 1}e}")
+
+
+def roundings(gains: dict[str, float], digits: int = 3) -> list[dict[str, float]]:
+    """The 3-digit points around ``gains``: the nearest rounding first, then every
+    combination of rounding each gain down or up (an optimum on a rule's boundary may
+    cross it when rounded to the nearest; one of its neighbours stays inside)."""
+    near = {k: round_sig(v, digits) for k, v in gains.items()}
+    out = [near]
+    for ups in itertools.product((False, True), repeat=len(gains)):
+        g = {k: round_sig_dir(v, u, digits) for (k, v), u in zip(gains.items(), ups,
+                                                                  strict=True)}
+        if g not in out:
+            out.append(g)
+    return out
+
+
 class _Budget(Exception):
     """The local stage's evaluation budget is spent."""
 
@@ -260,8 +285,14 @@ def converged(runs: Sequence[dict[str, Any]], tp: TuningParams) -> dict[str, Any
             "converged": bool(agree >= tp.converge_seeds)}
 
 
-def refuse_unless_valid(name: str, gains: dict[str, float], val: dict[str, Any]) -> None:
-    """:raises TuningRefused: the chosen point fails a rule on the validation split."""
+def refuse_unless_valid(name: str, gains: dict[str, float], val: dict[str, Any],
+                        train: dict[str, Any] | None = None) -> None:
+    """:raises TuningRefused: the chosen point fails a rule on the validation split (or, if
+    given, on the training split: no rounding of any seed's optimum kept the rules)."""
+    if train is not None and not train["admissible"]:
+        raise TuningRefused(f"{name}: the chosen gains {gains} fail a rule on the training "
+                            f"split ({json.dumps(train['rules'], default=float)}): no "
+                            "3-digit rounding of an optimum is admissible; nothing stored")
     if val["admissible"]:
         return
     bad = "; ".join(
@@ -303,21 +334,38 @@ def tune_controller(name: str, train: Sequence[SuiteEpisode], val: Sequence[Suit
 def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
            train: Sequence[SuiteEpisode], val: Sequence[SuiteEpisode],
            tp: TuningParams, chatter_only: Sequence[SuiteEpisode] = ()) -> dict[str, Any]:
-    """The stored point: among the seeds' optima (rounded to 3 digits) and the previous
-    gains that are admissible on train and tie with the best train objective (within
-    ``tie_rtol``), the one with the lowest validation objective of those admissible on
-    validation too (the suite's validation split is its model-selection split: a 33-episode
-    train median separates nearby optima by a few per cent, which does not carry over).
-    With none admissible on validation: the best on train, which the gate then refuses."""
+    """The stored point: each seed's optimum rounded to 3 digits (the nearest rounding, or
+    if that breaks a rule on train, the best of its down/up roundings that keeps them:
+    :func:`roundings`), and the previous gains; among those admissible on train that tie
+    with the best train objective (within ``tie_rtol``), the one with the lowest
+    validation objective of those admissible on validation too (the suite's validation
+    split is its model-selection split: a 33-episode train median separates nearby optima
+    by a few per cent, which does not carry over).  With none admissible on validation:
+    the best on train, which the gate then refuses."""
     spec = registry.spec(name)
+    seeds = sorted(runs, key=lambda r: r["J"])
+    pool: list[dict[str, float]] = []
+    for run in seeds:
+        pool += [g for g in roundings(run["gains"]) if g not in pool]
+    if dict(prev) not in pool:
+        pool.append(dict(prev))
+    ev = evaluate(name, pool, train, tp, chatter_only, train=True) if pool else []
+    by = {json.dumps(g, sort_keys=True): t for g, t in zip(pool, ev, strict=True)}
+
+    def key(g: dict[str, float]) -> str:
+        return json.dumps(g, sort_keys=True)
+
     cands: list[tuple[str, dict[str, float]]] = []
-    for run in sorted(runs, key=lambda r: r["J"]):
-        g = {k: round_sig(v) for k, v in run["gains"].items()}
+    for run in seeds:
+        rs = roundings(run["gains"])
+        ok = [g for g in rs if by[key(g)]["admissible"]]
+        g = rs[0] if by[key(rs[0])]["admissible"] or not ok else \
+            min(ok, key=lambda g: by[key(g)]["J"])
         if g not in [c[1] for c in cands]:
             cands.append((f"seed {run['seed']}", g))
     if dict(prev) not in [c[1] for c in cands]:
         cands.append(("previous", dict(prev)))
-    trs = evaluate(name, [g for _, g in cands], train, tp, chatter_only, train=True)
+    trs = [by[key(g)] for _, g in cands]
     jbest = min(t["J"] for t in trs)
     ok = [i for i, t in enumerate(trs) if t["admissible"]
           and t["J"] <= (1.0 + tp.tie_rtol) * jbest] or [0]
@@ -337,6 +385,7 @@ def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
                             "validation_median": vas[i]["median_ITAE"] if i in vas else None,
                             "validation_admissible": vas[i]["admissible"] if i in vas else None}
                            for i, c in enumerate(cands)],
+            "roundings_evaluated": len(pool),
             "on_bound": edge_gains(gains, spec.box(), spec.scales())}
 
 
@@ -368,7 +417,7 @@ def _store(name: str, r: dict[str, Any], rep: dict[str, Any], gains_dir: Path | 
            log: Callable[[str], Any]) -> None:
     """The validation gate, then the gains file (if ``gains_dir`` and anything is free)."""
     try:
-        refuse_unless_valid(name, r["gains"], r["validation"])
+        refuse_unless_valid(name, r["gains"], r["validation"], r["train"])
     except TuningRefused as exc:
         rep["refused"][name] = str(exc)
         log(f"  REFUSED {exc}")

@@ -56,12 +56,12 @@ def test_quick_mode_runs_and_reports_every_edge_optimum(narrow, tmp_path: Path) 
 
 
 def test_a_point_failing_validation_is_refused(tmp_path: Path) -> None:
-    """A chatter budget nobody meets: the chosen point fails on validation, nothing is
-    written, and the message names the rule and its numbers."""
+    """A chatter budget nobody meets: no point is admissible on train (nor on validation),
+    nothing is written, and the message names the rule and its numbers."""
     tp = dataclasses.replace(TuningParams(), chatter_budget=1e-6)
     rep = tuning.tune_all(["jin"], quick=True, tp=tp, gains_dir=tmp_path, log=lambda *_: None)
     msg = rep["refused"]["jin"]
-    assert "chatter" in msg and "validation" in msg and "nothing stored" in msg
+    assert "chatter" in msg and "training split" in msg and "nothing stored" in msg
     assert not (tmp_path / "jin.json").exists()
     with pytest.raises(tuning.TuningRefused, match="chatter: 90% quantile"):
         tuning.refuse_unless_valid("jin", {"rho": 1.0}, rep["controllers"]["jin"]["validation"])
@@ -154,6 +154,31 @@ def test_the_chatter_rule_reads_every_fault_free_train_episode() -> None:
     assert not {e.id for e in extra} & {e.id for e in sub}
     assert len({(e.path, e.family, e.level) for e in judged}) == 27
     assert tuning.chatter_episodes(quick=True) == []
+
+
+def test_roundings_are_the_3_digit_neighbours_nearest_first() -> None:
+    rs = tuning.roundings({"lam": 12.3456, "k": 28.71})
+    assert rs[0] == {"lam": 12.3, "k": 28.7} and len(rs) == 4
+    assert {(g["lam"], g["k"]) for g in rs} == {(12.3, 28.7), (12.3, 28.8), (12.4, 28.7),
+                                                (12.4, 28.8)}
+    assert tuning.roundings({"omega_n": 19.7}) == [{"omega_n": 19.7}]  # exact: one point
+    assert tuning.round_sig_dir(0.0012345, True) == 0.00124
+    assert tuning.round_sig_dir(2.53e5, False) == 2.53e5
+
+
+def test_an_optimum_on_a_rule_is_stored_by_a_rounding_that_keeps_it(monkeypatch) -> None:
+    """CTC: the rule holds for omega_n <= 28.765 and J falls with omega_n: the seed's
+    optimum 28.76 rounds to 28.8, which breaks it; the stored point is 28.7, admissible."""
+    def fake(name, sets, episodes, tp, chatter_only=(), train=False):
+        return [{"gains": dict(g), "J": 1.0 / g["omega_n"] if g["omega_n"] <= 28.765 else 10.0,
+                 "admissible": g["omega_n"] <= 28.765, "median_ITAE": 1.0 / g["omega_n"], "n": 1,
+                 "n_lost": 0, "rules": {}} for g in sets]
+
+    monkeypatch.setattr(tuning, "evaluate", fake)
+    runs = [{"seed": 1, "J": 1 / 28.76, "gains": {"omega_n": 28.76}, "evaluations": 1}]
+    r = tuning.choose("ctc", runs, {"omega_n": 20.0}, [], [], TuningParams())
+    assert r["gains"] == {"omega_n": 28.7} and r["train"]["admissible"]
+    assert r["roundings_evaluated"] == 3  # 28.8 (nearest), 28.7, and the previous 20
 
 
 def test_edge_gains() -> None:
