@@ -276,8 +276,8 @@ class TuningParams:
         "of the global stage per optimiser seed, every tuned controller", "")
     polish_evaluations: int = param(
         90, "chosen: Nelder-Mead evaluations from the global stage's best point per "
-        "optimiser seed: 180 evaluations per seed, 540 per controller (33 episodes each, "
-        "~13-16 min of a core here)", "")
+        "optimiser seed: 180 evaluations per seed, 540-1080 per controller (51 episodes "
+        "each: the 33 and the 18 chatter-only ones; 21-45 min of a core per law here)", "")
     seeds: tuple = param(
         (1, 2, 3), "chosen: three optimiser seeds per controller; the best of their optima "
         "is stored, their spread is the convergence evidence", "")
