@@ -349,11 +349,11 @@ def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
         pool += [g for g in roundings(run["gains"]) if g not in pool]
     if dict(prev) not in pool:
         pool.append(dict(prev))
-    ev = evaluate(name, pool, train, tp, chatter_only, train=True) if pool else []
-    by = {json.dumps(g, sort_keys=True): t for g, t in zip(pool, ev, strict=True)}
-
     def key(g: dict[str, float]) -> str:
         return json.dumps(g, sort_keys=True)
+
+    ev = evaluate(name, pool, train, tp, chatter_only, train=True) if pool else []
+    by = {key(g): t for g, t in zip(pool, ev, strict=True)}
 
     cands: list[tuple[str, dict[str, float]]] = []
     for run in seeds:

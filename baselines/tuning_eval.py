@@ -13,7 +13,7 @@ from scipy.stats import gmean
 
 from baselines import admissibility as A
 from baselines.admissibility import EpisodeMetrics
-from baselines.benchmark.suite import PATHS, SuiteEpisode, load_suite
+from baselines.benchmark.suite import FAULT_FREE_FAMILIES, PATHS, SuiteEpisode, load_suite
 from baselines.engine import evaluate as engine_evaluate
 from baselines.engine import resolve_policy
 from controllers.params import TuningParams
@@ -66,7 +66,7 @@ def train_episodes(quick: bool = False, split: str = "train") -> list[SuiteEpiso
     return out
 
 
-FAULT_FREE = ("fault-free", "uncertainty", "noise")
+FAULT_FREE = FAULT_FREE_FAMILIES
 """The suite families without a fault: the episodes the chatter rule judges."""
 
 

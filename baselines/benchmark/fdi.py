@@ -38,7 +38,7 @@ import numpy as np
 from scipy import stats as sps
 
 from baselines import stats
-from baselines.benchmark.suite import KINDS, LEVELS, PATHS, Suite, SuiteEpisode
+from baselines.benchmark.suite import FAULT_FREE_FAMILIES, KINDS, LEVELS, PATHS, Suite, SuiteEpisode
 from baselines.runner import run_suite
 from controllers.fdi import TDEResidual
 from controllers.params import FDIParams
@@ -46,7 +46,7 @@ from controllers.registry import make_controller
 
 CONTROLLER = "anfitsm"
 """The controller under which the residual runs (as in the paper)."""
-CALIB_FAMILIES = ("fault-free", "uncertainty", "noise")
+CALIB_FAMILIES = FAULT_FREE_FAMILIES
 FAULTY_FAMILIES = ("single", "combo", "paper")
 FACTORS = np.geomspace(0.25, 64.0, 97)
 """chosen: the threshold factor's sweep (the ROC), 0.25-64 x the calibration peak."""

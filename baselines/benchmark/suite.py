@@ -45,6 +45,8 @@ SUITE_VERSION = "v1"
 SUITE_FILE = Path(__file__).with_name(f"suite_{SUITE_VERSION}.json")
 
 SPLITS = ("train", "validation", "test")
+FAULT_FREE_FAMILIES = ("fault-free", "uncertainty", "noise")
+"""The families without a fault (the chatter rule's and the FDI calibration's episodes)."""
 SPLIT_SEED0 = {"train": 2_000_000, "validation": 3_000_000, "test": 4_000_000}
 """chosen: generator seeds of split s are SPLIT_SEED0[s] + i, i < 1,000,000: disjoint from
 each other and from baselines/suite.py's ranges ([0, 100000), 500000+, 1000000+)."""
@@ -382,5 +384,6 @@ if __name__ == "__main__":
     raise SystemExit(main())
 
 
-__all__ = ["PATHS", "SPLITS", "SUITE_FILE", "SUITE_VERSION", "Suite", "SuiteEpisode",
-           "build_suite", "check_suite", "fresh_draw", "load_suite", "write_suite"]
+__all__ = ["FAULT_FREE_FAMILIES", "PATHS", "SPLITS", "SUITE_FILE", "SUITE_VERSION", "Suite",
+           "SuiteEpisode", "build_suite", "check_suite", "fresh_draw", "load_suite",
+           "write_suite"]

@@ -16,6 +16,7 @@ from support import PD, PDParams
 
 from baselines import tuning, tuning_report
 from baselines.admissibility import EpisodeMetrics
+from baselines.benchmark.suite import FAULT_FREE_FAMILIES
 from baselines.runner import run_suite
 from controllers import gains as G
 from controllers import registry
@@ -147,8 +148,8 @@ def test_the_chatter_rule_reads_every_fault_free_train_episode() -> None:
     sub, extra = tuning.train_episodes(), tuning.chatter_episodes()
     ff = [e for e in tuning.load_suite(check=False).select(split="train",
                                                            track="recoverable")
-          if e.family in ("fault-free", "uncertainty", "noise")]
-    judged = [e for e in sub if e.family in ("fault-free", "uncertainty", "noise")] + extra
+          if e.family in FAULT_FREE_FAMILIES]
+    judged = [e for e in sub if e.family in FAULT_FREE_FAMILIES] + extra
     assert len(extra) == 18 and len(judged) == len(ff) == 27
     assert sorted(e.id for e in judged) == sorted(e.id for e in ff)
     assert not {e.id for e in extra} & {e.id for e in sub}
