@@ -138,6 +138,13 @@ def summary(m: EpisodeMetrics, tp: TuningParams, train: bool = False) -> dict[st
             "J": gm if ok else PENALTY + min(viol, 100.0) + min(gm, 100.0)}
 
 
+def procedure_params(doc: dict[str, Any]) -> TuningParams:
+    """The :class:`TuningParams` a gains file was tuned under (its ``procedure``); a margin
+    the procedure did not have yet is 0, as it was."""
+    proc = {"limit_train_margin": 0.0, **doc["procedure"]}
+    return TuningParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in proc.items()})
+
+
 def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
              episodes: Sequence[SuiteEpisode], tp: TuningParams,
              chatter_only: Sequence[SuiteEpisode] = (), train: bool = False
@@ -151,4 +158,5 @@ def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
 
 
 __all__ = ["FAULT_FREE", "KINDS", "OBJECTIVE", "PENALTY", "chatter_episodes", "evaluate",
-           "evaluate_gains", "split_episodes", "summary", "train_episodes"]
+           "evaluate_gains", "procedure_params", "split_episodes", "summary",
+           "train_episodes"]

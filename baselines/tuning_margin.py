@@ -1,7 +1,10 @@
-"""The chatter rule's train-side margin, measured: how far the rule's statistic moves between
-two independent draws of a split's fault-free cells, for gains that sit on the rule.
+"""The rules' train-side margins, measured: how far a rule's statistic moves between two
+independent draws of a split's fault-free cells (the chatter rule), and between two CPUs of
+the kind (``--cpu``: every rule and figure of the shipped gains, the limit rule's margin and
+:data:`baselines.portability.TOLERANCE`).
 
     python -m baselines.tuning_margin [--draws N] [--controller NAME ...] [--out DIR] [--quick]
+    python -m baselines.tuning_margin --cpu [--controller NAME ...] [--out DIR] [--quick]
 
 Why a margin (docs/controllers.md §Fair tuning, measured): every tuned law the chatter rule
 binds ends on its boundary on train (statistic 0.999-1.000 of its budget), and a point on a
@@ -25,6 +28,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
+import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -33,8 +40,16 @@ import numpy as np
 from tqdm import tqdm
 
 from baselines import admissibility as A
-from baselines.benchmark.suite import fresh_draw
-from baselines.tuning_eval import FAULT_FREE, evaluate_gains
+from baselines import portability as P
+from baselines.benchmark.suite import fresh_draw, load_suite
+from baselines.tuning_eval import (
+    FAULT_FREE,
+    evaluate_gains,
+    procedure_params,
+    split_episodes,
+    summary,
+)
+from controllers import gains as G
 from controllers import registry
 from controllers.params import TuningParams
 
@@ -124,6 +139,163 @@ def table(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def shipped_figures(names: Sequence[str] | None = None, quick: bool = False
+                    ) -> dict[str, Any]:
+    """The shipped gains files' figures as this process computes them: per law, on its train
+    episodes (with the chatter-only ones, the train margins) and on the validation split,
+    every episode's ITAE* and the summary (objective, medians, rules).  ``quick``: the
+    first 6 train episodes and no validation (CI: the path runs)."""
+    suite = {e.id: e for e in load_suite(check=False).episodes}
+    out: dict[str, Any] = {}
+    for path in sorted(G.GAINS_DIR.glob("*.json")):
+        doc = G.read_gains_file(path)
+        name, tp = doc["controller"], procedure_params(doc)
+        if names and name not in names:
+            continue
+        train = [suite[i] for i in doc["train_episodes"]]
+        chat = [suite[i] for i in doc.get("chatter_episodes", [])]
+        splits = {"train": (train[:6], []) if quick else (train, chat)}
+        if not quick:
+            splits["validation"] = (split_episodes("validation"), [])
+        out[name] = {}
+        for split, (eps, only) in splits.items():
+            m = evaluate_gains(name, [doc["gains"]], eps, tp, chatter_only=only)[0]
+            out[name][split] = {"itae_star": m.scored_only(m.itae_star).tolist(),
+                                "summary": summary(m, tp, train=split == "train")}
+    return out
+
+
+FIGURES = {
+    "aggregate_itae_star": lambda s: {k: s.get(f"{k}_ITAE") for k in ("gmean", "median", "mean")},
+    "limit_statistic": lambda s: {"q": s["rules"]["limit"]["statistic"]},
+    "chatter_statistic": lambda s: {"q": s["rules"]["chatter"]["statistic"]},
+}
+"""The figures whose cross-CPU spread is measured, by :data:`P.TOLERANCE` key (besides
+``episode_itae_star``, every episode's ITAE*), each as named scalars of a summary."""
+
+
+def recorded_figures(names: Sequence[str] = ()) -> dict[str, Any]:
+    """The figures the shipped gains files recorded on the machine that tuned them (train
+    objective and median, validation median, the rules on both): a CPU of the kind other
+    than this one, in :func:`shipped_figures`' shape (no per-episode values)."""
+    out: dict[str, Any] = {}
+    for path in sorted(G.GAINS_DIR.glob("*.json")):
+        doc = G.read_gains_file(path)
+        if names and doc["controller"] not in names:
+            continue
+        ok = all(r["ok"] for r in doc["rules"]["train"].values())
+        train = {"median_ITAE": doc["objective"]["median_ITAE_train"],
+                 "gmean_ITAE": doc["objective"]["train"] if ok else None,
+                 "rules": doc["rules"]["train"]}
+        val = {"median_ITAE": doc["validation"]["median_ITAE"], "rules": doc["rules"]["validation"]}
+        out[doc["controller"]] = {"train": {"summary": train}, "validation": {"summary": val}}
+    return out
+
+
+def _figures_under(env: dict[str, str], names: Sequence[str], quick: bool) -> dict[str, Any]:
+    """:func:`shipped_figures` in a subprocess under ``env``."""
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "figures.json"
+        code = ("import json, sys; from baselines.tuning_margin import shipped_figures; "
+                "json.dump(shipped_figures(sys.argv[2:] or None, sys.argv[1] == 'q'), "
+                f"open({str(out)!r}, 'w'))")
+        subprocess.run([sys.executable, "-c", code, "q" if quick else "f", *names],
+                       env=env, check=True)
+        return json.loads(out.read_text())
+
+
+def spread(values: Sequence[Sequence[float]]) -> float:
+    """The largest max / min - 1 over the positions of same-length value lists (one list per
+    run): 0 where every run gives 0, inf where some give 0 and others do not."""
+    v = np.abs(np.asarray(values, float))
+    hi, lo = v.max(axis=0), v.min(axis=0)
+    if np.any((lo == 0.0) & (hi > 0.0)):
+        return float("inf")
+    nz = hi > 0.0
+    return float(np.max(hi[nz] / lo[nz] - 1.0, initial=0.0))
+
+
+def spreads(native: dict[str, Any], runs: dict[str, Any], recorded: dict[str, Any]
+            ) -> dict[str, dict[str, float]]:
+    """Per law and figure, the spread over the native run, the variants and (for the figures
+    a gains file holds) the recorded values."""
+    out: dict[str, dict[str, float]] = {}
+    for law, splits in native.items():
+        d = out.setdefault(law, {})
+        for split, r0 in splits.items():
+            obs = [r[law][split] for r in runs.values()]
+            d["episode_itae_star"] = max(d.get("episode_itae_star", 0.0), spread(
+                [r0["itae_star"]] + [o["itae_star"] for o in obs]))
+            rec = recorded.get(law, {}).get(split)
+            for key, f in FIGURES.items():
+                named = [f(o["summary"]) for o in [r0, *obs, *([rec] if rec else [])]]
+                for name in named[0]:
+                    vals = [[n[name]] for n in named if n.get(name) is not None]
+                    d[key] = max(d.get(key, 0.0), spread(vals))
+    return out
+
+
+def measure_cpu(names: Sequence[str] = (), quick: bool = False, progress: bool = True
+                ) -> dict[str, Any]:
+    """The shipped gains' figures natively and under every :func:`P.variants` (each in a
+    subprocess; numba-generic with a numba cache of its own), beside those the gains files
+    recorded on the machine that tuned them; per figure the spread (:func:`spreads`), per
+    law and overall.  The tolerance is :data:`P.SAFETY` × the overall spread; the limit
+    rule's train margin m keeps a train statistic <= (1 - m) × bound within the bound on a
+    CPU that moves it by that tolerance."""
+    base = P.without_perturbation(os.environ)
+    runs: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as cache:
+        envs = {"native": base}
+        for v, over in P.variants().items():
+            if quick and "NUMBA_CPU_NAME" in over:
+                continue  # CI: the path runs; a second compile of every kernel would not add
+            envs[v] = {**base, **over}
+            if "NUMBA_CPU_NAME" in over:
+                envs[v]["NUMBA_CACHE_DIR"] = cache
+        for v, env in tqdm(envs.items(), desc="cpu variants", disable=not progress):
+            runs[v] = _figures_under(env, names, quick)
+    native = runs.pop("native")
+    recorded = recorded_figures(names)
+    dev = spreads(native, runs, recorded)
+    flips = [{"variant": v, "law": law, "split": split}
+             for v, res in runs.items() for law, splits in res.items()
+             for split, r in splits.items()
+             if r["summary"]["admissible"] != native[law][split]["summary"]["admissible"]]
+    keys = ["episode_itae_star", *FIGURES]
+    overall = {k: max(d[k] for d in dev.values()) for k in keys}
+    tol = {k: P.SAFETY * overall[k] for k in keys}
+    return {"variants": {v: P.variants()[v] for v in runs}, "safety": P.SAFETY, "quick": quick,
+            "spread": dev, "overall": overall, "tolerance": tol,
+            # train statistic <= (1 - m) bound holds on a CPU that moves it by (1 + tol)
+            "limit_train_margin": 1.0 - 1.0 / (1.0 + tol["limit_statistic"]),
+            "admissibility_flips": flips, "native": native, "runs": runs,
+            "recorded": recorded}
+
+
+def cpu_table(res: dict[str, Any]) -> str:
+    """The cross-CPU measurement as Markdown."""
+    keys = list(res["overall"])
+    lines = ["| law | " + " | ".join(k.replace("_", " ") for k in keys) + " |",
+             "|---|" + "---:|" * len(keys)]
+    for law, d in res["spread"].items():
+        lines.append(f"| {law} | " + " | ".join(f"{d[k]:.2e}" for k in keys) + " |")
+    lines.append("| **largest** | " + " | ".join(f"**{res['overall'][k]:.2e}**" for k in keys)
+                 + " |")
+    tol = ", ".join(f"{k} {v:.3g}" for k, v in res["tolerance"].items())
+    flips = res["admissibility_flips"]
+    lines += ["", f"Spread (max / min - 1) over the native run, the variants "
+              f"({', '.join(res['variants'])}) and the figures the gains files recorded on the "
+              f"machine that tuned them, over the shipped gains' train and validation "
+              f"episodes (per-episode ITAE*: native and variants). "
+              f"Tolerance = {res['safety']:g} × the largest: {tol}; limit rule's train margin "
+              f"{res['limit_train_margin']:.3g}. Admissibility flipped in "
+              f"{len(flips)} (variant, law, split) case(s)"
+              + (": " + "; ".join(f"{f['law']} {f['split']} under {f['variant']}"
+                                  for f in flips) if flips else "") + "."]
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m baselines.tuning_margin``: measure and print the margin."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -133,7 +305,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="CI: 2 draws of CTC only (the path runs; the number is not the margin)")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--cpu", action="store_true",
+                    help="the cross-CPU spread of the shipped gains' figures under perturbed "
+                         "math libraries (baselines.portability) instead of the chatter margin")
+    ap.add_argument("--docs", type=Path, default=None,
+                    help="with --cpu: rewrite this Markdown file's generated cpu-spread block")
     args = ap.parse_args(argv)
+    if args.docs is not None and (not args.cpu or not args.docs.is_file()):
+        ap.error("--docs goes with --cpu and names an existing Markdown file")
+    if args.cpu:
+        return _main_cpu(ap, args)
     if args.quick:
         args.draws, args.controllers = 2, ["ctc"]
     if args.draws < 2:
@@ -145,6 +326,27 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "margin.json").write_text(json.dumps(res, indent=1, default=float))
     print(table(res))
+    return 0
+
+
+def _main_cpu(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """``--cpu``: measure, write cpu_spread.json and print the table."""
+    shipped = sorted(p.stem for p in G.GAINS_DIR.glob("*.json"))
+    names = [] if args.controllers == list(CHATTER_BOUND) else args.controllers
+    if args.quick:
+        names = ["ctc"]
+    unknown = set(names) - set(shipped)
+    if unknown:
+        ap.error(f"no shipped gains file for {sorted(unknown)}; shipped: {', '.join(shipped)}")
+    res = measure_cpu(names, quick=args.quick, progress=not args.no_progress)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "cpu_spread.json").write_text(json.dumps(res, indent=1, default=float))
+    print(cpu_table(res))
+    if args.docs is not None:
+        from baselines.tuning_report import replace_block
+
+        args.docs.write_text(replace_block(args.docs.read_text(), "cpu-spread", cpu_table(res),
+                                           "baselines.tuning_margin --cpu"))
     return 0
 
 

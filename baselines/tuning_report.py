@@ -213,9 +213,10 @@ def parameter_table() -> str:
                             TuningParams())
 
 
-def replace_block(text: str, tag: str, body: str) -> str:
-    """``text`` with its generated block ``tag`` replaced by ``body`` (appended if absent)."""
-    begin, end = f"<!-- BEGIN {tag} (baselines.tuning) -->", f"<!-- END {tag} -->"
+def replace_block(text: str, tag: str, body: str, source: str = "baselines.tuning") -> str:
+    """``text`` with its generated block ``tag`` (written by ``source``) replaced by ``body``
+    (appended if absent)."""
+    begin, end = f"<!-- BEGIN {tag} ({source}) -->", f"<!-- END {tag} -->"
     block = f"{begin}\n{body}\n{end}"
     if begin in text and end in text:
         pre, rest = text.split(begin, 1)

@@ -44,3 +44,27 @@ def test_ratios_pair_independent_draws_only() -> None:
 def test_too_few_draws_is_refused() -> None:
     with pytest.raises(ValueError, match="draws must be >= 2"):
         TM.measure(draws=1, progress=False)
+
+
+def test_spread_is_the_largest_ratio_over_runs_position_by_position() -> None:
+    assert TM.spread([[1.0, 2.0], [1.1, 2.0], [1.0, 1.0]]) == pytest.approx(1.0)
+    assert TM.spread([[1.0, 2.0], [1.1, 2.0]]) == pytest.approx(0.1)
+    assert TM.spread([[0.0, 3.0], [0.0, 3.0]]) == 0.0  # 0 everywhere: no spread
+    assert TM.spread([[0.0], [1e-9]]) == float("inf")  # 0 against not 0: unbounded
+
+
+def test_spreads_take_the_recorded_figures_where_a_gains_file_has_them() -> None:
+    def run(itae, gm, lim):
+        return {"law": {"train": {"itae_star": itae, "summary": {
+            "gmean_ITAE": gm, "median_ITAE": gm, "mean_ITAE": gm,
+            "rules": {"limit": {"statistic": lim}, "chatter": {"statistic": 0.5}}}}}}
+
+    native, other = run([1.0, 2.0], 1.0, 0.010), run([1.02, 2.0], 1.0, 0.0105)
+    recorded = {"law": {"train": {"summary": {"median_ITAE": 1.01, "gmean_ITAE": None,
+                                              "rules": {"limit": {"statistic": 0.009},
+                                                        "chatter": {"statistic": 0.5}}}}}}
+    d = TM.spreads(native, {"v": other}, recorded)["law"]
+    assert d["episode_itae_star"] == pytest.approx(0.02)
+    assert d["aggregate_itae_star"] == pytest.approx(0.01)  # the recorded median
+    assert d["limit_statistic"] == pytest.approx(0.0105 / 0.009 - 1.0)
+    assert d["chatter_statistic"] == 0.0
