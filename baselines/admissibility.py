@@ -96,8 +96,8 @@ class Rule:
     """One admissibility rule: the ``quantile`` (a TuningParams field) of a per-episode
     measure over the episodes it judges <= ``threshold`` (a TuningParams field, or 1.0 for
     a measure already relative to its budget), on the training split × (1 - the
-    ``margin_field``, if any: the statistic's sampling spread between two draws of a split,
-    measured by :mod:`baselines.tuning_margin`)."""
+    ``margin_field``, if any: the statistic's spread between two draws of a split (chatter)
+    or between two CPUs of the kind (limit), measured by :mod:`baselines.tuning_margin`)."""
 
     name: str
     values: Callable[[EpisodeMetrics], np.ndarray]
@@ -125,7 +125,8 @@ class Rule:
 
 RULES = (
     Rule("limit", lambda m: m.scored_only(m.saturation_share), "limit_quantile",
-         "limit_fraction", "share of the episode an actuator sits at the torque limit"),
+         "limit_fraction", "share of the episode an actuator sits at the torque limit",
+         "limit_train_margin"),
     Rule("chatter", lambda m: m.chatter_ratio, "chatter_quantile", None,
          "mean |Δτ| per period over its noise-scaled budget, fault-free episodes",
          "chatter_train_margin"),

@@ -267,6 +267,18 @@ class TuningParams:
         "judge at 1",
         "",
     )
+    limit_train_margin: float = param(
+        0.231,
+        "measured (python -m baselines.tuning_margin --cpu, docs/reproducibility.md): on the "
+        "training split the limit statistic must stay this share below limit_fraction. "
+        "1 - 1/1.30: the statistic's spread between CPUs of the kind is 14.6 % (ANFITSM-TDE: "
+        "0.00905 where its gains were tuned, 0.01038 on another machine; the only law the "
+        "perturbed math libraries move), times the safety factor 2 of "
+        "baselines.portability.TOLERANCE; set for the next tuning (the shipped gains files "
+        "were tuned without it, their procedure records 0); validation and test judge at "
+        "limit_fraction",
+        "",
+    )
     population: int = param(
         10, "chosen (measured, docs/controllers.md §Fair tuning): differential-evolution "
         "population (Latin-hypercube start), every controller: at 6 the seeds of the 3-gain "
@@ -313,7 +325,8 @@ class TuningParams:
                         allow_zero=("noise_theta", "noise_theta_dot", "limit_fraction"))
         object.__setattr__(self, "seed", V.seed(self.seed, "TuningParams.seed",
                                                 ParameterError))
-        for name in ("limit_quantile", "chatter_quantile", "chatter_train_margin"):
+        for name in ("limit_quantile", "chatter_quantile", "chatter_train_margin",
+                     "limit_train_margin"):
             object.__setattr__(self, name, V.real(getattr(self, name), f"TuningParams.{name}",
                                                   lo=0.0, hi=1.0))
         for name in ("seeds", "quick_seeds"):

@@ -49,9 +49,10 @@ def test_chatter_rule_judges_fault_free_episodes_only() -> None:
     assert A.violation(loud, tp) == pytest.approx(0.05 / 0.03 - 1.0)
 
 
-def test_the_chatter_margin_binds_on_train_only() -> None:
-    """A set at 99 % of its budget holds on a held-out split and fails the training split's
-    threshold, 1 - chatter_train_margin; the limit rule has no margin."""
+def test_the_margins_bind_on_train_only() -> None:
+    """A set at 99 % of its chatter budget holds on a held-out split and fails the training
+    split's threshold, 1 - chatter_train_margin; the limit rule's threshold on train is
+    limit_fraction × (1 - limit_train_margin), on a held-out split limit_fraction."""
     tp = TuningParams()
     assert tp.chatter_train_margin > 0.01
     m = metrics([0.0] * 10, [0.99 * 0.03] * 10)
@@ -60,9 +61,14 @@ def test_the_chatter_margin_binds_on_train_only() -> None:
     assert j["threshold"] == pytest.approx(1.0 - tp.chatter_train_margin)
     assert A.violation(m, tp, train=True) == pytest.approx(
         0.99 / (1.0 - tp.chatter_train_margin) - 1.0)
-    assert A.judge(m, tp, train=True)["limit"]["threshold"] == tp.limit_fraction
+    assert tp.limit_train_margin > 0.01
+    assert A.judge(m, tp, train=True)["limit"]["threshold"] == pytest.approx(
+        tp.limit_fraction * (1.0 - tp.limit_train_margin))
+    assert A.judge(m, tp)["limit"]["threshold"] == tp.limit_fraction
     lax = dataclasses.replace(tp, chatter_train_margin=0.0)
     assert A.admissible(m, lax, train=True)
+    edge = metrics([0.99 * tp.limit_fraction] * 10, [0.0] * 10)
+    assert A.admissible(edge, tp) and not A.admissible(edge, tp, train=True)
 
 
 def test_chatter_only_episodes_enter_the_chatter_rule_alone() -> None:
