@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from controllers.base import Controller
 from schonflies_env.robot.params import WORKSPACE
@@ -118,3 +120,35 @@ def env_return(name: str, scenario, seed: int = 0) -> tuple[float, dict, bool]:
         if term or trunc:
             env.close()
             return ret, info, bool(term)
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def export_revision(rev: str, dest: Path) -> Path:
+    """The files of revision ``rev`` of this checkout, exported into ``dest`` (``git archive``:
+    a tree of that commit built and run on this machine, the repository untouched).
+
+    Without git or without the commit in the history (a shallow clone, an sdist) the test
+    skips, and fails under ``CI=true``: CI must run it."""
+    import os
+    import subprocess
+
+    def unavailable(why: str) -> None:
+        msg = f"revision {rev} cannot be exported ({why}); clone the full history"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(msg)
+        pytest.skip(msg)
+
+    try:
+        ok = subprocess.run(["git", "-C", str(REPO), "cat-file", "-e", f"{rev}^{{commit}}"],
+                            capture_output=True).returncode == 0
+    except OSError as e:
+        unavailable(f"no git: {e}")
+    if not ok:
+        unavailable("not in this checkout's history")
+    dest.mkdir(parents=True, exist_ok=True)
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", "--format=tar", rev],
+                             capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
+    return dest

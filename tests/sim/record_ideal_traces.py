@@ -1,42 +1,60 @@
-"""Record full-episode traces of the plant as it was before the drive train (issue 22).
+"""Full-episode traces of the plant through every stepping path, as SHA-256 digests: the
+recorder behind tests/sim/test_ideal_traces.py.
 
-    PYTHONPATH=$PWD python tests/sim/record_ideal_traces.py   # writes tests/sim/data/...
+    python tests/sim/record_ideal_traces.py --out traces.json [--fidelity ideal]
 
-Recorded at commit 920c800 (the rigid plant, before the fidelity levels existed).  Each case
-runs whole episodes through one of the plant's stepping paths and stores the SHA-256 of every
-array it produced (observations, rewards, flags, criteria, true states, torques) plus a few
-end values in hex (to say *where* a mismatch is).  ``fidelity="ideal"`` must reproduce every
-hash: tests/sim/test_ideal_traces.py.  Re-running this script on later code records that
-code, not the reference.
+The test runs it twice on the machine it tests: once on the reference revision (commit
+920c800, the rigid plant before the drive train existed), exported into a temporary tree and
+imported from there in a subprocess with a numba cache of its own, and once on the code under
+test with ``fidelity="ideal"``; every digest must match.  A digest is never compared across
+machines: glibc and numpy pick their exp/sin/pow kernels by CPU feature, so the last bits of
+a trace are the machine's (docs/reproducibility.md).
 
-Cases: the single env through ``gym.make`` (ANFITSM-TDE ``predict`` loop, paper scenario; SMC on
-the noisy id with a seed), an :class:`EpisodeBatch` of 70 episodes on the threaded kernel
-(random scenarios, CTC's batched ``predict``), the suite runner's compiled closed loop
-(``run_rows``: three laws on paper, paper_noisy and a random scenario) and ``Plant.step``
-under a fixed torque sequence.
+Each case runs whole episodes through one of the plant's stepping paths and stores the
+SHA-256 of every array it produced (observations, rewards, flags, criteria, true states,
+torques) plus a few end values in hex (to say *where* a mismatch is).  Cases: the single env
+through ``gym.make`` (ANFITSM-TDE ``predict`` loop, paper scenario; SMC on the noisy id with a
+seed), an :class:`EpisodeBatch` of 70 episodes on the threaded kernel (random scenarios, CTC's
+batched ``predict``), the suite runner's compiled closed loop (``run_rows``: three laws on
+paper, paper_noisy and a random scenario) and ``Plant.step`` under a fixed torque sequence.
+This file must keep running on the reference revision: it uses only the API both have.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import hashlib
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 
-OUT = Path(__file__).parent / "data" / "ideal_traces.json"
-GAINS_AT_RECORDING = {"anfitsm": {"vartheta": 56.4, "gamma": 234.0},
-                      "smc": {"lam": 28.2, "k": 28.4, "boundary": 4.57},
-                      "ctc": {"omega_n": 35.7}}
-"""The registered gains at 920c800, when the traces were recorded: the test checks the plant,
-so the controllers are pinned to them (the fair tuning has re-tuned the registry since)."""
+REFERENCE = "920c800"
+"""The reference revision: the rigid plant before the drive train (fidelity levels) existed."""
+GAINS_AT_RECORDING = {
+    "anfitsm": {"m_bar": 0.003, "mu": 10.0, "c1": 7.0, "c2": 6.0, "r1": 9.0, "r2": 7.0,
+                "phi": 1.5, "vartheta": 56.4, "gamma": 234.0, "rho0": 0.0, "rho_max": 100.0,
+                "leak": 0.0, "freeze": True},
+    "smc": {"lam": 28.2, "k": 28.4, "boundary": 4.57},
+    "ctc": {"omega_n": 35.7, "zeta": 1.0},
+}
+"""Every parameter of every controller the cases build, as registered at 920c800: the test
+checks the plant, so both revisions run the same laws whatever the registry ships later
+(:func:`controller` refuses a law whose parameters this does not pin whole)."""
 
 
 def controller(name: str):
     from controllers.registry import make_controller
 
-    return make_controller(name, **GAINS_AT_RECORDING.get(name, {}))
+    ctrl = make_controller(name, **GAINS_AT_RECORDING[name])
+    fields = {f.name for f in dataclasses.fields(ctrl.params)}
+    if fields != set(GAINS_AT_RECORDING[name]):
+        raise RuntimeError(f"{name}: GAINS_AT_RECORDING pins {sorted(GAINS_AT_RECORDING[name])}"
+                           f", the law has {sorted(fields)}: pin every parameter")
+    return ctrl
+
 PLANT_STEPS = 3000
 
 
@@ -130,18 +148,44 @@ def plant_case(**kw) -> dict:
             "torque": digest(plant.torque), "status": digest(plant.status)}
 
 
-def record() -> dict:
-    return {
-        "commit": "920c800",
-        "env_paper_anfitsm": env_case("SchonfliesFTC-v0", "anfitsm", None),
-        "env_noisy_smc": env_case("SchonfliesFTC-Noisy-v0", "smc", 3),
-        "batch_threaded_ctc": batch_case(),
-        "run_rows": rows_case(),
-        "plant_step": plant_case(),
-    }
+CASES = {
+    "env_paper_anfitsm": lambda **kw: env_case("SchonfliesFTC-v0", "anfitsm", None, **kw),
+    "env_noisy_smc": lambda **kw: env_case("SchonfliesFTC-Noisy-v0", "smc", 3, **kw),
+    "batch_threaded_ctc": batch_case,
+    "run_rows": rows_case,
+    "plant_step": plant_case,
+}
+
+
+def modules() -> dict[str, str]:
+    """Where this process imported the project's packages from (the test checks that the
+    reference run read the exported tree, not the installed checkout)."""
+    import baselines
+    import controllers
+    import schonflies_env
+    return {m.__name__: str(Path(m.__file__).resolve())
+            for m in (schonflies_env, controllers, baselines)}
+
+
+def record(cases: list[str] | None = None, **kw) -> dict:
+    return {"cases": {name: CASES[name](**kw) for name in cases or CASES},
+            "modules": modules()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="digests of the plant's full-episode traces")
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--fidelity", default=None,
+                    help="the drive-train level (omit on a revision that has none)")
+    ap.add_argument("--case", dest="cases", action="append", choices=list(CASES),
+                    help="record only this case (repeatable; default: every case)")
+    args = ap.parse_args(argv)
+    kw = {} if args.fidelity is None else {"fidelity": args.fidelity}
+    doc = record(args.cases, **kw)
+    args.out.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
 
 
 if __name__ == "__main__":
-    OUT.parent.mkdir(exist_ok=True)
-    OUT.write_text(json.dumps(record(), indent=1, sort_keys=True) + "\n")
-    print(f"wrote {OUT}")
+    sys.exit(main())
