@@ -6,11 +6,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from baselines.rl.gap import gap_rows, markdown
 from baselines.rl.leaderboard import score_run
 
 RUN = Path(__file__).resolve().parents[2] / "baselines/rl/trained/ppo_ctc_s0"
+pytestmark = pytest.mark.stored
+"""Reads stored files: also run in the perturbed-math lane (baselines.portability)."""
 
 
 def test_each_level_scores_the_agent_and_its_base_on_that_plant() -> None:

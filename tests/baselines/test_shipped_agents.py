@@ -16,6 +16,8 @@ from baselines.rl.policies import load_policy
 
 TRAINED = Path(__file__).resolve().parents[2] / "baselines" / "rl" / "trained"
 RUNS = sorted(p for p in TRAINED.iterdir() if p.is_dir()) if TRAINED.is_dir() else []
+pytestmark = pytest.mark.stored
+"""Reads stored files: also run in the perturbed-math lane (baselines.portability)."""
 
 
 def test_there_are_shipped_agents() -> None:

@@ -17,7 +17,9 @@ from support import PD, PDParams
 from baselines import tuning, tuning_report
 from baselines.admissibility import EpisodeMetrics
 from baselines.benchmark.suite import FAULT_FREE_FAMILIES
+from baselines.portability import TOLERANCE
 from baselines.runner import run_suite
+from baselines.tuning_eval import procedure_params
 from controllers import gains as G
 from controllers import registry
 from controllers.params import TuningParams
@@ -116,6 +118,7 @@ def shipped_files() -> list[Path]:
     return sorted(G.GAINS_DIR.glob("*.json"))
 
 
+@pytest.mark.stored
 def test_every_tuned_controller_ships_a_gains_file_and_loads_it() -> None:
     tuned = [n for n in registry.names() if registry.spec(n).tuning]
     assert sorted(p.stem for p in shipped_files()) == sorted(tuned)
@@ -125,21 +128,39 @@ def test_every_tuned_controller_ships_a_gains_file_and_loads_it() -> None:
         assert doc["suite_sha256"] == tuning.suite_sha256()  # tuned on the shipped suite
 
 
+def _holds_within_spread(r: dict, where: str) -> None:
+    """Every rule of an evaluation holds with its bound widened by the rule statistic's
+    measured cross-CPU spread (baselines.portability.TOLERANCE): a test cannot be stricter
+    than the machine is reproducible; the tuning itself judges at the bound."""
+    for rule, j in r["rules"].items():
+        widened = j["threshold"] * (1.0 + TOLERANCE[f"{rule}_statistic"])
+        assert j["statistic"] <= widened, (
+            f"{where}: the {rule} rule's statistic {j['statistic']:.5g} exceeds its bound "
+            f"{j['threshold']:.5g} widened by the measured cross-CPU spread "
+            f"{TOLERANCE[f'{rule}_statistic']:.3g} ({widened:.5g}): {json.dumps(j)}")
+
+
 @pytest.mark.slow
+@pytest.mark.stored
 @pytest.mark.parametrize("path", shipped_files(), ids=lambda p: p.stem)
 def test_shipped_gains_file_reproduces_its_objective_and_holds_on_validation(path) -> None:
+    """The file's train objective and validation median, recomputed here, agree with the
+    recorded ones within the cross-CPU tolerance of an aggregate of ITAE*; the rules hold on
+    train (with the procedure's margins) and validation within their measured spread."""
     doc = G.read_gains_file(path)
-    name, tp = doc["controller"], TuningParams(**{
-        k: tuple(v) if isinstance(v, list) else v for k, v in doc["procedure"].items()})
+    name, tp = doc["controller"], procedure_params(doc)
     suite = {e.id: e for e in tuning.load_suite(check=False).episodes}
     train = [suite[i] for i in doc["train_episodes"]]
     chat = [suite[i] for i in doc.get("chatter_episodes", [])]
+    tol = TOLERANCE["aggregate_itae_star"]
     r = tuning.evaluate(name, [doc["gains"]], train, tp, chat, train=True)[0]
-    assert r["admissible"], json.dumps(r["rules"])  # with the train margin
-    assert math.isclose(r["J"], doc["objective"]["train"], rel_tol=1e-9)
+    _holds_within_spread(r, f"{name} on train")
+    assert math.isclose(r["gmean_ITAE"], doc["objective"]["train"], rel_tol=tol), \
+        (r["gmean_ITAE"], doc["objective"]["train"], tol)
     val = tuning.evaluate(name, [doc["gains"]], tuning.split_episodes("validation"), tp)[0]
-    assert val["admissible"], json.dumps(val["rules"])
-    assert math.isclose(val["median_ITAE"], doc["validation"]["median_ITAE"], rel_tol=1e-9)
+    _holds_within_spread(val, f"{name} on validation")
+    assert math.isclose(val["median_ITAE"], doc["validation"]["median_ITAE"], rel_tol=tol), \
+        (val["median_ITAE"], doc["validation"]["median_ITAE"], tol)
 
 
 def test_the_chatter_rule_reads_every_fault_free_train_episode() -> None:

@@ -19,6 +19,8 @@ from controllers.fdi import TDEResidual
 from controllers.registry import make_controller
 
 DATA = np.load(Path(__file__).parent / "data" / "controller_traces.npz")
+pytestmark = pytest.mark.stored
+"""Reads stored files: also run in the perturbed-math lane (baselines.portability)."""
 TOL = 1e-12
 VARIANTS = {
     "anfitsm_printed": {"signs": "printed"},

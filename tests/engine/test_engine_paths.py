@@ -94,6 +94,7 @@ def test_record_itae_star_is_the_environment_return(name: str, episodes: list) -
             assert rec.itae == pytest.approx(info["ITAE"], rel=1e-12)
 
 
+@pytest.mark.stored
 def test_sb3_agent_equals_evaluate_policy(episodes: list) -> None:
     from stable_baselines3.common.evaluation import evaluate_policy
 
@@ -162,6 +163,7 @@ def test_bad_policies_get_clear_errors(tmp_path: Path) -> None:
         resolve_policy("no_such_module_xyz:Thing")
 
 
+@pytest.mark.stored
 def test_observation_space_mismatch_is_named() -> None:
     from stable_baselines3 import PPO
 

@@ -1,5 +1,8 @@
 """docs/own-controller.md's code blocks, run as written from a directory outside the
-repository against the installed package: each prints the table the document shows."""
+repository against the installed package: each prints the table the document shows (its
+words and counts exactly, its figures within the cross-CPU tolerance of one episode's ITAE*,
+baselines.portability.TOLERANCE: the document was generated on another machine, and a mean
+or a quantile of 12 episodes each within that tolerance is within it)."""
 
 from __future__ import annotations
 
@@ -10,7 +13,11 @@ from pathlib import Path
 
 import pytest
 
+from baselines.portability import TOLERANCE
+
 DOC = Path(__file__).resolve().parents[2] / "docs" / "own-controller.md"
+pytestmark = pytest.mark.stored
+"""Reads stored files: also run in the perturbed-math lane (baselines.portability)."""
 
 
 def _blocks() -> list[tuple[str, str]]:
@@ -24,6 +31,39 @@ def _blocks() -> list[tuple[str, str]]:
 
 def _rows(text: str) -> list[str]:
     return [ln.strip() for ln in text.splitlines() if ln.startswith("| ") and "---" not in ln]
+
+
+NUMBER = re.compile(r"-?\d+(?:\.\d*)?(?:e[-+]?\d+)?")
+
+
+def _agree(got: str, want: str, rtol: float) -> bool:
+    """Two printed rows agree: the same words and integers, and every printed figure (a
+    number with a point or an exponent) within ``rtol`` plus half its last printed digit."""
+    g, w = NUMBER.split(got), NUMBER.split(want)
+    gn, wn = NUMBER.findall(got), NUMBER.findall(want)
+    if g != w or len(gn) != len(wn):
+        return False
+    for a, b in zip(gn, wn, strict=True):
+        if "." not in b and "e" not in b:
+            if a != b:
+                return False
+            continue
+        mant = b.split("e")[0]
+        digits = len(mant.split(".")[1]) if "." in mant else 0
+        exp = int(b.split("e")[1]) if "e" in b else 0
+        if abs(float(a) - float(b)) > rtol * abs(float(b)) + 0.5 * 10.0 ** (exp - digits):
+            return False
+    return True
+
+
+def test_rows_agree_within_a_tolerance_and_no_further() -> None:
+    row = "| X | 12 | 0 | 0.00542 [0.00214, 0.0140] | 4.9e-04 | 8 % [1, 35] (1/0/11) |"
+    assert _agree(row, row, 0.0)
+    assert _agree(row.replace("0.00542", "0.00545"), row, 0.01)
+    assert not _agree(row.replace("0.00542", "0.00560"), row, 0.01)
+    assert not _agree(row.replace("(1/0/11)", "(2/0/10)"), row, 0.5)  # counts exactly
+    assert not _agree(row.replace("| X |", "| Y |"), row, 0.5)
+    assert _agree(row.replace("4.9e-04", "4.94e-04"), row, 0.0)  # within the printed digit
 
 
 def test_document_lengths() -> None:
@@ -40,7 +80,10 @@ def test_document_code_runs_as_written(i: int, tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, "snippet.py"], cwd=tmp_path, capture_output=True,
                          text=True, timeout=1200)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert _rows(out.stdout) == _rows(shown), out.stdout
+    got, want = _rows(out.stdout), _rows(shown)
+    tol = TOLERANCE["episode_itae_star"]
+    assert len(got) == len(want) and all(
+        _agree(g, w, tol) for g, w in zip(got, want, strict=True)), (out.stdout, tol)
 
 
 def rewrite_outputs() -> None:
