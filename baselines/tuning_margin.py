@@ -256,16 +256,27 @@ def measure_cpu(names: Sequence[str] = (), quick: bool = False, progress: bool =
         for v, env in tqdm(envs.items(), desc="cpu variants", disable=not progress):
             runs[v] = _figures_under(env, names, quick)
     native = runs.pop("native")
-    recorded = recorded_figures(names)
+    return summarise_cpu(native, runs, recorded_figures(names), quick)
+
+
+def summarise_cpu(native: dict[str, Any], runs: dict[str, Any], recorded: dict[str, Any],
+                  quick: bool = False) -> dict[str, Any]:
+    """:func:`measure_cpu`'s result from its runs: spreads, tolerances, the limit margin and
+    every (run, law, split) whose admissibility differs from the native run's."""
     dev = spreads(native, runs, recorded)
+
+    def ok(summary: dict[str, Any]) -> bool:
+        return all(r["ok"] for r in summary["rules"].values())
+
     flips = [{"variant": v, "law": law, "split": split}
-             for v, res in runs.items() for law, splits in res.items()
-             for split, r in splits.items()
-             if r["summary"]["admissible"] != native[law][split]["summary"]["admissible"]]
+             for v, res in [*runs.items(), ("recorded", recorded)]
+             for law, splits in res.items() for split, r in splits.items()
+             if ok(r["summary"]) != ok(native[law][split]["summary"])]
     keys = ["episode_itae_star", *FIGURES]
     overall = {k: max(d[k] for d in dev.values()) for k in keys}
     tol = {k: P.SAFETY * overall[k] for k in keys}
-    return {"variants": {v: P.variants()[v] for v in runs}, "safety": P.SAFETY, "quick": quick,
+    return {"variants": {v: P.variants().get(v, {}) for v in runs}, "safety": P.SAFETY,
+            "quick": quick,
             "spread": dev, "overall": overall, "tolerance": tol,
             # train statistic <= (1 - m) bound holds on a CPU that moves it by (1 + tol)
             "limit_train_margin": 1.0 - 1.0 / (1.0 + tol["limit_statistic"]),
@@ -290,8 +301,8 @@ def cpu_table(res: dict[str, Any]) -> str:
               f"episodes (per-episode ITAE*: native and variants). "
               f"Tolerance = {res['safety']:g} × the largest: {tol}; limit rule's train margin "
               f"{res['limit_train_margin']:.3g}. Admissibility flipped in "
-              f"{len(flips)} (variant, law, split) case(s)"
-              + (": " + "; ".join(f"{f['law']} {f['split']} under {f['variant']}"
+              f"{len(flips)} (run, law, split) case(s) against the native run"
+              + (": " + "; ".join(f"{f['law']} {f['split']} ({f['variant']})"
                                   for f in flips) if flips else "") + "."]
     return "\n".join(lines)
 
