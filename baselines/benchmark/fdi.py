@@ -279,7 +279,7 @@ def markdown(r: dict[str, Any], n: dict[str, int]) -> str:
                   f"{k} {'—' if v is None else f'{v:.3f}'}" for k, v in r["auc"].items())
               + ". Curves: `fdi_roc.png`.", "",
               "## Detection delay at the operating point", "",
-              "| fault kind | detected actuator-runs | median [ms] [95 % CI] | 90th pct [ms] |",
+              "| fault kind | detected actuator-runs | median (ms) [95 % CI] | 90th pct (ms) |",
               "|---|---:|---:|---:|"]
     for g, d in r["delays"].items():
         ci = d["median_ci_ms"]

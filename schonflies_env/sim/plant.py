@@ -237,7 +237,8 @@ class Plant:
 
         Returns the measured [Θ, Θ̇] of those robots (with noise).
 
-        :raises UnreachablePoseError, SingularPoseError: nothing is changed then.
+        :raises UnreachablePoseError: nothing is changed then.
+        :raises SingularPoseError: nothing is changed then.
         """
         idx = np.arange(self.n) if index is None else np.asarray(index, dtype=np.int64)
         X, _ = as_batch(pose, 4, "pose")

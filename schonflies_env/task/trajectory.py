@@ -171,7 +171,7 @@ def motion_profile(
     via_u: tuple = TrajectoryConfig.via_u,
     via_v: tuple = TrajectoryConfig.via_v,
 ) -> BSpline:
-    """The normalised profiles [s_u, s_v](tau) of Eq. 17 as one 2-vector quintic B-spline.
+    """The normalised profiles ``[s_u, s_v](tau)`` of Eq. 17 as one 2-vector quintic B-spline.
 
     The control points Q (11 x 2) solve the 11 linear conditions: interpolation of the five
     via points at tau = 0, t8, t9, t10, 1 and s' = s'' = s''' = 0 at tau = 0 and 1
