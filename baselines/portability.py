@@ -17,8 +17,9 @@ variant; :data:`TOLERANCE` and ``TuningParams.limit_train_margin`` come from tha
 
 from __future__ import annotations
 
+import argparse
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 GLIBC = "glibc.cpu.hwcaps=-AVX2,-FMA"
 """chosen: libm's x86-64-v2 variants (a CPU without AVX2/FMA); with glibc 2.36 this moves
@@ -92,9 +93,10 @@ def without_perturbation(env: Mapping[str, str]) -> dict[str, str]:
     return {k: v for k, v in env.items() if k not in PERTURBATION_VARS}
 
 
-def main() -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """``python -m baselines.portability``: the perturbed lane's variables, one shell word
     each (``env $(python -m baselines.portability) COMMAND``)."""
+    argparse.ArgumentParser(description=main.__doc__).parse_args(argv)
     print(" ".join(f"{k}={v}" for k, v in perturbed_env().items()))
     return 0
 
