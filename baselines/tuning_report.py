@@ -21,6 +21,7 @@ from controllers import registry  # noqa: E402
 from controllers.params import (  # noqa: E402
     CTCParams,
     FDIParams,
+    HsiaParams,
     ISMCParams,
     JinParams,
     PIDCTCParams,
@@ -208,7 +209,8 @@ def carry_table(carry: dict[str, Any]) -> str:
 
 def parameter_table() -> str:
     """Every controller/FDI/tuning parameter with its provenance (from params.py)."""
-    return provenance_table(TDEControlParams(), JinParams(), SMCParams(), CTCParams(),
+    return provenance_table(TDEControlParams(), HsiaParams(), JinParams(), SMCParams(),
+                            CTCParams(),
                             ISMCParams(), PIDCTCParams(), PIDParams(), FDIParams(),
                             TuningParams())
 

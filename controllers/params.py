@@ -7,7 +7,7 @@ copied by hand.  The robot's and the simulation's numbers are in
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from controllers import gains as G
 from schonflies_env.robot import validation as V
@@ -24,12 +24,11 @@ def _check_positive(obj: object, names: tuple[str, ...], allow_zero: tuple[str, 
 
 
 @dataclass(frozen=True)
-class TDEControlParams:
-    """ANFITSM-TDE (Eqs. 29, 33-35) and its special cases Hsia (rho = 0) and Jin (rho const).
-
-    gamma > 0: adaptive rho by Eq. 33 (ANFITSM); gamma = 0: rho stays at rho0 (Jin if
-    rho0 > 0, Hsia if rho0 = 0).
-    """
+class TDELoopGains:
+    """The TDE family's inertia estimate and error dynamics (Eqs. 29, 34-35): what every law
+    of the family tunes besides its ρ.  ANFITSM-TDE (:class:`TDEControlParams`), Hsia's
+    (:class:`HsiaParams`) and Jin's TDC (:class:`JinParams`) each hold their own, so a tuning
+    of one law's loop gains leaves the others' alone."""
 
     m_bar: float = param(0.003, "Table II: M~ = 0.003 I (printed 'M', docs/paper.md slip 7)",
                       "kg m^2")
@@ -39,6 +38,29 @@ class TDEControlParams:
     r1: float = param(9.0, "Table II: r1 (odd), 1 < r1/r2 < 2", "")
     r2: float = param(7.0, "Table II: r2 (odd)", "")
     phi: float = param(1.5, "Table II: exponent phi of Eq. 29 (> r1/r2: nonsingular)", "")
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("m_bar", "mu", "c1", "c2", "r1", "r2", "phi"),
+                        allow_zero=("c1", "c2", "mu"))
+        if not 1.0 < self.r1 / self.r2 < 2.0:
+            raise ParameterError(f"Eq. 29 needs 1 < r1/r2 < 2, got {self.r1}/{self.r2}")
+        if not self.phi > self.r1 / self.r2:
+            raise ParameterError(f"Eq. 29 needs phi > r1/r2 (nonsingular), got {self.phi}")
+
+    def loop_gains(self) -> dict[str, float]:
+        """The loop gains alone (the fields of this class), e.g. to build the law's
+        :class:`TDEControlParams`."""
+        return {f.name: getattr(self, f.name) for f in fields(TDELoopGains)}
+
+
+@dataclass(frozen=True)
+class TDEControlParams(TDELoopGains):
+    """ANFITSM-TDE (Eqs. 29, 33-35) and its special cases Hsia (rho = 0) and Jin (rho const).
+
+    gamma > 0: adaptive rho by Eq. 33 (ANFITSM); gamma = 0: rho stays at rho0 (Jin if
+    rho0 > 0, Hsia if rho0 = 0).
+    """
+
     vartheta: float = param(
         G.shipped("anfitsm", "vartheta"),
         G.provenance("anfitsm") + "; Table II's 8e5 (printed phi_i in Eq. 33) makes the "
@@ -71,27 +93,30 @@ class TDEControlParams:
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("m_bar", "mu", "c1", "c2", "r1", "r2", "phi", "vartheta"),
-                        allow_zero=("c1", "c2", "mu"))
+        super().__post_init__()
+        _check_positive(self, ("vartheta",))
         _check_positive(self, ("gamma", "rho0", "leak"), allow_zero=("gamma", "rho0", "leak"))
         object.__setattr__(self, "rho_max", V.real(self.rho_max, "TDEControlParams.rho_max",
                                                    lo=0.0, lo_open=True, allow_inf=True))
         object.__setattr__(self, "freeze", V.flag(self.freeze, "TDEControlParams.freeze"))
-        if not 1.0 < self.r1 / self.r2 < 2.0:
-            raise ParameterError(f"Eq. 29 needs 1 < r1/r2 < 2, got {self.r1}/{self.r2}")
-        if not self.phi > self.r1 / self.r2:
-            raise ParameterError(f"Eq. 29 needs phi > r1/r2 (nonsingular), got {self.phi}")
         if self.rho0 > self.rho_max:
             raise ParameterError(f"rho0 = {self.rho0} exceeds rho_max = {self.rho_max}")
 
 
 @dataclass(frozen=True)
-class JinParams:
-    """The constant rho of Jin's TDC (Eq. 35 with rho = rho I, paper Section 6.1)."""
+class HsiaParams(TDELoopGains):
+    """Hsia's TDC (Eq. 35 with rho = 0, paper Section 6.1): its own loop gains only."""
+
+
+@dataclass(frozen=True)
+class JinParams(TDELoopGains):
+    """Jin's TDC (Eq. 35 with rho = rho I, paper Section 6.1): its own loop gains and the
+    constant rho."""
 
     rho: float = param(G.shipped("jin", "rho"), G.provenance("jin"), "1/s")
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         _check_positive(self, ("rho",), allow_zero=("rho",))
 
 

@@ -168,6 +168,26 @@ def make_controller(name: str, nominal: RobotParams | None = None, sim: SimConfi
     return s.build(nominal, sim, **overrides)
 
 
+def gain_vector(name: str, **overrides: Any) -> dict[str, float]:
+    """Every real-valued parameter of controller ``name`` in its builder's terms, as
+    :func:`make_controller` builds it (the stored gains over the fixed ones and the
+    defaults; structural switches such as a bool left out): what pins a law whole, e.g. an
+    RL agent's base, so that a later tuning of any of its gains does not change it.  The
+    builder names its parameters' dataclass as ``build.params_cls``
+    (:func:`params_builder` does); a builder without one: {}."""
+    s = spec(name)
+    cls = getattr(s.build, "params_cls", None)
+    if cls is None:
+        return {}
+    make_controller(name, **overrides)  # validates the overrides as the law would
+    known = {f.name for f in dataclasses.fields(cls)}
+    given = {**(s.stored() if s.gains_file is None or Path(s.gains_file).is_file() else {}),
+             **overrides}
+    p = dataclasses.replace(cls(), **{k: v for k, v in given.items() if k in known})
+    return {f.name: float(v) for f in dataclasses.fields(p)
+            if isinstance(v := getattr(p, f.name), (int, float)) and not isinstance(v, bool)}
+
+
 def params_builder(cls: type, params_cls: type,
                    options: tuple[str, ...] = ("initial_pose",)) -> Builder:
     """The usual ``build`` of a controller ``cls(nominal, sim, params, **options)``: the
@@ -179,6 +199,7 @@ def params_builder(cls: type, params_cls: type,
 
     build.__doc__ = (f"{cls.__name__} with the shipped gains; overrides: "
                      f"{params_cls.__name__} fields and {', '.join(options)}.")
+    build.params_cls = params_cls  # type: ignore[attr-defined]
     return build
 
 
@@ -206,6 +227,7 @@ def split_overrides(cls: type, overrides: Mapping[str, Any],
     return fields_, kwargs
 
 
-__all__ = ["ENTRY_POINT_GROUP", "ControllerSpec", "label", "load_plugins", "make_controller",
+__all__ = ["ENTRY_POINT_GROUP", "ControllerSpec", "gain_vector", "label", "load_plugins",
+           "make_controller",
            "names", "params_builder", "register", "spec", "split_overrides", "stored_fields",
            "unregister"]

@@ -71,6 +71,7 @@ from controllers.base import CompiledController
 from controllers.params import (
     RESIDUAL_ACCEL_SCALE_TDE,
     RESIDUAL_SCALE_TDE,
+    HsiaParams,
     JinParams,
     TDEControlParams,
 )
@@ -172,26 +173,30 @@ def build_anfitsm(nominal: RobotParams | None = None, sim: SimConfig | None = No
 
 def build_hsia(nominal: RobotParams | None = None, sim: SimConfig | None = None,
                **overrides: Any) -> TDEController:
-    """Hsia's TDC (ρ = 0); overrides: TDEControlParams fields and ``signs``."""
-    f, kw = split_overrides(TDEControlParams, overrides, ("signs",))
-    p = hsia_params(dataclasses.replace(TDEControlParams(), **f))
-    return TDEController(nominal, sim, p, **kw)
+    """Hsia's TDC (ρ = 0); overrides: HsiaParams fields (its own loop gains) and ``signs``."""
+    f, kw = split_overrides(HsiaParams, overrides, ("signs",))
+    own = dataclasses.replace(HsiaParams(), **f)
+    return TDEController(nominal, sim, hsia_params(TDEControlParams(**own.loop_gains())), **kw)
 
 
 def build_jin(nominal: RobotParams | None = None, sim: SimConfig | None = None,
               **overrides: Any) -> TDEController:
-    """Jin's TDC (constant ρ); overrides: ``rho``, TDEControlParams fields but γ and ρ0,
+    """Jin's TDC (constant ρ); overrides: JinParams fields (its own loop gains and ``rho``)
     and ``signs``."""
-    ov = dict(overrides)
-    rho = ov.pop("rho", JinParams().rho)
-    JinParams(rho=rho)  # validates rho
-    fixed = {"gamma", "rho0"} & set(ov)
+    fixed = {"gamma", "rho0"} & set(overrides)
     if fixed:
         raise ValueError(f"Jin's TDC has a constant rho (gamma = 0, rho0 = rho): cannot "
                          f"override {sorted(fixed)}")
-    f, kw = split_overrides(TDEControlParams, ov, ("signs",))
-    base = dataclasses.replace(TDEControlParams(), **f)
-    return TDEController(nominal, sim, jin_params(rho, base), **kw)
+    f, kw = split_overrides(JinParams, overrides, ("signs",))
+    own = dataclasses.replace(JinParams(), **f)
+    base = TDEControlParams(**own.loop_gains())
+    return TDEController(nominal, sim, jin_params(own.rho, base), **kw)
+
+
+# the parameters each builder takes, whole (controllers.registry.gain_vector)
+build_anfitsm.params_cls = TDEControlParams  # type: ignore[attr-defined]
+build_hsia.params_cls = HsiaParams  # type: ignore[attr-defined]
+build_jin.params_cls = JinParams  # type: ignore[attr-defined]
 
 
 register(ControllerSpec(

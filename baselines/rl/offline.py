@@ -156,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     meta = {"algo": "bc", "base": "none", "expert": expert, "seed": args.seed,
             # the expert's gains now (the dataset is assumed recorded with them): the
             # leaderboard compares the clone with this expert, not a later re-tuning
-            "expert_gains": registry.spec(expert).stored(),
+            "expert_gains": registry.gain_vector(expert),
             "dataset": args.dataset, "samples": len(obs), "timesteps": len(obs) * args.epochs,
             "timesteps_done": len(obs) * args.epochs,
             "config": {"hidden": args.hidden, "epochs": args.epochs, "batch": args.batch,

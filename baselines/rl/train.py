@@ -605,9 +605,9 @@ def _run_config(args: argparse.Namespace, meta_path: Path
         with _setup("--env-kwargs"):
             sec["env_kwargs"] = {**env_kw, **_parse_overrides(args.env_kwargs)}
             if args.base != "none" and "base_gains" not in sec["env_kwargs"]:
-                # the base's gains as trained, pinned: a later re-tuning of the registry's
-                # gains does not change the base this agent is deployed on
-                sec["env_kwargs"]["base_gains"] = registry.spec(args.base).stored()
+                # the base's every gain as trained, pinned: a later tuning of any of the
+                # registry's gains does not change the base this agent is deployed on
+                sec["env_kwargs"]["base_gains"] = registry.gain_vector(args.base)
         for key, val in (("n_envs", args.n_envs), ("eval_freq", args.eval_freq),
                          ("eval_scenarios", args.eval_scenarios),
                          ("checkpoint_freq", args.checkpoint_freq)):

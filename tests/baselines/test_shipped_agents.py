@@ -13,6 +13,7 @@ import pytest
 from baselines.rl import leaderboard
 from baselines.rl.agents import ALGOS
 from baselines.rl.policies import load_policy
+from controllers import registry
 
 TRAINED = Path(__file__).resolve().parents[2] / "baselines" / "rl" / "trained"
 RUNS = sorted(p for p in TRAINED.iterdir() if p.is_dir()) if TRAINED.is_dir() else []
@@ -36,6 +37,17 @@ def test_a_shipped_agent_is_a_complete_run(run: Path) -> None:
     assert model.num_timesteps == meta["timesteps_done"]
     header = (run / "evaluations.csv").read_text().splitlines()[0]
     assert header.startswith("timesteps,mean_itae_charged")
+
+
+@pytest.mark.parametrize("run", RUNS, ids=lambda p: p.name)
+def test_a_shipped_agent_pins_every_gain_of_its_base(run: Path) -> None:
+    """The base (or the cloned expert) is pinned whole: a later tuning of any gain of the
+    registry's law, loop gains included, leaves the agent's base as it was trained."""
+    meta = json.loads((run / "run.json").read_text())
+    law = meta["expert"] if meta["base"] == "none" else meta["base"]
+    pins = meta.get("expert_gains") or meta["env_kwargs"]["base_gains"]
+    assert set(pins) == set(registry.gain_vector(law)), (run.name, sorted(pins))
+    assert registry.gain_vector(law, **pins) == pins  # the pins build the law as pinned
 
 
 def test_the_leaderboard_scores_a_shipped_agent(tmp_path: Path) -> None:
