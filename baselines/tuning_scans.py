@@ -48,7 +48,7 @@ PREVIOUS = {
     "pidctc": {"omega_n": 14.0, "omega_i": 5.34}, "pid": {"kp": 643.0, "kd": 17.0, "ki": 6.35},
 }
 """The gains the first fair tuning stored (commit 56f70fb, max-over-episodes rules): the gains
-issue 21 measured out of sample."""
+the geometric-mean re-tuning (0.3.0) measured out of sample."""
 MEDIAN_TUNED = {
     "anfitsm": {"vartheta": 734.0, "gamma": 2.03e5}, "jin": {"rho": 6.07},
     "smc": {"lam": 14.8, "k": 7.46, "boundary": 0.552}, "ctc": {"omega_n": 19.7},

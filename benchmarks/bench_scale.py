@@ -7,7 +7,7 @@ two-seed RL sweep sequential vs ray, ratios measured in the same run.
 Suite: every registered controller on the benchmark's scored episodes (the whole test
 split, or ``--quick``'s subset), in the chunks of :mod:`baselines.engine.chunks`, through
 each executor; "start" is the executor's own start (a pool or Ray with its workers warmed),
-"run" the map.  Targets (issue 23): ray's run within 15 % of local's on the full suite.
+"run" the map.  Targets: ray's run within 15 % of local's on the full suite.
 Per-task overhead: the driver's round trip minus the worker's compute, on the suite's
 tasks and on 200 no-op tasks.  RL: ``train.py``'s recipe for two seeds, one after the
 other in this process vs one per Ray actor (target >= 1.7x on 2 cores); the two ways'

@@ -320,7 +320,8 @@ class TuningParams:
         "is stored, their spread is the convergence evidence", "")
     converge_seeds: int = param(
         3, "chosen: the optimum counts as found when this many optimiser seeds reach the "
-        "best objective within converge_rtol (issue 21: at least three)", "")
+        "best objective within converge_rtol (at least three: one seed's optimum is not "
+        "evidence)", "")
     max_seeds: int = param(
         6, "chosen: further seeds (4, 5, ...) are run until converge_seeds agree, at most "
         "this many in all (a seed costs 180 evaluations)", "")

@@ -80,4 +80,4 @@ for _id, _v in VARIANTS.items():
         )
 
 __all__ = ["ENV_ID", "VARIANTS", "RobotParams", "Scenario", "SimConfig"]
-__version__ = "0.2.0"
+__version__ = "0.3.0"

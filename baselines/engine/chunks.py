@@ -13,7 +13,7 @@ Chunking is a function of the episode list, the controllers and :data:`CHUNK_RUN
 never of the executor or the number of workers, so every executor runs the same tasks and
 returns the same records, bit for bit (``wall_time`` aside: a measurement).
 
-:func:`run_chunk` is the seam the evaluation engine (issue 20) fills: it takes a payload and
+:func:`run_chunk` is the seam the evaluation engine fills: it takes a payload and
 returns one record dict per (controller, episode); today it runs
 :func:`baselines.runner.run_suite` per path.
 """

@@ -93,7 +93,7 @@ def build_pd(nominal=None, sim=None, **overrides) -> PD:
 
 @pytest.mark.slow
 def test_a_python_controller_is_tuned_and_its_gains_file_loaded(tmp_path: Path) -> None:
-    """Issue 20.4: a Controller subclass with a Python torque(), registered with tunable
+    """A Controller subclass with a Python torque(), registered with tunable
     gains (one log, one linear), tuned by the one procedure at the quick budget; the file
     it writes becomes its stored gains and make_controller's defaults."""
     path = tmp_path / "pdt.json"
@@ -240,7 +240,7 @@ def test_the_local_stage_spends_its_budget_exactly_and_descends() -> None:
 
 
 def test_the_objective_charges_losses_the_median_does_not_see() -> None:
-    """Issue 21: a gain set that tracks 20 of 33 episodes well and loses 13 has the lower
+    """A gain set that tracks 20 of 33 episodes well and loses 13 has the lower
     median; the objective (geometric mean) prefers the one that loses none."""
     def metrics(itae: np.ndarray, lost: np.ndarray):
         n = itae.size

@@ -1,4 +1,4 @@
-"""The plant's and the environments' input gaps found by randomised testing (issue 22):
+"""The plant's and the environments' input gaps found by randomised testing:
 each refused with an error that names the field and its bound, or accepted as Gymnasium
 accepts it."""
 
