@@ -29,7 +29,7 @@ Written: ``leaderboard.md`` (the ranking, then one table per agent), ``records.j
 (every episode, with the RMS of the agent's residual and its chatter and budget),
 ``admissibility.json`` (per agent and base: episodes judged, worst ratio, median and max
 chatter, the flag) and ``learning_curves.png`` (each run's validation curve,
-:func:`baselines.score.plot_curves`).
+:func:`baselines.rl.curves.plot_curves`).
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from baselines.engine.records import EpisodeRecord
+from baselines.rl.curves import plot_curves
 from baselines.rl.policies import load_policy
 from baselines.rl.scoring import admissibility, fault_free, score_episodes
 from baselines.stats import format_number, leaderboard_markdown, summarise
@@ -294,9 +295,7 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "records.json").write_text(json.dumps(_finite(allrec), indent=1) + "\n")
     runs = [r for r in args.agents if (r / "evaluations.csv").is_file()]
     if runs:
-        from baselines.score import plot_curves
-
-        plot_curves(runs, [], args.out / "learning_curves.png")
+        plot_curves(runs, args.out / "learning_curves.png")
     print(f"wrote {args.out / 'leaderboard.md'}" + (" and learning_curves.png" if runs else ""))
     return 0
 
