@@ -55,8 +55,11 @@ def test_default_command_writes_a_loadable_model(tmp_path: Path) -> None:
     assert meta["env_kwargs"]["scenario"] == "suite-train-recoverable"  # the recipe
     assert meta["env_kwargs"]["injection"] == "acceleration"  # its anfitsm entry
     assert len(meta["base_itae"]) == 60
-    # the base's gains as trained, pinned (a re-tuning does not move the agent's base)
-    assert meta["env_kwargs"]["base_gains"] == registry.spec("anfitsm").stored() != {}
+    # the base's every gain as trained, pinned (a tuning of any gain, loop gains included,
+    # does not move the agent's base)
+    pins = meta["env_kwargs"]["base_gains"]
+    assert pins == registry.gain_vector("anfitsm")
+    assert registry.spec("anfitsm").stored().items() <= pins.items() and "m_bar" in pins
     assert re.fullmatch(r"[0-9a-f]{40}", meta["git"]["commit"] or "")
     model = ALGOS["sac"].load(out / "model.zip", device="cpu")
     assert model.num_timesteps == 2000
