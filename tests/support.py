@@ -152,3 +152,11 @@ def export_revision(rev: str, dest: Path) -> Path:
                              capture_output=True, check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
     return dest
+
+
+SOFT_PD = PD(kp=100.0, kd=10.0)
+"""Two instances of one class (``support:SOFT_PD``, ``support:STIFF_PD``): each labelled by
+its name in the module, not twice by its class's."""
+STIFF_PD = PD(kp=800.0, kd=20.0)
+LABELLED_PD = PD(kp=300.0)
+LABELLED_PD.label = "my PD (kp 300)"  # type: ignore[attr-defined]

@@ -189,6 +189,16 @@ def _import(spec: str) -> Any:
     return obj
 
 
+def _label_of(obj: Any, spec: str) -> str:
+    """How a user reads a ``package.module:Object`` policy: the object's own ``label`` (a
+    non-empty str), else its name in the module (two instances of one class given as
+    ``mymod:J15`` and ``mymod:J2`` are "J15" and "J2", not the class's name twice)."""
+    own = getattr(obj, "label", None)
+    if isinstance(own, str) and own.strip():
+        return own
+    return spec.rpartition(":")[2]
+
+
 def resolve_policy(spec: Any, name: str | None = None) -> Policy:
     """The :class:`Policy` of one spec (module docstring).
 
@@ -202,7 +212,8 @@ def resolve_policy(spec: Any, name: str | None = None) -> Policy:
     if isinstance(spec, str) and s in registry.names():
         return _from_object(registry.make_controller(s), s, name or registry.label(s))
     if ":" in s and not Path(s).exists():
-        pol = _from_object(_import(s), s, name)
+        obj = _import(s)
+        pol = _from_object(obj, s, name or _label_of(obj, s))
         pol.spec = s
         return pol
     path = Path(s)

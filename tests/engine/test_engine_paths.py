@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 from support import SHORT, env_return
 
-from baselines.benchmark.suite import load_suite
-from baselines.engine import PolicyError, evaluate, resolve_policy
+from baselines.engine import PolicyError, evaluate, resolve_policies, resolve_policy
 from baselines.engine.loop import run_compiled, run_vector
+from baselines.suites.benchmark import load_suite
 from controllers import registry
 from controllers.base import Controller
 from controllers.registry import make_controller
@@ -271,3 +271,12 @@ def test_the_episode_loop_runs_torch_on_one_thread(episodes) -> None:
         assert th.get_num_threads() == 2
     finally:
         th.set_num_threads(old)
+
+
+def test_a_users_policies_are_labelled_as_the_user_reads_them() -> None:
+    """``module:Object`` specs: the object's ``label``, else its name in the module; two
+    instances of one class stay apart without a #2."""
+    pols = resolve_policies(["support:SOFT_PD", "support:STIFF_PD", "support:LABELLED_PD",
+                             "support:PD400"])
+    assert [p.name for p in pols] == ["SOFT_PD", "STIFF_PD", "my PD (kp 300)", "PD400"]
+    assert resolve_policy("support:SOFT_PD", name="mine").name == "mine"
