@@ -51,11 +51,11 @@ VERBS: dict[str, tuple[str, str]] = {
                  "plant fidelity level"),
     "pareto": ("baselines.pareto", "the two-objective choice of the trajectory's time ratios "
                "(k1, k2)"),
-    "margin": ("baselines.tuning_margin", "the tuning rules' train-side margins, measured "
+    "margin": ("baselines.tuning.margin", "the tuning rules' train-side margins, measured "
                "(--cpu: across CPUs)"),
     "chunks": ("baselines.engine.chunks", "the benchmark's episodes x controllers through an "
                "executor, as JSONL records"),
-    "portability": ("baselines.portability", "the perturbed lane's variables "
+    "portability": ("baselines.engine.portability", "the perturbed lane's variables "
                     "(env $(schonflies portability) COMMAND)"),
 }
 """Every verb of ``schonflies``: verb -> (the tool's module, one line for the verb list)."""

@@ -13,7 +13,7 @@ recoverable track: the median ITAE* (percentile bootstrap 95 % CI,
 :func:`baselines.stats.median_ci`), the lost count, and the
 degradation ratio median ITAE*(level) / median ITAE*(ideal) over the same episodes with a
 paired bootstrap CI (:func:`baselines.stats.paired_median_ratio_ci`).  ``--quick`` scores the
-benchmark's quick subset (:func:`baselines.benchmark.run.scored_episodes`) with 999 resamples.
+benchmark's quick subset (:func:`baselines.suites.benchmark.scored_episodes`) with 999 resamples.
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ from pathlib import Path
 from typing import Any
 
 from baselines.benchmark.robustness import TRACK, json_row, markdown, summarise_levels
-from baselines.benchmark.run import N_RESAMPLES, scored_episodes
-from baselines.benchmark.suite import PATHS, SuiteEpisode, load_suite
+from baselines.benchmark.run import N_RESAMPLES
 from baselines.engine import EpisodeRecord, evaluate
+from baselines.suites.benchmark import PATHS, SuiteEpisode, load_suite, scored_episodes
 from controllers import registry
 from schonflies_env.sim.fidelity import LEVEL_NAMES
 

@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from baselines import plots
-from baselines.benchmark.suite import SuiteEpisode
 from baselines.engine import EpisodeRecord, evaluate, resolve_policy, write_records
 from baselines.engine.provenance import provenance
 from baselines.rollout import RolloutLog, Row, rollout
+from baselines.suites.benchmark import SuiteEpisode
 from controllers import registry
 from controllers.fdi import TDEResidual, alarms, calibrate_thresholds, fdi_metrics
 from controllers.params import FDIParams, TDEControlParams, TuningParams

@@ -3,7 +3,7 @@
 
 One batch holds every (controller, scenario, seed) row of an experiment.  When every
 controller is one of the compiled laws (the registered ones), the whole batch runs in the
-compiled closed loop of :mod:`baselines.runner` (no Python per control period); otherwise
+compiled closed loop of :mod:`baselines.engine.runner` (no Python per control period); otherwise
 each controller is called once per step on its own rows (its ``predict`` is vectorised
 over them), so a whole comparison costs one compiled plant step plus one ``predict`` per
 controller per control period.  The log keeps what the metrics, the fault detector and
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
-from baselines.runner import compiled, run_rows
+from baselines.engine.runner import compiled, run_rows
 from controllers.base import Controller
 from controllers.fdi import TDEResidual
 from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
@@ -227,7 +227,7 @@ def _rollout_compiled(
     residual: TDEResidual | None,
 ) -> RolloutLog:
     """:func:`rollout` of compiled controllers: one call of the compiled closed loop
-    (:func:`baselines.runner.run_rows`), no Python per control period.  After a row is
+    (:func:`baselines.engine.runner.run_rows`), no Python per control period.  After a row is
     lost its controller memory log is NaN too (the Python loop kept calling the law on a
     restarted episode there)."""
     logs = list(record) + (["ctrl_state"] if log_states else []) + \

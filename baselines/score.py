@@ -4,7 +4,7 @@
     python -m baselines.score --controllers anfitsm smc ctc --n-scenarios 20 --out results/heldout
 
 Every policy runs one deterministic episode on every scenario of
-:func:`baselines.suite.heldout_suite` (random scenarios of generator seeds
+:func:`baselines.suites.heldout.heldout_suite` (random scenarios of generator seeds
 ``HELDOUT_SEED0 + i``, never drawn in training, and the paper scenario).  Analytic
 controllers act alone (``base="none"``, one step per control period); an agent acts on
 its base with the environment arguments it was trained with (``run.json``); both on the
@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from baselines.benchmark.suite import SuiteEpisode
 from baselines.engine.records import EpisodeRecord
 from baselines.rl.agents import ALGOS, make_env, score_policy
 from baselines.rl.curves import plot_curves
-from baselines.suite import HELDOUT_SEED0, describe, heldout_suite
+from baselines.suites.benchmark import SuiteEpisode
+from baselines.suites.heldout import HELDOUT_SEED0, describe, heldout_suite
 from controllers import registry
 from controllers.registry import make_controller
 

@@ -33,7 +33,7 @@ from report_records import pick_episodes, resample_full, write_results  # noqa: 
 
 def source_episodes(quick: bool) -> list:
     """The real episodes the synthetic records are resampled from."""
-    from baselines.benchmark.suite import load_suite
+    from baselines.suites.benchmark import load_suite
 
     if quick:
         return pick_episodes()

@@ -27,11 +27,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages
 
-from baselines.benchmark.run import scored_episodes
-from baselines.benchmark.suite import load_suite
 from baselines.engine.chunks import comparable, run_chunked
 from baselines.engine.executors import make_executor
 from baselines.rl import sweep
+from baselines.suites.benchmark import load_suite, scored_episodes
 from controllers import registry
 
 QUICK_RL = ["--timesteps", "256", "--n-envs", "1", "--eval-freq", "100000",

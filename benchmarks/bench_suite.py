@@ -23,9 +23,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages
 
-from baselines.benchmark.suite import PATHS, load_suite
 from baselines.engine import evaluate
-from baselines.runner import run_suite
+from baselines.engine.runner import run_suite
+from baselines.suites.benchmark import PATHS, load_suite
 from controllers.base import Controller
 from controllers.registry import make_controller, names
 from schonflies_env.sim.scenario import random_scenario

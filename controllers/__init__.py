@@ -14,7 +14,7 @@ the paper ``"ismc"`` (integral SMC), ``"pidctc"`` (CTC with integral action) and
 ``make_controller("jin", rho=20)``) or pass the constructor options ``signs`` (TDE laws)
 and ``initial_pose`` (model-based laws).  A new controller: its module and one
 :func:`~controllers.registry.register` call.  Every law is compiled once, in
-:mod:`controllers.kernels`; :func:`baselines.runner.run_suite` runs controllers x scenarios
+:mod:`controllers.kernels`; :func:`baselines.engine.runner.run_suite` runs controllers x scenarios
 in one compiled closed loop.
 """
 

@@ -173,7 +173,7 @@ class CompiledController(Controller):
     The law is identified by ``law_kind`` (``KIND_*``) and its gains by the packed vector
     ``gains`` (built once, at construction: the parameter dataclasses are frozen).  The
     same kernel runs ``predict``/``torque`` for one observation or a batch, and the suite
-    runner's compiled closed loop (:mod:`baselines.runner`).
+    runner's compiled closed loop (:mod:`baselines.engine.runner`).
     """
 
     #: law code of :func:`controllers.kernels.law_row`

@@ -3,7 +3,7 @@ FDI residual, batched over rows (one environment is a batch of one).
 
 Each law is a scalar-row function, inlined into its callers: the SB3 ``predict`` kernel
 (:func:`predict_rows_accel`), the residual kernel (:func:`residual_rows`) and the suite runner's
-closed loop (:mod:`baselines.runner`), so the environment, a batch and a whole experiment
+closed loop (:mod:`baselines.engine.runner`), so the environment, a batch and a whole experiment
 run the same arithmetic.  A law reads one observation row (layout of
 :mod:`schonflies_env.task.observation`), updates its memory row in place and writes the
 torque command [N m].  Its gains are packed in a float vector (``G_*`` columns, built by

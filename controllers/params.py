@@ -240,7 +240,7 @@ class TuningParams:
     ``limit_quantile`` quantile of the time at the torque limit is at most
     ``limit_fraction`` and whose ``chatter_quantile`` quantile of the fault-free mean
     step-to-step torque change is within ``chatter_budget`` × max(1, σ_θ̇ /
-    ``noise_theta_dot``) (:mod:`baselines.admissibility`); it is stored only if it holds on
+    ``noise_theta_dot``) (:mod:`baselines.engine.admissibility`); it is stored only if it holds on
     the validation split, in a gains file (:mod:`controllers.gains`) this module reads.
     """
 
@@ -282,7 +282,7 @@ class TuningParams:
     )
     chatter_train_margin: float = param(
         0.068,
-        "measured (python -m baselines.tuning_margin --draws 20, docs/controllers.md §Fair "
+        "measured (python -m baselines.tuning.margin --draws 20, docs/controllers.md §Fair "
         "tuning): on the training split the chatter statistic must stay this share below its "
         "budget. 1 - 1/1.0723, the 95 % quantile of the statistic's ratio between "
         "independent fresh draws of the test split's and the train split's fault-free cells "
@@ -294,12 +294,12 @@ class TuningParams:
     )
     limit_train_margin: float = param(
         0.231,
-        "measured (python -m baselines.tuning_margin --cpu, docs/reproducibility.md): on the "
+        "measured (python -m baselines.tuning.margin --cpu, docs/reproducibility.md): on the "
         "training split the limit statistic must stay this share below limit_fraction. "
         "1 - 1/1.30: the statistic's spread between CPUs of the kind is 14.6 % (ANFITSM-TDE: "
         "0.00905 where its gains were tuned, 0.01038 on another machine; the only law the "
         "perturbed math libraries move), times the safety factor 2 of "
-        "baselines.portability.TOLERANCE; set for the next tuning (the shipped gains files "
+        "baselines.engine.portability.TOLERANCE; set for the next tuning (the shipped gains files "
         "were tuned without it, their procedure records 0); validation and test judge at "
         "limit_fraction",
         "",

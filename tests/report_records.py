@@ -33,7 +33,7 @@ AGENT = "ppo_ctc_s0"
 
 def pick_episodes(per_kind: int = 1) -> list[Any]:
     """A few test episodes covering every family, fault kind, both tracks and two paths."""
-    from baselines.benchmark.suite import load_suite
+    from baselines.suites.benchmark import load_suite
 
     test = load_suite(check=False).select(split="test")
     out, seen = [], {}
@@ -70,7 +70,7 @@ def fdi_of(episodes: Sequence[Any], names: Sequence[str]) -> dict[tuple[str, str
     """(policy label, episode id) -> the ``fdi`` field: the TDE residual (Eq. 42) of every
     registered controller's run against the quick benchmark's thresholds (the engine does
     not fill ``fdi`` yet; the report's FDI pages read it)."""
-    from baselines.runner import run_suite
+    from baselines.engine.runner import run_suite
     from controllers import registry
     from controllers.fdi import TDEResidual
     from controllers.registry import make_controller
@@ -103,7 +103,7 @@ def make_meta(records: list[dict[str, Any]], policies: list[dict[str, Any]],
     """meta.json of the contract for these records."""
     from importlib.metadata import PackageNotFoundError, version
 
-    from baselines.benchmark.suite import SUITE_FILE, SUITE_VERSION
+    from baselines.suites.benchmark import SUITE_FILE, SUITE_VERSION
 
     packages = {}
     for p in ("numpy", "scipy", "numba", "gymnasium", "stable-baselines3", "torch"):

@@ -1,7 +1,9 @@
 """The layering of docs/architecture.md, checked on the source itself (ast, no imports run).
 
 * each layer imports only the layers below it (robot < sim < task < envs; controllers sit
-  on robot/sim/task; baselines on everything), at module level or inside functions;
+  on robot/sim/task; baselines on everything), at module level or inside functions; inside
+  baselines, its sub-layers likewise (suites < engine < stats/rollout/plots <
+  tuning/report/rl/paper < benchmark/score < fidelity_track < the command);
 * no import cycle between modules;
 * no module reaches into another module's private names or another object's private
   attributes (``obj._x`` with ``obj`` other than ``self``/``cls``/``super()`` or a class of
@@ -11,6 +13,7 @@
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -88,6 +91,46 @@ def test_layers_import_downward_only(module: str) -> None:
     assert not bad, f"{module} ({own}) imports {bad}, above its layer"
 
 
+EXPERIMENT_FLOORS: dict[str, int] = {
+    "baselines.suites": 0,      # the episodes: the versioned suite, the held-out scenarios
+    "baselines.engine": 1,      # policies -> records (the compiled fast path, the rules)
+    "baselines.stats": 2, "baselines.rollout": 2, "baselines.plots": 2,
+    "baselines.tuning": 3, "baselines.report": 3, "baselines.rl": 3, "baselines.paper": 3,
+    "baselines.pareto": 3, "baselines.animate": 3,
+    "baselines.benchmark": 4, "baselines.score": 4,
+    "baselines.fidelity_track": 5,
+    "baselines.cli": 6, "baselines.__main__": 7,  # the command, over every tool
+}
+"""The experiments floor's sub-layers (docs/architecture.md): a module imports from its own
+package and from packages on lower floors only, never from a sibling on its own floor."""
+
+
+def floor_room(module: str) -> str | None:
+    """The sub-layer of a baselines module (its package or top-level module), or None for
+    the ``baselines`` package itself."""
+    parts = module.split(".")
+    return ".".join(parts[:2]) if parts[0] == "baselines" and len(parts) > 1 else None
+
+
+def test_every_experiment_module_has_a_floor() -> None:
+    rooms = {floor_room(m) for m in MODS if m.startswith("baselines.")}
+    assert rooms - set(EXPERIMENT_FLOORS) == set(), "give these a floor in EXPERIMENT_FLOORS"
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODS if floor_room(m)))
+def test_the_experiments_floor_imports_downward_only(module: str) -> None:
+    own = floor_room(module)
+    bad = []
+    for imp in imports(MODS[module], module):
+        target = floor_room(resolve(imp) or imp)
+        if target is None or target == own:
+            continue
+        if EXPERIMENT_FLOORS[target] >= EXPERIMENT_FLOORS[own]:
+            bad.append(imp)
+    assert not bad, (f"{module} (floor {EXPERIMENT_FLOORS[own]}) imports {sorted(set(bad))}, "
+                     "on its own floor or above")
+
+
 def test_no_import_cycles() -> None:
     graph = {m: {r for i in imports(p, m) if (r := resolve(i)) and r != m} for m, p in MODS.items()}
     # a package's __init__ re-exporting its modules is not a cycle of the code
@@ -135,3 +178,31 @@ def test_no_private_access_across_modules(module: str) -> None:
             if not (own or hook):  # a subclass may extend its base's protected hook
                 bad.append(f"line {node.lineno}: .{node.attr}")
     assert not bad, f"{module} uses private names of other modules/objects: {bad}"
+
+
+MAX_FUNCTION_LINES = 80
+"""chosen: a function longer than a screen does more than one thing; the numba kernels are
+exempt (a compiled loop body is written flat on purpose: no calls per control period)."""
+
+
+@pytest.mark.parametrize("module", sorted(MODS))
+def test_functions_are_short_outside_the_numba_kernels(module: str) -> None:
+    tree = ast.parse(MODS[module].read_text(encoding="utf-8"))
+    long = [f"{n.name} ({n.end_lineno - n.lineno + 1} lines, line {n.lineno})"
+            for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and n.end_lineno - n.lineno + 1 > MAX_FUNCTION_LINES
+            and not any("jit" in ast.unparse(d) for d in n.decorator_list)]
+    assert not long, f"{module}: functions over {MAX_FUNCTION_LINES} lines: {long}"
+
+
+@pytest.mark.stored
+def test_docs_architecture_names_every_module() -> None:
+    """docs/architecture.md's layout block names every module (its last name), so the map of
+    the code cannot fall behind the code."""
+    doc = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    start = doc.index("```")
+    block = doc[start:doc.index("```", start + 3)]
+    words = set(re.findall(r"[A-Za-z_][A-Za-z_0-9]*", block))
+    missing = [m for m in sorted(MODS)
+               if m.split(".")[-1] not in words and not m.endswith("__main__")]
+    assert not missing, f"docs/architecture.md does not name {missing}"

@@ -1,4 +1,4 @@
-"""The perturbed-math lane is not hollow: ``baselines.portability.perturbed_env`` moves the
+"""The perturbed-math lane is not hollow: ``baselines.engine.portability.perturbed_env`` moves the
 last bits of a full-episode trace on this machine (run in both lanes: here against a
 perturbed subprocess, under the perturbation against an unperturbed one)."""
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from baselines.portability import is_perturbed, perturbed_env, without_perturbation
+from baselines.engine.portability import is_perturbed, perturbed_env, without_perturbation
 
 RECORDER = Path(__file__).parent / "sim" / "record_ideal_traces.py"
 

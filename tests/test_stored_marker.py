@@ -1,6 +1,6 @@
 """Every test that reads a file of stored numbers (a test data file, a gains file, a document,
 a shipped agent) carries the ``stored`` marker, so that ``.ci/run`` runs it again with the
-math libraries perturbed as another CPU would run them (baselines.portability).
+math libraries perturbed as another CPU would run them (baselines.engine.portability).
 
 Read on the source (ast, nothing imported): a test reads a stored file when its body, a
 fixture of its module it takes, or a module-level name it refers to (followed through the

@@ -1,17 +1,3 @@
-"""The versioned benchmark: scenario families × paths as data (:mod:`baselines.benchmark.suite`)."""
-
-from baselines.benchmark.suite import (
-    PATHS,
-    SPLITS,
-    SUITE_FILE,
-    SUITE_VERSION,
-    Suite,
-    SuiteEpisode,
-    build_suite,
-    check_suite,
-    load_suite,
-    write_suite,
-)
-
-__all__ = ["PATHS", "SPLITS", "SUITE_FILE", "SUITE_VERSION", "Suite", "SuiteEpisode",
-           "build_suite", "check_suite", "load_suite", "write_suite"]
+"""The benchmark command (:mod:`baselines.benchmark.run`): every policy on the versioned suite
+(:mod:`baselines.suites`) through the evaluation engine, its leaderboards, the FDI benchmark
+(:mod:`baselines.benchmark.fdi`) and the robustness track per plant fidelity level."""

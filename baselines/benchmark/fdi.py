@@ -1,6 +1,6 @@
 """FDI as its own benchmark: the TDE residual (Eq. 42) scored over suite v1.
 
-The residual runs inside :func:`baselines.runner.run_suite` (``residual=TDEResidual()``,
+The residual runs inside :func:`baselines.engine.runner.run_suite` (``residual=TDEResidual()``,
 ``logs=("residual",)``) under ANFITSM-TDE, the controller under which the paper evaluates
 it (Section 6.2, Fig. 11).  Three disjoint sets of suite episodes (:func:`fdi_episodes`):
 
@@ -38,8 +38,15 @@ import numpy as np
 from scipy import stats as sps
 
 from baselines import stats
-from baselines.benchmark.suite import FAULT_FREE_FAMILIES, KINDS, LEVELS, PATHS, Suite, SuiteEpisode
-from baselines.runner import run_suite
+from baselines.engine.runner import run_suite
+from baselines.suites.benchmark import (
+    FAULT_FREE_FAMILIES,
+    KINDS,
+    LEVELS,
+    PATHS,
+    Suite,
+    SuiteEpisode,
+)
 from controllers.fdi import TDEResidual
 from controllers.params import FDIParams
 from controllers.registry import make_controller

@@ -4,8 +4,8 @@
     schonflies-benchmark --out results/benchmark
 
 Every controller of :func:`controllers.registry.names` (the registered gains) runs one
-episode on every test episode of suite v1 (:mod:`baselines.benchmark.suite`), grouped by
-path (one :func:`baselines.runner.run_suite` per path).  Scored by ITAE*
+episode on every test episode of suite v1 (:mod:`baselines.suites.benchmark`), grouped by
+path (one :func:`baselines.engine.runner.run_suite` per path).  Scored by ITAE*
 (``SuiteResult.itae_star``: -return, the termination charge of the environment's
 return).  Writes into ``--out``:
 
@@ -37,12 +37,10 @@ from typing import Any
 import numpy as np
 
 from baselines import stats
-from baselines.admissibility import policy_verdicts
 from baselines.benchmark import fdi as fdi_bench
 from baselines.benchmark.robustness import json_row as fidelity_json_row
 from baselines.benchmark.robustness import markdown as fidelity_markdown
 from baselines.benchmark.robustness import summarise_levels
-from baselines.benchmark.suite import Suite, SuiteEpisode, group_of, load_suite, suite_sha256
 from baselines.engine import (
     EpisodeRecord,
     Policy,
@@ -53,30 +51,24 @@ from baselines.engine import (
     scored,
     write_records,
 )
+from baselines.engine.admissibility import policy_verdicts
 from baselines.engine.executors import add_arguments, make_executor
 from baselines.engine.provenance import provenance
+from baselines.suites.benchmark import (
+    SuiteEpisode,
+    group_of,
+    load_suite,
+    scored_episodes,
+    suite_sha256,
+)
 from controllers import registry
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.sim.fidelity import LEVEL_NAMES, resolve_fidelity
 
 BASELINE = "anfitsm"
 """The controller every other is paired against (the paper's method)."""
-QUICK_STRIDE = {"recoverable": 6, "unrecoverable": 4}
-"""chosen: --quick keeps every 6th recoverable / 4th unrecoverable test episode of one path."""
-QUICK_PATH = "paper"
 N_RESAMPLES = {False: 9999, True: 999}
 """Bootstrap resamples per interval (full run / --quick)."""
-
-
-def scored_episodes(suite: Suite, quick: bool = False) -> list[SuiteEpisode]:
-    """The scored episodes: the whole test split, or the --quick subset."""
-    eps = suite.select(split="test")
-    if not quick:
-        return eps
-    out = []
-    for track, stride in QUICK_STRIDE.items():
-        out += suite.select(split="test", track=track, path=QUICK_PATH)[::stride]
-    return out
 
 
 def run_policies(episodes: Sequence[SuiteEpisode], policies: Sequence[Any],
@@ -386,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--counts", action="store_true", help="only print the suite's counts")
     args = ap.parse_args(argv)
     if args.write or args.counts:
-        from baselines.benchmark.suite import main as suite_main
+        from baselines.suites.benchmark import main as suite_main
         return suite_main(["--write"] if args.write else [])
     try:
         with make_executor(args.executor, args.ray_address, args.workers) as ex:
@@ -414,5 +406,5 @@ def web_report(out: Path, progress: bool) -> Path | None:
     return index
 
 
-__all__ = ["BASELINE", "main", "pick_baseline", "run", "run_policies", "scored_episodes",
+__all__ = ["BASELINE", "main", "pick_baseline", "run", "run_policies",
            "write_report"]

@@ -28,7 +28,7 @@ The rules (:data:`RULES`; thresholds and quantiles in :class:`controllers.params
 Losses are not a rule (a loss-share rule would leave CTC, which the chatter rule caps near
 ω_n = 20 rad/s, with no admissible point): ITAE* charges a lost episode at the error bound to
 the end, and the tuning's objective, the geometric mean of ITAE* over the episodes
-(:data:`baselines.tuning_eval.OBJECTIVE`), charges every loss (the former median objective
+(:data:`baselines.tuning.evaluation.OBJECTIVE`), charges every loss (the former median objective
 did not see losses below half the episodes: docs/controllers.md).
 """
 
@@ -58,7 +58,7 @@ class EpisodeMetrics:
     :param chatter_budget: the episode's chatter budget [N m]; NaN: not judged (a fault).
     :param scored: the episodes the objective and the limit rule read (None: all); the
         others are judged by the chatter rule only (the train split's further fault-free
-        episodes, :func:`baselines.tuning_eval.chatter_episodes`).
+        episodes, :func:`baselines.tuning.evaluation.chatter_episodes`).
     """
 
     scenario: tuple[str, ...]
@@ -97,7 +97,7 @@ class Rule:
     measure over the episodes it judges <= ``threshold`` (a TuningParams field, or 1.0 for
     a measure already relative to its budget), on the training split × (1 - the
     ``margin_field``, if any: the statistic's spread between two draws of a split (chatter)
-    or between two CPUs of the kind (limit), measured by :mod:`baselines.tuning_margin`)."""
+    or between two CPUs of the kind (limit), measured by :mod:`baselines.tuning.margin`)."""
 
     name: str
     values: Callable[[EpisodeMetrics], np.ndarray]

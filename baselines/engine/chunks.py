@@ -15,7 +15,7 @@ returns the same records, bit for bit (``wall_time`` aside: a measurement).
 
 :func:`run_chunk` is the seam the evaluation engine fills: it takes a payload and
 returns one record dict per (controller, episode); today it runs
-:func:`baselines.runner.run_suite` per path.
+:func:`baselines.engine.runner.run_suite` per path.
 """
 
 from __future__ import annotations
@@ -121,8 +121,7 @@ def read_jsonl(path: Path) -> list[dict[str, Any]]:
 def main(argv: list[str] | None = None) -> int:
     """The benchmark's scored episodes × controllers through an executor, as JSONL records;
     ``--compare``: exit 1 unless they equal another run's (``wall_time`` aside)."""
-    from baselines.benchmark.run import scored_episodes
-    from baselines.benchmark.suite import load_suite
+    from baselines.suites.benchmark import load_suite, scored_episodes
     from controllers import registry
 
     ap = argparse.ArgumentParser(description=main.__doc__)

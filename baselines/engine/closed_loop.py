@@ -1,4 +1,4 @@
-"""The compiled closed loop of :mod:`baselines.runner` (its own module: numba's cache of a
+"""The compiled closed loop of :mod:`baselines.engine.runner` (its own module: numba's cache of a
 function is keyed on its file, so editing the runner's Python leaves this one cached).
 
 Per control period of each episode of a chunk: the episode's compiled law

@@ -1,7 +1,7 @@
 """The evaluation engine: suite episodes x policies -> one record per episode.
 
     from baselines.engine import evaluate
-    from baselines.benchmark.suite import load_suite
+    from baselines.suites.benchmark import load_suite
     records = evaluate(load_suite().select(split="test"), ["anfitsm", "mypkg.ctrl:MyPD",
                                                           "runs/ppo_ctc_s0"])
 
@@ -30,7 +30,7 @@ CHUNK = COMPILED_BATCH
 
 def _episode(e: Any) -> Any:
     """A SuiteEpisode from itself or its dict (what travels to a worker)."""
-    from baselines.benchmark.suite import SuiteEpisode
+    from baselines.suites.benchmark import SuiteEpisode
 
     return e if isinstance(e, SuiteEpisode) else SuiteEpisode.from_dict(e)
 
@@ -38,7 +38,7 @@ def _episode(e: Any) -> Any:
 def run_chunk(payload: dict[str, Any]) -> list[EpisodeRecord]:
     """The records of one chunk: ``{"policy": spec or Policy, "episodes": [...], "task":
     bool}``; a module-level function so that any executor can ship it."""
-    from baselines.benchmark.suite import PATHS
+    from baselines.suites.benchmark import PATHS
 
     pol = payload["policy"]
     p = pol if isinstance(pol, Policy) else resolve_policies([pol])[0]
@@ -78,7 +78,7 @@ def evaluate(episodes: Sequence[Any], policies: Sequence[Any], executor: Any = N
              fidelity: Any = None) -> list[EpisodeRecord]:
     """Every policy on every suite episode, one deterministic episode each.
 
-    :param episodes: :class:`~baselines.benchmark.suite.SuiteEpisode` (or their dicts).
+    :param episodes: :class:`~baselines.suites.benchmark.SuiteEpisode` (or their dicts).
     :param policies: specs or :class:`Policy` objects (:mod:`baselines.engine.policies`).
     :param executor: an object with ``map(fn, items, desc)`` (default in-process).
     :param task: also the task-space criteria (a task-error log per compiled batch).

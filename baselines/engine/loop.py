@@ -1,7 +1,7 @@
 """The engine's two ways to run a batch of suite episodes of one path.
 
 * :func:`run_compiled`: compiled laws in the suite runner's compiled closed loop
-  (:func:`baselines.runner.run_suite`, no Python per control period; the fast path).
+  (:func:`baselines.engine.runner.run_suite`, no Python per control period; the fast path).
 * :func:`run_vector`: any other policy on the native vector environment
   (:class:`~schonflies_env.envs.vector_env.SchonfliesFTCVectorEnv`), one ``predict`` per
   agent step for the whole batch: the one Python episode loop of the project's scores.
@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.closed_loop import LIMIT_FRACTION
+from baselines.engine.closed_loop import LIMIT_FRACTION
 from baselines.engine.loss_state import state_at_loss
 from baselines.engine.policies import Policy
 from baselines.engine.records import EpisodeRecord
@@ -59,7 +59,7 @@ def _budget(ep: Any) -> float:
 
 class EffortMeter:
     """Per control period of an :class:`EpisodeBatch`, the closed loop's effort measures
-    (:func:`baselines.closed_loop.loop_chunk`): for every period an episode was stepped and
+    (:func:`baselines.engine.closed_loop.loop_chunk`): for every period an episode was stepped and
     not lost in, the total variation of the saturated command from its second period on,
     the count of samples at the limit, and the task-error sums of Eq. 45.  Episodes stop
     being measured when they end (``active``)."""
@@ -154,7 +154,7 @@ def _at_loss(true_rows: np.ndarray, lost: np.ndarray) -> list[dict[str, float | 
 def _effort(tv: np.ndarray, nlim: np.ndarray, steps: np.ndarray, L: float,
             duration: float) -> tuple[np.ndarray, ...]:
     """(chatter, saturation share) per episode: the closed loop's mean |Δτ| of the worst
-    actuator over k >= 2 (:func:`baselines.runner.effort`), and the largest time an
+    actuator over k >= 2 (:func:`baselines.engine.runner.effort`), and the largest time an
     actuator spent at the limit over the episode's duration (the reference's)."""
     chatter = tv.max(axis=1) / np.maximum(steps - 1, 1)
     share = nlim.max(axis=1) * L / duration
@@ -179,7 +179,7 @@ def run_compiled(policies: Sequence[Policy], episodes: Sequence[Any],
                  fidelity: Any = None) -> list[EpisodeRecord]:
     """Compiled laws on episodes of one path, in the compiled closed loop (``fidelity``:
     the plant's drive train for every episode, None: each scenario's own)."""
-    from baselines.runner import run_suite
+    from baselines.engine.runner import run_suite
 
     budgets = [_budget(e) for e in episodes]
     L = SimConfig().sample_time

@@ -10,8 +10,8 @@ build only; across machines the project promises agreement within :data:`TOLERAN
 
 :data:`VARIANTS` are the perturbations a process can apply to itself through its
 environment; :func:`perturbed_env` is the lane ``.ci/run`` runs the stored-number tests in
-(``env $(python -m baselines.portability) python -m pytest -m stored``).
-:mod:`baselines.tuning_margin` (``--cpu``) measures the tuning's figures under every
+(``env $(python -m baselines.engine.portability) python -m pytest -m stored``).
+:mod:`baselines.tuning.margin` (``--cpu``) measures the tuning's figures under every
 variant; :data:`TOLERANCE` and ``TuningParams.limit_train_margin`` come from that run.
 """
 
@@ -39,7 +39,7 @@ TOLERANCE: Mapping[str, float] = {
     "chatter_statistic": 3.8e-7,
 }
 """Relative agreement promised across machines of the kind, each SAFETY × the spread
-measured by ``python -m baselines.tuning_margin --cpu`` (docs/reproducibility.md: the
+measured by ``python -m baselines.tuning.margin --cpu`` (docs/reproducibility.md: the
 shipped gains on their train and validation episodes, natively, under every
 :func:`variants` and as their gains files recorded them where they were tuned), rounded up:
 
@@ -94,8 +94,8 @@ def without_perturbation(env: Mapping[str, str]) -> dict[str, str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m baselines.portability``: the perturbed lane's variables, one shell word
-    each (``env $(python -m baselines.portability) COMMAND``)."""
+    """``python -m baselines.engine.portability``: the perturbed lane's variables, one shell word
+    each (``env $(python -m baselines.engine.portability) COMMAND``)."""
     argparse.ArgumentParser(description=main.__doc__).parse_args(argv)
     print(" ".join(f"{k}={v}" for k, v in perturbed_env().items()))
     return 0

@@ -1,6 +1,6 @@
 """Closed-loop suites in one compiled loop: controller + plant + metrics, no Python per period.
 
-    from baselines.runner import run_suite
+    from baselines.engine.runner import run_suite
     res = run_suite({n: make_controller(n) for n in names()}, scenarios)
     res.itae["anfitsm"]          # (S,) ITAE of Eq. 45 per scenario
     res.records()                # one dict per episode (ITAE, ITASE, IASE, loss time, effort)
@@ -37,8 +37,8 @@ import numba
 import numpy as np
 from tqdm import tqdm
 
-from baselines import closed_loop
-from baselines.closed_loop import loop_chunk
+from baselines.engine import closed_loop
+from baselines.engine.closed_loop import loop_chunk
 from controllers import kernels as CK
 from controllers.base import CompiledController, Controller
 from controllers.fdi import TDEResidual
@@ -254,7 +254,7 @@ def run_rows(
 
 
 def _nan_tails(lostk: np.ndarray, logs: Sequence[np.ndarray], lmem: np.ndarray) -> None:
-    """NaN where :func:`~baselines.closed_loop.loop_chunk` wrote nothing: from the step at
+    """NaN where :func:`~baselines.engine.closed_loop.loop_chunk` wrote nothing: from the step at
     which an episode was lost on, and the memory log's last row (the memory is logged
     before each period's step, so it has no entry for the final state)."""
     for j in np.flatnonzero(lostk >= 0):

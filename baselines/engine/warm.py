@@ -14,7 +14,7 @@ of the closed loop once."""
 
 def kernels() -> None:
     """Load the closed loop's kernels (one episode of one controller, 200 periods)."""
-    from baselines.runner import run_suite
+    from baselines.engine.runner import run_suite
     from controllers.registry import make_controller
     from schonflies_env.sim.scenario import named_scenario
     from schonflies_env.task.trajectory import TrajectoryConfig

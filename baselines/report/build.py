@@ -176,7 +176,7 @@ def _fields(rec: dict[str, Any]) -> list[tuple[str, str]]:
 @functools.lru_cache(maxsize=1)
 def suite_episodes() -> dict[str, Any]:
     """The suite's episodes by id, loaded once per process (0.25 s a load)."""
-    from baselines.benchmark.suite import load_suite
+    from baselines.suites.benchmark import load_suite
 
     return {e.id: e for e in load_suite(check=False).episodes}
 

@@ -2,7 +2,7 @@
 
 A registered controller (``policy_kind`` "compiled", ``policy_spec`` a registry name) is
 re-run on its suite episode with its record's noise seed through the compiled runner
-(:func:`baselines.runner.run_rows`, the benchmark's path) with the TDE residual (Eq. 42)
+(:func:`baselines.engine.runner.run_rows`, the benchmark's path) with the TDE residual (Eq. 42)
 logged; the re-simulated ITAE* must equal the record's.  Any other policy is re-run on the
 engine's vector-env path in the batch of episodes the engine ran its record in
 (:func:`evaluation_batch`: a torch policy's float32 inference depends on the batch), one run
@@ -123,7 +123,7 @@ def resimulate_compiled(recs: Sequence[dict[str, Any]], batch: Sequence[Any]) ->
 
 
 def _compiled(rec: dict[str, Any], episode: Any) -> Trace:
-    from baselines.runner import run_rows
+    from baselines.engine.runner import run_rows
     from controllers.fdi import TDEResidual
     from controllers.registry import make_controller
     from schonflies_env.task import observation as O
@@ -156,9 +156,9 @@ def resimulate_engine(recs: Sequence[dict[str, Any]], batch: Sequence[Any]) -> l
     resolved from its spec and re-run together with their batch mates (``batch``: the
     evaluation batch of :func:`evaluation_batch`, in its order) on the engine's vector-env
     path, their signals logged: one run for all of them."""
-    from baselines.benchmark.suite import PATHS
     from baselines.engine.loop import trace_vector
     from baselines.engine.policies import resolve_policy
+    from baselines.suites.benchmark import PATHS
     from schonflies_env.robot.params import SimConfig
 
     rec = recs[0]

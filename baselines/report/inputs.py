@@ -14,9 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from baselines.benchmark.suite import SUITE_FILE, SUITE_VERSION
 from baselines.engine import records as engine_records
 from baselines.report.params import SCHEMA
+from baselines.suites.benchmark import SUITE_FILE, SUITE_VERSION
 
 META_FIELDS = ("schema", "suite_version", "baseline", "policies")
 

@@ -48,8 +48,8 @@ def record_episodes(law: str, episodes: Sequence[Any], trajectory: Any = None
     """
     from minari.data_collector import EpisodeBuffer
 
-    from baselines.benchmark.suite import PATHS
     from baselines.rl.agents import env_kwargs_from_config
+    from baselines.suites.benchmark import PATHS
     from controllers.registry import make_controller
     from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 

@@ -30,8 +30,8 @@ from baselines.rl.agents import ALGOS, env_kwargs_from_config
 
 def critic_vs_returns(run: Path, n: int = 8) -> dict[str, Any]:
     """The measurements of the module docstring for one run."""
-    from baselines.benchmark.suite import PATHS
     from baselines.rl.train import suite_entries, suite_scenarios
+    from baselines.suites.benchmark import PATHS
     from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 
     meta = json.loads((run / "run.json").read_text())

@@ -122,7 +122,7 @@ def admissibility_of_run(run: Path, which: str = "final", per_path: int | None =
     """The chattering rule on the agent of ``run`` and on its base alone, over every
     fault-free episode of the test split on the three paths (module docstring;
     ``per_path``: an evenly spread subset of that many per path, for quick checks)."""
-    from baselines.benchmark.suite import PATHS, load_suite
+    from baselines.suites.benchmark import PATHS, load_suite
 
     meta = json.loads((run / "run.json").read_text())
     env_kwargs = run_env_kwargs(meta)
@@ -159,7 +159,7 @@ def score_run(run: Path, which: str, episodes_n: int | None,
     algo, base = meta["algo"], meta["base"]
     sec = meta["config"]
     env_kwargs = run_env_kwargs(meta, deploy)
-    from baselines.benchmark.suite import PATHS
+    from baselines.suites.benchmark import PATHS
 
     paths = sorted(PATHS) if all_paths else [str(sec.get("suite_path", "paper"))]
     per_path = [test_episodes(p, episodes_n) for p in paths]  # score_episodes: one path each

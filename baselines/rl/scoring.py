@@ -6,13 +6,13 @@ one native vector environment, and reports per episode ITAE* (the termination ch
 included), ITAE, ITASE, IASE, lost, when it ended, the RMS of the residual, and the
 **chattering** of the final command: the mean |Δτ| per control period of the saturated
 torque, max over actuators (the engine's record: the measure of
-:func:`baselines.runner.effort`), with the episode's budget
+:func:`baselines.engine.runner.effort`), with the episode's budget
 (:func:`baselines.engine.rules.chatter_budget`: NaN on an episode with a fault).  The policy's
 recurrent state is carried across the episode (SB3's ``predict(obs, state,
 episode_start)``: ``episode_start`` is true on the first step only).
 
 :func:`admissibility` applies the analytic laws' chattering rule (the tuning's, a quantile
-over the fault-free episodes, :mod:`baselines.admissibility`) to a policy's records.
+over the fault-free episodes, :mod:`baselines.engine.admissibility`) to a policy's records.
 """
 
 from __future__ import annotations
@@ -58,9 +58,9 @@ def score_episodes(policy: Any, base: str, env_kwargs: dict[str, Any],
     :param episodes: suite episodes (``scenario``, ``seed``, ``path``: all on one path,
         whose reference is used; a path of None: ``env_kwargs``' trajectory).
     """
-    from baselines.benchmark.suite import PATHS
     from baselines.engine.loop import run_vector
     from baselines.engine.policies import Policy
+    from baselines.suites.benchmark import PATHS
     from schonflies_env.task.trajectory import TrajectoryConfig
 
     paths = {getattr(e, "path", None) for e in episodes}
@@ -101,7 +101,7 @@ def score_episodes(policy: Any, base: str, env_kwargs: dict[str, Any],
 
 
 def admissibility(chatter: Sequence[float], budget: Sequence[float]) -> dict[str, Any]:
-    """The analytic laws' chattering rule (:mod:`baselines.admissibility`, the one rule for
+    """The analytic laws' chattering rule (:mod:`baselines.engine.admissibility`, the one rule for
     every policy) on one policy's episodes: over those with a finite budget (the fault-free
     ones), the ``chatter_quantile`` quantile of chatter / budget <= 1; also the worst ratio."""
     from controllers.params import TuningParams

@@ -12,7 +12,7 @@ a few of them.
 
 Training uses random scenarios (faults of the taxonomy, uncertainty, noise) drawn by the
 environment from its seeded ``np_random``; evaluation during training runs the
-validation scenarios of :mod:`baselines.suite` (never the held-out test suite) and logs
+validation scenarios of :mod:`baselines.suites.heldout` (never the held-out test suite) and logs
 their mean ITAE.  Written to ``--out``:
 
 * ``model.zip`` — the final agent; ``best_model.zip`` — the best on validation
@@ -52,7 +52,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStac
 
 from baselines.rl import sweep
 from baselines.rl.agents import ALGOS, BaseAlone, FrameStacked, env_kwargs_from_config, make_env
-from baselines.suite import check_training_seed, validation_suite
+from baselines.suites.heldout import check_training_seed, validation_suite
 from controllers import registry
 from schonflies_env import ENV_ID
 from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
@@ -68,7 +68,7 @@ _RUN_KEYS = ("n_timesteps", "policy", "n_envs", "env_kwargs", "eval_freq", "eval
 SUITE_TRAIN = "suite-train-recoverable"
 """The training scenario spec of the benchmark suite: the recoverable track of suite v1's
 train split on one path (``suite_path``, default ``paper``); validation then runs that
-path's recoverable validation split (baselines/benchmark/suite.py: disjoint seeds)."""
+path's recoverable validation split (baselines/suites/benchmark.py: disjoint seeds)."""
 TRAIN_SCENARIOS = ("random", SUITE_TRAIN)
 NORMALISATIONS = ("none", "base_itae")
 ITAE_FLOOR = 1e-4
@@ -179,7 +179,7 @@ def _jsonable(obj: Any) -> Any:
 # --------------------------------------------------------------------------------------
 def suite_scenarios(split: str, path: str = "paper") -> list[Any]:
     """Recoverable episodes of suite v1's ``split`` on ``path`` (SuiteEpisode objects)."""
-    from baselines.benchmark.suite import PATHS, load_suite
+    from baselines.suites.benchmark import PATHS, load_suite
 
     if path not in PATHS:
         raise ValueError(f"suite_path must be one of {sorted(PATHS)}, got {path!r}")
@@ -241,7 +241,7 @@ class ScenarioRewardScale(VecEnvWrapper):
 def make_train_env(base: str, env_kwargs: dict[str, Any], n_envs: int, seed: int,
                    weights: dict[str, float] | None = None, frame_stack: int = 1) -> VecEnv:
     """n_envs training environments; sub-environment i is seeded with seed + i at its
-    first reset and continues its stream after (baselines/suite.py: disjoint seeds);
+    first reset and continues its stream after (baselines/suites/heldout.py: disjoint seeds);
     with ``weights``, rewards scaled per scenario (:class:`ScenarioRewardScale`); with
     ``frame_stack`` = n > 1 the agent observes its last n observations (VecFrameStack;
     scored through :class:`baselines.rl.agents.FrameStacked`)."""
@@ -635,7 +635,7 @@ def _episodes(args: argparse.Namespace, sec: dict[str, Any], meta: dict[str, Any
     scenario = env_kwargs.setdefault("scenario", "random")
     if scenario not in TRAIN_SCENARIOS:
         raise UsageError(f"training uses scenario 'random' or {SUITE_TRAIN!r} only (held-out "
-                         f"suite disjointness, baselines/suite.py), got {scenario!r}")
+                         f"suite disjointness, baselines/suites/heldout.py), got {scenario!r}")
     norm = sec.get("reward_normalisation", "none") or "none"
     if norm not in NORMALISATIONS:
         raise UsageError(f"reward_normalisation must be one of {NORMALISATIONS}, got {norm!r}")
@@ -654,7 +654,7 @@ def _episodes(args: argparse.Namespace, sec: dict[str, Any], meta: dict[str, Any
     entries = None
     weights = None
     if scenario == SUITE_TRAIN:
-        from baselines.benchmark.suite import PATHS
+        from baselines.suites.benchmark import PATHS
 
         with _setup("suite_path"):
             path = str(sec.get("suite_path", "paper"))

@@ -49,7 +49,7 @@ FAULT_FREE_FAMILIES = ("fault-free", "uncertainty", "noise")
 """The families without a fault (the chatter rule's and the FDI calibration's episodes)."""
 SPLIT_SEED0 = {"train": 2_000_000, "validation": 3_000_000, "test": 4_000_000}
 """chosen: generator seeds of split s are SPLIT_SEED0[s] + i, i < 1,000,000: disjoint from
-each other and from baselines/suite.py's ranges ([0, 100000), 500000+, 1000000+)."""
+each other and from baselines/suites/heldout.py's ranges ([0, 100000), 500000+, 1000000+)."""
 
 PER_CELL = {"train": 1, "validation": 1, "test": 2}
 """chosen: episodes per (family cell, path) and split; 2 in the test split so that it holds
@@ -275,6 +275,22 @@ def _episode(version: str, split: str, i: int, tags: dict[str, Any],
         seed=seed, scenario=sc, feasibility=v)
 
 
+# the scored subsets: the benchmark, the engine's chunk command and the robustness track
+QUICK_STRIDE = {"recoverable": 6, "unrecoverable": 4}
+"""chosen: --quick keeps every 6th recoverable / 4th unrecoverable test episode of one path."""
+QUICK_PATH = "paper"
+
+def scored_episodes(suite: Suite, quick: bool = False) -> list[SuiteEpisode]:
+    """The scored episodes: the whole test split, or the --quick subset."""
+    eps = suite.select(split="test")
+    if not quick:
+        return eps
+    out = []
+    for track, stride in QUICK_STRIDE.items():
+        out += suite.select(split="test", track=track, path=QUICK_PATH)[::stride]
+    return out
+
+
 def build_suite(version: str = SUITE_VERSION) -> Suite:
     """The suite, deterministically from the seeds (nothing else is random)."""
     if version != SUITE_VERSION:
@@ -366,7 +382,7 @@ def load_suite(path: str | Path = SUITE_FILE, check: bool = True) -> Suite:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m baselines.benchmark.suite [--write]``: print the counts; --write rewrites
+    """``python -m baselines.suites.benchmark [--write]``: print the counts; --write rewrites
     the shipped file from the generator."""
     import argparse
 
@@ -386,4 +402,4 @@ if __name__ == "__main__":
 
 __all__ = ["FAULT_FREE_FAMILIES", "PATHS", "SPLITS", "SUITE_FILE", "SUITE_VERSION", "Suite",
            "SuiteEpisode", "build_suite", "check_suite", "fresh_draw", "load_suite",
-           "write_suite"]
+           "scored_episodes", "write_suite"]

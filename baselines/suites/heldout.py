@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines.benchmark.suite import SuiteEpisode
+from baselines.suites.benchmark import SuiteEpisode
 from schonflies_env.sim.scenario import Scenario, named_scenario, random_scenario
 
 TRAIN_SEED_END = 100_000
@@ -110,7 +110,7 @@ def check_training_seed(seed: int, n_envs: int) -> None:
         raise ValueError(
             f"training seeds {seed}..{seed + n_envs - 1} leave [0, {TRAIN_SEED_END}): "
             f"seeds from {VALIDATION_SEED0} (validation) and {HELDOUT_SEED0} (held-out test) "
-            "are reserved (baselines/suite.py)"
+            "are reserved (baselines/suites/heldout.py)"
         )
 
 

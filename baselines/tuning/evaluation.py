@@ -11,11 +11,11 @@ from typing import Any
 import numpy as np
 from scipy.stats import gmean
 
-from baselines import admissibility as A
-from baselines.admissibility import EpisodeMetrics
-from baselines.benchmark.suite import FAULT_FREE_FAMILIES, PATHS, SuiteEpisode, load_suite
+from baselines.engine import admissibility as A
 from baselines.engine import evaluate as engine_evaluate
 from baselines.engine import resolve_policy
+from baselines.engine.admissibility import EpisodeMetrics
+from baselines.suites.benchmark import FAULT_FREE_FAMILIES, PATHS, SuiteEpisode, load_suite
 from controllers.params import TuningParams
 from controllers.registry import make_controller
 
@@ -24,7 +24,7 @@ PENALTY = 10.0
 episode never lost has |e|∞ <= 0.2 rad, so ITAE <= 4 · 0.2 · 3.5²/2 = 4.9, and a lost one is
 charged at that bound to the end: its ITAE* <= 4.9 too, so every geometric mean <= 4.9)."""
 OBJECTIVE = ("geometric mean of ITAE* over the train episodes if admissible, else 10 + "
-             "violation + geometric mean (baselines.tuning_eval.summary)")
+             "violation + geometric mean (baselines.tuning.evaluation.summary)")
 """Why the geometric mean (docs/controllers.md §Fair tuning, measured): the median, the former
 objective, does not see a loss until half the episodes are lost, so a point may trade losses
 for a lower median (SMC's median-tuned point lost 107 of 362 test episodes, the gains it
@@ -74,7 +74,7 @@ def chatter_episodes(quick: bool = False, split: str = "train") -> list[SuiteEpi
     """The split's further fault-free episodes, judged by the chatter rule only: every
     recoverable episode of :data:`FAULT_FREE` families that :func:`train_episodes` lacks
     (18 of the train split's 27; none in a ``quick`` run).  Why (docs/controllers.md §Fair
-    tuning, measured by :mod:`baselines.tuning_margin`): the training subset holds 9
+    tuning, measured by :mod:`baselines.tuning.margin`): the training subset holds 9
     fault-free episodes, not one per cell of the split, and a 90 % quantile of 9 values is
     one of the 2 noisiest; the stored integral SMC and PID-CTC, on the rule's boundary on
     those 9, exceeded it on the test split's 54."""

@@ -1,10 +1,10 @@
 """The rules' train-side margins, measured: how far a rule's statistic moves between two
 independent draws of a split's fault-free cells (the chatter rule), and between two CPUs of
 the kind (``--cpu``: every rule and figure of the shipped gains, the limit rule's margin and
-:data:`baselines.portability.TOLERANCE`).
+:data:`baselines.engine.portability.TOLERANCE`).
 
-    python -m baselines.tuning_margin [--draws N] [--controller NAME ...] [--out DIR] [--quick]
-    python -m baselines.tuning_margin --cpu [--controller NAME ...] [--out DIR] [--quick]
+    python -m baselines.tuning.margin [--draws N] [--controller NAME ...] [--out DIR] [--quick]
+    python -m baselines.tuning.margin --cpu [--controller NAME ...] [--out DIR] [--quick]
 
 Why a margin (docs/controllers.md §Fair tuning, measured): every tuned law the chatter rule
 binds ends on its boundary on train (statistic 0.999-1.000 of its budget), and a point on a
@@ -15,7 +15,7 @@ bimodal set (the noise-free episodes ripple ~0.3 % of the budget, the noisy ones
 and lands among the few noisiest episodes, so it carries a sampling spread of its own.
 
 The measurement reads neither split: it draws the train split's 27 fault-free cells and the
-test split's 54 afresh (:func:`baselines.benchmark.suite.fresh_draw`, seeds from
+test split's 54 afresh (:func:`baselines.suites.benchmark.fresh_draw`, seeds from
 :data:`SEED0`), ``draws`` times each, evaluates each law's stored gains on them, and forms
 the ratio R = statistic on a test-like draw ÷ statistic on an independent train-like draw.
 A gain set whose train statistic is at most 1 − m then holds on a test-like draw with
@@ -39,10 +39,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from baselines import admissibility as A
-from baselines import portability as P
-from baselines.benchmark.suite import fresh_draw, load_suite
-from baselines.tuning_eval import (
+from baselines.engine import admissibility as A
+from baselines.engine import portability as P
+from baselines.suites.benchmark import fresh_draw, load_suite
+from baselines.tuning.evaluation import (
     FAULT_FREE,
     evaluate_gains,
     procedure_params,
@@ -55,7 +55,7 @@ from controllers.params import TuningParams
 
 SEED0 = 9_000_000
 """chosen: fresh draws use seeds 9,000,000 + 10,000 d (+ 5,000 for the test-like draw) + the
-cell index, disjoint from every split's seeds (2-5 million) and baselines/suite.py's."""
+cell index, disjoint from every split's seeds (2-5 million) and baselines/suites/heldout.py's."""
 CHATTER_BOUND = ("smc", "ismc", "ctc", "pidctc", "pid")
 """The laws whose tuned optimum the chatter rule binds on train (docs/controllers.md)."""
 LEVEL = 0.95
@@ -196,7 +196,7 @@ def _figures_under(env: dict[str, str], names: Sequence[str], quick: bool) -> di
     """:func:`shipped_figures` in a subprocess under ``env``."""
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "figures.json"
-        code = ("import json, sys; from baselines.tuning_margin import shipped_figures; "
+        code = ("import json, sys; from baselines.tuning.margin import shipped_figures; "
                 "json.dump(shipped_figures(sys.argv[2:] or None, sys.argv[1] == 'q'), "
                 f"open({str(out)!r}, 'w'))")
         subprocess.run([sys.executable, "-c", code, "q" if quick else "f", *names],
@@ -308,7 +308,7 @@ def cpu_table(res: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m baselines.tuning_margin``: measure and print the margin."""
+    """``python -m baselines.tuning.margin``: measure and print the margin."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--draws", type=int, default=10)
     ap.add_argument("--controller", dest="controllers", nargs="*", default=list(CHATTER_BOUND))
@@ -318,7 +318,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--cpu", action="store_true",
                     help="the cross-CPU spread of the shipped gains' figures under perturbed "
-                         "math libraries (baselines.portability) instead of the chatter margin")
+                         "math libraries (baselines.engine.portability) instead of the "
+                         "chatter margin")
     ap.add_argument("--docs", type=Path, default=None,
                     help="with --cpu: rewrite this Markdown file's generated cpu-spread block")
     args = ap.parse_args(argv)
@@ -354,10 +355,10 @@ def _main_cpu(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     (args.out / "cpu_spread.json").write_text(json.dumps(res, indent=1, default=float))
     print(cpu_table(res))
     if args.docs is not None:
-        from baselines.tuning_report import replace_block
+        from baselines.tuning.report import replace_block
 
         args.docs.write_text(replace_block(args.docs.read_text(), "cpu-spread", cpu_table(res),
-                                           "baselines.tuning_margin --cpu"))
+                                           "baselines.tuning.margin --cpu"))
     return 0
 
 

@@ -13,13 +13,13 @@ Procedure (:class:`controllers.params.TuningParams`; docs/controllers.md §Fair 
 2. **Training episodes** (:func:`train_episodes`): a fixed subset of the benchmark suite's
    *train* split, recoverable track, on all three paths.  The validation split (all its
    recoverable episodes) checks the result; the test split is never read here.
-3. **Admissible** (:mod:`baselines.admissibility`): a high quantile over the training
+3. **Admissible** (:mod:`baselines.engine.admissibility`): a high quantile over the training
    episodes of the time at the torque limit, and of the chatter over its budget on every
    fault-free episode of the train split (the subset's 9 and the 18 others,
-   :func:`baselines.tuning_eval.chatter_episodes`, read by this rule only), at most
-   1 - ``chatter_train_margin`` on train (:mod:`baselines.tuning_margin`) and 1 on
+   :func:`baselines.tuning.evaluation.chatter_episodes`, read by this rule only), at most
+   1 - ``chatter_train_margin`` on train (:mod:`baselines.tuning.margin`) and 1 on
    validation.
-4. **Objective** (:data:`baselines.tuning_eval.OBJECTIVE`): the geometric mean of ITAE* over
+4. **Objective** (:data:`baselines.tuning.evaluation.OBJECTIVE`): the geometric mean of ITAE* over
    the training episodes if admissible, else ``PENALTY`` + the violation + the geometric mean
    (so the optimiser still descends).
 5. **Optimiser** (:func:`run_de`, then :func:`polish`): differential evolution in (log-)gain
@@ -34,7 +34,7 @@ Procedure (:class:`controllers.params.TuningParams`; docs/controllers.md §Fair 
    as a versioned gains file (:mod:`controllers.gains`) that :mod:`controllers.params` and
    the registry load.
 
-Every episode evaluation goes through :func:`baselines.tuning_eval.evaluate_gains` (the
+Every episode evaluation goes through :func:`baselines.tuning.evaluation.evaluate_gains` (the
 evaluation engine's seam).
 """
 
@@ -59,9 +59,9 @@ import numpy as np
 from scipy.optimize import differential_evolution, minimize
 from scipy.stats import qmc
 
-from baselines.benchmark.suite import SUITE_FILE, SUITE_VERSION, SuiteEpisode, load_suite
 from baselines.engine.executors import add_arguments, make_executor
-from baselines.tuning_eval import (  # noqa: F401  (the seam, re-exported)
+from baselines.suites.benchmark import SUITE_FILE, SUITE_VERSION, SuiteEpisode, load_suite
+from baselines.tuning.evaluation import (  # noqa: F401  (the seam, re-exported)
     KINDS,
     OBJECTIVE,
     PENALTY,
@@ -604,7 +604,7 @@ def main(argv: list[str] | None = None) -> int:
     unknown = set(names) - set(registry.names())
     if unknown:
         ap.error(f"unknown controllers {sorted(unknown)}; known: {', '.join(registry.names())}")
-    from baselines import tuning_report as R  # the report draws figures: imported on use
+    from baselines.tuning import report as R  # the report draws figures: imported on use
 
     args.out.mkdir(parents=True, exist_ok=True)
     if args.reselect:

@@ -15,8 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.ticker import NullFormatter  # noqa: E402
 
-from baselines import tuning_scans as S  # noqa: E402
 from baselines.stats import Interval, format_interval  # noqa: E402
+from baselines.tuning import scans as S  # noqa: E402
 from controllers import registry  # noqa: E402
 from controllers.params import (  # noqa: E402
     CTCParams,
@@ -83,7 +83,7 @@ def tuning_table(rep: dict[str, Any]) -> str:
         "evaluations per seed for "
         f"every tuned controller; {len(rep['train_episodes'])} train episodes, "
         f"{rep['validation_episodes']} validation episodes (recoverable track). Rules "
-        f"(baselines/admissibility.py): limit = {tp['limit_quantile']:.0%} quantile over "
+        f"(baselines/engine/admissibility.py): limit = {tp['limit_quantile']:.0%} quantile over "
         f"the episodes of the share at the torque limit ≤ {tp['limit_fraction']:.0%}; "
         f"chatter = {tp['chatter_quantile']:.0%} quantile over the fault-free episodes "
         f"({_judged(rep)}) of "
@@ -276,7 +276,7 @@ def scans_and_verdicts(rep: dict[str, Any], out: Path,
 
 
 def verdicts_table(ver: dict[str, Any]) -> str:
-    """The held-out verdicts: stored vs :data:`baselines.tuning_scans.REFERENCES` gains on the
+    """The held-out verdicts: stored vs :data:`baselines.tuning.scans.REFERENCES` gains on the
     test split."""
     refs = list(S.REFERENCES)
     lines = ["Test split, recoverable track: stored gains vs earlier gain sets, paired ratio "

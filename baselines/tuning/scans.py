@@ -1,10 +1,10 @@
 """Sensitivity of the fair tuning's verdicts, measured: 1-D scans of each law's main gain
 on the train, validation and test splits; the rate at which a train-admissible point stays
 admissible on validation, for the quantile the rules use and for others (the evidence
-behind :mod:`baselines.admissibility`); and the held-out verdicts of the stored gains
+behind :mod:`baselines.engine.admissibility`); and the held-out verdicts of the stored gains
 against the gains they replace (paired ratios of median ITAE* with bootstrap CIs, losses).
 
-Every evaluation goes through :func:`baselines.tuning_eval.evaluate_gains`.
+Every evaluation goes through :func:`baselines.tuning.evaluation.evaluate_gains`.
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from baselines import admissibility as A
-from baselines.admissibility import EpisodeMetrics
-from baselines.runner import run_suite
+from baselines.engine import admissibility as A
+from baselines.engine.admissibility import EpisodeMetrics
+from baselines.engine.runner import run_suite
 from baselines.stats import paired_median_ratio_ci, win_counts
-from baselines.tuning_eval import (
+from baselines.tuning.evaluation import (
     chatter_episodes,
     evaluate_gains,
     split_episodes,

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from baselines import admissibility as A
+from baselines.engine import admissibility as A
 from controllers.params import TuningParams
 from schonflies_env.robot.errors import ParameterError
 from schonflies_env.sim.scenario import Scenario, named_scenario

@@ -17,7 +17,7 @@ from support import SHORT, env_return
 from baselines import stats
 from baselines.benchmark import fdi as fdi_bench
 from baselines.benchmark.run import BASELINE, run_policies, write_report
-from baselines.benchmark.suite import load_suite
+from baselines.suites.benchmark import load_suite
 from controllers import registry
 from controllers.registry import make_controller
 from schonflies_env.sim.faults import Fault
@@ -33,7 +33,7 @@ def test_itae_star_is_the_environment_return(lose: bool) -> None:
         else named_scenario("paper_nofault")
     ret, info, term = env_return("ctc", sc)
     assert term == lose
-    from baselines.runner import run_suite
+    from baselines.engine.runner import run_suite
     res = run_suite({"ctc": make_controller("ctc")}, [sc], trajectory=SHORT, progress=False)
     got = float(res.itae_star[0, 0])
     assert got == -ret  # the same kernel's rewards: equal, not close

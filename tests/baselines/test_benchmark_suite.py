@@ -1,4 +1,4 @@
-"""The versioned benchmark suite (baselines/benchmark/suite.py): the shipped file is the
+"""The versioned benchmark suite (baselines/suites/benchmark.py): the shipped file is the
 generator's output, the splits are disjoint, the tracks follow the feasibility rule."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from baselines.benchmark.suite import (
+from baselines.suites.benchmark import (
     PATHS,
     SPLIT_SEED0,
     SPLITS,
@@ -18,7 +18,7 @@ from baselines.benchmark.suite import (
     fresh_draw,
     load_suite,
 )
-from baselines.suite import HELDOUT_SEED0, TRAIN_SEED_END, VALIDATION_SEED0
+from baselines.suites.heldout import HELDOUT_SEED0, TRAIN_SEED_END, VALIDATION_SEED0
 from schonflies_env.robot import kinematics as kin
 from schonflies_env.robot.errors import ScenarioError
 from schonflies_env.robot.params import WORKSPACE, RobotParams, SimConfig

@@ -22,12 +22,11 @@ from pathlib import Path
 
 import pytest
 
-from baselines import tuning
-from baselines.benchmark.run import scored_episodes
-from baselines.benchmark.suite import load_suite
 from baselines.engine import chunks
 from baselines.engine.chunks import comparable, make_chunks, run_chunk, run_chunked
 from baselines.engine.executors import make_executor
+from baselines.suites.benchmark import load_suite, scored_episodes
+from baselines.tuning import procedure as tuning
 from controllers.params import TuningParams
 
 ROOT = Path(__file__).resolve().parents[2]

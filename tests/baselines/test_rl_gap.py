@@ -13,7 +13,7 @@ from baselines.rl.leaderboard import score_run
 
 RUN = Path(__file__).resolve().parents[2] / "baselines/rl/trained/ppo_ctc_s0"
 pytestmark = pytest.mark.stored
-"""Reads stored files: also run in the perturbed-math lane (baselines.portability)."""
+"""Reads stored files: also run in the perturbed-math lane (baselines.engine.portability)."""
 
 
 def test_each_level_scores_the_agent_and_its_base_on_that_plant() -> None:

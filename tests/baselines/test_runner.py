@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from support import SHORT
 
-from baselines.runner import run_suite
+from baselines.engine.runner import run_suite
 from controllers.fdi import TDEResidual
 from controllers.params import TuningParams
 from controllers.registry import make_controller, names
@@ -111,7 +111,7 @@ def test_suite_residual_equals_offline_replay(suite) -> None:
 
 def test_threaded_chunks_equal_one_thread() -> None:
     """Cut into one chunk per thread, the batch gives the same numbers bit for bit."""
-    from baselines.runner import run_rows
+    from baselines.engine.runner import run_rows
 
     scs = scenarios() * 10
     ctrls = ([make_controller(n) for n in names()] * len(scs))[:len(scs)]
@@ -127,7 +127,7 @@ def test_suite_at_a_fidelity_equals_env_loop(level) -> None:
     """The suite runner's closed loop on a drive train (run_suite(..., fidelity=level), and
     per episode through the scenario) equals predict + env.step on gym.make(...,
     fidelity=level), and differs from the ideal plant."""
-    from baselines.runner import run_rows
+    from baselines.engine.runner import run_rows
 
     scs = scenarios()[:3]
     ctrls = {n: make_controller(n) for n in ("anfitsm", "ctc")}

@@ -13,7 +13,7 @@ import pytest
 from baselines import score as S
 from baselines.rl import train
 from baselines.rl.agents import env_kwargs_from_config
-from baselines.suite import (
+from baselines.suites.heldout import (
     HELDOUT_SEED0,
     TRAIN_SEED_END,
     VALIDATION_SEED0,

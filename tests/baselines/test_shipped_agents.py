@@ -18,7 +18,7 @@ from controllers import registry
 TRAINED = Path(__file__).resolve().parents[2] / "baselines" / "rl" / "trained"
 RUNS = sorted(p for p in TRAINED.iterdir() if p.is_dir()) if TRAINED.is_dir() else []
 pytestmark = pytest.mark.stored
-"""Reads stored files: also run in the perturbed-math lane (baselines.portability)."""
+"""Reads stored files: also run in the perturbed-math lane (baselines.engine.portability)."""
 
 
 def test_there_are_shipped_agents() -> None:

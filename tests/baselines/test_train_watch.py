@@ -103,7 +103,7 @@ def test_partially_observable_agents_train_and_score(tmp_path: Path, algo: str, 
     meta = json.loads((out / "run.json").read_text())
     import dataclasses
 
-    from baselines.suite import validation_suite
+    from baselines.suites.heldout import validation_suite
 
     # the validation episodes on the training run's own reference (path None)
     eps = [dataclasses.replace(e, path=None) for e in validation_suite(2)]

@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 from support import PD, PDParams
 
-from baselines import tuning, tuning_report
-from baselines.admissibility import EpisodeMetrics
-from baselines.benchmark.suite import FAULT_FREE_FAMILIES
-from baselines.portability import TOLERANCE
-from baselines.runner import run_suite
-from baselines.tuning_eval import procedure_params
+from baselines.engine.admissibility import EpisodeMetrics
+from baselines.engine.portability import TOLERANCE
+from baselines.engine.runner import run_suite
+from baselines.suites.benchmark import FAULT_FREE_FAMILIES
+from baselines.tuning import procedure as tuning
+from baselines.tuning import report as tuning_report
+from baselines.tuning.evaluation import procedure_params
 from controllers import gains as G
 from controllers import registry
 from controllers.params import TuningParams
@@ -130,7 +131,7 @@ def test_every_tuned_controller_ships_a_gains_file_and_loads_it() -> None:
 
 def _holds_within_spread(r: dict, where: str) -> None:
     """Every rule of an evaluation holds with its bound widened by the rule statistic's
-    measured cross-CPU spread (baselines.portability.TOLERANCE): a test cannot be stricter
+    measured cross-CPU spread (baselines.engine.portability.TOLERANCE): a test cannot be stricter
     than the machine is reproducible; the tuning itself judges at the bound."""
     for rule, j in r["rules"].items():
         widened = j["threshold"] * (1.0 + TOLERANCE[f"{rule}_statistic"])
@@ -302,8 +303,8 @@ def test_bad_gains_file_names_the_field(tmp_path: Path) -> None:
 def test_the_held_out_tables_show_what_the_verdicts_measured() -> None:
     """The docs' generated scans and verdicts tables (quick splits, Jin): every reference gain
     set is a column, and each cell is the statistic recomputed here from fresh evaluations."""
-    from baselines import tuning_scans as S
     from baselines.stats import format_interval, paired_median_ratio_ci, win_counts
+    from baselines.tuning import scans as S
 
     tp = TuningParams()
     ver = S.verdicts(["jin"], tp, quick=True)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines import tuning_margin as TM
+from baselines.tuning import margin as TM
 
 
 @pytest.mark.parametrize("sigma", [0.005, 0.02])

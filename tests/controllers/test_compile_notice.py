@@ -72,7 +72,7 @@ def test_cached_kernels_depend_on_every_file_they_compile_in() -> None:
     """The plant's, the episode step's, the closed loop's and the controllers' cache stamps
     cover every file of compiled code their modules reach, so editing one of them drops the
     stale cache (numba itself checks only the kernel's own file)."""
-    from baselines import closed_loop, runner
+    from baselines.engine import closed_loop, runner
     from controllers import kernels as CK
     from schonflies_env.sim import plant
     from schonflies_env.task import episode

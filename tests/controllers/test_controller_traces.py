@@ -20,7 +20,7 @@ from controllers.registry import make_controller
 
 DATA = np.load(Path(__file__).parent / "data" / "controller_traces.npz")
 pytestmark = pytest.mark.stored
-"""Reads stored files: also run in the perturbed-math lane (baselines.portability)."""
+"""Reads stored files: also run in the perturbed-math lane (baselines.engine.portability)."""
 TOL = 1e-12
 VARIANTS = {
     "anfitsm_printed": {"signs": "printed"},
@@ -90,7 +90,7 @@ def test_fdi_residual_reproduces_trace() -> None:
 def test_a_subclass_overriding_torque_is_honoured() -> None:
     """predict of a subclass that changes torque() goes through the override (and the
     compiled suite runner refuses it)."""
-    from baselines.runner import compiled
+    from baselines.engine.runner import compiled
     from controllers.tdc import TDEController
 
     class Doubled(TDEController):

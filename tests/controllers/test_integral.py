@@ -10,7 +10,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from baselines.runner import run_suite
+from baselines.engine.runner import run_suite
 from controllers import make_controller
 from controllers.params import ISMCParams, PIDCTCParams, PIDParams
 from controllers.pidctc import pidctc_gains

@@ -55,7 +55,7 @@ def test_make_controller_and_env_base(pd) -> None:
 def test_tuning_takes_a_registered_compiled_controller() -> None:
     """A registered controller built on a compiled law is tuned by the one procedure in the
     compiled runner (a Python-only law such as PD above: tests/baselines/test_tuning.py)."""
-    from baselines import tuning
+    from baselines.tuning import procedure as tuning
     build_pid = registry.spec("pid").build
 
     def build_pdg(nominal=None, sim=None, **ov):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from support import SHORT
 
-from baselines.benchmark.suite import load_suite
 from baselines.engine import loop, resolve_policy
+from baselines.suites.benchmark import load_suite
 from controllers.registry import make_controller
 
 KICK = (100, 400, 10**9, 700, 1200, 10**9)

@@ -1,7 +1,7 @@
 """docs/own-controller.md's code blocks, run as written from a directory outside the
 repository against the installed package: each prints the table the document shows (its
 words and counts exactly, its figures within the cross-CPU tolerance of one episode's ITAE*,
-baselines.portability.TOLERANCE: the document was generated on another machine, and a mean
+baselines.engine.portability.TOLERANCE: the document was generated on another machine, and a mean
 or a quantile of 12 episodes each within that tolerance is within it)."""
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from baselines.portability import TOLERANCE
+from baselines.engine.portability import TOLERANCE
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "own-controller.md"
 pytestmark = pytest.mark.stored
-"""Reads stored files: also run in the perturbed-math lane (baselines.portability)."""
+"""Reads stored files: also run in the perturbed-math lane (baselines.engine.portability)."""
 
 
 def _blocks() -> list[tuple[str, str]]:

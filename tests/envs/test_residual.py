@@ -230,14 +230,14 @@ def test_residual_filter_is_a_first_order_low_pass_of_the_held_residual():
 def test_effort_meter_is_the_tuning_procedures_chattering_measure(base_name):
     """The evaluation engine's per-period meter on the residual core (the zero residual:
     the engine's vector loop) and the compiled suite runner's effort measure
-    (baselines.runner.effort: the tuning procedure's) agree on a noisy fault-free episode
+    (baselines.engine.runner.effort: the tuning procedure's) agree on a noisy fault-free episode
     and on a faulty one."""
     import dataclasses
 
     from baselines.engine.loop import run_vector
     from baselines.engine.policies import Policy
-    from baselines.runner import run_suite
-    from baselines.suite import random_episode
+    from baselines.engine.runner import run_suite
+    from baselines.suites.heldout import random_episode
     from schonflies_env.sim.scenario import named_scenario
 
     # the scenarios' own noise seeds: what both the runner and the environment use

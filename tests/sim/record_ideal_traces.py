@@ -114,7 +114,10 @@ def batch_case(**kw) -> dict:
 
 
 def rows_case(**kw) -> dict:
-    from baselines.runner import run_rows
+    try:  # the code under test
+        from baselines.engine.runner import run_rows
+    except ImportError:  # the reference revision, where the runner sat at the top
+        from baselines.runner import run_rows
     from schonflies_env.sim.scenario import named_scenario, random_scenario
     scs = [named_scenario("paper"), named_scenario("paper_noisy"),
            random_scenario(np.random.default_rng(5))]

@@ -4,7 +4,7 @@
 #   env_kwargs                       gym.make keywords (trajectory: TrajectoryConfig fields)
 #   per_base                         overrides for one base controller (mappings merged key
 #                                    by key); train.py --base picks the entry
-#   eval_freq, eval_scenarios        validation (baselines/suite.py) every eval_freq steps
+#   eval_freq, eval_scenarios        validation (baselines/suites/heldout.py) every eval_freq steps
 #   checkpoint_freq                  model (+ replay buffer) every checkpoint_freq steps
 #   residual_init                    zero_action: the untrained agent == its base;
 #                                    log_std: SAC's initial pre-tanh log sigma
