@@ -1,7 +1,8 @@
 """The object both environments hold: episodes, residual core, spaces, scenarios, info.
 
 :class:`EnvCore` owns everything the single environment (N = 1) and the native vector
-environment (N sub-environments) share: it validates the constructor arguments, builds
+environment (N sub-environments) share: it takes their configuration (one
+:class:`~schonflies_env.envs.config.EnvConfig`, validated there), builds
 the :class:`~schonflies_env.task.episode.EpisodeBatch` and the residual
 :class:`~schonflies_env.envs.residual.AgentBatch`, the spaces, keeps each
 sub-environment's scenario spec, resolves and draws scenarios (through the one
@@ -16,34 +17,31 @@ nominal, trajectory and sample time) is rebuilt rather than pickled.
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
-from schonflies_env.envs.residual import (
-    AgentBatch,
-    BasePolicy,
-    BaseSpec,
-    check_base_gains,
-    resolve_base,
+from schonflies_env.envs.config import (  # (scenario specs: checked by EnvConfig too)
+    MAX_ERROR_BOUND,
+    EnvConfig,
+    check_scenario_spec,
+    check_scenario_specs,
+    config_signature,
+    draw_scenario,
 )
+from schonflies_env.envs.residual import AgentBatch, BasePolicy, resolve_base
 from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ScenarioError
-from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.sim.families import ScenarioFamily, ScenarioPool, content_hash
+from schonflies_env.robot.params import RobotParams, SimConfig
 from schonflies_env.sim.faults import fault_table
-from schonflies_env.sim.fidelity import FidelitySpec
-from schonflies_env.sim.scenario import Scenario, ScenarioSpec, resolve_scenario
+from schonflies_env.sim.scenario import Scenario, ScenarioSpec
 from schonflies_env.task import observation as O
 from schonflies_env.task.episode import (
     FL_ACTIVE,
     FL_TERM,
     FL_TRUNC,
-    MAX_EFFORT_WEIGHT,
-    MAX_REWARD_SCALE,
     OUT_FAULT,
     OUT_IASE,
     OUT_ITAE,
@@ -76,8 +74,6 @@ STEP_INFO_KEYS = PHYSICS_INFO_KEYS + END_INFO_KEYS
 truncates an episode, a ``TimeLimit`` included, its last info holds ITAE, ITASE, IASE, lost)."""
 MAX_ENVS = 1_000_000
 """chosen: more sub-environments than this is a slip (each holds a 130 kB noise block)."""
-MAX_ERROR_BOUND = np.pi
-"""chosen: a joint error bound beyond pi rad is no bound."""
 
 
 def check_render_mode(render_mode: object, metadata: dict) -> None:
@@ -95,29 +91,6 @@ def check_render_mode(render_mode: object, metadata: dict) -> None:
                          f"got {render_mode!r}")
 
 
-def draw_scenario(spec: object, rng: np.random.Generator) -> Scenario:
-    """The scenario of one episode from its spec: a family (``{"family": name, ...}`` in
-    :class:`~schonflies_env.sim.families.ScenarioFamily`'s schema, or a ScenarioFamily)
-    draws from ``rng`` and names the draw ``<family>-<content hash>``; a
-    :class:`~schonflies_env.sim.families.ScenarioPool` draws one of its fixed scenarios
-    (unrenamed); ``"random"`` draws
-    :func:`~schonflies_env.sim.scenario.random_scenario` and names it ``random-<hash>``;
-    anything else is :func:`~schonflies_env.sim.scenario.resolve_scenario`'s."""
-    if isinstance(spec, dict) and "family" in spec:
-        return ScenarioFamily.from_dict(spec).draw(rng)
-    if isinstance(spec, (ScenarioFamily, ScenarioPool)):
-        return spec.draw(rng)
-    sc = resolve_scenario(spec, rng)  # type: ignore[arg-type]
-    if isinstance(spec, str) and spec == "random":
-        sc = dataclasses.replace(sc, name=f"random-{content_hash(sc)}")
-    return sc
-
-
-def check_scenario_spec(spec: object) -> Scenario:
-    """Resolve ``spec`` with a fixed generator: a bad name, file, dict or family fails now."""
-    return draw_scenario(spec, np.random.default_rng(0))
-
-
 def reset_info(sc: Scenario) -> dict[str, Any]:
     """What a reset tells about its drawn scenario: its (per-draw stable) name, its
     faults as plain data (actuators a1..a4 as 1..4, each with only its kind's fields) and
@@ -127,19 +100,17 @@ def reset_info(sc: Scenario) -> dict[str, Any]:
             "fidelity": sc.fidelity.to_dict()}
 
 
-def spec_list(spec: object, n: int) -> list[ScenarioSpec]:
-    """N scenario specs from one spec or a list of N; each distinct one checked once."""
+def spec_list(spec: object, n: int, check: bool = True) -> list[ScenarioSpec]:
+    """N scenario specs from one spec or a list of N; each distinct one checked once
+    (unless ``check`` is False: specs an :class:`EnvConfig` holds are checked already)."""
     if isinstance(spec, (list, tuple)):
         if len(spec) != n:
             raise ValueError(f"one scenario per sub-environment: got {len(spec)} for {n}")
         specs = list(spec)
     else:
         specs = [spec] * n
-    checked: set[int] = set()
-    for s in specs:
-        if id(s) not in checked:
-            check_scenario_spec(s)
-            checked.add(id(s))
+    if check:
+        check_scenario_specs(specs)
     return specs  # type: ignore[return-value]
 
 
@@ -179,64 +150,34 @@ def make_spaces(obs_dim: int, sim: SimConfig) -> tuple[spaces.Box, spaces.Box]:
 class EnvCore:
     """N episodes as the environments expose them (see the module docstring).
 
-    Arguments are those of :class:`~schonflies_env.envs.env.SchonfliesFTCEnv`, with
-    ``n`` episodes and ``parallel`` (None/True/False).  Bad arguments raise
-    ``ValueError`` (``ScenarioError``/``ParameterError`` are ValueErrors) or
-    ``TypeError`` for an object of the wrong type.
+    Arguments: ``n`` episodes, their configuration (an :class:`EnvConfig` as ``config``, or
+    its fields as keywords, which replace those of a ``config`` given with them: the
+    arguments of :class:`~schonflies_env.envs.env.SchonfliesFTCEnv`) and ``parallel``
+    (None/True/False).  Bad arguments raise ``ValueError`` (``ScenarioError``/
+    ``ParameterError`` are ValueErrors) or ``TypeError`` for an object of the wrong type.
     """
 
-    def __init__(
-        self,
-        n: int,
-        scenario: ScenarioSpec | Sequence[ScenarioSpec] = "paper",
-        error_bound: float = ERROR_BOUND,
-        reward_scale: float = 1.0,
-        nominal: RobotParams | None = None,
-        sim: SimConfig | None = None,
-        trajectory: TrajectoryConfig | None = None,
-        base: BaseSpec = "none",
-        agent_period: int | None = None,
-        residual_scale: float | None = None,
-        effort_weight: float = 0.0,
-        parallel: bool | None = None,
-        max_episode_steps: int | None = None,
-        injection: str | None = None,
-        fidelity: FidelitySpec = None,
-        residual_filter: float | None = None,
-        base_gains: Mapping[str, float] | None = None,
-    ) -> None:
+    @config_signature
+    def __init__(self, n: int, config: EnvConfig | None = None, parallel: bool | None = None,
+                 **kwargs: Any) -> None:
+        c = EnvConfig.from_kwargs(kwargs, config, "EnvCore.__init__", ("n", "parallel"))
         n = V.integer(n, "num_envs", lo=1, hi=MAX_ENVS, error=ValueError)
-        if max_episode_steps is not None:
-            max_episode_steps = V.integer(max_episode_steps, "max_episode_steps", lo=1,
-                                          error=ValueError)
-        error_bound = V.real(error_bound, "error_bound", lo=0.0, lo_open=True,
-                             hi=MAX_ERROR_BOUND, error=ValueError)
-        reward_scale = V.real(reward_scale, "reward_scale", lo=0.0, lo_open=True,
-                              hi=MAX_REWARD_SCALE, error=ValueError)
-        effort_weight = V.real(effort_weight, "effort_weight", lo=0.0, hi=MAX_EFFORT_WEIGHT,
-                               error=ValueError)
         parallel = V.optional_flag(parallel, "parallel", ValueError)
-        V.instance(nominal, RobotParams, "nominal", optional=True)
-        V.instance(sim, SimConfig, "sim", optional=True)
-        V.instance(trajectory, TrajectoryConfig, "trajectory", optional=True)
-        if not (base is None or isinstance(base, (str, BasePolicy))):
-            raise TypeError(f"base must be a controller name, 'none' or a controller with "
-                            f"predict, initial_state and default_residual_scale, got "
-                            f"{type(base).__name__}")
-        self._specs = spec_list(scenario, n)
+        self.config = c  # what was asked: a None field is resolved below (agent_period, ...)
+        self._specs = spec_list(c.scenario, n, check=False)  # (EnvConfig checked them)
         rng0 = np.random.default_rng(0)
         first = [draw_scenario(s, rng0) for s in self._specs]
-        self.batch = EpisodeBatch(first, nominal, sim, trajectory, error_bound, reward_scale,
-                                  parallel=parallel, effort_weight=effort_weight,
-                                  fidelity=fidelity)
-        check_base_gains(base_gains, base)  # before the batch is built: nothing half-made
-        self.base: BasePolicy | None = resolve_base(base, self.batch.nominal, self.batch.sim,
-                                                    base_gains)
-        self.agents = AgentBatch(self.batch, self.base, agent_period, residual_scale,
-                                 injection, residual_filter)
+        self.batch = EpisodeBatch(first, c.nominal, c.sim, c.trajectory, c.error_bound,
+                                  c.reward_scale, parallel=parallel,
+                                  effort_weight=c.effort_weight, fidelity=c.fidelity)
+        self.base: BasePolicy | None = resolve_base(c.base, self.batch.nominal, self.batch.sim,
+                                                    c.base_gains)
+        self.agents = AgentBatch(self.batch, self.base, c.agent_period, c.residual_scale,
+                                 c.injection, c.residual_filter)
         self.action_space, self.observation_space = make_spaces(self.agents.obs_dim,
                                                                 self.batch.sim)
-        self.max_episode_steps = max_episode_steps
+        # an attribute, not a view of the config: step_single reads it every step
+        self.max_episode_steps = c.max_episode_steps
         self.elapsed = np.zeros(n, dtype=np.int64)  # agent steps of each running episode
         self._fig: Any = None
         self._bind_rows()
@@ -480,6 +421,13 @@ class CoreViews:
     core: EnvCore
 
     @property
+    def config(self) -> EnvConfig:
+        """The configuration the environment was built from (:class:`EnvConfig`; later
+        scenario changes are in ``scenario_specs``): ``SchonfliesFTCEnv(env.config)``, or
+        ``SchonfliesFTCVectorEnv(env.num_envs, env.config)``, builds the same one again."""
+        return self.core.config
+
+    @property
     def batch(self) -> EpisodeBatch:
         """The episode batch behind the environment (N = 1 for the single env)."""
         return self.core.batch
@@ -519,6 +467,7 @@ class CoreViews:
         return self.core.dt
 
 
-__all__ = ["END_INFO_KEYS", "CoreViews", "PER_ENV_ATTRS", "PHYSICS_INFO_KEYS", "RESET_INFO_KEYS",
-           "RESET_OPTIONS", "STEP_INFO_KEYS", "EnvCore", "check_render_mode", "check_scenario_spec",
-           "draw_scenario", "reset_info", "make_spaces", "spec_list", "vector_seeds"]
+__all__ = ["END_INFO_KEYS", "CoreViews", "MAX_ERROR_BOUND", "PER_ENV_ATTRS", "PHYSICS_INFO_KEYS",
+           "RESET_INFO_KEYS", "RESET_OPTIONS", "STEP_INFO_KEYS", "EnvConfig", "EnvCore",
+           "check_render_mode", "check_scenario_spec", "check_scenario_specs", "draw_scenario",
+           "reset_info", "make_spaces", "spec_list", "vector_seeds"]

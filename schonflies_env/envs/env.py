@@ -2,20 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 from gymnasium.utils import seeding
 
+from schonflies_env.envs.config import EnvConfig, config_signature
 from schonflies_env.envs.core import CoreViews, EnvCore, check_render_mode, reset_info
-from schonflies_env.envs.residual import BaseSpec
 from schonflies_env.robot import validation as V
 from schonflies_env.robot.errors import ScenarioError
-from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.sim.fidelity import FidelitySpec
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec
-from schonflies_env.task.trajectory import TrajectoryConfig
 
 
 class SchonfliesFTCEnv(CoreViews, gym.Env):
@@ -107,7 +103,12 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
     env = gym.make("SchonfliesFTC-v0", base="ctc", agent_period=5, residual_scale=0.2)
     envs = gym.make_vec("SchonfliesFTC-v0", num_envs=64)     # native vector env
     obs, info = env.reset(seed=0, options={"scenario": "paper_nofault"})
+    env = gym.make("SchonfliesFTC-v0", config=EnvConfig(base="ctc"))   # envs.config.EnvConfig
     ```
+
+    The arguments are the fields of `schonflies_env.envs.config.EnvConfig` (below; keywords
+    given with a `config` replace its fields), plus `render_mode`; `env.config` is the
+    configuration an environment was built from.
 
     * `scenario`: "paper" (default), "paper_nofault", "paper_noisy", "nominal", "random",
       a JSON file, a dict, a `Scenario`, or a scenario family `{"family": name, ...}`
@@ -147,34 +148,18 @@ class SchonfliesFTCEnv(CoreViews, gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(
-        self,
-        scenario: ScenarioSpec = "paper",
-        error_bound: float = ERROR_BOUND,
-        reward_scale: float = 1.0,
-        nominal: RobotParams | None = None,
-        sim: SimConfig | None = None,
-        trajectory: TrajectoryConfig | None = None,
-        render_mode: str | None = None,
-        base: BaseSpec = "none",
-        agent_period: int | None = None,
-        residual_scale: float | None = None,
-        effort_weight: float = 0.0,
-        max_episode_steps: int | None = None,
-        injection: str | None = None,
-        fidelity: FidelitySpec = None,
-        residual_filter: float | None = None,
-        base_gains: Mapping[str, float] | None = None,
-    ) -> None:
+    @config_signature
+    def __init__(self, config: EnvConfig | None = None, *, render_mode: str | None = None,
+                 **kwargs: Any) -> None:
         check_render_mode(render_mode, self.metadata)
-        if isinstance(scenario, (list, tuple)):
+        spec = kwargs.get("scenario", getattr(config, "scenario", None))
+        if isinstance(spec, (list, tuple)):  # (checked first, as before EnvConfig existed)
             raise ScenarioError("scenario of the single env is one spec, not a list (a list "
                                 "of specs is for the vector env)")
+        config = EnvConfig.from_kwargs(kwargs, config, f"{type(self).__name__}.__init__",
+                                       ("render_mode",))
         self.render_mode = render_mode
-        self.core = EnvCore(1, scenario, error_bound, reward_scale, nominal, sim, trajectory,
-                            base, agent_period, residual_scale, effort_weight, False,
-                            max_episode_steps, injection, fidelity,
-                            residual_filter, base_gains)
+        self.core = EnvCore(1, config, parallel=False)
         self.action_space = self.core.action_space
         self.observation_space = self.core.observation_space
         self._done = True

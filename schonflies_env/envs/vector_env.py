@@ -26,7 +26,7 @@ SB3 expects, so :mod:`schonflies_env.envs.sb3` adds nothing but the format.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -34,6 +34,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from schonflies_env.envs.config import EnvConfig, config_signature
 from schonflies_env.envs.core import (
     END_INFO_KEYS,
     PER_ENV_ATTRS,
@@ -45,52 +46,32 @@ from schonflies_env.envs.core import (
     reset_info,
     vector_seeds,
 )
-from schonflies_env.envs.residual import BaseSpec
-from schonflies_env.robot.params import ERROR_BOUND, RobotParams, SimConfig
-from schonflies_env.sim.fidelity import FidelitySpec
 from schonflies_env.sim.scenario import Scenario, ScenarioSpec
-from schonflies_env.task.trajectory import TrajectoryConfig
 
 
 class SchonfliesFTCVectorEnv(CoreViews, VectorEnv):
     """N sub-environments of SchonfliesFTC-v0 stepped by one compiled kernel.
 
-    Arguments are those of :class:`~schonflies_env.envs.env.SchonfliesFTCEnv`, plus
-    ``num_envs`` and ``parallel`` (True/False: threaded/serial kernel; None: the faster
-    of the two from 64 sub-environments on, see :class:`EpisodeBatch`);
-    ``scenario`` may be a list of N specs.  Spaces: ``single_action_space`` Box(-1, 1, (4,)),
-    ``single_observation_space`` as the single environment's; batched ``(N, ·)``.
+    Arguments are those of :class:`~schonflies_env.envs.env.SchonfliesFTCEnv` (the fields of
+    :class:`~schonflies_env.envs.config.EnvConfig`, as keywords or one ``config``, and
+    ``render_mode``), plus ``num_envs`` and ``parallel`` (True/False: threaded/serial
+    kernel; None: the faster of the two from 64 sub-environments on, see
+    :class:`EpisodeBatch`); ``scenario`` may be a list of N specs.  Spaces:
+    ``single_action_space`` Box(-1, 1, (4,)), ``single_observation_space`` as the single
+    environment's; batched ``(N, ·)``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30,
                 "autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        scenario: ScenarioSpec | Sequence[ScenarioSpec] = "paper",
-        error_bound: float = ERROR_BOUND,
-        reward_scale: float = 1.0,
-        nominal: RobotParams | None = None,
-        sim: SimConfig | None = None,
-        trajectory: TrajectoryConfig | None = None,
-        render_mode: str | None = None,
-        base: BaseSpec = "none",
-        agent_period: int | None = None,
-        residual_scale: float | None = None,
-        effort_weight: float = 0.0,
-        parallel: bool | None = None,
-        max_episode_steps: int | None = None,
-        injection: str | None = None,
-        fidelity: FidelitySpec = None,
-        residual_filter: float | None = None,
-        base_gains: Mapping[str, float] | None = None,
-    ) -> None:
+    @config_signature
+    def __init__(self, num_envs: int = 1, config: EnvConfig | None = None, *,
+                 render_mode: str | None = None, parallel: bool | None = None,
+                 **kwargs: Any) -> None:
         check_render_mode(render_mode, self.metadata)
-        self.core = EnvCore(num_envs, scenario, error_bound, reward_scale, nominal, sim,
-                            trajectory, base, agent_period, residual_scale, effort_weight,
-                            parallel, max_episode_steps, injection, fidelity, residual_filter,
-                            base_gains)
+        config = EnvConfig.from_kwargs(kwargs, config, f"{type(self).__name__}.__init__",
+                                       ("num_envs", "render_mode", "parallel"))
+        self.core = EnvCore(num_envs, config, parallel)
         n = self.core.n
         self.num_envs = n
         self.render_mode = render_mode
