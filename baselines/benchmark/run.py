@@ -319,13 +319,16 @@ def robustness(records: Sequence[EpisodeRecord], levels: Sequence[str], out: Pat
 
 def run(out: Path, quick: bool = False, names: Sequence[Any] | None = None,
         progress: bool = True, fdi: bool = True, baseline: str | None = None,
-        executor: Any = None, fidelity: Sequence[str] | None = None) -> dict[str, Any]:
+        executor: Any = None, fidelity: Sequence[str] | None = None,
+        labels: dict[str, str] | None = None) -> dict[str, Any]:
     """The whole benchmark (policies at each fidelity level, then FDI); returns the
-    leaderboard's JSON (the main leaderboard: the first level, ideal when it runs)."""
+    leaderboard's JSON (the main leaderboard: the first level, ideal when it runs).
+    ``labels``: policy spec -> the name its rows carry."""
     t0 = time.perf_counter()
     levels = levels_of(fidelity, quick)
     suite = load_suite(check=not quick)
-    policies = resolve_policies(list(registry.names() if names is None else names))
+    policies = relabel(resolve_policies(list(registry.names() if names is None else names)),
+                       labels or {})
     policies, base = pick_baseline(policies, baseline)
     episodes = scored_episodes(suite, quick)
     all_records: list[EpisodeRecord] = []
@@ -360,6 +363,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controllers", nargs="+", default=None, metavar="POLICY",
                     help="policies: registered names, package.module:Object, SB3 .zip files "
                     "or train.py run directories (default: every registered controller)")
+    ap.add_argument("--label", nargs="+", default=[], metavar="POLICY=LABEL",
+                    help="the name a policy's rows carry (default: a registered law's label, "
+                    "an object's label attribute or its name in the module, a run's base + "
+                    "algorithm), e.g. --label mymod:J15='Jin (M~ x1.5)'")
     ap.add_argument("--baseline", default=None,
                     help=f"the policy every other is paired against (default {BASELINE!r} "
                     "if it runs, else the first policy)")
@@ -381,9 +388,11 @@ def main(argv: list[str] | None = None) -> int:
         from baselines.suites.benchmark import main as suite_main
         return suite_main(["--write"] if args.write else [])
     try:
+        labels = parse_labels(args.label)
         with make_executor(args.executor, args.ray_address, args.workers) as ex:
             doc = run(args.out, args.quick, args.controllers, not args.no_progress,
-                      not args.no_fdi, args.baseline, executor=ex, fidelity=args.fidelity)
+                      not args.no_fdi, args.baseline, executor=ex, fidelity=args.fidelity,
+                      labels=labels)
     except (PolicyError, ValueError, ScenarioError, ConnectionError) as err:
         ap.error(str(err))
     print((args.out / "leaderboard.md").read_text().split("## Per fault kind")[0])
@@ -391,6 +400,33 @@ def main(argv: list[str] | None = None) -> int:
     if args.report if args.report is not None else not args.quick:
         web_report(args.out, not args.no_progress)
     return 0
+
+
+def relabel(policies: list[Any], labels: dict[str, str]) -> list[Any]:
+    """``policies`` with the names ``labels`` gives their specs.
+
+    :raises ValueError: a label for a policy that does not run, or two policies one name."""
+    unknown = set(labels) - {p.spec for p in policies}
+    if unknown:
+        raise ValueError(f"--label names policies that do not run: {sorted(unknown)}; "
+                         f"running: {[p.spec for p in policies]}")
+    for p in policies:
+        p.name = labels.get(p.spec, p.name)
+    names = [p.name for p in policies]
+    if len(set(names)) != len(names):
+        raise ValueError(f"two policies would share a name: {names}")
+    return policies
+
+
+def parse_labels(items: Sequence[str]) -> dict[str, str]:
+    """``POLICY=LABEL`` items (``--label``) as {policy spec: label}."""
+    out = {}
+    for item in items:
+        spec, sep, label = item.rpartition("=")
+        if not sep or not spec or not label.strip():
+            raise ValueError(f"--label takes POLICY=LABEL, got {item!r}")
+        out[spec] = label.strip()
+    return out
 
 
 def web_report(out: Path, progress: bool) -> Path | None:
@@ -406,5 +442,5 @@ def web_report(out: Path, progress: bool) -> Path | None:
     return index
 
 
-__all__ = ["BASELINE", "main", "pick_baseline", "run", "run_policies",
-           "write_report"]
+__all__ = ["BASELINE", "main", "parse_labels", "pick_baseline", "relabel", "run",
+           "run_policies", "write_report"]

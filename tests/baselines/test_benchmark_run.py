@@ -160,3 +160,18 @@ def test_smallest_detectable_level_needs_every_larger_level() -> None:
     lv = {"1.0": c(3, 3), "2.0": c(2, 3), "4.0": c(3, 3), "8.0": c(4, 4)}
     assert fdi_bench._smallest(lv, 0) == 4.0
     assert fdi_bench._smallest({"1.0": c(1, 1)}, 0) is None  # too few runs
+
+
+def test_label_names_a_policys_rows_and_bad_labels_are_named() -> None:
+    from baselines.benchmark.run import parse_labels, relabel
+    from baselines.engine import resolve_policies
+
+    labels = parse_labels(["support:SOFT_PD=PD soft", "pid=PID (ours)"])
+    pols = relabel(resolve_policies(["support:SOFT_PD", "pid", "ctc"]), labels)
+    assert [p.name for p in pols] == ["PD soft", "PID (ours)", "CTC"]
+    with pytest.raises(ValueError, match="POLICY=LABEL"):
+        parse_labels(["no-equals-sign"])
+    with pytest.raises(ValueError, match="do not run"):
+        relabel(resolve_policies(["pid"]), {"smc": "x"})
+    with pytest.raises(ValueError, match="share a name"):
+        relabel(resolve_policies(["pid", "ctc"]), {"pid": "CTC"})
