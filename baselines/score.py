@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.engine.integrity import verify_run
 from baselines.engine.records import EpisodeRecord
 from baselines.rl.agents import ALGOS, make_env, score_policy
 from baselines.rl.curves import plot_curves
@@ -67,6 +68,7 @@ def load_agent(run_dir: Path, which: str = "final") -> Policy:
     meta_path = run_dir / "run.json"
     if not meta_path.is_file():
         raise ValueError(f"{run_dir} is not a train.py run (no run.json)")
+    verify_run(run_dir)  # a shipped run: its files against the folder's checksums
     meta = json.loads(meta_path.read_text())
     fname = {"final": "model.zip", "best": "best_model.zip"}[which]
     zp = run_dir / fname

@@ -362,7 +362,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="a small subset (CI)")
     ap.add_argument("--controllers", nargs="+", default=None, metavar="POLICY",
                     help="policies: registered names, package.module:Object, SB3 .zip files "
-                    "or train.py run directories (default: every registered controller)")
+                    "or train.py run directories (default: every registered controller); "
+                    "loading a module, zip or run executes its code: score only what you "
+                    "trust (a shipped run is checked against its folder's index.json)")
     ap.add_argument("--label", nargs="+", default=[], metavar="POLICY=LABEL",
                     help="the name a policy's rows carry (default: a registered law's label, "
                     "an object's label attribute or its name in the module, a run's base + "

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from baselines.engine.integrity import IntegrityError, verify_run
 from controllers import registry
 from controllers.base import Controller
 from schonflies_env.task import observation as O
@@ -143,6 +144,10 @@ def _load_sb3(zip_path: Path, algo: str | None) -> Any:
 def _from_path(path: Path, spec: str, name: str | None) -> Policy:
     run_dir = path if path.is_dir() else path.parent
     zip_path = path / "model.zip" if path.is_dir() else path
+    try:  # a shipped run is checked against its folder's checksums before it is unpickled
+        verify_run(run_dir)
+    except IntegrityError as err:
+        raise PolicyError(str(err)) from None
     if path.is_dir() and not zip_path.is_file():
         raise PolicyError(f"{spec}: directory without model.zip (a train.py run directory "
                           "holds model.zip and run.json)")

@@ -245,7 +245,10 @@ def main(argv: list[str] | None = None) -> int:
     """The CLI (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    ap.add_argument("--agents", nargs="+", type=Path, required=True, help="run directories")
+    ap.add_argument("--agents", nargs="+", type=Path, required=True,
+                    help="run directories (loading one unpickles its model, which executes "
+                    "code: score only what you trust; a shipped run is checked against its "
+                    "folder's index.json)")
     ap.add_argument("--which", choices=("final", "best"), default="final")
     ap.add_argument("--n", type=int, default=60,
                     help="test episodes per path (evenly spread subset; 0: all)")

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from baselines.engine.integrity import verify_run
 from baselines.rl.agents import ALGOS, FrameStacked
 
 
@@ -17,6 +18,7 @@ def load_policy(run: Path, which: str = "final") -> Any:
     (best_model, the best on validation)."""
     if which not in ("final", "best"):
         raise ValueError(f"which must be 'final' or 'best', got {which!r}")
+    verify_run(Path(run))  # a shipped run: its files against the folder's checksums
     meta = json.loads((Path(run) / "run.json").read_text())
     stem = "model" if which == "final" else "best_model"
     algo = meta["algo"]

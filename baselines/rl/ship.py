@@ -24,6 +24,7 @@ from pathlib import Path
 
 import torch
 
+from baselines.engine.integrity import INDEX, write_index
 from baselines.rl.agents import ALGOS
 
 
@@ -68,17 +69,29 @@ def ship(run: Path, out: Path, deploy: dict | None = None) -> Path:
         meta["deploy_env_kwargs"] = {**(meta.get("deploy_env_kwargs") or {}), **deploy}
         meta["deploy_added_at_ship"] = True
     (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
+    if (out.parent / INDEX).is_file():  # shipped into a folder of shipped runs: re-index it
+        write_index(out.parent)
     return out / ("model.pt" if meta["algo"] == "bc" else "model.zip")
 
 
 def main(argv: list[str] | None = None) -> int:
     """The CLI (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("run", type=Path, help="a train.py run directory")
-    ap.add_argument("out", type=Path, help="the shipped agent's directory")
+    ap.add_argument("run", type=Path, nargs="?", help="a train.py run directory")
+    ap.add_argument("out", type=Path, nargs="?", help="the shipped agent's directory")
     ap.add_argument("--deploy", nargs="*", default=[], metavar="KEY=VALUE",
                     help="deploy_env_kwargs to record (values parsed as YAML)")
+    ap.add_argument("--index", type=Path, default=None, metavar="FOLDER",
+                    help="only (re)write FOLDER/index.json, the SHA-256 of every file of the "
+                    "shipped runs in it, which the loaders verify (baselines.engine.integrity)")
     args = ap.parse_args(argv)
+    if args.index is not None:
+        if not args.index.is_dir():
+            ap.error(f"--index: {args.index} is not a folder")
+        print(f"wrote {write_index(args.index)}")
+        return 0
+    if args.run is None or args.out is None:
+        ap.error("give RUN and OUT (or --index FOLDER)")
     if not (args.run / "run.json").exists() or not any(
             (args.run / m).exists() for m in ("model.zip", "model.pt")):
         print(f"error: {args.run} is not a finished train.py run (run.json, model.zip)",

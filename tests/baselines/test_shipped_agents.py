@@ -97,3 +97,40 @@ def test_ranking_puts_inadmissible_agents_apart() -> None:
     md = leaderboard.ranking_markdown([row("chatty", 0.1, False), row("smooth", 0.5, True)])
     ranked, apart = md.split("Inadmissible")
     assert "| 1 | smooth |" in ranked and "chatty" not in ranked and "chatty" in apart
+
+
+def test_the_index_lists_every_shipped_run_and_each_verifies() -> None:
+    from baselines.engine.integrity import build_index, verify_run
+
+    index = json.loads((TRAINED / "index.json").read_text())
+    assert sorted(index["runs"]) == [r.name for r in RUNS]
+    assert index == build_index(TRAINED)  # current: re-shipping would change nothing
+    assert all(verify_run(r) for r in RUNS)
+
+
+def test_a_damaged_or_unlisted_shipped_run_is_refused_and_a_users_own_run_loads(
+        tmp_path: Path) -> None:
+    import shutil
+
+    from baselines.engine import PolicyError, resolve_policy
+    from baselines.engine.integrity import IntegrityError, verify_run
+
+    shipped = tmp_path / "trained"
+    run = shipped / "ppo_ctc_s0"
+    shutil.copytree(TRAINED / "ppo_ctc_s0", run)
+    shutil.copy(TRAINED / "index.json", shipped / "index.json")
+    assert verify_run(run)
+    blob = bytearray((run / "model.zip").read_bytes())
+    blob[len(blob) // 2] ^= 0xFF
+    (run / "model.zip").write_bytes(bytes(blob))
+    with pytest.raises(PolicyError, match="differ from the shipped checksums.*model.zip"):
+        resolve_policy(str(run))
+    with pytest.raises(IntegrityError, match="model.zip"):
+        load_policy(run)
+    shutil.copytree(TRAINED / "ppo_ctc_s8", shipped / "unlisted")
+    with pytest.raises(IntegrityError, match="does not list it"):
+        verify_run(shipped / "unlisted")
+    own = tmp_path / "my_run"  # no index beside it: a user's own run, loaded as it is
+    shutil.copytree(TRAINED / "ppo_ctc_s16", own)
+    assert not verify_run(own)
+    assert resolve_policy(str(own)).kind == "residual"
