@@ -256,7 +256,8 @@ def measure_cpu(names: Sequence[str] = (), quick: bool = False, progress: bool =
         for v, env in tqdm(envs.items(), desc="cpu variants", disable=not progress):
             runs[v] = _figures_under(env, names, quick)
     native = runs.pop("native")
-    return summarise_cpu(native, runs, recorded_figures(names), quick)
+    # --quick evaluates 6 train episodes: the gains files' figures are of other episodes
+    return summarise_cpu(native, runs, {} if quick else recorded_figures(names), quick)
 
 
 def summarise_cpu(native: dict[str, Any], runs: dict[str, Any], recorded: dict[str, Any],
@@ -271,7 +272,8 @@ def summarise_cpu(native: dict[str, Any], runs: dict[str, Any], recorded: dict[s
     flips = [{"variant": v, "law": law, "split": split}
              for v, res in [*runs.items(), ("recorded", recorded)]
              for law, splits in res.items() for split, r in splits.items()
-             if ok(r["summary"]) != ok(native[law][split]["summary"])]
+             if split in native.get(law, {})
+             and ok(r["summary"]) != ok(native[law][split]["summary"])]
     keys = ["episode_itae_star", *FIGURES]
     overall = {k: max(d[k] for d in dev.values()) for k in keys}
     tol = {k: P.SAFETY * overall[k] for k in keys}

@@ -68,3 +68,20 @@ def test_spreads_take_the_recorded_figures_where_a_gains_file_has_them() -> None
     assert d["aggregate_itae_star"] == pytest.approx(0.01)  # the recorded median
     assert d["limit_statistic"] == pytest.approx(0.0105 / 0.009 - 1.0)
     assert d["chatter_statistic"] == 0.0
+
+
+def test_the_cpu_summary_compares_only_what_both_runs_hold() -> None:
+    """A recorded split the native run does not have (--quick: train only) is left out of
+    the admissibility flips; a flip on a shared split is reported."""
+    def run(lim_ok):
+        rules = {"limit": {"statistic": 0.01, "ok": lim_ok},
+                 "chatter": {"statistic": 0.5, "ok": True}}
+        summ = {"gmean_ITAE": 1.0, "median_ITAE": 1.0, "mean_ITAE": 1.0, "rules": rules,
+                "admissible": lim_ok}
+        return {"law": {"train": {"itae_star": [1.0], "summary": summ}}}
+
+    recorded = {"law": {"train": run(False)["law"]["train"],
+                        "validation": run(True)["law"]["train"]}}
+    res = TM.summarise_cpu(run(True), {"v": run(True)}, recorded)
+    assert res["admissibility_flips"] == [{"variant": "recorded", "law": "law",
+                                           "split": "train"}]
