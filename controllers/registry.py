@@ -163,9 +163,15 @@ def make_controller(name: str, nominal: RobotParams | None = None, sim: SimConfi
     :raises ValueError: unknown name or unknown override.
     """
     s = spec(name)
+    return s.build(nominal, sim, **_with_stored(s, overrides))
+
+
+def _with_stored(s: ControllerSpec, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``overrides`` over the spec's gains file (the built-in laws read theirs into their
+    parameters' defaults; a user's spec with a ``gains_file`` has them merged here)."""
     if s.gains_file is not None and Path(s.gains_file).is_file():
-        overrides = {**s.stored(), **overrides}
-    return s.build(nominal, sim, **overrides)
+        return {**s.stored(), **overrides}
+    return dict(overrides)
 
 
 def gain_vector(name: str, **overrides: Any) -> dict[str, float]:
@@ -173,16 +179,16 @@ def gain_vector(name: str, **overrides: Any) -> dict[str, float]:
     :func:`make_controller` builds it (the stored gains over the fixed ones and the
     defaults; structural switches such as a bool left out): what pins a law whole, e.g. an
     RL agent's base, so that a later tuning of any of its gains does not change it.  The
-    builder names its parameters' dataclass as ``build.params_cls``
-    (:func:`params_builder` does); a builder without one: {}."""
+    builder names its parameters' dataclass as ``build.params_cls`` and builds
+    ``params_cls()`` with the overrides over it (:func:`params_builder` does); a builder
+    without one: {}."""
     s = spec(name)
     cls = getattr(s.build, "params_cls", None)
     if cls is None:
         return {}
-    make_controller(name, **overrides)  # validates the overrides as the law would
+    given = _with_stored(s, overrides)
+    s.build(None, None, **given)  # refuses what the law refuses (an unknown or fixed gain)
     known = {f.name for f in dataclasses.fields(cls)}
-    given = {**(s.stored() if s.gains_file is None or Path(s.gains_file).is_file() else {}),
-             **overrides}
     p = dataclasses.replace(cls(), **{k: v for k, v in given.items() if k in known})
     return {f.name: float(v) for f in dataclasses.fields(p)
             if isinstance(v := getattr(p, f.name), (int, float)) and not isinstance(v, bool)}

@@ -12,6 +12,7 @@ messages are words, not reads."""
 from __future__ import annotations
 
 import ast
+import re
 from functools import cache
 from pathlib import Path
 
@@ -71,8 +72,11 @@ def _direct(node: ast.AST, words: set[int]) -> bool:
     return False
 
 
+MARK = re.compile(r"\bmark\.stored\b")
+
+
 def _marked(decorators: list[ast.expr]) -> bool:
-    return any("stored" in ast.unparse(d) for d in decorators)
+    return any(MARK.search(ast.unparse(d)) for d in decorators)
 
 
 class Module:
@@ -90,7 +94,7 @@ class Module:
                     for n in ast.walk(t):
                         if isinstance(n, ast.Name):
                             self.defs[n.id] = node
-                            if n.id == "pytestmark" and "stored" in ast.unparse(node.value):
+                            if n.id == "pytestmark" and MARK.search(ast.unparse(node.value)):
                                 self.module_marked = True
 
     def reads(self, node: ast.AST, seen: frozenset[str] = frozenset()) -> bool:
@@ -138,9 +142,11 @@ def test_the_check_sees_a_read_and_its_marker(tmp_path: Path) -> None:
            'def helper():\n    return DOC.read_text()\n'
            'def test_reads():\n    """docs/y.md in words only"""\n    assert helper()\n'
            '@pytest.mark.stored\ndef test_marked():\n    assert helper()\n'
+           '@pytest.mark.parametrize("stored", [1])\ndef test_named_stored(stored):\n'
+           '    assert helper()\n'
            'def test_words_only():\n    """reads docs/x.md? no"""\n    assert 1, "see docs/"\n')
     (tmp_path / "test_x.py").write_text(src)
     mod = Module(tmp_path / "test_x.py")
     flagged = [f.name for f in mod.tests()
                if not _marked(f.decorator_list) and mod.reads(f)]
-    assert flagged == ["test_reads"]
+    assert flagged == ["test_reads", "test_named_stored"]  # a word "stored" is no marker

@@ -71,11 +71,13 @@ def variants() -> dict[str, dict[str, str]]:
     """name -> environment overrides: each one way another CPU of the kind runs the math.
     ``numba-generic`` compiles the kernels for a generic x86-64 (it needs a numba cache of
     its own: the caller sets ``NUMBA_CACHE_DIR``)."""
-    npy = {"NPY_DISABLE_CPU_FEATURES": _numpy_off()} if _numpy_off() else {}
-    return {"glibc": {"GLIBC_TUNABLES": GLIBC},
-            "numpy": npy,
-            "glibc+numpy+torch": {"GLIBC_TUNABLES": GLIBC, **npy, "ATEN_CPU_CAPABILITY": TORCH},
-            "numba-generic": {"NUMBA_CPU_NAME": "generic"}}
+    off = _numpy_off()
+    npy = {"NPY_DISABLE_CPU_FEATURES": off} if off else {}
+    out = {"glibc": {"GLIBC_TUNABLES": GLIBC},
+           "numpy": npy,  # left out below on a CPU with nothing above numpy's baseline
+           "glibc+numpy+torch": {"GLIBC_TUNABLES": GLIBC, **npy, "ATEN_CPU_CAPABILITY": TORCH},
+           "numba-generic": {"NUMBA_CPU_NAME": "generic"}}
+    return {k: v for k, v in out.items() if v}
 
 
 def perturbed_env() -> dict[str, str]:

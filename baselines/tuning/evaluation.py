@@ -145,6 +145,13 @@ def procedure_params(doc: dict[str, Any]) -> TuningParams:
     return TuningParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in proc.items()})
 
 
+def file_episodes(doc: dict[str, Any]) -> tuple[list[SuiteEpisode], list[SuiteEpisode]]:
+    """(the train episodes, the chatter-only ones) a gains file was tuned on, by their ids."""
+    suite = {e.id: e for e in load_suite(check=False).episodes}
+    return ([suite[i] for i in doc["train_episodes"]],
+            [suite[i] for i in doc.get("chatter_episodes", [])])
+
+
 def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
              episodes: Sequence[SuiteEpisode], tp: TuningParams,
              chatter_only: Sequence[SuiteEpisode] = (), train: bool = False
@@ -158,5 +165,5 @@ def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
 
 
 __all__ = ["FAULT_FREE", "KINDS", "OBJECTIVE", "PENALTY", "chatter_episodes", "evaluate",
-           "evaluate_gains", "procedure_params", "split_episodes", "summary",
+           "evaluate_gains", "file_episodes", "procedure_params", "split_episodes", "summary",
            "train_episodes"]

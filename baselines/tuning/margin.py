@@ -41,10 +41,11 @@ from tqdm import tqdm
 
 from baselines.engine import admissibility as A
 from baselines.engine import portability as P
-from baselines.suites.benchmark import fresh_draw, load_suite
+from baselines.suites.benchmark import fresh_draw
 from baselines.tuning.evaluation import (
     FAULT_FREE,
     evaluate_gains,
+    file_episodes,
     procedure_params,
     split_episodes,
     summary,
@@ -145,15 +146,13 @@ def shipped_figures(names: Sequence[str] | None = None, quick: bool = False
     episodes (with the chatter-only ones, the train margins) and on the validation split,
     every episode's ITAE* and the summary (objective, medians, rules).  ``quick``: the
     first 6 train episodes and no validation (CI: the path runs)."""
-    suite = {e.id: e for e in load_suite(check=False).episodes}
     out: dict[str, Any] = {}
     for path in sorted(G.GAINS_DIR.glob("*.json")):
         doc = G.read_gains_file(path)
         name, tp = doc["controller"], procedure_params(doc)
         if names and name not in names:
             continue
-        train = [suite[i] for i in doc["train_episodes"]]
-        chat = [suite[i] for i in doc.get("chatter_episodes", [])]
+        train, chat = file_episodes(doc)
         splits = {"train": (train[:6], []) if quick else (train, chat)}
         if not quick:
             splits["validation"] = (split_episodes("validation"), [])

@@ -20,7 +20,7 @@ from baselines.engine.runner import run_suite
 from baselines.suites.benchmark import FAULT_FREE_FAMILIES
 from baselines.tuning import procedure as tuning
 from baselines.tuning import report as tuning_report
-from baselines.tuning.evaluation import procedure_params
+from baselines.tuning.evaluation import file_episodes, procedure_params
 from controllers import gains as G
 from controllers import registry
 from controllers.params import TuningParams
@@ -150,9 +150,7 @@ def test_shipped_gains_file_reproduces_its_objective_and_holds_on_validation(pat
     train (with the procedure's margins) and validation within their measured spread."""
     doc = G.read_gains_file(path)
     name, tp = doc["controller"], procedure_params(doc)
-    suite = {e.id: e for e in tuning.load_suite(check=False).episodes}
-    train = [suite[i] for i in doc["train_episodes"]]
-    chat = [suite[i] for i in doc.get("chatter_episodes", [])]
+    train, chat = file_episodes(doc)
     tol = TOLERANCE["aggregate_itae_star"]
     r = tuning.evaluate(name, [doc["gains"]], train, tp, chat, train=True)[0]
     _holds_within_spread(r, f"{name} on train")

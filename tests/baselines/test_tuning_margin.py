@@ -85,3 +85,13 @@ def test_the_cpu_summary_compares_only_what_both_runs_hold() -> None:
     res = TM.summarise_cpu(run(True), {"v": run(True)}, recorded)
     assert res["admissibility_flips"] == [{"variant": "recorded", "law": "law",
                                            "split": "train"}]
+
+
+def test_the_limit_margin_is_the_one_the_cpu_tolerance_implies() -> None:
+    """TuningParams (controllers, below baselines) stores the margin; it must be the one
+    baselines.engine.portability's measured limit tolerance gives, 1 - 1/(1 + tol)."""
+    from baselines.engine.portability import TOLERANCE
+    from controllers.params import TuningParams
+
+    tol = TOLERANCE["limit_statistic"]
+    assert TuningParams().limit_train_margin == pytest.approx(1.0 - 1.0 / (1.0 + tol), abs=5e-4)

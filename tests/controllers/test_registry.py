@@ -109,3 +109,17 @@ def test_train_accepts_it_as_base(pd, tmp_path: Path) -> None:
                      "--out", str(out), "--no-progress"])
     assert rc == 0
     assert json.loads((out / "run.json").read_text())["base"] == "pd"
+
+
+def test_gain_vector_is_the_law_as_built_and_pins_it_whole() -> None:
+    """Every law's gain vector holds the values make_controller builds it with (Jin's rho is
+    its rho0), and built from its own vector the law is the same."""
+    for name in registry.names():
+        g = registry.gain_vector(name)
+        built = make_controller(name).params
+        again = make_controller(name, **g).params
+        assert again == built, name
+        for k, v in g.items():
+            assert getattr(built, "rho0" if (name, k) == ("jin", "rho") else k) == v, (name, k)
+    with pytest.raises(ValueError, match="constant rho"):
+        registry.gain_vector("jin", gamma=1.0)  # what the law refuses, the vector refuses
