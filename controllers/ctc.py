@@ -50,6 +50,7 @@ __all__ = ["CTC", "ModelBasedController"]
 
 register(ControllerSpec(
     name="ctc", label="CTC", build=params_builder(CTC, CTCParams), color="tab:green",
-    tuning={"omega_n": (2.0, 300.0)},
-    stored=stored_fields(CTCParams, ("omega_n",))))
+    # ζ: from 0.3 (37 % overshoot of the nominal error dynamics) to 3 (a slow real pole)
+    tuning={"omega_n": (2.0, 300.0), "zeta": (0.3, 3.0)},
+    stored=stored_fields(CTCParams, ("omega_n", "zeta"))))
 

@@ -333,17 +333,29 @@ class TuningParams:
         0.10, "chosen: candidates (the seeds' optima, the previous gains) within 10 % of the "
         "best train objective tie, and the validation split decides between them: on Jin's "
         "1-D plateau the seeds' optima differ by 5 % on train, 20 % on test (measured)", "")
+    population_per_gain: int = param(
+        3, "chosen: a law with more free gains gets a larger population, max(population, "
+        "3 x gains): 18 for ANFITSM-TDE's 6 (M~, mu, c1, c2, vartheta, gamma), 10 for the "
+        "2-3-gain laws (their budget unchanged), so the Latin-hypercube start covers every "
+        "direction of the box a few times", "")
+    polish_per_gain: int = param(
+        30, "chosen: the local stage's budget grows likewise, max(polish_evaluations, 30 x "
+        "gains): a simplex of n + 1 points needs ~10 n evaluations per halving of its size "
+        "on a smooth objective; 180 for 6 gains", "")
     quick_population: int = param(5, "chosen: --quick (CI) population (scipy's minimum 5)", "")
     quick_generations: int = param(1, "chosen: --quick (CI) generations", "")
     quick_polish_evaluations: int = param(
         3, "chosen: --quick (CI) Nelder-Mead evaluations (the local stage runs in CI)", "")
     quick_seeds: tuple = param((1,), "chosen: --quick (CI) one optimiser seed", "")
 
-    def budget(self, quick: bool = False) -> tuple[int, int, int]:
-        """(population, generations, polish_evaluations) of a full or a ``quick`` run."""
+    def budget(self, quick: bool = False, n_gains: int = 0) -> tuple[int, int, int]:
+        """(population, generations, polish_evaluations) of a full or a ``quick`` run of a
+        law with ``n_gains`` free gains (the population and the local stage grow with the
+        dimension: ``population_per_gain``, ``polish_per_gain``)."""
         if quick:
             return self.quick_population, self.quick_generations, self.quick_polish_evaluations
-        return self.population, self.generations, self.polish_evaluations
+        return (max(self.population, self.population_per_gain * n_gains), self.generations,
+                max(self.polish_evaluations, self.polish_per_gain * n_gains))
 
     def __post_init__(self) -> None:
         _check_positive(self, ("noise_theta", "noise_theta_dot", "chatter_budget",
@@ -365,7 +377,8 @@ class TuningParams:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ParameterError(f"TuningParams.{name} must be an int >= 1, got {v!r}")
-        for name in ("polish_evaluations", "quick_polish_evaluations"):
+        for name in ("polish_evaluations", "quick_polish_evaluations", "population_per_gain",
+                     "polish_per_gain"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:
                 raise ParameterError(f"TuningParams.{name} must be an int >= 0, got {v!r}")

@@ -44,7 +44,8 @@ class PIDCTC(IntegralModelController):
 
 register(ControllerSpec(
     name="pidctc", label="PID-CTC", build=params_builder(PIDCTC, PIDCTCParams), color="tab:olive",
-    tuning={"omega_n": [2.0, 200.0], "omega_i": [0.1, 200.0]},
-    stored=stored_fields(PIDCTCParams, ("omega_n", "omega_i")), line_style=(0, (4, 2))))
+    tuning={"omega_n": [2.0, 200.0], "omega_i": [0.1, 200.0], "zeta": [0.3, 3.0]},  # ζ as CTC
+    stored=stored_fields(PIDCTCParams, ("omega_n", "omega_i", "zeta")),
+    line_style=(0, (4, 2))))
 
 __all__ = ["PIDCTC", "pidctc_gains"]

@@ -62,6 +62,7 @@ Neither changes S or ρ (Eq. 29 and 33 use e and the previous saturation only).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -75,7 +76,7 @@ from controllers.params import (
     JinParams,
     TDEControlParams,
 )
-from controllers.registry import ControllerSpec, register, split_overrides
+from controllers.registry import ControllerSpec, register, split_overrides, stored_fields
 from schonflies_env.robot.params import RobotParams, SimConfig
 from schonflies_env.task.observation import as_obs_batch
 
@@ -199,15 +200,39 @@ build_hsia.params_cls = HsiaParams  # type: ignore[attr-defined]
 build_jin.params_cls = JinParams  # type: ignore[attr-defined]
 
 
+LOOP_BOX: dict[str, tuple[float, float]] = {
+    # M~ (kg m^2): the TDE loop of Eqs. 34-35 is stable while ||I - M(Θ)^-1 M~|| < 1, i.e.
+    # M~ < 2 λ_min(M); over 2626 workspace poses λ_min = 0.0296-0.0340 kg m^2, so the top
+    # is 0.06 (just beyond the bound: the search sees the edge); the bottom, 0.1 × Table
+    # II's 0.003, is where the loop's lag L λ_max/M~ (λ_max ≤ 3.76) reaches 2.5 s, longer
+    # than the 3.5 s episode's segments
+    "m_bar": (3e-4, 0.06),
+    # μ (1/s): the double pole of Eq. 29's linear part, from 0.5 (slower than the path) to
+    # 200, 25 × below the sample rate 1/L = 5000 1/s (the TDE's one-period delay)
+    "mu": (0.5, 200.0),
+    # c1, c2: the fractional terms' weights of Eq. 29, four decades around Table II's 7, 6
+    "c1": (0.1, 1000.0),
+    "c2": (0.1, 1000.0),
+}
+"""The TDE family's loop-gain box (Eq. 29's error dynamics and Eq. 34's M~), the same for
+ANFITSM-TDE, Hsia's and Jin's TDC; r1, r2, φ stay Table II's (the structure of the
+fractional terms, not a gain)."""
+
+
+def _tde_stored(cls: type, keys: tuple[str, ...]) -> Callable[[], dict[str, float]]:
+    return stored_fields(cls, tuple(LOOP_BOX) + keys)
+
+
 register(ControllerSpec(
     name="anfitsm", label="ANFITSM-TDE", build=build_anfitsm, color="tab:red",
-    tuning={"vartheta": (10.0, 1e6), "gamma": (1e2, 1e7)},
-    stored=lambda: {"vartheta": TDEControlParams().vartheta, "gamma": TDEControlParams().gamma}))
+    tuning={**LOOP_BOX, "vartheta": (10.0, 1e6), "gamma": (1e2, 1e7)},
+    stored=_tde_stored(TDEControlParams, ("vartheta", "gamma"))))
 register(ControllerSpec(
-    name="hsia", label="Hsia TDC", build=build_hsia, color="tab:orange"))
+    name="hsia", label="Hsia TDC", build=build_hsia, color="tab:orange",
+    tuning=dict(LOOP_BOX), stored=_tde_stored(HsiaParams, ())))
 register(ControllerSpec(
     name="jin", label="Jin TDC", build=build_jin, color="tab:purple",
-    tuning={"rho": (0.5, 200.0)},
-    stored=lambda: {"rho": JinParams().rho},
+    tuning={**LOOP_BOX, "rho": (0.5, 200.0)},
+    stored=_tde_stored(JinParams, ("rho",)),
     line_style=(0, (4, 2))))
 

@@ -344,23 +344,34 @@ def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
     the best on train, which the gate then refuses."""
     spec = registry.spec(name)
     seeds = sorted(runs, key=lambda r: r["J"])
-    pool: list[dict[str, float]] = []
-    for run in seeds:
-        pool += [g for g in roundings(run["gains"]) if g not in pool]
-    if dict(prev) not in pool:
-        pool.append(dict(prev))
+
     def key(g: dict[str, float]) -> str:
         return json.dumps(g, sort_keys=True)
 
-    ev = evaluate(name, pool, train, tp, chatter_only, train=True) if pool else []
-    by = {key(g): t for g, t in zip(pool, ev, strict=True)}
+    by: dict[str, dict[str, Any]] = {}
+
+    def judge(points: list[dict[str, float]]) -> None:
+        new = [g for i, g in enumerate(points) if key(g) not in by
+               and key(g) not in {key(h) for h in points[:i]}]
+        for g, t in zip(new, evaluate(name, new, train, tp, chatter_only, train=True)
+                        if new else [], strict=True):
+            by[key(g)] = t
+
+    # the nearest roundings and the previous gains first; a seed's 2^n down/up roundings
+    # only where its nearest one breaks a rule (64 points for 6 gains: not run needlessly)
+    judge([roundings(run["gains"])[0] for run in seeds] + [dict(prev)])
+    judge([g for run in seeds if not by[key(roundings(run["gains"])[0])]["admissible"]
+           for g in roundings(run["gains"])])
+    pool = list(by)
 
     cands: list[tuple[str, dict[str, float]]] = []
     for run in seeds:
         rs = roundings(run["gains"])
-        ok = [g for g in rs if by[key(g)]["admissible"]]
-        g = rs[0] if by[key(rs[0])]["admissible"] or not ok else \
-            min(ok, key=lambda g: by[key(g)]["J"])
+        if by[key(rs[0])]["admissible"]:
+            g = rs[0]
+        else:
+            ok = [g for g in rs if by[key(g)]["admissible"]]
+            g = min(ok, key=lambda g: by[key(g)]["J"]) if ok else rs[0]
         if g not in [c[1] for c in cands]:
             cands.append((f"seed {run['seed']}", g))
     if dict(prev) not in [c[1] for c in cands]:
@@ -436,6 +447,15 @@ def git_revision() -> str:
         return "unknown"
 
 
+def law_budget(r: dict[str, Any], rep: dict[str, Any]) -> dict[str, int]:
+    """One law's (population, generations, polish_evaluations): its own (they grow with its
+    number of free gains, :meth:`TuningParams.budget`), or a report's common one (older
+    reports, made before the budget grew with the dimension)."""
+    return dict(r.get("budget") or {"population": rep["population"],
+                                     "generations": rep["generations"],
+                                     "polish_evaluations": rep.get("polish_evaluations", 0)})
+
+
 def gains_document(r: dict[str, Any], rep: dict[str, Any]) -> dict[str, Any]:
     """The versioned gains file of one tuned controller (:mod:`controllers.gains`)."""
     def rules(s: dict[str, Any]) -> dict[str, Any]:
@@ -446,9 +466,8 @@ def gains_document(r: dict[str, Any], rep: dict[str, Any]) -> dict[str, Any]:
             "suite_version": SUITE_VERSION, "suite_sha256": rep["suite_sha256"],
             "train_episodes": rep["train_episodes"],
             "chatter_episodes": rep.get("chatter_episodes", []), "seed": rep["seeds"][0],
-            "budget": {"population": rep["population"], "generations": rep["generations"],
-                       "polish_evaluations": rep.get("polish_evaluations", 0),
-                       "evaluations": r["evaluations"], "seeds": rep["seeds"]},
+            "budget": {**law_budget(r, rep), "evaluations": r["evaluations"],
+                       "seeds": rep["seeds"]},
             "objective": {"definition": OBJECTIVE, "train": r["train"]["J"],
                           "median_ITAE_train": r["train"]["median_ITAE"],
                           "n_lost_train": r["train"]["n_lost"]},
@@ -488,8 +507,11 @@ def tune_all(names: Sequence[str], quick: bool = False, tp: TuningParams | None 
         "command": "python -m baselines.tuning " + " ".join(sys.argv[1:]),
         "controllers": {}, "refused": {}, "written": {}}
     for name in names:
-        r = tune_controller(name, train, val, tp, pop, gens, seeds, workers, polish, more,
-                            (done or {}).get(name, ()), chat)
+        pop_n, gens_n, polish_n = tp.budget(quick, len(registry.spec(name).box()))
+        r = tune_controller(name, train, val, tp, pop_n, gens_n, seeds, workers, polish_n,
+                            more, (done or {}).get(name, ()), chat)
+        r["budget"] = {"population": pop_n, "generations": gens_n,
+                       "polish_evaluations": polish_n}
         rep["controllers"][name] = r
         log(line(r))
         _store(name, r, rep, gains_dir, log)
@@ -556,7 +578,15 @@ def earlier_runs(out: Path, tp: TuningParams, quick: bool) -> dict[str, list[dic
               f"{len(rep.get('chatter_episodes', []))} -> {len(chat)} chatter-only episodes); "
               "reused as made, their candidates re-judged under the current rules",
               file=sys.stderr)
-    return {n: c["runs"] for n, c in rep["controllers"].items()}
+    out = {}
+    for n, c in rep["controllers"].items():
+        want_n = dict(zip(("population", "generations", "polish_evaluations"),
+                          tp.budget(quick, len(registry.spec(n).box())), strict=True))
+        if law_budget(c, rep) != want_n:
+            raise ValueError(f"cannot resume {n} from {out}: its budget "
+                             f"{law_budget(c, rep)} is not {want_n}")
+        out[n] = c["runs"]
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
