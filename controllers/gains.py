@@ -75,6 +75,15 @@ def shipped(name: str, key: str) -> float:
     return float(doc["gains"][key])
 
 
+def has(name: str, key: str) -> bool:
+    """Whether the shipped gains file of ``name`` exists and holds gain ``key`` (a law whose
+    gain was never tuned keeps its paper value)."""
+    try:
+        return key in read_gains_file(gains_path(name))["gains"]
+    except ParameterError:
+        return False
+
+
 def provenance(name: str) -> str:
     """The provenance string of a gain taken from the shipped file of ``name``."""
     try:
@@ -89,5 +98,5 @@ def provenance(name: str) -> str:
             f"optimiser seeds, suite {doc['suite_version']}, {doc['date'][:10]})")
 
 
-__all__ = ["GAINS_DIR", "SCHEMA", "check_gains_file", "gains_path", "provenance",
+__all__ = ["GAINS_DIR", "SCHEMA", "check_gains_file", "gains_path", "has", "provenance",
            "read_gains_file", "shipped", "write_gains_file"]

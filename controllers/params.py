@@ -23,18 +23,36 @@ def _check_positive(obj: object, names: tuple[str, ...], allow_zero: tuple[str, 
         object.__setattr__(obj, name, v)
 
 
+TABLE_II_LOOP: dict[str, tuple[float, str, str]] = {
+    "m_bar": (0.003, "Table II: M~ = 0.003 I (printed 'M', docs/paper.md slip 7)", "kg m^2"),
+    "mu": (10.0, "Table II: mu of Eq. 29", "1/s"),
+    "c1": (7.0, "Table II: c1 of Eq. 29", ""),
+    "c2": (6.0, "Table II: c2 of Eq. 29", ""),
+}
+"""The TDE family's loop gains as the paper gives them (value, provenance, unit)."""
+
+
+def _loop(name: str | None, key: str) -> float:
+    """A loop gain's field of law ``name``: its tuned value if the law's shipped gains file
+    holds it, else Table II's (Hsia's TDC before it is tuned)."""
+    value, why, unit = TABLE_II_LOOP[key]
+    if name is not None and G.has(name, key):
+        return param(G.shipped(name, key), G.provenance(name), unit)
+    return param(value, why, unit)
+
+
 @dataclass(frozen=True)
 class TDELoopGains:
     """The TDE family's inertia estimate and error dynamics (Eqs. 29, 34-35): what every law
     of the family tunes besides its ρ.  ANFITSM-TDE (:class:`TDEControlParams`), Hsia's
-    (:class:`HsiaParams`) and Jin's TDC (:class:`JinParams`) each hold their own, so a tuning
-    of one law's loop gains leaves the others' alone."""
+    (:class:`HsiaParams`) and Jin's TDC (:class:`JinParams`) each hold their own (each
+    redeclares m_bar, mu, c1, c2 with its own gains file's values), so a tuning of one
+    law's loop gains leaves the others' alone.  This base holds Table II's."""
 
-    m_bar: float = param(0.003, "Table II: M~ = 0.003 I (printed 'M', docs/paper.md slip 7)",
-                      "kg m^2")
-    mu: float = param(10.0, "Table II: mu of Eq. 29", "1/s")
-    c1: float = param(7.0, "Table II: c1 of Eq. 29", "")
-    c2: float = param(6.0, "Table II: c2 of Eq. 29", "")
+    m_bar: float = _loop(None, "m_bar")
+    mu: float = _loop(None, "mu")
+    c1: float = _loop(None, "c1")
+    c2: float = _loop(None, "c2")
     r1: float = param(9.0, "Table II: r1 (odd), 1 < r1/r2 < 2", "")
     r2: float = param(7.0, "Table II: r2 (odd)", "")
     phi: float = param(1.5, "Table II: exponent phi of Eq. 29 (> r1/r2: nonsingular)", "")
@@ -60,6 +78,11 @@ class TDEControlParams(TDELoopGains):
     gamma > 0: adaptive rho by Eq. 33 (ANFITSM); gamma = 0: rho stays at rho0 (Jin if
     rho0 > 0, Hsia if rho0 = 0).
     """
+
+    m_bar: float = _loop("anfitsm", "m_bar")
+    mu: float = _loop("anfitsm", "mu")
+    c1: float = _loop("anfitsm", "c1")
+    c2: float = _loop("anfitsm", "c2")
 
     vartheta: float = param(
         G.shipped("anfitsm", "vartheta"),
@@ -107,12 +130,21 @@ class TDEControlParams(TDELoopGains):
 class HsiaParams(TDELoopGains):
     """Hsia's TDC (Eq. 35 with rho = 0, paper Section 6.1): its own loop gains only."""
 
+    m_bar: float = _loop("hsia", "m_bar")
+    mu: float = _loop("hsia", "mu")
+    c1: float = _loop("hsia", "c1")
+    c2: float = _loop("hsia", "c2")
+
 
 @dataclass(frozen=True)
 class JinParams(TDELoopGains):
     """Jin's TDC (Eq. 35 with rho = rho I, paper Section 6.1): its own loop gains and the
     constant rho."""
 
+    m_bar: float = _loop("jin", "m_bar")
+    mu: float = _loop("jin", "mu")
+    c1: float = _loop("jin", "c1")
+    c2: float = _loop("jin", "c2")
     rho: float = param(G.shipped("jin", "rho"), G.provenance("jin"), "1/s")
 
     def __post_init__(self) -> None:
@@ -145,7 +177,9 @@ class CTCParams:
     """Computed-torque control on the nominal model: Kp = wn^2, Kd = 2 zeta wn."""
 
     omega_n: float = param(G.shipped("ctc", "omega_n"), G.provenance("ctc"), "rad/s")
-    zeta: float = param(1.0, "chosen: critical damping of the nominal error dynamics", "")
+    zeta: float = param(G.shipped("ctc", "zeta"), G.provenance("ctc"), "") \
+        if G.has("ctc", "zeta") else param(
+            1.0, "chosen: critical damping of the nominal error dynamics", "")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("omega_n", "zeta"))
@@ -175,7 +209,8 @@ class PIDCTCParams:
 
     omega_n: float = param(G.shipped("pidctc", "omega_n"), G.provenance("pidctc"), "rad/s")
     omega_i: float = param(G.shipped("pidctc", "omega_i"), G.provenance("pidctc"), "rad/s")
-    zeta: float = param(1.0, "chosen: critical damping, as CTC", "")
+    zeta: float = param(G.shipped("pidctc", "zeta"), G.provenance("pidctc"), "") \
+        if G.has("pidctc", "zeta") else param(1.0, "chosen: critical damping, as CTC", "")
 
     def __post_init__(self) -> None:
         _check_positive(self, ("omega_n", "omega_i", "zeta"), allow_zero=("omega_i",))

@@ -39,7 +39,7 @@ class ControllerSpec:
     :param color: matplotlib colour in every figure.
     :param tuning: the tunable gains and their fair-tuning search box: (low, high) per
         gain, searched on a log scale by :mod:`baselines.tuning` (0 < low), or (low, high,
-        "linear") (empty: nothing to tune, e.g. Hsia's TDC whose gains Table II fixes).
+        "linear") (empty: nothing to tune, the law is evaluated as built).
     :param stored: the gains the project ships, in the tuning box's terms (default: those
         of ``gains_file``, if given).
     :param line_style: matplotlib line style (dashed where curves may coincide).

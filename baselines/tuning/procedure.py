@@ -8,8 +8,9 @@ stored only if it holds on the validation split.
 Procedure (:class:`controllers.params.TuningParams`; docs/controllers.md §Fair tuning):
 
 1. **Free gains.**  Each controller's tunable gains and their search box are its registry
-   ``tuning`` (:class:`controllers.registry.ControllerSpec`, log or linear scale).  Hsia's
-   TDC has none (Table II fixes every gain of Eq. 35 with ρ = 0): it is evaluated, not tuned.
+   ``tuning`` (:class:`controllers.registry.ControllerSpec`, log or linear scale): every
+   gain a control engineer would tune (the TDE family's M̃, μ, c1, c2 of Eqs. 29, 34 and its
+   adaptation ϑ, γ or ρ; CTC's ω_n and ζ; ...).  A law with none is evaluated, not tuned.
 2. **Training episodes** (:func:`train_episodes`): a fixed subset of the benchmark suite's
    *train* split, recoverable track, on all three paths.  The validation split (all its
    recoverable episodes) checks the result; the test split is never read here.
@@ -23,11 +24,12 @@ Procedure (:class:`controllers.params.TuningParams`; docs/controllers.md §Fair 
    the training episodes if admissible, else ``PENALTY`` + the violation + the geometric mean
    (so the optimiser still descends).
 5. **Optimiser** (:func:`run_de`, then :func:`polish`): differential evolution in (log-)gain
-   space, population ``population`` from a seeded Latin hypercube, ``generations``
-   generations, no early stop (the global stage: population × (generations + 1)
-   evaluations), then a bounded Nelder-Mead search from its best point for at most
-   ``polish_evaluations`` evaluations (the local stage: DE's end game is slow, a simplex on
-   a smooth objective of 1-3 gains is not), for ``len(seeds)`` seeds; the seeds must reach
+   space, population max(``population``, ``population_per_gain`` × gains) from a seeded
+   Latin hypercube, ``generations`` generations, no early stop (the global stage:
+   population × (generations + 1) evaluations), then a bounded Nelder-Mead search from its
+   best point for at most max(``polish_evaluations``, ``polish_per_gain`` × gains)
+   evaluations (the local stage: DE's end game is slow, a simplex on a smooth objective of
+   a few gains is not), for ``len(seeds)`` seeds; the seeds must reach
    the same objective within ``converge_rtol`` (reported).  The best point over the seeds
    is rounded to 3 significant digits, re-evaluated on train and validation, and **stored
    only if it is admissible on validation** (else :class:`TuningRefused`, with the numbers),

@@ -134,3 +134,36 @@ def test_a_damaged_or_unlisted_shipped_run_is_refused_and_a_users_own_run_loads(
     shutil.copytree(TRAINED / "ppo_ctc_s16", own)
     assert not verify_run(own)
     assert resolve_policy(str(own)).kind == "residual"
+
+
+def _one_run_per_base() -> list[Path]:
+    seen: dict[str, Path] = {}
+    for r in RUNS:
+        meta = json.loads((r / "run.json").read_text())
+        if meta["base"] != "none" and meta.get("base_itae"):
+            seen.setdefault(meta["base"], r)
+    return list(seen.values())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("run", _one_run_per_base(), ids=lambda p: p.name)
+def test_a_shipped_agents_base_scores_as_when_it_was_trained(run: Path) -> None:
+    """The base an agent sits on is the one it was trained on, whatever the registry's gains
+    are now: the pinned base alone reproduces the ITAE* recorded at training time
+    (run.json's base_itae, another machine: within the portable tolerance of one episode).
+    Tuning a law's loop gains (M~, mu, c1, c2, zeta) moves that law's figures by far more."""
+    import dataclasses
+
+    from baselines.engine.portability import TOLERANCE
+    from baselines.rl.train import base_itae
+    from baselines.suites.benchmark import PATHS, load_suite
+
+    meta = json.loads((run / "run.json").read_text())
+    by = {e.id: e for e in load_suite(check=False).episodes}
+    eps = [by[i] for i in sorted(meta["base_itae"])[:4]]
+    traj = {k: (list(v) if isinstance(v, tuple) else v)
+            for k, v in dataclasses.asdict(PATHS[eps[0].path]).items()}
+    got = base_itae(meta["base"], {**meta["env_kwargs"], "trajectory": traj,
+                                   "scenario": "paper"}, eps)
+    want = np.array([meta["base_itae"][e.id] for e in eps])
+    np.testing.assert_allclose(got, want, rtol=TOLERANCE["episode_itae_star"])

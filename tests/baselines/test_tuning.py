@@ -25,7 +25,7 @@ from controllers import gains as G
 from controllers import registry
 from controllers.params import TuningParams
 from controllers.registry import ControllerSpec, make_controller, register, split_overrides
-from controllers.tdc import build_jin
+from controllers.tdc import build_hsia, build_jin
 
 
 @pytest.fixture
@@ -38,12 +38,20 @@ def narrow():
     registry.unregister("jin_narrow")
 
 
-def test_quick_mode_runs_and_reports_every_edge_optimum(narrow, tmp_path: Path) -> None:
-    rep = tuning.tune_all(["hsia", "jin", "jin_narrow"], quick=True, gains_dir=tmp_path,
+@pytest.fixture
+def fixed():
+    """A law with nothing to tune (Hsia's TDC at its stored gains, no box): evaluated once."""
+    spec = register(ControllerSpec(name="hsia_fixed", label="Hsia (fixed)", build=build_hsia))
+    yield spec
+    registry.unregister("hsia_fixed")
+
+
+def test_quick_mode_runs_and_reports_every_edge_optimum(narrow, fixed, tmp_path: Path) -> None:
+    rep = tuning.tune_all(["hsia_fixed", "jin", "jin_narrow"], quick=True, gains_dir=tmp_path,
                           log=lambda *_: None)
     c = rep["controllers"]
     tp = TuningParams()
-    assert c["hsia"]["evaluations"] == 1 and c["hsia"]["gains"] == {}
+    assert c["hsia_fixed"]["evaluations"] == 1 and c["hsia_fixed"]["gains"] == {}
     budget = (tp.quick_population * (tp.quick_generations + 1) + tp.quick_polish_evaluations) \
         * len(tp.quick_seeds)
     assert c["jin"]["evaluations"] == c["jin_narrow"]["evaluations"] == budget
@@ -56,7 +64,7 @@ def test_quick_mode_runs_and_reports_every_edge_optimum(narrow, tmp_path: Path) 
         assert row.rstrip().endswith(f"| {', '.join(r['on_bound']) or 'interior'} |")
     doc = G.read_gains_file(tmp_path / "jin.json")  # written, complete, reproducible
     assert doc["gains"] == c["jin"]["gains"] and doc["suite_sha256"] == tuning.suite_sha256()
-    assert not (tmp_path / "hsia.json").exists()  # nothing to store
+    assert not (tmp_path / "hsia_fixed.json").exists()  # nothing to store
 
 
 def test_a_point_failing_validation_is_refused(tmp_path: Path) -> None:
@@ -196,9 +204,10 @@ def test_an_optimum_on_a_rule_is_stored_by_a_rounding_that_keeps_it(monkeypatch)
                  "n_lost": 0, "rules": {}} for g in sets]
 
     monkeypatch.setattr(tuning, "evaluate", fake)
-    runs = [{"seed": 1, "J": 1 / 28.76, "gains": {"omega_n": 28.76}, "evaluations": 1}]
-    r = tuning.choose("ctc", runs, {"omega_n": 20.0}, [], [], TuningParams())
-    assert r["gains"] == {"omega_n": 28.7} and r["train"]["admissible"]
+    runs = [{"seed": 1, "J": 1 / 28.76, "gains": {"omega_n": 28.76, "zeta": 1.0},
+             "evaluations": 1}]
+    r = tuning.choose("ctc", runs, {"omega_n": 20.0, "zeta": 1.0}, [], [], TuningParams())
+    assert r["gains"] == {"omega_n": 28.7, "zeta": 1.0} and r["train"]["admissible"]
     assert r["roundings_evaluated"] == 3  # 28.8 (nearest), 28.7, and the previous 20
 
 
