@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import importlib.metadata as md
 import os
 import platform
@@ -40,13 +41,35 @@ def packages() -> dict[str, str | None]:
     return out
 
 
+def cpu() -> dict[str, str]:
+    """The CPU model and a digest of what the math libraries dispatch on (its feature flags,
+    the C library, the numeric packages): two runs with the same ``fingerprint`` took the
+    same code paths, so their floats may be compared exactly (docs/reproducibility.md)."""
+    model, flags = platform.processor() or platform.machine(), ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, val = line.partition(":")
+            if key.strip() == "model name" and model in ("", platform.machine()):
+                model = val.strip()
+            elif key.strip() == "flags" and not flags:
+                flags = " ".join(sorted(val.split()))
+    except OSError:
+        pass
+    libc = " ".join(platform.libc_ver())
+    pk = packages()
+    text = "|".join([model, flags, libc, platform.machine(), *(f"{k}={pk[k]}" for k in
+                                                              ("numpy", "scipy", "numba"))])
+    return {"model": model, "libc": libc,
+            "fingerprint": hashlib.sha256(text.encode()).hexdigest()[:16]}
+
+
 def provenance(executor: str = "local") -> dict[str, Any]:
     """git revision, package versions, machine, date, executor and command line."""
     return {"git_revision": git_revision(), "packages": packages(),
             "machine": {"platform": platform.platform(), "python": platform.python_version(),
-                        "cpus": os.cpu_count(), "node": platform.node()},
+                        "cpus": os.cpu_count(), "node": platform.node(), "cpu": cpu()},
             "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "executor": executor, "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])}
 
 
-__all__ = ["git_revision", "packages", "provenance"]
+__all__ = ["cpu", "git_revision", "packages", "provenance"]
