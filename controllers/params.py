@@ -228,6 +228,64 @@ class FDIParams:
 
 
 @dataclass(frozen=True)
+class FDIDesignParams:
+    """The residual designs beside Eq. 42 and their calibration (:mod:`controllers.fdi_designs`,
+    :mod:`controllers.fdi_thresholds`, docs/fdi-calibration.md)."""
+
+    friction_width: float = param(
+        0.02,
+        "chosen: the width eps of the smooth sign tanh(theta_dot / eps) in the identified "
+        "friction model: above the drive trains' own widths (0.005-0.015 rad/s, "
+        "schonflies_env.sim.fidelity.LEVELS) and 4x the largest rate noise of the suite "
+        "(5e-3 rad/s), so the regressor does not switch on noise at the dwells",
+        "rad/s",
+    )
+    cusum_drift: float = param(
+        0.5,
+        "chosen: the CUSUM's allowance nu = 0.5 sigma, half the smallest shift it is tuned "
+        "for (1 sigma of the fault-free compensated residual): Page's optimal allowance for "
+        "a shift delta is delta / 2",
+        "",
+    )
+    cusum_stride: int = param(
+        25,
+        "chosen: the CUSUM takes one sample of the filtered residual every 25 periods "
+        "(5 ms = filter_time): samples one filter time constant apart are correlated by "
+        "e^-1 only, so the increments are close to the independent ones its design assumes",
+        "periods",
+    )
+    cusum_design_arl: float = param(
+        1e4,
+        "chosen: the smallest CUSUM threshold h is the one whose in-control average run "
+        "length on independent standard normal increments is 1e4 CUSUM samples (Siegmund's "
+        "approximation): 250 s of operation per false alarm at the stride, ~70 episodes",
+        "samples",
+    )
+    sigma_floor: float = param(
+        0.05,
+        "chosen: smallest fault-free spread that normalises the CUSUM's input, 1/4 of "
+        "FDIParams.floor: a noiseless exact model has sigma ~ 0 and would otherwise alarm on "
+        "rounding",
+        "N m",
+    )
+    min_episodes: int = param(
+        19,
+        "chosen: calibration needs >= 19 fault-free episodes: with the max rule on "
+        "exchangeable runs, P(a new run's peak > the largest of n) = 1/(n + 1) <= 5 % before "
+        "the margin",
+        "episodes",
+    )
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("friction_width", "cusum_drift", "cusum_design_arl",
+                               "sigma_floor"), allow_zero=("cusum_drift",))
+        for name in ("cusum_stride", "min_episodes"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ParameterError(f"FDIDesignParams.{name} must be an int >= 1, got {v!r}")
+
+
+@dataclass(frozen=True)
 class TuningParams:
     """The one fair-tuning procedure applied to every controller (:mod:`baselines.tuning`,
     docs/controllers.md §Fair tuning).
