@@ -47,6 +47,8 @@ VERBS: dict[str, tuple[str, str]] = {
     "gap": ("baselines.rl.gap", "residual agents and their bases on each plant fidelity level"),
     "diagnose": ("baselines.rl.diagnose", "why an off-policy agent trails: its critic, "
                  "exploration and action scale"),
+    "calibrate": ("baselines.benchmark.calibrate", "calibrate the FDI's thresholds on "
+                  "fault-free runs (a fidelity level's split or own trace files)"),
     "fidelity": ("baselines.fidelity_track", "the robustness track: every controller at each "
                  "plant fidelity level"),
     "pareto": ("baselines.pareto", "the two-objective choice of the trajectory's time ratios "

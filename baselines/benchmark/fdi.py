@@ -38,6 +38,7 @@ import numpy as np
 from scipy import stats as sps
 
 from baselines import stats
+from baselines.benchmark import calibrate as cal
 from baselines.engine.runner import run_suite
 from baselines.suites.benchmark import (
     FAULT_FREE_FAMILIES,
@@ -46,12 +47,16 @@ from baselines.suites.benchmark import (
     PATHS,
     Suite,
     SuiteEpisode,
+    suite_sha256,
 )
 from controllers.fdi import TDEResidual
-from controllers.params import FDIParams
+from controllers.fdi_designs import ResidualRun
+from controllers.fdi_thresholds import Detector, check_match, gains_sha256, read_thresholds
+from controllers.params import FDIDesignParams, FDIParams
 from controllers.registry import make_controller
+from schonflies_env.task import observation as O
 
-CONTROLLER = "anfitsm"
+CONTROLLER = cal.CONTROLLER
 """The controller under which the residual runs (as in the paper)."""
 CALIB_FAMILIES = FAULT_FREE_FAMILIES
 FAULTY_FAMILIES = ("single", "combo", "paper")
@@ -94,32 +99,52 @@ def _onsets(ep: SuiteEpisode) -> np.ndarray:
     return on
 
 
+def _scores(res: Any, t: np.ndarray, p: FDIParams, detector: Detector | None,
+            alpha: float) -> np.ndarray:
+    """(K+1, S, 4) scores of a run_suite result: |r_f| (NaN as 0, 0 before the warm-up;
+    Eq. 43's statistic) or the detector's design score."""
+    if detector is None:
+        r = np.abs(res.logs["residual"][CONTROLLER])  # (K+1, S, 4), NaN after a loss
+        r = np.where(np.isfinite(r), r, 0.0)
+        r[t < p.warmup] = 0.0
+        return r
+    filt = res.logs["residual"][CONTROLLER]
+    rates = res.logs["obs"][CONTROLLER][..., O.THETA_DOT] if "obs" in res.logs else None
+    return np.stack([detector.score(ResidualRun(t, filt[:, j], None if rates is None
+                                                else rates[:, j], alpha))
+                     for j in range(filt.shape[1])], axis=1)
+
+
 def residual_peaks(episodes: Sequence[SuiteEpisode], progress: bool | str = False,
                    thresholds: np.ndarray | None = None,
                    params: FDIParams | None = None,
-                   fidelity: Any = None) -> list[dict[str, Any]]:
+                   fidelity: Any = None,
+                   detector: Detector | None = None) -> list[dict[str, Any]]:
     """Per episode (run under ANFITSM-TDE with the residual, on the plant of ``fidelity``):
     ``whole`` (4,) max |r_f| after the warm-up, ``pre`` (4,) before the first onset,
     ``post`` (4,) from each faulty actuator's onset (NaN for a healthy one), ``lost_at``,
     and with ``thresholds`` the ``delay`` (4,) of the first alarm at or after the onset
-    (NaN: healthy or missed)."""
+    (NaN: healthy or missed).  With a ``detector`` (a thresholds file's design) its score
+    replaces |r_f|."""
     p = params or FDIParams()
     ctrl = {CONTROLLER: make_controller(CONTROLLER)}
     out: list[dict[str, Any]] = []
+    rates = detector is not None and detector.design.needs_rates
+    logs, chunk = (("residual", "obs"), CHUNK // 4) if rates else (("residual",), CHUNK)
     by_path: dict[str, list[int]] = {}
     for i, e in enumerate(episodes):
         by_path.setdefault(e.path, []).append(i)
     rows: dict[int, dict[str, Any]] = {}
     for path, idx in by_path.items():
-        for lo in range(0, len(idx), CHUNK):
-            part = [episodes[i] for i in idx[lo:lo + CHUNK]]
+        for lo in range(0, len(idx), chunk):
+            part = [episodes[i] for i in idx[lo:lo + chunk]]
+            residual = TDEResidual(params=p)
             res = run_suite(ctrl, [e.scenario for e in part], trajectory=PATHS[path],
-                            residual=TDEResidual(), logs=("residual",), fidelity=fidelity,
+                            residual=residual, logs=logs, fidelity=fidelity,
                             progress=f"FDI {path}" if progress else False)
-            r = np.abs(res.logs["residual"][CONTROLLER])  # (K+1, S, 4), NaN after a loss
-            t = np.arange(r.shape[0]) * (PATHS[path].duration / (r.shape[0] - 1))
-            r = np.where(np.isfinite(r), r, 0.0)
-            r[t < p.warmup] = 0.0
+            k1 = res.logs["residual"][CONTROLLER].shape[0]
+            t = np.arange(k1) * (PATHS[path].duration / (k1 - 1))
+            r = _scores(res, t, p, detector, residual.alpha)
             for j, e in enumerate(part):
                 on = _onsets(e)
                 x = r[:, j]
@@ -182,13 +207,17 @@ def _detectability(faulty: list[dict[str, Any]], faulty_eps: Sequence[SuiteEpiso
 
 def analyse(calib: list[dict[str, Any]], clean: list[dict[str, Any]],
             faulty: list[dict[str, Any]], faulty_eps: Sequence[SuiteEpisode],
-            params: FDIParams | None = None) -> dict[str, Any]:
-    """Every FDI score from the per-episode peaks (see the module docstring)."""
+            params: FDIParams | None = None, peak: np.ndarray | None = None,
+            floor: float | None = None) -> dict[str, Any]:
+    """Every FDI score from the per-episode peaks (see the module docstring); ``peak``
+    and ``floor``: a thresholds file's calibration peak and its design's floor (default:
+    the peak over ``calib``, ``FDIParams.floor``)."""
     p = params or FDIParams()
-    peak = np.max([c["whole"] for c in calib], axis=0)
+    peak = np.max([c["whole"] for c in calib], axis=0) if peak is None else np.asarray(peak)
+    low = p.floor if floor is None else floor
 
     def z(f: float) -> np.ndarray:
-        return np.maximum(f * peak, p.floor)
+        return np.maximum(f * peak, low)
 
     W = np.array([c["whole"] for c in clean])  # (Nc, 4)
     POST = np.array([d["post"] for d in faulty])  # (Nf, 4), NaN healthy
@@ -386,34 +415,87 @@ def figures(r: dict[str, Any], out: Path) -> list[Path]:
     return paths
 
 
+def load_detector(path: Path, suite: Suite, fidelity: str, transfer: bool = False,
+                  design_params: FDIDesignParams | None = None) -> Detector:
+    """The detector of a thresholds file, refused unless it was made for this suite, this
+    plant (``transfer``: another plant's, the robustness row), ANFITSM-TDE with its gains
+    and these FDI parameters (:func:`controllers.fdi_thresholds.check_match`)."""
+    doc = read_thresholds(path)
+    dp = design_params or FDIDesignParams()
+    check_match(doc, str(path), suite_version=suite.version, suite_sha256=suite_sha256(),
+                plant=None if transfer else fidelity, controller=CONTROLLER,
+                gains_sha256=gains_sha256(make_controller(CONTROLLER)),
+                fdi_params=FDIParams(), design_params=dp)
+    return Detector(doc, design_params=dp)
+
+
+def _calibration(doc: dict[str, Any] | None, path: Path | None) -> dict[str, Any]:
+    """What fdi.json says about the thresholds: their file (or the built-in calibration)."""
+    if doc is None:
+        return {"source": "built-in: the ideal train split, Eq. 43", "design": "eq42",
+                "plant": "ideal"}
+    return {"file": str(path), "design": doc["design"], "plant": doc["plant"],
+            "source": doc["source"], "split": doc["split"], "n_episodes": len(doc["episodes"]),
+            "date": doc["date"], "command": doc["command"], "values": doc["values"]}
+
+
+def score(detector: Detector | None, clean_eps: Sequence[SuiteEpisode],
+          faulty_eps: Sequence[SuiteEpisode], calib: list[dict[str, Any]] | None,
+          fidelity: str, progress: bool = False) -> dict[str, Any]:
+    """Every FDI score of a detector (None: Eq. 42 with ``calib``'s peaks) on the held-out
+    episodes on the plant of ``fidelity``."""
+    p = FDIParams()
+    if detector is None:
+        peak = np.max([c["whole"] for c in calib], axis=0)
+        zop, floor = np.maximum(p.margin * peak, p.floor), None
+    else:
+        peak = np.asarray(detector.doc["values"]["peak"])
+        zop = detector.thresholds
+        floor = detector.design.floor(p, detector.design_params)
+    clean = residual_peaks(clean_eps, progress, zop, p, fidelity, detector)
+    faulty = residual_peaks(faulty_eps, progress, zop, p, fidelity, detector)
+    return analyse(calib or [], clean, faulty, faulty_eps, p, peak, floor)
+
+
 def run(suite: Suite, out: Path, quick: bool = False, progress: bool = True,
-        fidelity: str = "ideal") -> dict[str, Any]:
-    """Calibrate on train (always on the ideal plant: the thresholds the FDI ships with),
-    score on test on the plant of ``fidelity``; write fdi.md, fdi.json and the figures
-    (``fdi_<level>.md``/``.json`` and ``<level>/`` figures for a level other than ideal)."""
+        fidelity: str = "ideal", thresholds: Path | None = None,
+        transfer: bool = False) -> dict[str, Any]:
+    """Score the FDI on test on the plant of ``fidelity``; write fdi.md, fdi.json and the
+    figures (``fdi_<level>.md``/``.json`` and ``<level>/`` figures for a level other than
+    ideal).  Thresholds: calibrated on train on the ideal plant (the thresholds the FDI
+    ships with), or a thresholds file's (``thresholds``; ``transfer`` admits another
+    plant's file; the outputs are tagged ``_<level>_<design>_cal-<plant>``)."""
     p = FDIParams()
     calib_eps, clean_eps, faulty_eps = fdi_episodes(suite, quick)
-    calib = residual_peaks(calib_eps, progress, params=p)
-    peak = np.max([c["whole"] for c in calib], axis=0)
-    zop = np.maximum(p.margin * peak, p.floor)
-    clean = residual_peaks(clean_eps, progress, zop, p, fidelity)
-    faulty = residual_peaks(faulty_eps, progress, zop, p, fidelity)
-    r = analyse(calib, clean, faulty, faulty_eps, p)
+    detector = None if thresholds is None else load_detector(thresholds, suite, fidelity,
+                                                             transfer)
+    calib = residual_peaks(calib_eps, progress, params=p) if detector is None else None
+    r = score(detector, clean_eps, faulty_eps, calib, fidelity, progress)
     r["fidelity"] = fidelity
-    r["calibration_ids"] = [e.id for e in calib_eps]
+    r["calibration"] = _calibration(None if detector is None else detector.doc, thresholds)
+    r["calibration_ids"] = ([e.id for e in calib_eps] if detector is None else
+                            [e["id"] for e in detector.doc["episodes"]])
     r["scored_ids"] = [e.id for e in clean_eps + faulty_eps]
     out.mkdir(parents=True, exist_ok=True)
     tag = "" if fidelity == "ideal" else f"_{fidelity}"
+    if detector is not None:
+        tag = f"_{fidelity}_{detector.doc['design']}_cal-{detector.doc['plant']}"
     (out / f"fdi{tag}.json").write_text(json.dumps(r, indent=1, default=float))
+    c = r["calibration"]
     head = "" if not tag else (f"Plant fidelity: **{fidelity}** (thresholds calibrated on the "
                                "ideal plant's training split, as shipped).\n\n")
-    (out / f"fdi{tag}.md").write_text(head + markdown(r, {"calib": len(calib_eps),
+    if detector is not None:
+        head = (f"Plant fidelity: **{fidelity}**; thresholds: design `{c['design']}` "
+                f"calibrated on the {c['plant']} plant's {c['split'] or 'own'} fault-free "
+                f"runs ({c['n_episodes']} episodes, `{c['file']}`).\n\n")
+    (out / f"fdi{tag}.md").write_text(head + markdown(r, {"calib": len(r["calibration_ids"]),
                                                           "clean": len(clean_eps),
                                                           "faulty": len(faulty_eps)}))
     if tag:
-        (out / fidelity).mkdir(exist_ok=True)
-    figures(r, out if not tag else out / fidelity)
+        (out / tag[1:]).mkdir(exist_ok=True)
+    figures(r, out if not tag else out / tag[1:])
     return r
 
 
-__all__ = ["CONTROLLER", "analyse", "fdi_episodes", "residual_peaks", "run"]
+__all__ = ["CONTROLLER", "analyse", "fdi_episodes", "load_detector", "residual_peaks", "run",
+           "score"]

@@ -320,10 +320,13 @@ def robustness(records: Sequence[EpisodeRecord], levels: Sequence[str], out: Pat
 def run(out: Path, quick: bool = False, names: Sequence[Any] | None = None,
         progress: bool = True, fdi: bool = True, baseline: str | None = None,
         executor: Any = None, fidelity: Sequence[str] | None = None,
-        labels: dict[str, str] | None = None) -> dict[str, Any]:
+        labels: dict[str, str] | None = None,
+        fdi_thresholds: dict[str, Path] | None = None) -> dict[str, Any]:
     """The whole benchmark (policies at each fidelity level, then FDI); returns the
     leaderboard's JSON (the main leaderboard: the first level, ideal when it runs).
-    ``labels``: policy spec -> the name its rows carry."""
+    ``labels``: policy spec -> the name its rows carry; ``fdi_thresholds``: level -> a
+    thresholds file (:mod:`baselines.benchmark.calibrate`) the FDI is also scored with
+    there."""
     t0 = time.perf_counter()
     levels = levels_of(fidelity, quick)
     suite = load_suite(check=not quick)
@@ -350,8 +353,20 @@ def run(out: Path, quick: bool = False, names: Sequence[Any] | None = None,
     if fdi:
         for lv in levels:
             fdi_bench.run(suite, out, quick=quick, progress=progress, fidelity=lv)
+            if lv in (fdi_thresholds or {}):
+                fdi_bench.run(suite, out, quick=quick, progress=progress, fidelity=lv,
+                              thresholds=fdi_thresholds[lv])
     doc["meta"]["total_s"] = round(time.perf_counter() - t0, 1)
     return doc
+
+
+def _level_file(arg: str) -> tuple[str, Path]:
+    """``LEVEL=FILE`` of --fdi-thresholds."""
+    level, sep, path = arg.partition("=")
+    if not sep or level not in LEVEL_NAMES:
+        raise ValueError(f"--fdi-thresholds takes LEVEL=FILE with LEVEL one of "
+                         f"{', '.join(LEVEL_NAMES)}, got {arg!r}")
+    return level, Path(path)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -377,6 +392,9 @@ def main(argv: list[str] | None = None) -> int:
                     "a full run, ideal with --quick); the main leaderboard is the first "
                     "(ideal when given), robustness.md pairs each level with ideal")
     ap.add_argument("--no-fdi", action="store_true", help="skip the FDI benchmark")
+    ap.add_argument("--fdi-thresholds", nargs="+", default=[], metavar="LEVEL=FILE",
+                    help="also score the FDI at LEVEL with a thresholds file of that plant "
+                    "(schonflies calibrate); outputs fdi_<level>_<design>_cal-<plant>.md")
     ap.add_argument("--report", action=argparse.BooleanOptionalAction, default=None,
                     help="build the web report into OUT/report (default: on a full run; "
                     "needs the report extra)")
@@ -391,10 +409,11 @@ def main(argv: list[str] | None = None) -> int:
         return suite_main(["--write"] if args.write else [])
     try:
         labels = parse_labels(args.label)
+        thresholds = dict(_level_file(x) for x in args.fdi_thresholds)
         with make_executor(args.executor, args.ray_address, args.workers) as ex:
             doc = run(args.out, args.quick, args.controllers, not args.no_progress,
                       not args.no_fdi, args.baseline, executor=ex, fidelity=args.fidelity,
-                      labels=labels)
+                      labels=labels, fdi_thresholds=thresholds)
     except (PolicyError, ValueError, ScenarioError, ConnectionError) as err:
         ap.error(str(err))
     print((args.out / "leaderboard.md").read_text().split("## Per fault kind")[0])
