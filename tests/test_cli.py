@@ -209,3 +209,14 @@ def test_documented_command_runs(tool: str) -> None:
 @pytest.mark.stored
 def test_documents_have_commands() -> None:
     assert {"-m baselines.paper", "-m baselines.benchmark", "train.py"} <= set(DOCUMENTED)
+
+
+def test_calibrate_verb_refuses_bad_input_by_name(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """``schonflies calibrate``: a missing trace folder is named, nothing is written."""
+    out = tmp_path / "t.json"
+    assert cli.main(["calibrate", "--traces", str(tmp_path / "none"), "--out", str(out)]) == 2
+    assert "no such trace folder" in capsys.readouterr().err and not out.exists()
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["calibrate", "--out", str(out)])  # neither --level nor --traces
+    assert exc.value.code == 2

@@ -100,7 +100,12 @@ def fit_curve(m: np.ndarray, y: np.ndarray, seed: int = 0) -> dict[str, Any]:
         q = quantiles(*fit_logistic(x[i], y[i]))
         boot.append([math.nan if v is None else v for v in q])
     lo, hi = np.nanpercentile(np.array(boot), [2.5, 97.5], axis=0)
+    det, miss = x[y > 0.5], x[y < 0.5]
+    # perfectly separated runs make the ML slope unbounded: M50 ~ M90 then only says
+    # "between the largest missed and the smallest detected magnitude"
+    separated = bool(det.size and miss.size and miss.max() < det.min())
     return {"a": a, "b": b, "n": int(len(x)), "detected": int(y.sum()),
+            "separated": separated,
             "m50": {"estimate": est[0], "low": float(lo[0]), "high": float(hi[0])},
             "m90": {"estimate": est[1], "low": float(lo[1]), "high": float(hi[1])}}
 
@@ -125,8 +130,10 @@ def measure(levels: Sequence[str], design: str = "eq42", quick: bool = False,
     return {"design": design, "quick": quick, "ranges": RANGES, "curves": out}
 
 
-def _m(d: dict[str, Any]) -> str:
+def _m(d: dict[str, Any], c: dict[str, Any]) -> str:
     e = d["estimate"]
+    if c["detected"] in (0, c["n"]):
+        return "none detected" if c["detected"] == 0 else "all detected"
     if e is None:
         return "—"
     return f"{e:.3g} [{d['low']:.3g}, {d['high']:.3g}]"
@@ -144,7 +151,8 @@ def markdown(doc: dict[str, Any]) -> str:
         for kind, c in by.items():
             lo, hi = doc["ranges"][kind]
             lines.append(f"| {lv} | {kind} | {lo:g}-{hi:g} | {c['n']} ({c['detected']}) | "
-                         f"{_m(c['m50'])} | {_m(c['m90'])} |")
+                         f"{_m(c['m50'], c)} | {_m(c['m90'], c)}"
+                         f"{' (separated)' if c['separated'] else ''} |")
     return "\n".join(lines) + "\n"
 
 
