@@ -148,7 +148,21 @@ def fdi_page(site: Site) -> None:
         who = site.res.meta["baseline"] if site.res.meta["baseline"] in with_fdi else with_fdi[0]
         plots.append(figures.html(figures.fdi_isolation(recs, who), "plot-isolation"))
     site.page("fdi.html", "fdi.html.j2", "Fault detection and isolation", plots=plots,
-              fdi=fdi, controller=rl.base_label(fdi.get("controller", "?")))
+              fdi=fdi, controller=rl.base_label(fdi.get("controller", "?")),
+              plants=fdi_plants(site.res.root))
+
+
+def fdi_plants(root: Path) -> dict[str, Any] | None:
+    """``fdi_plants.json`` of the results folder (python -m baselines.benchmark.fdi_plants:
+    each level with its own calibration and with the ideal one), or None."""
+    path = root / "fdi_plants.json"
+    if not path.is_file():
+        return None
+    doc = json.loads(path.read_text())
+    rows = [{"level": lv, "calibration": cal, **r} for lv, by in doc["rows"].items()
+            for cal in ("own", "ideal") if isinstance(r := by.get(cal), dict)]
+    return {"design": doc["design"], "n_clean": doc["n_clean"], "n_faulty": doc["n_faulty"],
+            "rows": rows}
 
 
 def rl_page(site: Site) -> bool:
