@@ -31,6 +31,7 @@ nav:
       - The engine's records: records.md
   - Plant fidelity and cross-checks:
       - Fidelity: fidelity.md
+      - FDI calibration: fdi-calibration.md
       - MuJoCo yardstick: mujoco.md
   - Scale-out and reproducibility:
       - Scale-out: scale-out.md
