@@ -334,6 +334,25 @@ def paired_median_ratio_ci(policy: Sequence[float] | np.ndarray,
                       rng=rng or np.random.default_rng(0))
 
 
+def median_paired_ratio_ci(policy: Sequence[float] | np.ndarray,
+                           baseline: Sequence[float] | np.ndarray, *, n_resamples: int = 9999,
+                           confidence: float = 0.95,
+                           rng: np.random.Generator | None = None) -> Interval:
+    """The median over scenarios of ITAE*(policy) / ITAE*(baseline), scenario by scenario,
+    with a percentile bootstrap CI over the scenarios (< 1: the policy is better on the
+    typical scenario; the verdict-stability table's statistic).
+
+    :param policy: ITAE* of the policy, one per scenario (> 0).
+    :param baseline: ITAE* of the baseline on the same scenarios, same order (> 0).
+    """
+    p, b = _pair_arrays(policy, baseline)
+    if np.any(b <= 0) or np.any(p < 0):
+        raise ValueError("per-scenario ratios need ITAE* >= 0 and a baseline > 0")
+    return _bootstrap((p / b,), lambda r, axis=-1: np.median(r, axis=axis), paired=False,
+                      method="percentile", n_resamples=n_resamples, confidence=confidence,
+                      rng=rng or np.random.default_rng(0))
+
+
 def _pair_arrays(policy: Sequence[float] | np.ndarray,
                  baseline: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(policy, dtype=float)

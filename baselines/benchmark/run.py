@@ -400,6 +400,10 @@ def main(argv: list[str] | None = None) -> int:
                     "needs the report extra)")
     add_arguments(ap)
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--docs", type=Path, default=None, metavar="DIR",
+                    help="after a full run, write its tables into DIR/benchmark.md and "
+                    "DIR/fidelity.md (their generated blocks; baselines.benchmark.published "
+                    "does it from an earlier run)")
     ap.add_argument("--write", action="store_true",
                     help="only rewrite the shipped suite file from its generator")
     ap.add_argument("--counts", action="store_true", help="only print the suite's counts")
@@ -407,6 +411,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.write or args.counts:
         from baselines.suites.benchmark import main as suite_main
         return suite_main(["--write"] if args.write else [])
+    if args.docs is not None and args.quick:
+        ap.error("--docs publishes a full run: drop --quick")
     try:
         labels = parse_labels(args.label)
         thresholds = dict(_level_file(x) for x in args.fdi_thresholds)
@@ -418,6 +424,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(err))
     print((args.out / "leaderboard.md").read_text().split("## Per fault kind")[0])
     print(f"wrote {args.out} in {doc['meta']['total_s']} s")
+    if args.docs is not None:
+        from baselines.benchmark.published import publish
+
+        print("published into " + ", ".join(map(str, publish(args.out, args.docs))))
     if args.report if args.report is not None else not args.quick:
         web_report(args.out, not args.no_progress)
     return 0

@@ -403,12 +403,16 @@ def choose(name: str, runs: Sequence[dict[str, Any]], prev: dict[str, float],
 
 
 def reselect(out: Path, names: Sequence[str], gains_dir: Path | None,
-             log: Callable[[str], Any] = print) -> dict[str, Any]:
+             log: Callable[[str], Any] = print,
+             settings: dict[str, Any] | None = None) -> dict[str, Any]:
     """:func:`choose` again on the optimiser runs saved in ``OUT`` (no new search): for a
-    run made before the choice rule; rewrites ``OUT/tuning.json`` and the gains files."""
+    run made before the choice rule, or under other rules (``settings``: TuningParams
+    fields, e.g. the margins at 0: a variant of the rules that reuses the search made
+    under the others); rewrites ``OUT/tuning.json`` and the gains files."""
     rep = merged_report(out)
     tp = TuningParams(**{k: tuple(v) if isinstance(v, list) else v
                          for k, v in rep["procedure"].items()})
+    tp = dataclasses.replace(tp, **(settings or {}))
     train = [e for e in load_suite(check=False).episodes if e.id in set(rep["train_episodes"])]
     train.sort(key=lambda e: rep["train_episodes"].index(e.id))
     val = split_episodes("validation", rep["quick"])
@@ -591,6 +595,27 @@ def earlier_runs(out: Path, tp: TuningParams, quick: bool) -> dict[str, list[dic
     return out
 
 
+def parse_settings(ap: argparse.ArgumentParser, items: Sequence[str]) -> dict[str, Any]:
+    """``FIELD=VALUE`` pairs -> TuningParams fields (a number where the default is one);
+    an unknown field or a bad value is an argparse error."""
+    known = {f.name: f for f in dataclasses.fields(TuningParams)}
+    out: dict[str, Any] = {}
+    for it in items:
+        key, sep, val = it.partition("=")
+        if not sep or key not in known:
+            ap.error(f"--set {it!r}: expected FIELD=VALUE with FIELD one of {sorted(known)}")
+        default = getattr(TuningParams(), key)
+        try:
+            out[key] = type(default)(val) if isinstance(default, (int, float)) else val
+        except ValueError:
+            ap.error(f"--set {it!r}: {key} needs a {type(default).__name__}")
+    try:
+        dataclasses.replace(TuningParams(), **out)
+    except Exception as err:  # the params' own validation, named
+        ap.error(f"--set: {err}")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m baselines.tuning``: run the procedure, write the report and gains files."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -622,6 +647,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resume", action="store_true",
                     help="reuse the optimiser runs in OUT/tuning.json made with the same "
                     "budget and train episodes (only the missing seeds are run)")
+    ap.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
+                    help="TuningParams fields for this run (e.g. chatter_train_margin=0 "
+                    "limit_train_margin=0: a variant of the rules), recorded in the report")
     ap.add_argument("--reselect", action="store_true",
                     help="choose the stored points again from the optimiser runs in OUT "
                     "(no new search) and rewrite the gains files")
@@ -630,6 +658,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--generations must be >= 1, got {args.generations}")
     if args.polish is not None and args.polish < 0:
         ap.error(f"--polish must be >= 0, got {args.polish}")
+    settings = parse_settings(ap, args.set)
     for mod in args.imports:
         importlib.import_module(mod)
     names = args.controllers or list(registry.names())
@@ -640,7 +669,7 @@ def main(argv: list[str] | None = None) -> int:
 
     args.out.mkdir(parents=True, exist_ok=True)
     if args.reselect:
-        rep = reselect(args.out, names, args.gains_dir or G.GAINS_DIR)
+        rep = reselect(args.out, names, args.gains_dir or G.GAINS_DIR, settings=settings)
     elif args.no_tune:
         rep = merged_report(args.out)
     else:
@@ -652,6 +681,7 @@ def main(argv: list[str] | None = None) -> int:
                 dataclasses.replace(TuningParams(), generations=args.generations)
             if args.polish is not None:
                 tp = dataclasses.replace(tp, polish_evaluations=args.polish)
+            tp = dataclasses.replace(tp, **settings)
             rep = tune_all(names, quick=args.quick, tp=tp, seeds=args.seeds,
                            gains_dir=gains_dir,
                            workers=batched_map if args.executor == "local" else ex.map,
