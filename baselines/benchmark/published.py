@@ -3,6 +3,8 @@ benchmark run's own outputs, between generated markers, never typed by hand.
 
     python -m baselines.benchmark --out results/benchmark --docs docs    # run, then publish
     python -m baselines.benchmark.published results/benchmark --docs docs  # from a run
+    python -m baselines.benchmark.published results/quick \
+        --reference tests/baselines/data/leaderboard_quick.json   # CI's quick reference
 
 A run's ``leaderboard.md``, ``robustness.md`` and ``fdi.md`` are cut into their sections and
 each published table replaces its block (``<!-- BEGIN tag (baselines.benchmark) -->`` …
@@ -84,11 +86,31 @@ def blocks(run: Path) -> dict[str, dict[str, str]]:
     return out
 
 
+def reference(run: Path) -> dict[str, Any]:
+    """What a reproduction of ``run`` is checked against: its recoverable rows, whether it
+    was --quick, and the CPU fingerprint it was made on (the same fingerprint: compared
+    exactly; another: within the portable tolerance, baselines.engine.portability)."""
+    doc = json.loads((run / "leaderboard.json").read_text())
+    meta = doc["meta"]
+    return {"quick": bool(meta.get("quick")), "episodes": meta.get("episodes"),
+            "fingerprint": ((meta.get("machine") or {}).get("cpu") or {}).get("fingerprint"),
+            "commit": (meta.get("git_revision") or {}).get("commit"),
+            "date": meta.get("date"), "rows": reference_rows(doc)}
+
+
+REFERENCE = Path("data") / "leaderboard.json"
+"""Where in the docs folder :func:`publish` leaves the full run's :func:`reference`."""
+
+
 def publish(run: Path, docs: Path) -> list[Path]:
-    """Write every block of ``run`` into the Markdown files of the folder ``docs``; returns
-    the files changed."""
-    changed = []
-    for name, bl in blocks(run).items():
+    """Write every block of ``run`` into the Markdown files of the folder ``docs``, and its
+    :func:`reference` into ``docs/data/leaderboard.json``; returns the files changed."""
+    every = blocks(run)  # refuses a quick run or a folder without one, before any write
+    ref = docs / REFERENCE
+    ref.parent.mkdir(parents=True, exist_ok=True)
+    ref.write_text(json.dumps(reference(run), indent=1) + "\n")
+    changed = [ref]
+    for name, bl in every.items():
         path = docs / name
         text = path.read_text() if path.is_file() else ""
         new = text
@@ -113,7 +135,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("run", type=Path, help="a full benchmark run's --out folder")
     ap.add_argument("--docs", type=Path, default=Path("docs"),
                     help="the docs folder (benchmark.md, fidelity.md)")
+    ap.add_argument("--reference", type=Path, default=None, metavar="FILE",
+                    help="only write RUN's reference rows into FILE (a --quick run allowed: "
+                    "the CI's reference, tests/baselines/data/leaderboard_quick.json)")
     args = ap.parse_args(argv)
+    if args.reference is not None:
+        args.reference.write_text(json.dumps(reference(args.run), indent=1) + "\n")
+        print(f"wrote {args.reference}")
+        return 0
     try:
         changed = publish(args.run, args.docs)
     except ValueError as err:

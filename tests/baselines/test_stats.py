@@ -37,6 +37,7 @@ from baselines.stats import (
     mean_ci,
     median_ci,
     median_order_ci,
+    median_paired_ratio_ci,
     paired_median_diff_ci,
     scenario_table_markdown,
     summarise,
@@ -95,6 +96,23 @@ def test_median_ci_coverage() -> None:
         x = np.exp(np.random.default_rng(10_000 + r).normal(0.0, 1.0, N))
         covered += median_ci(x, n_resamples=B, rng=np.random.default_rng(r)).contains(1.0)
     _check_coverage("median (percentile bootstrap)", covered)
+
+
+def test_median_paired_ratio_coverage() -> None:
+    """Paired episodes: a common episode difficulty (lognormal, sd 1.5, cancels in the
+    ratio) times a policy effect whose per-episode ratio is lognormal(log 0.8, 0.5): the
+    true median of the per-episode ratio is 0.8 (the verdict-stability statistic)."""
+    covered = 0
+    for r in range(REPS):
+        g = np.random.default_rng(40_000 + r)
+        hard = np.exp(g.normal(-5.0, 1.5, N))
+        ratio = np.exp(g.normal(math.log(0.8), 0.5, N))
+        iv = median_paired_ratio_ci(hard * ratio, hard, n_resamples=B,
+                                    rng=np.random.default_rng(r))
+        covered += iv.contains(0.8)
+    _check_coverage("median of paired ratios (percentile bootstrap)", covered)
+    with pytest.raises(ValueError, match="baseline > 0"):
+        median_paired_ratio_ci([1.0, 2.0], [1.0, 0.0])
 
 
 def test_mean_ci_coverage() -> None:
