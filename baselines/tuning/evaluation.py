@@ -5,6 +5,7 @@ engine's records), summarised into the objective and the rules
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -138,6 +139,21 @@ def summary(m: EpisodeMetrics, tp: TuningParams, train: bool = False) -> dict[st
             "J": gm if ok else PENALTY + min(viol, 100.0) + min(gm, 100.0)}
 
 
+BOUND_TOL = 0.01
+"""chosen: a tuned gain within 1 % of its box's (log-)width of an edge is reported on_bound."""
+
+def edge_gains(gains: dict[str, float], box: dict[str, tuple[float, float]],
+               scale: dict[str, str] | None = None) -> list[str]:
+    """The gains within ``BOUND_TOL`` of the (log-)width of their box's edge (or outside)."""
+    out = []
+    for k, (lo, hi) in box.items():
+        f = (lambda v: v) if (scale or {}).get(k) == "linear" else math.log
+        x, a, b = f(gains[k]), f(lo), f(hi)
+        if x <= a + BOUND_TOL * (b - a) or x >= b - BOUND_TOL * (b - a):
+            out.append(k)
+    return out
+
+
 def procedure_params(doc: dict[str, Any]) -> TuningParams:
     """The :class:`TuningParams` a gains file was tuned under (its ``procedure``); a margin
     the procedure did not have yet is 0, as it was."""
@@ -164,6 +180,6 @@ def evaluate(name: str, gain_sets: Sequence[dict[str, float]],
                             strict=True)]
 
 
-__all__ = ["FAULT_FREE", "KINDS", "OBJECTIVE", "PENALTY", "chatter_episodes", "evaluate",
-           "evaluate_gains", "file_episodes", "procedure_params", "split_episodes", "summary",
-           "train_episodes"]
+__all__ = ["BOUND_TOL", "FAULT_FREE", "KINDS", "OBJECTIVE", "PENALTY", "chatter_episodes",
+           "edge_gains", "evaluate", "evaluate_gains", "file_episodes", "procedure_params",
+           "split_episodes", "summary", "train_episodes"]

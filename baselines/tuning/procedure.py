@@ -64,10 +64,12 @@ from scipy.stats import qmc
 from baselines.engine.executors import add_arguments, make_executor
 from baselines.suites.benchmark import SUITE_FILE, SUITE_VERSION, SuiteEpisode, load_suite
 from baselines.tuning.evaluation import (  # noqa: F401  (the seam, re-exported)
+    BOUND_TOL,
     KINDS,
     OBJECTIVE,
     PENALTY,
     chatter_episodes,
+    edge_gains,
     evaluate,
     evaluate_gains,
     split_episodes,
@@ -78,9 +80,6 @@ from controllers import gains as G
 from controllers import registry
 from controllers.params import TuningParams
 from schonflies_env.sim.scenario import Scenario, named_scenario
-
-BOUND_TOL = 0.01
-"""chosen: a tuned gain within 1 % of its box's (log-)width of an edge is reported on_bound."""
 
 
 class TuningRefused(RuntimeError):
@@ -263,18 +262,6 @@ def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
     return {"seed": seed, "gains": from_search(name, x), "J": f,
             "evaluations": int(res.nfev) + len(local), "de_evaluations": int(res.nfev),
             "de_J": float(res.fun), "history": history, "history_evaluations": evals}
-
-
-def edge_gains(gains: dict[str, float], box: dict[str, tuple[float, float]],
-               scale: dict[str, str] | None = None) -> list[str]:
-    """The gains within ``BOUND_TOL`` of the (log-)width of their box's edge (or outside)."""
-    out = []
-    for k, (lo, hi) in box.items():
-        f = (lambda v: v) if (scale or {}).get(k) == "linear" else math.log
-        x, a, b = f(gains[k]), f(lo), f(hi)
-        if x <= a + BOUND_TOL * (b - a) or x >= b - BOUND_TOL * (b - a):
-            out.append(k)
-    return out
 
 
 def converged(runs: Sequence[dict[str, Any]], tp: TuningParams) -> dict[str, Any]:

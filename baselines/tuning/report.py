@@ -17,6 +17,8 @@ from matplotlib.ticker import NullFormatter  # noqa: E402
 
 from baselines.stats import Interval, format_interval  # noqa: E402
 from baselines.tuning import scans as S  # noqa: E402
+from baselines.tuning.evaluation import edge_gains  # noqa: E402
+from controllers import gains as G  # noqa: E402
 from controllers import registry  # noqa: E402
 from controllers.params import (  # noqa: E402
     CTCParams,
@@ -30,6 +32,7 @@ from controllers.params import (  # noqa: E402
     TDEControlParams,
     TuningParams,
 )
+from schonflies_env.robot.errors import ParameterError  # noqa: E402
 from schonflies_env.robot.params import provenance_table  # noqa: E402
 
 FIGURES = Path("docs/figures")
@@ -74,14 +77,21 @@ def tuning_table(rep: dict[str, Any]) -> str:
     polish = rep.get("polish_evaluations", 0)  # older reports: no local stage,
     more = tp.get("max_seeds", len(rep["seeds"]))  # no further seeds
     agree = tp.get("converge_seeds", TuningParams().converge_seeds)
-    per_seed = rep["population"] * (rep["generations"] + 1) + polish
+    ppg, qpg = tp.get("population_per_gain", 0), tp.get("polish_per_gain", 0)
+    grow = (f"max({rep['population']}, {ppg} × gains)", f"max({polish}, {qpg} × gains)") \
+        if ppg or qpg else (str(rep["population"]), str(polish))
+    per_seed = ", ".join(
+        f"{registry.label(n)} {b['population'] * (b['generations'] + 1) + b['polish_evaluations']}"
+        for n, r in rep["controllers"].items() if registry.spec(n).tuning
+        for b in [r.get("budget") or {"population": rep["population"],
+                                      "generations": rep["generations"],
+                                      "polish_evaluations": polish}])
     lines = [
-        f"Differential evolution in (log-)gain space, population {rep['population']}, "
-        f"{rep['generations']} generations, no early stop, then Nelder-Mead for {polish} "
+        f"Differential evolution in (log-)gain space, population {grow[0]}, "
+        f"{rep['generations']} generations, no early stop, then Nelder-Mead for {grow[1]} "
         f"evaluations, optimiser seeds {rep['seeds']} and further seeds until "
-        f"{agree} agree within {tp['converge_rtol']:.0%} (at most {more}): {per_seed} "
-        "evaluations per seed for "
-        f"every tuned controller; {len(rep['train_episodes'])} train episodes, "
+        f"{agree} agree within {tp['converge_rtol']:.0%} (at most {more}); evaluations per "
+        f"seed: {per_seed}; {len(rep['train_episodes'])} train episodes, "
         f"{rep['validation_episodes']} validation episodes (recoverable track). Rules "
         f"(baselines/engine/admissibility.py): limit = {tp['limit_quantile']:.0%} quantile over "
         f"the episodes of the share at the torque limit ≤ {tp['limit_fraction']:.0%}; "
@@ -110,10 +120,47 @@ def tuning_table(rep: dict[str, Any]) -> str:
             f"| {_g(va['J'])} | {_g(va['median_ITAE'])} ({va['n_lost']}/{va['n']}) "
             f"| {_rules(va)} | {_g(r['previous']['train']['J'])} | {conv} "
             f"| {', '.join(r['on_bound']) or 'interior'} |")
+    kept = [] if rep.get("quick") else [
+        n for n in registry.names() if n not in rep["controllers"]
+        and registry.spec(n).tuning and _shipped_doc(n) is not None]
+    for name in kept:
+        lines.append(file_row(name))
+    if kept:
+        lines += ["", "†: not re-tuned by this run; the row is its gains file's (its search "
+                  "space and budget are this procedure's; the rules it was chosen under are "
+                  "in the file's procedure, its runs' histories are not in this report)."]
     if rep.get("refused"):
         lines += ["", "Refused (fail on validation, not stored): "
                   + "; ".join(rep["refused"].values())]
     return "\n".join(lines)
+
+
+def _shipped_doc(name: str) -> dict[str, Any] | None:
+    """The shipped gains file of ``name`` (None: none)."""
+    try:
+        return G.read_gains_file(G.gains_path(name))
+    except ParameterError:
+        return None
+
+
+def file_row(name: str) -> str:
+    """A tuning-table row from a law's shipped gains file (a law this run did not tune)."""
+    doc = _shipped_doc(name)
+    assert doc is not None
+    tr, va = doc["rules"]["train"], doc["rules"]["validation"]
+    c = doc.get("convergence") or {}
+    conv = "–" if not c else (f"{', '.join(_g(j) for j in c['J'])} ({c.get('agreeing', '?')}"
+                              f"/{len(c['J'])} within {c['rtol']:.0%} of the best)")
+    spec = registry.spec(name)
+    box = {k: b for k, b in spec.box().items() if k in doc["gains"]}
+    edge = edge_gains(doc["gains"], box, spec.scales())
+    return (f"| {registry.label(name)} † | {_gains(doc['gains'])} | "
+            f"{doc['budget']['evaluations']} | {_g(doc['objective']['train'])} "
+            f"({doc['objective']['n_lost_train']}/{len(doc['train_episodes'])}) | "
+            f"{_rules({'rules': tr})} | {_g(doc['validation']['J'])} | "
+            f"{_g(doc['validation']['median_ITAE'])} ({doc['validation']['n_lost']}/"
+            f"{doc['validation']['n']}) | {_rules({'rules': va})} | – | {conv} | "
+            f"{', '.join(edge) or 'interior'} |")
 
 
 def _grid(n: int, cols: int = 4) -> tuple[Any, Any]:
