@@ -435,6 +435,10 @@ class TuningParams:
         30, "chosen: the local stage's budget grows likewise, max(polish_evaluations, 30 x "
         "gains): a simplex of n + 1 points needs ~10 n evaluations per halving of its size "
         "on a smooth objective; 180 for 6 gains", "")
+    optimizer: str = param(
+        "de", "chosen: differential evolution then Nelder-Mead (\"de\"); \"cma\" runs CMA-ES "
+        "on the same budget instead (measured against it, docs/controllers.md §Fair tuning)",
+        "")
     quick_population: int = param(5, "chosen: --quick (CI) population (scipy's minimum 5)", "")
     quick_generations: int = param(1, "chosen: --quick (CI) generations", "")
     quick_polish_evaluations: int = param(
@@ -466,6 +470,9 @@ class TuningParams:
                 raise ParameterError(f"TuningParams.{name} must list distinct seeds, got {v!r}")
             object.__setattr__(self, name, tuple(V.seed(x, f"TuningParams.{name}",
                                                         ParameterError) for x in v))
+        if self.optimizer not in ("de", "cma"):
+            raise ParameterError(f"TuningParams.optimizer must be 'de' or 'cma', got "
+                                 f"{self.optimizer!r}")
         for name in ("converge_seeds", "max_seeds"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:

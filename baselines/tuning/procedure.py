@@ -240,6 +240,35 @@ def polish(fun: Callable[[np.ndarray], float], bounds: list[tuple[float, float]]
     return points[i], values[i], list(np.minimum.accumulate(values)[1:])
 
 
+def run_cma(fun: Callable[[np.ndarray], float], bounds: list[tuple[float, float]],
+            seed: int, population: int, evaluations: int,
+            workers: Callable | int = batched_map) -> tuple[np.ndarray, float, list[float]]:
+    """The alternative optimiser (``TuningParams.optimizer = "cma"``): CMA-ES (the ``cma``
+    package) in the box scaled to [0, 1]^n, from its centre with σ0 = 0.3, population
+    ``population``, whole generations while they fit in ``evaluations``, each generation
+    evaluated by ``workers`` like differential evolution's.
+
+    :returns: (best point, its objective, best objective after each generation)."""
+    import cma
+
+    lo, hi = np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
+    es = cma.CMAEvolutionStrategy(np.full(len(bounds), 0.5), 0.3,
+                                  {"bounds": [0.0, 1.0], "popsize": population,
+                                   "seed": seed, "verbose": -9, "tolfun": 0.0,
+                                   "tolx": 0.0, "tolfunhist": 0.0, "tolstagnation": 10**9})
+    best_x, best_f, history = lo.copy(), math.inf, []
+    for _ in range(evaluations // population):
+        us = es.ask()
+        xs = [lo + np.asarray(u) * (hi - lo) for u in us]
+        fs = [float(f) for f in (workers(fun, xs) if callable(workers) else map(fun, xs))]
+        es.tell(us, fs)
+        i = int(np.argmin(fs))
+        if fs[i] < best_f:
+            best_x, best_f = xs[i], fs[i]
+        history.append(best_f)
+    return best_x, best_f, history
+
+
 def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
              population: int, generations: int, seed: int,
              workers: Callable | int = batched_map, polish_evaluations: int = 0,
@@ -254,6 +283,13 @@ def tune_one(name: str, episodes: Sequence[SuiteEpisode], tp: TuningParams,
     init = lo + qmc.LatinHypercube(d=len(box), seed=seed).random(population) * (hi - lo)
     fun = Objective(name, tuple(episodes), tp, tuple(chatter_only))
     bounds = list(zip(lo, hi, strict=True))
+    if tp.optimizer == "cma":  # the same budget of evaluations, one global optimiser
+        budget = population * (generations + 1) + polish_evaluations
+        x, f, history = run_cma(fun, bounds, seed, population, budget, workers)
+        return {"seed": seed, "gains": from_search(name, x), "J": f, "optimizer": "cma",
+                "evaluations": population * len(history), "de_evaluations": 0,
+                "de_J": f, "history": history,
+                "history_evaluations": [population * (g + 1) for g in range(len(history))]}
     res, history = run_de(fun, bounds, init, seed, generations, workers)
     evals = [population * (g + 2) for g in range(len(history))]
     x, f, local = polish(fun, bounds, res.x, float(res.fun), polish_evaluations)
