@@ -5,17 +5,20 @@
     records = evaluate(load_suite().select(split="test"), ["anfitsm", "mypkg.ctrl:MyPD",
                                                           "runs/ppo_ctc_s0"])
 
-Every score of the project comes from here (the benchmark, the tuning, the RL leaderboard,
-``baselines.score`` and the training callbacks).  The work is cut into chunks of one policy
-on at most :data:`CHUNK` episodes of one path, handed to an executor's ``map`` (in-process by
-default; ``process`` and ``ray``: :mod:`baselines.engine.executors`, which then get specs and
-episode dicts, never Python objects of the env); a chunk's records depend only on its policy and
-episodes, never on the worker, so any executor gives the same records in the same order.
+Every score of the project comes from here (the benchmark, the tuning, the paper's table,
+the RL leaderboard, ``baselines.score`` and the training callbacks): the one scoring entry
+point, over the one resolver and loader of a policy (:mod:`baselines.engine.policies`) and
+the engine's two ways to run a batch (:mod:`baselines.engine.loop`). The work is cut into
+chunks of one policy on at most :data:`CHUNK` episodes of one path, handed to an executor's
+``map`` (in-process by default; ``process`` and ``ray``: :mod:`baselines.engine.executors`,
+which then get specs and episode dicts, never Python objects of the env); a chunk's records
+depend only on its policy and episodes, never on the worker, so any executor gives the same
+records in the same order.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from baselines.engine.executors import LocalExecutor
@@ -23,6 +26,7 @@ from baselines.engine.loop import COMPILED_BATCH, run_compiled, run_vector
 from baselines.engine.policies import Policy, resolve_policies
 from baselines.engine.records import EpisodeRecord
 from schonflies_env.sim.fidelity import resolve_fidelity
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 CHUNK = COMPILED_BATCH
 """Episodes per chunk (a task of a few seconds for a compiled law, more for Python)."""
@@ -37,7 +41,9 @@ def _episode(e: Any) -> Any:
 
 def run_chunk(payload: dict[str, Any]) -> list[EpisodeRecord]:
     """The records of one chunk: ``{"policy": spec or Policy, "episodes": [...], "task":
-    bool}``; a module-level function so that any executor can ship it."""
+    bool}`` (optionally ``"fidelity"``, ``"trajectory"``: the reference instead of the
+    episodes' path's, ``"on_env"``: :func:`evaluate`'s); a module-level function so that any
+    executor can ship it."""
     from baselines.suites.benchmark import PATHS
 
     pol = payload["policy"]
@@ -45,19 +51,25 @@ def run_chunk(payload: dict[str, Any]) -> list[EpisodeRecord]:
     if payload.get("name"):
         p.name = payload["name"]
     eps = [_episode(e) for e in payload["episodes"]]
-    traj = PATHS[eps[0].path]
+    traj = payload.get("trajectory")
+    if traj is None:
+        if eps[0].path is None:
+            raise ValueError(f"episode {eps[0].id!r} names no path: give evaluate a trajectory")
+        traj = PATHS[eps[0].path]
     task = bool(payload.get("task", True))
     fid = payload.get("fidelity")
     if p.kind == "compiled":
         return run_compiled([p], eps, traj, task, fid)
-    return run_vector(p, eps, traj, task, fid)
+    return run_vector(p, eps, traj, task, fid, on_env=payload.get("on_env"))
 
 
 def chunks(policies: Sequence[Policy], episodes: Sequence[Any], task: bool = True,
-           portable: bool = False, fidelity: Any = None) -> list[dict[str, Any]]:
+           portable: bool = False, fidelity: Any = None,
+           **extra: Any) -> list[dict[str, Any]]:
     """The payloads of :func:`run_chunk`: per policy, per path, runs of <= CHUNK episodes
     (a Python policy's episodes of one path in one batch: one ``predict`` per step for
-    all).  ``portable``: specs and episode dicts only (for executors that pickle)."""
+    all).  ``portable``: specs and episode dicts only (for executors that pickle);
+    ``extra``: further payload entries of every chunk (``trajectory``, ``on_env``)."""
     by_path: dict[tuple[str, str], list[Any]] = {}
     for e in episodes:  # one path per batch; the tracks apart (only the unrecoverable
         by_path.setdefault((e.path, e.track), []).append(e)  # ones log the state at a loss)
@@ -69,13 +81,14 @@ def chunks(policies: Sequence[Policy], episodes: Sequence[Any], task: bool = Tru
                 part = eps[lo:lo + size]
                 out.append({"policy": p.spec if portable else p, "name": p.name,
                             "episodes": [e.to_dict() for e in part] if portable else part,
-                            "task": task, "fidelity": fidelity})
+                            "task": task, "fidelity": fidelity, **extra})
     return out
 
 
 def evaluate(episodes: Sequence[Any], policies: Sequence[Any], executor: Any = None,
-             task: bool = True, progress: bool = True,
-             fidelity: Any = None) -> list[EpisodeRecord]:
+             task: bool = True, progress: bool = True, fidelity: Any = None,
+             trajectory: TrajectoryConfig | None = None,
+             on_env: Callable[[Any], None] | None = None) -> list[EpisodeRecord]:
     """Every policy on every suite episode, one deterministic episode each.
 
     :param episodes: :class:`~baselines.suites.benchmark.SuiteEpisode` (or their dicts).
@@ -85,6 +98,11 @@ def evaluate(episodes: Sequence[Any], policies: Sequence[Any], executor: Any = N
     :param fidelity: the plant's drive train for every episode (a level name, a dict of the
         effects' parameters or a ``Fidelity``, docs/fidelity.md); None: each scenario's own
         (the suite's: ideal).  The policies keep their nominal rigid model.
+    :param trajectory: the reference of every episode instead of its path's (an agent scored
+        on the reference it was trained on; an episode of path None needs it).
+    :param on_env: called with the vector environment of each batch of a Python policy after
+        its reset (what an environment resolved: residual scale, injection), in-process
+        executors only.
     :returns: records, policy by policy, each policy's in the order of ``episodes`` grouped
         by path (paths in order of first appearance).
     """
@@ -107,11 +125,16 @@ def evaluate(episodes: Sequence[Any], policies: Sequence[Any], executor: Any = N
         if bad:
             raise ValueError(f"policies given as objects cannot travel to {ex.name} workers: "
                              f"{bad}; give a registered name, module:Object or a path")
+    if portable and on_env is not None:
+        raise ValueError(f"on_env is a function of this process: it cannot travel to "
+                         f"{ex.name} workers")
     if fidelity is not None:
         resolve_fidelity(fidelity)  # a bad level or parameter fails before any work
         if portable and not isinstance(fidelity, (str, dict)):
             fidelity = resolve_fidelity(fidelity).to_dict()
-    parts = ex.map(run_chunk, chunks(pols, eps, task, portable, fidelity),
+    extra: dict[str, Any] = {k: v for k, v in (("trajectory", trajectory), ("on_env", on_env))
+                             if v is not None}
+    parts = ex.map(run_chunk, chunks(pols, eps, task, portable, fidelity, **extra),
                    desc="evaluate" if progress else False)
     return [r for part in parts for r in part]
 

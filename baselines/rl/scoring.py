@@ -1,14 +1,14 @@
 """Per-episode scoring of a residual policy on suite episodes, through the evaluation engine
-(``baselines/engine``: its vector loop and records).
+(:func:`baselines.engine.evaluate`: its records).
 
 :func:`score_episodes` runs one deterministic episode of a policy per suite episode, all in
-one native vector environment, and reports per episode ITAE* (the termination charge
-included), ITAE, ITASE, IASE, lost, when it ended, the RMS of the residual, and the
-**chattering** of the final command: the mean |Δτ| per control period of the saturated
-torque, max over actuators (the engine's record: the measure of
+one native vector environment (one batch of the engine's vector loop), and reports per
+episode ITAE* (the termination charge included), ITAE, ITASE, IASE, lost, when it ended, the
+RMS of the residual, and the **chattering** of the final command: the mean |Δτ| per control
+period of the saturated torque, max over actuators (the engine's record: the measure of
 :func:`baselines.engine.runner.effort`), with the episode's budget
-(:func:`baselines.engine.rules.chatter_budget`: NaN on an episode with a fault).  The policy's
-recurrent state is carried across the episode (SB3's ``predict(obs, state,
+(:func:`baselines.engine.rules.chatter_budget`: NaN on an episode with a fault). The
+policy's recurrent state is carried across the episode (SB3's ``predict(obs, state,
 episode_start)``: ``episode_start`` is true on the first step only).
 
 :func:`admissibility` applies the analytic laws' chattering rule (the tuning's, a quantile
@@ -50,15 +50,16 @@ class _Recorded:
 def score_episodes(policy: Any, base: str, env_kwargs: dict[str, Any],
                    episodes: Sequence[Any]) -> list[dict[str, Any]]:
     """One deterministic episode of ``policy`` per episode, all in one batch of the
-    evaluation engine's vector loop (:func:`baselines.engine.loop.run_vector`: the policy's
-    recurrent state carried across the episode) on the environment of ``env_kwargs``; per
-    episode a dict of the engine's record (module docstring; ``chatter`` and
-    ``chatter_budget`` in N m) and the residual's RMS.
+    evaluation engine (:func:`baselines.engine.evaluate`: the policy's recurrent state
+    carried across the episode) on the environment of ``env_kwargs``; per episode a dict of
+    the engine's record (module docstring; ``chatter`` and ``chatter_budget`` in N m) and
+    the residual's RMS.
 
     :param episodes: suite episodes (``scenario``, ``seed``, ``path``: all on one path,
-        whose reference is used; a path of None: ``env_kwargs``' trajectory).
+        whose reference is used; a path of None: ``env_kwargs``' trajectory), of one track
+        (the engine batches a path's episodes by track).
     """
-    from baselines.engine.loop import run_vector
+    from baselines.engine.evaluate import evaluate
     from baselines.engine.policies import Policy
     from baselines.suites.benchmark import PATHS
     from schonflies_env.task.trajectory import TrajectoryConfig
@@ -83,7 +84,8 @@ def score_episodes(policy: Any, base: str, env_kwargs: dict[str, Any],
                    unit=core.residual_scale * (core.sim.tau_max if core.injection == "torque"
                                                else 1.0))
 
-    recs = run_vector(pol, list(episodes), traj, task=False, fidelity=fidelity, on_env=keep)
+    recs = evaluate(list(episodes), [pol], task=False, progress=False, fidelity=fidelity,
+                    trajectory=traj, on_env=keep)
     acts = np.stack(rec_policy.actions) if rec_policy.actions else np.zeros((0, len(recs), 4))
     L = env["dt"] / env["k"]
     out = []

@@ -196,15 +196,16 @@ def suite_entries(episodes: list[Any], n: int) -> list[Any]:
 def base_itae(base: str, env_kwargs: dict[str, Any], episodes: list[Any]) -> np.ndarray:
     """ITAE* (termination charge included) of the base alone on every suite episode, on the
     residual environment with a zero residual (bit for bit the base's own episodes),
-    through the evaluation engine's vector loop."""
-    from baselines.engine.loop import run_vector
+    through the evaluation engine (on the training reference of ``env_kwargs``)."""
+    from baselines.engine.evaluate import evaluate
     from baselines.engine.policies import Policy
 
     kw = env_kwargs_from_config(env_kwargs)
     traj = kw.pop("trajectory")
     env = {k: v for k, v in kw.items() if k not in ("scenario", "reward_scale", "base")}
     pol = Policy(f"{base} alone", base, "residual", BaseAlone(), {**env, "base": base})
-    return np.array([r.itae_star for r in run_vector(pol, list(episodes), traj, task=False)])
+    recs = evaluate(list(episodes), [pol], task=False, progress=False, trajectory=traj)
+    return np.array([r.itae_star for r in recs])
 
 
 class ScenarioRewardScale(VecEnvWrapper):
