@@ -33,14 +33,16 @@ from typing import Any
 
 import numpy as np
 
-from baselines.engine.integrity import verify_run
+from baselines.engine.evaluate import evaluate
+from baselines.engine.policies import FrameStacked, Policy, load_run
 from baselines.engine.records import EpisodeRecord
-from baselines.rl.agents import ALGOS, make_env, score_policy
+from baselines.rl.agents import env_policy, make_env
 from baselines.rl.curves import plot_curves
 from baselines.suites.benchmark import SuiteEpisode
 from baselines.suites.heldout import HELDOUT_SEED0, describe, heldout_suite
 from controllers import registry
 from controllers.registry import make_controller
+from schonflies_env.task.trajectory import TrajectoryConfig
 
 SHARED_KEYS = ("trajectory", "error_bound", "nominal", "sim")
 """Environment arguments an agent and the analytic controllers must share to be compared."""
@@ -48,50 +50,77 @@ REL_TOL = 1e-9
 """An agent is better/worse than its base on a scenario if ITAE* differs by more than this."""
 
 
-@dataclass
-class Policy:
-    """A scored policy: an analytic controller or a trained agent (with its base)."""
+@dataclass(eq=False)
+class Scored:
+    """One policy of the held-out tables: the engine's :class:`Policy` it is scored as (on
+    the environment it acts in alone or on its base; its ``name`` is the table's label),
+    what the tables say of it, and its records.
 
-    name: str
-    label: str
-    kind: str  # "controller" | "agent"
+    :param key: a controller's registered name, an agent's ``<run>:<which>``.
+    :param role: ``controller`` | ``agent``.
+    :param base: the controller an agent acts on (``none``: alone), a controller's name.
+    :param env_kwargs: the environment arguments it was configured with (heldout.json).
+    :param meta: an agent's run.json with the model file, agent steps and times.
+    """
+
+    key: str
+    role: str
     base: str | None
-    predictor: Any
-    env_base: str
+    policy: Policy
+    trajectory: TrajectoryConfig
     env_kwargs: dict[str, Any]
     meta: dict[str, Any] = field(default_factory=dict)
     results: list[EpisodeRecord] = field(default_factory=list)
 
+    @property
+    def label(self) -> str:
+        return self.policy.name
 
-def load_agent(run_dir: Path, which: str = "final") -> Policy:
-    """The agent of a ``train.py`` run directory (``model.zip`` or ``best_model.zip``)."""
-    meta_path = run_dir / "run.json"
-    if not meta_path.is_file():
+
+def _on_env(predictor: Any, base: str, env_kwargs: dict[str, Any], label: str
+            ) -> tuple[Policy, TrajectoryConfig]:
+    """``predictor`` as the engine's policy on ``gym.make(base=base, **env_kwargs)``'s
+    environment (its resolved agent period, residual scale, injection, reward scale, error
+    bound), and that environment's reference."""
+    env = make_env(base, {k: v for k, v in env_kwargs.items() if k != "scenario"})
+    try:
+        return env_policy(predictor, env, name=label), env.unwrapped.core.batch.trajectory
+    finally:
+        env.close()
+
+
+def load_agent(run_dir: Path, which: str = "final") -> Scored:
+    """The agent of a ``train.py`` run directory (``model.zip`` or ``best_model.zip``),
+    loaded by the engine's one loader of a run (:func:`baselines.engine.load_run`)."""
+    if not (run_dir / "run.json").is_file():
         raise ValueError(f"{run_dir} is not a train.py run (no run.json)")
-    verify_run(run_dir)  # a shipped run: its files against the folder's checksums
-    meta = json.loads(meta_path.read_text())
     fname = {"final": "model.zip", "best": "best_model.zip"}[which]
-    zp = run_dir / fname
-    if not zp.is_file():
+    if not (run_dir / fname).is_file():
         raise ValueError(f"{run_dir} has no {fname}")
-    model = ALGOS[meta["algo"]].load(zp, device="cpu")
+    loaded = load_run(run_dir, which)
+    meta = loaded.meta
+    model = loaded.obj.model if isinstance(loaded.obj, FrameStacked) else loaded.obj
     base = meta["base"]
     blabel = registry.label(base) if base in registry.names() else "torque"
     algo = meta["algo"].upper()
     tag = "" if which == "final" else " (best val.)"
     seg = meta.get("segments", [])
-    meta = {**meta, "model_file": str(zp), "num_timesteps": int(model.num_timesteps),
+    meta = {**meta, "model_file": str(loaded.model_file),
+            "num_timesteps": int(model.num_timesteps),
             "wall_s": sum(s["wall_s"] for s in seg), "cpu_s": sum(s["cpu_s"] for s in seg)}
-    return Policy(f"{run_dir.name}:{which}", f"{blabel} + {algo}{tag}", "agent", base, model,
-                  base, dict(meta.get("env_kwargs") or {}), meta)
+    env_kwargs = dict(meta.get("env_kwargs") or {})
+    pol, traj = _on_env(loaded.obj, base, env_kwargs, f"{blabel} + {algo}{tag}")
+    return Scored(f"{run_dir.name}:{which}", "agent", base, pol, traj, env_kwargs, meta)
 
 
-def controller_policy(name: str, env_kwargs: dict[str, Any]) -> Policy:
+def controller_policy(name: str, env_kwargs: dict[str, Any]) -> Scored:
+    """A registered controller acting alone, on the agents' shared environment arguments."""
     kw = {k: v for k, v in env_kwargs.items() if k in SHARED_KEYS}
-    return Policy(name, registry.label(name), "controller", name, make_controller(name), "none", kw)
+    pol, traj = _on_env(make_controller(name), "none", kw, registry.label(name))
+    return Scored(name, "controller", name, pol, traj, kw)
 
 
-def _shared(policies: Sequence[Policy]) -> dict[str, Any]:
+def _shared(policies: Sequence[Scored]) -> dict[str, Any]:
     """The environment arguments every agent shares (an error if two agents differ)."""
     shared: dict[str, Any] | None = None
     for p in policies:
@@ -104,15 +133,13 @@ def _shared(policies: Sequence[Policy]) -> dict[str, Any]:
     return shared or {}
 
 
-def score(policies: Sequence[Policy], suite: Sequence[SuiteEpisode],
+def score(policies: Sequence[Scored], suite: Sequence[SuiteEpisode],
           progress: bool = True) -> None:
-    """Fill ``policy.results`` (one episode per suite entry, deterministic)."""
+    """Fill ``results`` (one deterministic episode per suite entry, through the evaluation
+    engine, on each policy's own reference)."""
     for p in policies:
         t0 = time.perf_counter()
-        env_kwargs = {k: v for k, v in p.env_kwargs.items() if k != "scenario"}
-        env = make_env(p.env_base, env_kwargs)
-        p.results = score_policy(p.predictor, env, suite, name=p.label)
-        env.close()
+        p.results = evaluate(suite, [p.policy], progress=False, trajectory=p.trajectory)
         if progress:
             print(f"  {p.label:28s} {time.perf_counter() - t0:6.1f} s", flush=True)
 
@@ -124,14 +151,14 @@ def _fmt(r: EpisodeRecord) -> str:
     return f"{r.itae_star:.4g} (lost {r.lost_at:.2f} s)" if r.lost else f"{r.itae_star:.4g}"
 
 
-def pairs(policies: Sequence[Policy]) -> list[tuple[Policy, Policy]]:
+def pairs(policies: Sequence[Scored]) -> list[tuple[Scored, Scored]]:
     """(agent, its base controller) for every agent whose base was scored."""
-    ctrl = {p.name: p for p in policies if p.kind == "controller"}
-    return [(p, ctrl[p.base]) for p in policies if p.kind == "agent" and p.base in ctrl]
+    ctrl = {p.key: p for p in policies if p.role == "controller"}
+    return [(p, ctrl[p.base]) for p in policies if p.role == "agent" and p.base in ctrl]
 
 
-def summary_rows(policies: Sequence[Policy]) -> list[dict[str, Any]]:
-    base_of = {a.name: b for a, b in pairs(policies)}
+def summary_rows(policies: Sequence[Scored]) -> list[dict[str, Any]]:
+    base_of = {a.key: b for a, b in pairs(policies)}
     rows = []
     for p in policies:
         c = np.array([r.itae_star for r in p.results])
@@ -140,7 +167,7 @@ def summary_rows(policies: Sequence[Policy]) -> list[dict[str, Any]]:
                "median ITAE*": float(np.median(c)),
                "mean ITAE (finished)": float(np.mean(fin)) if fin else math.nan,
                "lost": f"{sum(r.lost for r in p.results)}/{len(p.results)}"}
-        b = base_of.get(p.name)
+        b = base_of.get(p.key)
         if b is not None:
             bc = np.array([r.itae_star for r in b.results])
             tol = REL_TOL * bc  # rounding of the scaled return is not a difference
@@ -151,7 +178,7 @@ def summary_rows(policies: Sequence[Policy]) -> list[dict[str, Any]]:
     return rows
 
 
-def write_outputs(policies: Sequence[Policy], suite: Sequence[SuiteEpisode], out: Path) -> None:
+def write_outputs(policies: Sequence[Scored], suite: Sequence[SuiteEpisode], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     with (out / "heldout.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -159,14 +186,14 @@ def write_outputs(policies: Sequence[Policy], suite: Sequence[SuiteEpisode], out
                     "lost", "t_end", "ITAE_charged"])
         for p in policies:
             for r in p.results:
-                w.writerow([p.label, p.kind, p.base, r.scenario, r.seed, f"{r.itae:.8g}",
+                w.writerow([p.label, p.role, p.base, r.scenario, r.seed, f"{r.itae:.8g}",
                             f"{r.itase:.8g}", f"{r.iase:.8g}", r.lost, f"{r.lost_at or 0.0:.4f}",
                             f"{r.itae_star:.8g}"])
     summ = summary_rows(policies)
     doc = {
         "suite": [{"label": e.id, "seed": e.seed, "faults": describe(e),
                    "scenario": e.scenario.to_dict()} for e in suite],
-        "policies": [{"label": p.label, "kind": p.kind, "base": p.base,
+        "policies": [{"label": p.label, "kind": p.role, "base": p.base,
                       "env_kwargs": {k: repr(v) if not isinstance(v, (int, float, str))
                                      else v for k, v in p.env_kwargs.items()},
                       "run": {k: p.meta.get(k) for k in ("algo", "seed", "timesteps",
@@ -178,15 +205,15 @@ def write_outputs(policies: Sequence[Policy], suite: Sequence[SuiteEpisode], out
     (out / "heldout.json").write_text(json.dumps(doc, indent=2) + "\n")
     (out / "heldout.md").write_text(markdown(policies, suite, summ))
     plot(policies, out / "heldout.png")
-    runs = {Path(p.meta["model_file"]).parent for p in policies if p.kind == "agent"}
+    runs = {Path(p.meta["model_file"]).parent for p in policies if p.role == "agent"}
     runs = {r for r in runs if (r / "evaluations.csv").is_file()}
     if runs:
         labels = {Path(p.meta["model_file"]).parent: p.label for p in policies
-                  if p.kind == "agent"}
+                  if p.role == "agent"}
         plot_curves(sorted(runs), out / "learning_curves.png", labels)
 
 
-def markdown(policies: Sequence[Policy], suite: Sequence[SuiteEpisode],
+def markdown(policies: Sequence[Scored], suite: Sequence[SuiteEpisode],
              summ: list[dict[str, Any]]) -> str:
     seeds = [e.seed for e in suite if e.id != "paper"]
     lines = [
@@ -215,7 +242,7 @@ def markdown(policies: Sequence[Policy], suite: Sequence[SuiteEpisode],
         cells = [e.id, str(e.seed) if e.seed is not None else "-", describe(e)]
         cells += [_fmt(p.results[i]) for p in policies]
         lines.append("| " + " | ".join(cells) + " |")
-    agents = [p for p in policies if p.kind == "agent"]
+    agents = [p for p in policies if p.role == "agent"]
     if agents:
         lines += ["", "Agents:", ""]
         for p in agents:
@@ -228,7 +255,7 @@ def markdown(policies: Sequence[Policy], suite: Sequence[SuiteEpisode],
     return "\n".join(lines) + "\n"
 
 
-def plot(policies: Sequence[Policy], path: Path) -> None:
+def plot(policies: Sequence[Scored], path: Path) -> None:
     """One panel per agent (final models): its ITAE* against its base's on every scenario
     (log-log), and the median ITAE* of every policy."""
     import matplotlib
@@ -237,7 +264,7 @@ def plot(policies: Sequence[Policy], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     pr = pairs(policies)
-    finals = [(a, b) for a, b in pr if not a.name.endswith(":best")]
+    finals = [(a, b) for a, b in pr if not a.key.endswith(":best")]
     pr = finals or pr  # best-on-validation models: in the bar panel (and the tables)
     n = max(len(pr), 1)
     fig, axes = plt.subplots(1, n + 1, figsize=(4.4 * (n + 1), 4.2), squeeze=False)
@@ -274,7 +301,7 @@ def plot(policies: Sequence[Policy], path: Path) -> None:
     ax = axes[-1]
     med = [np.median([r.itae_star for r in p.results]) for p in policies]
     lost = [sum(r.lost for r in p.results) for p in policies]
-    colors = ["tab:blue" if p.kind == "controller" else "tab:orange" for p in policies]
+    colors = ["tab:blue" if p.role == "controller" else "tab:orange" for p in policies]
     ypos = np.arange(len(policies))
     ax.barh(ypos, med, color=colors)
     for yi, m, nl in zip(ypos, med, lost, strict=True):
@@ -313,15 +340,15 @@ def main(argv: list[str] | None = None) -> int:
         names = list(dict.fromkeys(a.base for a in agents if a.base in registry.names())) \
             or list(registry.names())
     ctrls = [controller_policy(n, shared) for n in names]
-    policies: list[Policy] = []
+    policies: list[Scored] = []
     for c in ctrls:  # each base followed by its agents
         policies.append(c)
-        policies += [a for a in agents if a.base == c.name]
+        policies += [a for a in agents if a.base == c.key]
     policies += [a for a in agents if a not in policies]
     suite = heldout_suite(args.n_scenarios, paper=not args.no_paper)
     for a in agents:
         if (a.meta.get("env_kwargs") or {}).get("scenario", "random") != "random":
-            raise ValueError(f"{a.name} was not trained on scenario='random': the suite "
+            raise ValueError(f"{a.key} was not trained on scenario='random': the suite "
                              "would not be held out")
     print(f"scoring {len(policies)} policies on {len(suite)} held-out scenarios", flush=True)
     score(policies, suite)

@@ -7,13 +7,13 @@ Shared by ``train.py`` (training, the evaluation callback) and :mod:`baselines.s
   policy (an SB3 features extractor), so a saved model consumes the environment's own
   observation and needs no wrapper to be replayed.
 * :func:`env_kwargs_from_config` — YAML ``env_kwargs`` to ``gym.make`` keyword arguments.
-* :class:`StackedResidualFeatures` / :class:`FrameStacked` — the same features of each of
-  the last n observations (a frame-stacked agent, SB3's ``VecFrameStack`` at training), and
-  the stacking inside ``predict`` at scoring time (the stack is the policy's ``state``).
-* :func:`score_policy` — one deterministic episode per suite episode for anything with
-  SB3's ``predict`` on the environment an agent was trained on, through the evaluation
-  engine's one vector loop (:func:`baselines.engine.loop.run_vector`): the engine's
-  records (ITAE* with the termination charge, Eq. 45 criteria, chatter).
+* :class:`StackedResidualFeatures` — the same features of each of the last n observations
+  (a frame-stacked agent, SB3's ``VecFrameStack`` at training); the stacking inside
+  ``predict`` at scoring time is the engine's :class:`~baselines.engine.policies.FrameStacked`
+  (the stack is the policy's ``state``).
+* :func:`env_policy` — anything with SB3's ``predict`` as the engine's policy on the
+  environment a ``gym.make`` env was made with (what :mod:`baselines.score` scores through
+  :func:`baselines.engine.evaluate`).
 """
 
 from __future__ import annotations
@@ -32,8 +32,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 import schonflies_env  # noqa: F401  (registers the environment)
-from baselines.engine.loop import run_vector
-from baselines.engine.policies import Policy
+from baselines.engine.policies import FrameStacked, Policy
 from baselines.engine.records import EpisodeRecord
 from schonflies_env import ENV_ID
 from schonflies_env.envs.residual import BaseAlone
@@ -163,32 +162,6 @@ class StackedResidualFeatures(BaseFeaturesExtractor):
         return self.inner(frames).reshape(n, -1)
 
 
-class FrameStacked:
-    """A model trained on ``VecFrameStack(env, n_stack)`` as a policy of the plain
-    environment: ``predict`` keeps the last ``n_stack`` observations in ``state`` (zeros
-    before an episode's first, as ``VecFrameStack`` after a reset)."""
-
-    def __init__(self, model: Any, n_stack: int) -> None:
-        if n_stack < 1:
-            raise ValueError(f"n_stack must be >= 1, got {n_stack}")
-        self.model, self.n_stack = model, int(n_stack)
-
-    def predict(self, observation: np.ndarray, state: np.ndarray | None = None,
-                episode_start: np.ndarray | None = None,
-                deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        obs = np.asarray(observation, dtype=np.float32)
-        single = obs.ndim == 1
-        obs = obs[None] if single else obs
-        n, d = obs.shape
-        stack = (np.zeros((n, d * self.n_stack), dtype=np.float32) if state is None
-                 else np.roll(np.asarray(state, dtype=np.float32), -d, axis=1))
-        if episode_start is not None and state is not None:
-            stack[np.asarray(episode_start, dtype=bool).reshape(n)] = 0.0
-        stack[:, -d:] = obs
-        action, _ = self.model.predict(stack, deterministic=deterministic)
-        return (action[0] if single else action), stack
-
-
 def env_kwargs_from_config(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
     """``gym.make`` keyword arguments from a YAML ``env_kwargs`` mapping.
 
@@ -227,15 +200,6 @@ def env_policy(policy: Any, env: gym.Env, name: str = "agent") -> Policy:
     return Policy(name, name, "residual" if ag.base is not None else "python", policy, kw)
 
 
-def score_policy(policy: Any, env: gym.Env, episodes: Sequence[Any],
-                 name: str = "agent") -> list[EpisodeRecord]:
-    """One deterministic episode of ``policy`` per suite episode on ``env``'s environment
-    (its reference too), all in one batch of the evaluation engine's vector loop (records:
-    ITAE* with the termination charge, ...)."""
-    return run_vector(env_policy(policy, env, name), list(episodes),
-                      env.unwrapped.core.batch.trajectory)
-
-
 def summary(results: Sequence[EpisodeRecord]) -> dict[str, float]:
     """Mean ITAE* (all), mean ITAE (finished episodes), number lost."""
     done = [r.itae for r in results if not r.lost]
@@ -256,6 +220,5 @@ __all__ = [
     "StackedResidualFeatures",
     "env_kwargs_from_config",
     "make_env",
-    "score_policy",
     "summary",
 ]
