@@ -1,12 +1,12 @@
-"""The executor seam (baselines/engine/executors.py, chunks.py; the tuning's DE through an
-executor's map) on real runtimes:
+"""The executor seam (baselines/engine/executors.py, the evaluation engine's chunks; the
+tuning's DE through an executor's map) on real runtimes:
 a process pool and a real local Ray (no mocks) give the same per-episode records as the
 local loop, the same tuning result, survive a worker killed in the middle of a task, refuse
 an unreachable cluster within a bounded time, and a core install never imports ray.
 
 Episodes (kept small for the test's run time): every third episode of the benchmark's
 --quick subset (10 of its 29: both tracks, lost runs among them) × four controllers of
-different laws, in chunks of 2 episodes; the full --quick subset × every registered
+different laws, one chunk per controller, path and track; the full --quick subset × every registered
 controller runs through a two-node Ray cluster in .ci/run (the same equality check)."""
 
 from __future__ import annotations
@@ -22,16 +22,16 @@ from pathlib import Path
 
 import pytest
 
-from baselines.engine import chunks
-from baselines.engine.chunks import comparable, make_chunks, run_chunk, run_chunked
+from baselines.engine.chunks import comparable, run_chunked
+from baselines.engine.evaluate import chunks, run_chunk
 from baselines.engine.executors import make_executor
+from baselines.engine.policies import resolve_policies
 from baselines.suites.benchmark import load_suite, scored_episodes
 from baselines.tuning import procedure as tuning
 from controllers.params import TuningParams
 
 ROOT = Path(__file__).resolve().parents[2]
 NAMES = ("anfitsm", "smc", "ctc", "pid")
-CHUNK_RUNS = 8  # 2 episodes x 4 controllers per task: 5 tasks, more than the 2 workers
 pytestmark = pytest.mark.slow  # a worker pool and a Ray instance: ~1 min for the module
 
 
@@ -42,8 +42,7 @@ def episodes() -> list:
 
 @pytest.fixture(scope="module")
 def reference(episodes: list) -> list[dict]:
-    return run_chunked(episodes, NAMES, make_executor("local"), chunk_runs=CHUNK_RUNS,
-                       desc=None)
+    return run_chunked(episodes, NAMES, make_executor("local"), desc=None)
 
 
 @pytest.fixture(scope="module")
@@ -83,23 +82,24 @@ def test_reference_is_a_real_suite_run(reference: list[dict], episodes: list) ->
 
 def test_executors_give_identical_records(executor, reference: list[dict],
                                           episodes: list) -> None:
-    got = run_chunked(episodes, NAMES, executor, chunk_runs=CHUNK_RUNS, desc=None)
+    got = run_chunked(episodes, NAMES, executor, desc=None)
     assert comparable(got) == comparable(reference)  # floats compared exactly
     assert len(executor.stats.pids) == 2  # both workers ran tasks
     assert os.getpid() not in executor.stats.pids
 
 
+def _payloads(episodes: list) -> list[dict]:
+    """The engine's chunks as they travel to a worker (specs and episode dicts)."""
+    return chunks(resolve_policies(list(NAMES)), episodes, portable=True)
+
+
 def test_chunks_depend_on_the_data_alone(episodes: list) -> None:
-    names = NAMES
-    a = make_chunks(episodes, names, seed=5, chunk_runs=CHUNK_RUNS)
-    assert a == make_chunks(episodes, names, seed=5, chunk_runs=CHUNK_RUNS) and len(a) == 5
-    flat = [e["id"] for p in a for e in p["episodes"]]
-    assert sorted(flat) == sorted(e.id for e in episodes) and len(set(flat)) == len(flat)
-    assert len({chunks.chunk_rng(p).integers(2**62) for p in a}) == len(a)  # own streams
-    assert chunks.chunk_rng(a[1]).integers(2**62) != chunks.chunk_rng(
-        make_chunks(episodes, names, seed=6, chunk_runs=CHUNK_RUNS)[1]).integers(2**62)
-    with pytest.raises(ValueError, match="chunk_runs"):
-        make_chunks(episodes, names, chunk_runs=0)
+    a = _payloads(episodes)
+    assert a == _payloads(episodes) and len(a) > 2  # more tasks than the 2 workers
+    for n in NAMES:
+        flat = [e["id"] for p in a if p["policy"] == n for e in p["episodes"]]
+        assert sorted(flat) == sorted(e.id for e in episodes) and len(set(flat)) == len(flat)
+    assert all(len({(e["path"], e["track"]) for e in p["episodes"]}) == 1 for p in a)
 
 
 def test_tuning_result_is_identical(executor) -> None:
@@ -115,15 +115,15 @@ def test_tuning_result_is_identical(executor) -> None:
 
 
 class KillOnce:
-    """run_chunk, but the first time chunk ``victim`` starts (anywhere), its process is
+    """run_chunk, but the first time the chunk ``victim`` starts (anywhere), its process is
     SIGKILLed ``after`` s into the task: the worker dies in the middle of the compiled
     loop (or, on a machine that runs the chunk faster, just after it, still in the task)."""
 
-    def __init__(self, marker: Path, victim: int, after: float = 0.3) -> None:
+    def __init__(self, marker: Path, victim: dict, after: float = 0.3) -> None:
         self.marker, self.victim, self.after = str(marker), victim, after
 
     def __call__(self, payload: dict) -> list[dict]:
-        if payload["chunk"] == self.victim:
+        if payload == self.victim:
             try:
                 os.close(os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
             except FileExistsError:
@@ -132,14 +132,14 @@ class KillOnce:
                 threading.Timer(self.after, os.kill, (os.getpid(), signal.SIGKILL)).start()
                 run_chunk(payload)
                 time.sleep(60)  # a chunk faster than `after`: the kill still falls in the task
-        return run_chunk(payload)
+        return [r.to_dict() for r in run_chunk(payload)]
 
 
 def test_killed_worker_is_retried(executor, reference: list[dict], episodes: list,
                                   tmp_path: Path) -> None:
-    payloads = make_chunks(episodes, NAMES, chunk_runs=CHUNK_RUNS)
+    payloads = _payloads(episodes)
     before = set(getattr(executor, "pids", []))
-    got = executor.map(KillOnce(tmp_path / "killed", victim=1), payloads)
+    got = executor.map(KillOnce(tmp_path / "killed", victim=payloads[1]), payloads)
     assert (tmp_path / "killed").exists()
     assert comparable([r for rs in got for r in rs]) == comparable(reference)
     if executor.name == "process":
