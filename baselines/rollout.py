@@ -13,8 +13,10 @@ saturated and the delivered torque, and the task-space error.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -115,14 +117,19 @@ def rollout(
 
 
 class _Logs:
-    """The per-period logs of a Python rollout (first dimension 0: not recorded)."""
+    """The per-period logs of a Python rollout (first dimension 0: not recorded), filled as a
+    meter of the engine's vector loop (:func:`baselines.engine.loop.run_vector`): sample 0
+    at the reset, sample k after period k; a row's samples are NaN from its loss on, and its
+    loss step, plant status and Eq. 45 criteria are kept as it ends."""
 
-    def __init__(self, batch: EpisodeBatch, record: tuple[str, ...], residual: bool) -> None:
+    def __init__(self, batch: EpisodeBatch, record: tuple[str, ...],
+                 residual: TDEResidual | None, bar: Any = None) -> None:
         n, kend = batch.n, batch.k_end
 
         def buf(name: str, dim: int) -> np.ndarray:
             return np.full((kend + 1 if name in record else 0, n, dim), np.nan)
 
+        self.batch, self.residual, self.bar = batch, residual, bar
         self.obs, self.true = buf("obs", batch.obs.shape[1]), buf("true", 8)
         self.torque, self.delivered = buf("torque", 4), buf("delivered", 4)
         self.task_error = buf("task_error", 4)
@@ -131,6 +138,11 @@ class _Logs:
         self.all = [a for a in (self.obs, self.true, self.torque, self.delivered,
                                 self.task_error, self.res_raw, self.res_f)
                     if a is not None and a.shape[0]]
+        self.k = 0
+        self.alive = np.ones(n, dtype=bool)
+        self.lost_step = np.full(n, -1, dtype=np.int64)
+        self.status = np.zeros(n, dtype=np.int64)
+        self.crit = np.zeros((n, 3))
         if self.obs.shape[0]:
             self.obs[0] = batch.obs
         if self.true.shape[0]:
@@ -138,15 +150,61 @@ class _Logs:
         for a in (self.torque, self.delivered, self.task_error):
             if a.shape[0]:
                 a[0] = 0.0  # no command before t = 0; the episode starts on the reference
+        if residual is not None:
+            self.rstate = residual.initial_state(n)
+            self.res_raw[0], self.res_f[0] = residual.update(batch.obs, self.rstate)
 
-    def write(self, k: int, batch: EpisodeBatch) -> None:
-        """Sample k of every row (after the batch's step to t_k)."""
+    def __call__(self, batch: EpisodeBatch, periods: int) -> None:
+        """Sample k of every row (after the batch's period to t_k, before a restart)."""
+        self.k += 1
+        k = self.k
         for a, v in ((self.obs, batch.obs), (self.true, batch.plant.true),
                      (self.torque, batch.plant.torque[:, :4]),
                      (self.delivered, batch.plant.torque[:, 4:]),
                      (self.task_error, batch.task_error)):
             if a.shape[0]:
                 a[k] = v
+        if self.residual is not None:
+            self.res_raw[k], self.res_f[k] = self.residual.update(batch.obs, self.rstate)
+        term = np.flatnonzero(batch.terminated & self.alive)
+        self.lost_step[term], self.status[term] = k, batch.status[term]
+        self.crit[term] = batch.criteria[term]
+        self.alive[term] = False
+        done = self.alive & batch.truncated  # the reference's end: the criteria so far
+        self.crit[done] = batch.criteria[done]
+        for arr in self.all:
+            arr[k, ~self.alive] = np.nan
+        if self.bar is not None:
+            self.bar.update(1)
+
+
+class _Rows:
+    """The rollout's controllers as one policy of the vector loop: per control period one
+    ``predict`` per controller on its rows (its memory logged per step when ``slog`` is)."""
+
+    def __init__(self, controllers: Mapping[str, Controller], rows: Sequence[Row],
+                 log_states: bool) -> None:
+        self.controllers = controllers
+        self.groups = {name: np.array([i for i, r in enumerate(rows) if r.controller == name])
+                       for name in dict.fromkeys(r.controller for r in rows)}
+        self.states: dict[str, np.ndarray | None] = {name: None for name in self.groups}
+        self.slog: dict[str, np.ndarray] | None = {} if log_states else None
+        self.kend, self.k = 0, 0  # kend: the batch's periods (known after its reset)
+        self.action = np.zeros((len(rows), 4))
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        for name, idx in self.groups.items():
+            start = np.asarray(episode_start, dtype=bool)[idx]
+            a, st = self.controllers[name].predict(observation[idx], self.states[name], start)
+            self.states[name] = st
+            self.action[idx] = a
+            if self.slog is not None:
+                if name not in self.slog:
+                    self.slog[name] = np.full((self.kend + 1, len(idx), st.shape[1]), np.nan)
+                self.slog[name][self.k] = st
+        self.k += 1
+        return self.action.copy(), None
 
 
 def _rollout_python(
@@ -155,63 +213,58 @@ def _rollout_python(
     progress: bool | str, log_states: bool, record: tuple[str, ...],
     residual: TDEResidual | None,
 ) -> RolloutLog:
-    """:func:`rollout` with a Python controller among them: one ``predict`` per controller
-    per control period on its rows, one compiled step of the whole batch."""
-    batch = EpisodeBatch([r.scenario for r in rows], nominal, sim, trajectory, error_bound,
-                         parallel=False)
-    batch.reset(seeds=[r.seed for r in rows])
-    n, kend = batch.n, batch.k_end
-    groups = {name: np.array([i for i, r in enumerate(rows) if r.controller == name])
-              for name in dict.fromkeys(r.controller for r in rows)}
-    logs = _Logs(batch, record, residual is not None)
-    if residual is not None:
-        rstate = residual.initial_state(n)
-        logs.res_raw[0], logs.res_f[0] = residual.update(batch.obs, rstate)
-    states: dict[str, np.ndarray | None] = {name: None for name in groups}
-    slog: dict[str, np.ndarray] = {}
-    start = {name: np.ones(len(idx), dtype=bool) for name, idx in groups.items()}
-    lost_step = np.full(n, -1, dtype=np.int64)
-    status = np.zeros(n, dtype=np.int64)
-    alive = np.ones(n, dtype=bool)
-    crit = np.zeros((n, 3))
-    action = np.zeros((n, 4))
-    steps = range(kend)
-    if progress:
-        steps = tqdm(steps, desc=progress if isinstance(progress, str) else "rollout",
-                     unit="step", mininterval=0.5, leave=False)
-    for k in steps:
-        for name, idx in groups.items():
-            a, states[name] = controllers[name].predict(batch.obs[idx], states[name],
-                                                        start[name])
-            start[name][:] = False
-            action[idx] = a
-            if log_states:
-                if name not in slog:
-                    slog[name] = np.full((kend + 1, len(idx), states[name].shape[1]), np.nan)
-                slog[name][k] = states[name]
-        action[~alive] = 0.0
-        batch.step(action)
-        logs.write(k + 1, batch)
-        if residual is not None:
-            logs.res_raw[k + 1], logs.res_f[k + 1] = residual.update(batch.obs, rstate)
-        term = np.flatnonzero(batch.terminated & alive)
-        lost_step[term], status[term], crit[term] = k + 1, batch.status[term], \
-            batch.criteria[term]
-        alive[term] = False
-        dead = ~alive
-        ended = dead & (batch.terminated | batch.truncated)
-        if ended.any():
-            # Keep the batch stepping: restart lost rows (their log stays blank).
-            batch.reset(index=np.flatnonzero(ended))
-        for arr in logs.all:
-            arr[k + 1, dead] = np.nan
-    crit[alive] = batch.criteria[alive]
+    """:func:`rollout` with a Python controller among them, on the engine's one Python
+    episode loop (:func:`baselines.engine.loop.run_vector`: one batch of every row, one
+    ``predict`` per controller per control period on its rows, the logs as its meter).  A
+    lost row's samples are NaN from its loss on, its controller memory log too."""
+    from baselines.engine.loop import run_vector
+    from baselines.engine.policies import Policy
+
+    traj = trajectory or TrajectoryConfig()
+    eps = [_episode(r, i) for i, r in enumerate(rows)]
+    agent = _Rows(controllers, rows, log_states)
+    bar = tqdm(desc=progress if isinstance(progress, str) else "rollout", unit="step",
+               mininterval=0.5, leave=False, disable=not progress)
+    made: list[_Logs] = []
+
+    def meter(batch: EpisodeBatch) -> _Logs:  # after the reset, before the first predict
+        agent.kend = bar.total = batch.k_end
+        made.append(_Logs(batch, record, residual, bar))
+        return made[-1]
+
+    pol = Policy("rollout", "<rollout rows>", "python", agent,
+                 {"nominal": nominal, "sim": sim, "error_bound": error_bound})
+    try:
+        run_vector(pol, eps, traj, task=False, meters=[meter])
+    finally:
+        bar.close()
+    logs, batch = made[0], made[0].batch
+    slog = agent.slog or {}
+    for name, idx in agent.groups.items():  # the memory of a lost row: NaN from its loss on
+        for j, i in enumerate(idx):
+            if name in slog and logs.lost_step[i] >= 0:
+                slog[name][logs.lost_step[i]:, j] = np.nan
     return RolloutLog(
         rows=list(rows), t=batch.reference["t"], obs=logs.obs, true=logs.true,
         torque=logs.torque, delivered=logs.delivered, task_error=logs.task_error,
-        reference=batch.reference, criteria=crit, lost_step=lost_step, status=status,
-        ctrl_state=slog, sim=batch.sim, residual_raw=logs.res_raw, residual=logs.res_f,
+        reference=batch.reference, criteria=logs.crit, lost_step=logs.lost_step,
+        status=logs.status, ctrl_state=slog, sim=batch.sim, residual_raw=logs.res_raw,
+        residual=logs.res_f,
     )
+
+
+def _episode(row: Row, i: int) -> Any:
+    """A row as a suite episode of the engine: its scenario with the row's noise seed (the
+    plant's rule: the row's, else the scenario's, else 0)."""
+    from baselines.suites.benchmark import SuiteEpisode
+
+    sc = row.scenario
+    seed = row.seed if row.seed is not None else (sc.seed if sc.seed is not None else 0)
+    kind = "+".join(sorted({f.kind for f in sc.faults})) or "none"
+    return SuiteEpisode(id=row.label or f"row-{i}", split="rollout", family="rollout",
+                        kind=kind, level=None, magnitude=None, onset=None, path=None,
+                        track="recoverable", seed=int(seed),
+                        scenario=dataclasses.replace(sc, seed=int(seed)), feasibility={})
 
 
 def _rollout_compiled(
