@@ -1,14 +1,16 @@
 """Closed-loop runs of analytic controllers through
-:class:`schonflies_env.task.episode.EpisodeBatch`.
+:class:`schonflies_env.task.episode.EpisodeBatch`, logged for the figures.
 
 One batch holds every (controller, scenario, seed) row of an experiment.  When every
 controller is one of the compiled laws (the registered ones), the whole batch runs in the
-compiled closed loop of :mod:`baselines.engine.runner` (no Python per control period); otherwise
-each controller is called once per step on its own rows (its ``predict`` is vectorised
-over them), so a whole comparison costs one compiled plant step plus one ``predict`` per
-controller per control period.  The log keeps what the metrics, the fault detector and
-the figures need: the observations (what the controllers saw), the true joint state, the
-saturated and the delivered torque, and the task-space error.
+compiled closed loop of :mod:`baselines.engine.runner` (no Python per control period);
+otherwise it runs on the engine's one Python episode loop
+(:func:`baselines.engine.loop.run_vector`), each controller called once per step on its own
+rows (its ``predict`` is vectorised over them) and the logs kept by a meter of that loop, so
+a whole comparison costs one compiled plant step plus one ``predict`` per controller per
+control period.  The log keeps what the metrics, the fault detector and the figures need:
+the observations (what the controllers saw), the true joint state, the saturated and the
+delivered torque, and the task-space error.
 """
 
 from __future__ import annotations
