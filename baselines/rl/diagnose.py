@@ -40,7 +40,7 @@ def critic_vs_returns(run: Path, n: int = 8) -> dict[str, Any]:
     gamma = float(sec.get("gamma", 0.99))
     path = str(sec.get("suite_path", "paper"))
     train = suite_scenarios("train", path)
-    eps = [e for e in train if e.id in {x.label for x in suite_entries(train, n)}]
+    eps = [e for e in train if e.id in {x.id for x in suite_entries(train, n)}]
     kw = env_kwargs_from_config({k: v for k, v in (sec.get("env_kwargs") or {}).items()
                                  if k not in ("scenario", "trajectory")})
     kw.update(scenario=[e.scenario for e in eps], trajectory=PATHS[path])
