@@ -21,7 +21,8 @@ import math
 import sys
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -278,18 +279,43 @@ def _restore_torch_threads(old: int | None) -> None:
         th.set_num_threads(old)
 
 
+@dataclass(frozen=True)
+class AgentStep:
+    """One agent step of :func:`run_vector`'s batch as the vector environment returned it
+    (its own arrays: a hook keeps copies of what it changes).  A row that ended in this
+    step has restarted already (same-step autoreset): its last observation is
+    ``info["final_obs"][i]`` and its last step's info ``info["final_info"]``; rows that
+    had ended before were stepped with a zero action and are not ``live``."""
+
+    action: np.ndarray
+    """(N, 4) the actions stepped."""
+    obs: np.ndarray
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    info: dict[str, Any]
+    live: np.ndarray
+    """(N,) the rows whose episode was running before this step (the ones it belongs to)."""
+
+
+StepHook = Callable[[AgentStep], None]
+
+
 def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryConfig,
                task: bool = True, fidelity: Any = None,
-               meters: Sequence[Any] = (), on_env: Any = None) -> list[EpisodeRecord]:
+               meters: Sequence[Any] = (), on_env: Any = None,
+               on_step: Sequence[StepHook] = ()) -> list[EpisodeRecord]:
     """One episode of ``policy`` per suite episode, all in one native vector environment,
     deterministic; an episode whose action is non-finite or mis-shaped, or whose
     ``predict`` raised, is recorded as failed with the reason (the rest go on).
 
     :param meters: factories ``make(batch) -> meter`` of more ``meter(batch, periods)``
         callables to run after every period (e.g. :class:`TraceMeter`), built after the
-        reset.
+        reset (a meter sees an ending episode's state before its row restarts).
     :param on_env: called with the vector environment after its reset (a caller that needs
-        the environment's resolved arguments: residual scale, injection)."""
+        the environment's resolved arguments: residual scale, injection).
+    :param on_step: callables run with every agent step's :class:`AgentStep` (a caller
+        that keeps what the environment returns: rewards, final observations, infos)."""
     n = len(episodes)
     venv = SchonfliesFTCVectorEnv(n, scenario=[e.scenario for e in episodes],
                                   trajectory=trajectory, fidelity=fidelity, **policy.env_kwargs)
@@ -330,6 +356,8 @@ def run_vector(policy: Policy, episodes: Sequence[Any], trajectory: TrajectoryCo
             a = np.where(done[:, None], 0.0, a)
             obs, r, term, trunc, info = venv.step(a)
             live = ~done
+            for hook in on_step:
+                hook(AgentStep(a, obs, r, term, trunc, info, live))
             ret[live] += r[live]
             ended = live & (term | trunc)
             if ended.any():
@@ -414,4 +442,5 @@ def trace_vector(policy: Policy, episodes: Sequence[Any], trajectory: Trajectory
     return out
 
 
-__all__ = ["EffortMeter", "TraceMeter", "run_compiled", "run_vector", "tags", "trace_vector"]
+__all__ = ["AgentStep", "EffortMeter", "StepHook", "TraceMeter", "run_compiled", "run_vector",
+           "tags", "trace_vector"]
