@@ -24,9 +24,12 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # (the engine, and the environment under it, load when a dataset is made)
+    from baselines.engine.loop import AgentStep
 
 QUICK_TRAJECTORY = {"motion_time": 0.3, "dwell_start": 0.05, "dwell_end": 0.05}
 """chosen: the --quick datasets' reference (0.4 s, 2,000 periods): a CI-sized build."""
@@ -39,50 +42,64 @@ def dataset_id(law: str, path: str, quick: bool = False) -> str:
     return f"schonflies/{law}-{path}-train{'-quick' if quick else ''}-v0"
 
 
+class _Transitions:
+    """A law as the policy of the engine's vector loop that keeps every episode's
+    transitions: ``predict`` passes the law's command through (the first call's
+    observations are the resets'), and as a step hook of
+    :func:`baselines.engine.loop.run_vector` it appends each running row's step (an
+    ending row's own last observation and info, not its restart's)."""
+
+    def __init__(self, law: Any, n: int) -> None:
+        self.law = law
+        self.cols: dict[str, list[list[Any]]] = {k: [[] for _ in range(n)] for k in
+                                                 ("obs", "act", "rew", "term", "trunc",
+                                                  "fault")}
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        if state is None:  # the reset: each episode's first observation, no fault yet
+            for i, o in enumerate(observation):
+                self.cols["obs"][i].append(o.copy())
+                self.cols["fault"][i].append(np.zeros(4, dtype=bool))
+        return self.law.predict(observation, state, episode_start, deterministic)
+
+    def __call__(self, step: AgentStep) -> None:
+        cols, info = self.cols, step.info
+        final = info.get("final_obs")
+        for i in np.flatnonzero(step.live):
+            term, trunc = bool(step.terminated[i]), bool(step.truncated[i])
+            ended = term or trunc
+            cols["obs"][i].append((final[i] if ended else step.obs[i]).copy())
+            cols["act"][i].append(np.clip(step.action[i], -1.0, 1.0))
+            cols["rew"][i].append(float(step.reward[i]))
+            cols["term"][i].append(term)
+            cols["trunc"][i].append(trunc and not term)
+            fi = info["final_info"] if ended else info
+            cols["fault"][i].append(np.asarray(fi["fault_active"][i], dtype=bool))
+
+
 def record_episodes(law: str, episodes: Sequence[Any], trajectory: Any = None
                     ) -> list[Any]:
     """One episode of ``law`` (a registered controller) per suite episode, all in one
-    native vector environment, as Minari ``EpisodeBuffer``s (module docstring).
+    native vector environment of the engine's episode loop
+    (:func:`baselines.engine.loop.run_vector`), as Minari ``EpisodeBuffer``s (module
+    docstring).
 
     :param trajectory: the reference (None: the episodes' path).
     """
     from minari.data_collector import EpisodeBuffer
 
+    from baselines.engine.loop import run_vector
+    from baselines.engine.policies import Policy
     from baselines.rl.agents import env_kwargs_from_config
     from baselines.suites.benchmark import PATHS
     from controllers.registry import make_controller
-    from schonflies_env.envs.vector_env import SchonfliesFTCVectorEnv
 
-    n = len(episodes)
     traj = env_kwargs_from_config({"trajectory": trajectory}).get("trajectory") \
         if trajectory is not None else PATHS[episodes[0].path]
-    venv = SchonfliesFTCVectorEnv(n, scenario=[e.scenario for e in episodes],
-                                  trajectory=traj)
-    ctrl = make_controller(law)
-    obs, _ = venv.reset(seed=[int(e.seed) for e in episodes])
-    state = ctrl.initial_state(n)
-    cols: dict[str, list[list[Any]]] = {k: [[] for _ in range(n)] for k in
-                                        ("obs", "act", "rew", "term", "trunc", "fault")}
-    for i in range(n):
-        cols["obs"][i].append(obs[i].copy())
-        cols["fault"][i].append(np.zeros(4, dtype=bool))
-    done = np.zeros(n, dtype=bool)
-    while not done.all():
-        action, state = ctrl.predict(obs, state)
-        obs, r, term, trunc, info = venv.step(action)
-        live = np.flatnonzero(~done)
-        final = info.get("final_obs")
-        for i in live:
-            ended = bool(term[i] or trunc[i])
-            cols["obs"][i].append((final[i] if ended else obs[i]).copy())
-            cols["act"][i].append(np.clip(action[i], -1.0, 1.0))
-            cols["rew"][i].append(float(r[i]))
-            cols["term"][i].append(bool(term[i]))
-            cols["trunc"][i].append(bool(trunc[i] and not term[i]))
-            fi = info["final_info"] if ended else info
-            cols["fault"][i].append(np.asarray(fi["fault_active"][i], dtype=bool))
-        done |= term | trunc
-    venv.close()
+    rec = _Transitions(make_controller(law), len(episodes))
+    run_vector(Policy(law, law, "python", rec), episodes, traj, task=False, on_step=[rec])
+    cols = rec.cols
     out = []
     for i, e in enumerate(episodes):
         t1 = len(cols["obs"][i])
