@@ -1,6 +1,6 @@
 """Episode animations: :func:`record_episode` writes a GIF or MP4 of one episode of any
 policy given to it (the layer above builds the policy; the env layer never imports the
-controllers); the command
+controllers), :func:`write_video` encodes frames drawn elsewhere; the command
 
     python -m baselines.animate --controller anfitsm --scenario paper --out paper.gif
 
@@ -43,6 +43,31 @@ def frame_every(fps: float, speed: float, dt: float) -> int:
     return max(1, round(speed / (fps * dt)))
 
 
+def video_path(path: str | Path) -> Path:
+    """``path`` as a video file this module writes (``.gif`` or ``.mp4``; ValueError
+    otherwise, before anything is simulated)."""
+    path = Path(path)
+    if path.suffix.lower() not in (".gif", ".mp4"):
+        raise ValueError(f"write a .gif or .mp4, got {path.name!r}")
+    return path
+
+
+def write_video(frames: list[np.ndarray], path: str | Path, fps: float = RENDER_FPS) -> float:
+    """Write ``frames`` to ``path`` (``.gif``: pillow; ``.mp4``: ffmpeg) at ``fps``;
+    returns the seconds spent encoding."""
+    import imageio.v2 as imageio
+
+    path = video_path(path)
+    t0 = time.perf_counter()
+    if path.suffix.lower() == ".gif":
+        imageio.mimsave(path, frames, duration=1000.0 / fps, loop=0)
+    else:
+        with imageio.get_writer(path, fps=fps, codec="libx264", quality=7) as w:
+            for f in frames:
+                w.append_data(f)
+    return time.perf_counter() - t0
+
+
 def record_episode(env: gym.Env, policy: Any, path: str | Path, every: int | None = None,
                    fps: float = RENDER_FPS, speed: float = 1.0,
                    alarm: Alarm | np.ndarray | None = None, seed: int | None = 0,
@@ -58,11 +83,7 @@ def record_episode(env: gym.Env, policy: Any, path: str | Path, every: int | Non
     :returns: frames, steps, every, fps, speed, and the seconds spent simulating, drawing
         and encoding.
     """
-    import imageio.v2 as imageio
-
-    path = Path(path)
-    if path.suffix.lower() not in (".gif", ".mp4"):
-        raise ValueError(f"write a .gif or .mp4, got {path.name!r}")
+    path = video_path(path)
     core = env.unwrapped.core  # type: ignore[attr-defined]
     every = frame_every(fps, speed, core.dt) if every is None else int(every)
     if every < 1:
@@ -90,16 +111,10 @@ def record_episode(env: gym.Env, policy: Any, path: str | Path, every: int | Non
         if steps % every == 0 or done:
             frames.append(core.render(0, flags, None if flags is None else since))
             t_draw += time.perf_counter() - t1
-    t0 = time.perf_counter()
-    if path.suffix.lower() == ".gif":
-        imageio.mimsave(path, frames, duration=1000.0 / fps, loop=0)
-    else:
-        with imageio.get_writer(path, fps=fps, codec="libx264", quality=7) as w:
-            for f in frames:
-                w.append_data(f)
+    encode = write_video(frames, path, fps)
     return {"frames": len(frames), "steps": steps, "every": every, "fps": fps, "speed": speed,
-            "simulate_s": t_sim, "draw_s": t_draw, "encode_s": time.perf_counter() - t0,
-            "path": str(path)}
+            "simulate_s": t_sim, "draw_s": t_draw, "encode_s": encode, "path": str(path)}
 
 
-__all__ = ["RENDER_FPS", "Alarm", "act", "frame_every", "record_episode"]
+__all__ = ["RENDER_FPS", "Alarm", "act", "frame_every", "record_episode", "video_path",
+           "write_video"]
