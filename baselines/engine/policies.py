@@ -246,14 +246,20 @@ def _base_label(base: str) -> str:
     return registry.label(base) if base in registry.names() else base
 
 
+def deployed_env_kwargs(meta: Mapping[str, Any]) -> dict[str, Any]:
+    """The environment arguments a run's agent is deployed with (``meta``: its run.json):
+    its training ``env_kwargs`` (the config's, else run.json's), then the deploy-time
+    ``deploy_env_kwargs`` over them (the config's, then run.json's: ``ship --deploy``), e.g.
+    the residual filter the recipe deploys a CTC agent behind (docs/rl.md)."""
+    cfg = meta.get("config") or {}
+    return {**(cfg.get("env_kwargs") or meta.get("env_kwargs") or {}),
+            **(cfg.get("deploy_env_kwargs") or {}), **(meta.get("deploy_env_kwargs") or {})}
+
+
 def _residual(agent: Any, model: Any, spec: str, name: str, meta: dict[str, Any],
               base: str) -> Policy:
     """A residual agent's policy on its base, with its deployed environment arguments."""
-    cfg = meta.get("config") or {}
-    # the agent as deployed: its training env_kwargs, then the deploy-time ones (a residual
-    # filter the recipe deploys it behind: docs/rl.md)
-    kw = {**(cfg.get("env_kwargs") or meta.get("env_kwargs") or {}),
-          **(cfg.get("deploy_env_kwargs") or {}), **(meta.get("deploy_env_kwargs") or {})}
+    kw = deployed_env_kwargs(meta)
     env_kwargs = {k: kw[k] for k in ENV_KEYS if k in kw}
     env_kwargs["base"] = base
     n_stack = agent.n_stack if isinstance(agent, FrameStacked) else 1
@@ -330,5 +336,6 @@ def resolve_policies(specs: list[Any]) -> list[Policy]:
     return out
 
 
-__all__ = ["ENV_KEYS", "FrameStacked", "MODEL_STEMS", "Policy", "PolicyError", "is_compiled",
-           "load_run", "resolve_policies", "resolve_policy"]
+__all__ = ["ENV_KEYS", "FrameStacked", "MODEL_STEMS", "Policy", "PolicyError",
+           "deployed_env_kwargs", "is_compiled", "load_run", "resolve_policies",
+           "resolve_policy"]
