@@ -7,7 +7,8 @@ Every policy runs one deterministic episode on every scenario of
 :func:`baselines.suites.heldout.heldout_suite` (random scenarios of generator seeds
 ``HELDOUT_SEED0 + i``, never drawn in training, and the paper scenario).  Analytic
 controllers act alone (``base="none"``, one step per control period); an agent acts on
-its base with the environment arguments it was trained with (``run.json``); both on the
+its base with the environment arguments it is deployed with (``run.json``'s
+``env_kwargs`` and ``deploy_env_kwargs``, as the engine's loader); both on the
 same reference, error bound and scenarios, so each agent faces its base on identical
 episodes.  Reported per episode, unscaled, from ``info`` at the episode's end: ITAE,
 ITASE, IASE (Eq. 45) and ``lost``; and ITAE* = -return / reward_scale, the ITAE with the
@@ -34,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from baselines.engine.evaluate import evaluate
-from baselines.engine.policies import FrameStacked, Policy, load_run
+from baselines.engine.policies import FrameStacked, Policy, deployed_env_kwargs, load_run
 from baselines.engine.records import EpisodeRecord
 from baselines.rl.agents import env_policy, make_env
 from baselines.rl.curves import plot_curves
@@ -91,7 +92,10 @@ def _on_env(predictor: Any, base: str, env_kwargs: dict[str, Any], label: str
 
 def load_agent(run_dir: Path, which: str = "final") -> Scored:
     """The agent of a ``train.py`` run directory (``model.zip`` or ``best_model.zip``),
-    loaded by the engine's one loader of a run (:func:`baselines.engine.load_run`)."""
+    loaded by the engine's one loader of a run (:func:`baselines.engine.load_run`), on the
+    environment it is deployed in (:func:`baselines.engine.policies.deployed_env_kwargs`:
+    its training ``env_kwargs`` with its ``deploy_env_kwargs`` over them, as the loader's
+    own policy and the RL leaderboard)."""
     if not (run_dir / "run.json").is_file():
         raise ValueError(f"{run_dir} is not a train.py run (no run.json)")
     fname = {"final": "model.zip", "best": "best_model.zip"}[which]
@@ -108,7 +112,7 @@ def load_agent(run_dir: Path, which: str = "final") -> Scored:
     meta = {**meta, "model_file": str(loaded.model_file),
             "num_timesteps": int(model.num_timesteps),
             "wall_s": sum(s["wall_s"] for s in seg), "cpu_s": sum(s["cpu_s"] for s in seg)}
-    env_kwargs = dict(meta.get("env_kwargs") or {})
+    env_kwargs = deployed_env_kwargs(meta)  # as load_run deploys it (its deploy_env_kwargs)
     pol, traj = _on_env(loaded.obj, base, env_kwargs, f"{blabel} + {algo}{tag}")
     return Scored(f"{run_dir.name}:{which}", "agent", base, pol, traj, env_kwargs, meta)
 

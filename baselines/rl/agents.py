@@ -189,14 +189,15 @@ def make_env(base: str, env_kwargs: dict[str, Any] | None = None, **override: An
 def env_policy(policy: Any, env: gym.Env, name: str = "agent") -> Policy:
     """``policy`` (SB3's ``predict``) as the engine's :class:`~baselines.engine.Policy` on
     the environment ``env`` was made with (its base, agent period, residual scale,
-    injection, reward scale and error bound)."""
+    injection, residual filter, reward scale and error bound)."""
     core = env.unwrapped.core
     ag = core.agents
     kw: dict[str, Any] = {"reward_scale": float(core.batch.reward_scale),
                           "error_bound": float(core.batch.error_bound)}
     if ag.base is not None:
         kw.update(base=ag.base, agent_period=ag.agent_period,
-                  residual_scale=ag.residual_scale, injection=ag.injection)
+                  residual_scale=ag.residual_scale, injection=ag.injection,
+                  residual_filter=ag.residual_filter)
     return Policy(name, name, "residual" if ag.base is not None else "python", policy, kw)
 
 

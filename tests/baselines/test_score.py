@@ -130,3 +130,35 @@ def test_score_refuses_agents_trained_elsewhere(tmp_path: Path) -> None:
         S.main(["--agents", str(run), "--n-scenarios", "1", "--out", str(tmp_path / "o")])
     with pytest.raises(ValueError, match="not a train.py run"):
         S.load_agent(tmp_path)
+
+
+def test_score_deploys_an_agent_as_the_engine_loader_does(tmp_path: Path) -> None:
+    """A run with ``deploy_env_kwargs`` (the residual filter it is deployed behind) is scored
+    with them: the held-out policy is the engine's ``load_run`` policy, record for record."""
+    import torch as th
+
+    from baselines.engine import evaluate
+    from baselines.engine.policies import load_run
+
+    run = _fake_run(tmp_path, "ctc")
+    model = S.load_run(run).obj
+    with th.no_grad():  # a residual the filter changes (the untrained agent's is ~0)
+        model.actor.mu.bias.fill_(0.5)
+    model.save(run / "model.zip")
+    meta = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps({**meta,
+                                              "deploy_env_kwargs": {"residual_filter": 0.2}}))
+    agent = S.load_agent(run)
+    assert agent.env_kwargs["residual_filter"] == 0.2
+    assert agent.policy.env_kwargs["residual_filter"] == 0.2
+    suite = S.heldout_suite(1)[:1]
+    S.score([agent], suite, progress=False)
+    engine = evaluate(suite, [load_run(run)], progress=False, trajectory=agent.trajectory)
+    key = ("itae_star", "itae", "itase", "iase", "lost", "chatter")
+    assert [[getattr(r, k) for k in key] for r in agent.results] == \
+        [[getattr(r, k) for k in key] for r in engine]
+    (run / "run.json").write_text(json.dumps(meta))  # the same agent without the filter
+    bare = S.load_agent(run)
+    S.score([bare], suite, progress=False)
+    assert bare.policy.env_kwargs["residual_filter"] == 0.0
+    assert bare.results[0].chatter != agent.results[0].chatter
