@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.engine.policies import deployed_env_kwargs
 from baselines.engine.records import EpisodeRecord
 from baselines.rl.curves import plot_curves
 from baselines.rl.policies import load_policy
@@ -77,13 +78,11 @@ residual_filter)."""
 
 def run_env_kwargs(meta: dict[str, Any], deploy: dict[str, Any] | None = None
                    ) -> dict[str, Any]:
-    """The agent's environment as deployed: its env_kwargs with the config's (or, for an
-    agent shipped before the key existed, run.json's) ``deploy_env_kwargs`` over them, and
-    ``deploy`` (default ``--deploy``'s) over those."""
-    kw = {**(meta["config"].get("env_kwargs") or {}),
-          **(meta["config"].get("deploy_env_kwargs") or {}),
-          **(meta.get("deploy_env_kwargs") or {}),
-          **(DEPLOY_OVERRIDE if deploy is None else deploy)}
+    """The agent's environment as deployed: the engine's loader's
+    (:func:`baselines.engine.policies.deployed_env_kwargs`: its env_kwargs with the config's,
+    then, for an agent shipped before the key existed, run.json's ``deploy_env_kwargs`` over
+    them), and ``deploy`` (default ``--deploy``'s) over those."""
+    kw = {**deployed_env_kwargs(meta), **(DEPLOY_OVERRIDE if deploy is None else deploy)}
     return {k: v for k, v in kw.items() if k not in ("scenario", "trajectory")}
 
 
