@@ -39,25 +39,58 @@ def run_files(run: Path) -> dict[str, str]:
             for p in sorted(run.rglob("*")) if p.is_file()}
 
 
+SUMMARY_KEYS = ("algo", "base", "expert", "seed", "timesteps_done")
+
+
 def summary(run: Path) -> dict[str, Any]:
     """What the index says of a run besides its files (from its run.json)."""
     meta = json.loads((run / "run.json").read_text())
-    return {k: meta.get(k) for k in ("algo", "base", "expert", "seed", "timesteps_done")
-            if meta.get(k) is not None}
+    return {k: meta.get(k) for k in SUMMARY_KEYS if meta.get(k) is not None}
 
 
-def build_index(folder: Path) -> dict[str, Any]:
-    """The index of every run directory (a folder with a run.json) in ``folder``."""
+OWN = ("schema", "note", "runs")
+"""The index's own top-level keys; any other (e.g. a note on measured numbers) is kept."""
+
+
+def build_index(folder: Path, previous: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The index of every run directory (a folder with a run.json) in ``folder``.
+
+    ``previous`` (the index as it was): what it says beyond the checksums and the run.json
+    summary -- a run's measured numbers (``baselines.rl.shelf``), a top-level note -- is
+    kept for the runs still there, so that re-shipping one run does not drop the numbers
+    recorded for the others."""
+    previous = previous or {}
+    old_runs = previous.get("runs", {})
     runs = sorted(p for p in folder.iterdir() if (p / "run.json").is_file())
-    return {"schema": SCHEMA,
+    entries = {}
+    for r in runs:
+        own = {**summary(r), "files": run_files(r)}
+        kept = {k: v for k, v in old_runs.get(r.name, {}).items()
+                if k not in own and k not in SUMMARY_KEYS}
+        entries[r.name] = {**kept, **own}
+    return {**{k: v for k, v in previous.items() if k not in OWN},
+            "schema": SCHEMA,
             "note": "SHA-256 of every shipped file: an integrity check against damaged or "
                     "swapped files, not a security boundary (loading runs code)",
-            "runs": {r.name: {**summary(r), "files": run_files(r)} for r in runs}}
+            "runs": entries}
 
 
-def write_index(folder: Path) -> Path:
+def read_index(folder: Path) -> dict[str, Any] | None:
+    """``folder``'s index as stored, or None without one."""
     path = folder / INDEX
-    path.write_text(json.dumps(build_index(folder), indent=1, sort_keys=True) + "\n")
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def write_index(folder: Path, extra: dict[str, dict[str, Any]] | None = None) -> Path:
+    """(Re)write ``folder``'s index, keeping what the old one said beyond the checksums
+    (:func:`build_index`); ``extra``: {run name: keys to set on its entry}."""
+    index = build_index(folder, read_index(folder))
+    for name, keys in (extra or {}).items():
+        if name not in index["runs"]:
+            raise KeyError(f"{folder}: no run {name!r} to annotate")
+        index["runs"][name].update(keys)
+    path = folder / INDEX
+    path.write_text(json.dumps(index, indent=1, sort_keys=True) + "\n")
     return path
 
 
@@ -85,4 +118,5 @@ def verify_run(run: Path) -> bool:
     return True
 
 
-__all__ = ["INDEX", "IntegrityError", "build_index", "run_files", "verify_run", "write_index"]
+__all__ = ["INDEX", "IntegrityError", "build_index", "read_index", "run_files", "verify_run",
+           "write_index"]
