@@ -27,8 +27,9 @@ FDI_QUICK = Path(__file__).with_name("data") / "fdi_quick.json"
 """The real fdi.json of ``python -m baselines.benchmark --quick`` (suite v1)."""
 CONTROLLERS = ("anfitsm", "ctc", "smc")
 """chosen: the baseline, a controller that loses runs and one that does not."""
-AGENT = "ppo_ctc_s0"
-"""chosen: a shipped residual agent on CTC (its base is among CONTROLLERS)."""
+AGENT = "ppo_anfitsm_s0"
+"""chosen: a shipped residual agent (baselines/rl/trained holds only agents that beat their
+base and are admissible); its base's law is among CONTROLLERS, at the gains it pins."""
 
 
 def pick_episodes(per_kind: int = 1) -> list[Any]:

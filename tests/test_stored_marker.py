@@ -4,7 +4,8 @@ math libraries perturbed as another CPU would run them (baselines.engine.portabi
 
 Read on the source (ast, nothing imported): a test reads a stored file when its body, a
 fixture of its module it takes, or a module-level name it refers to (followed through the
-module) names a stored location: a path component ``data``, ``docs`` or ``trained``, a
+module) names a stored location: a path component ``data``, ``docs``, ``trained`` or
+``retired`` (the agents kept but not shipped), a
 ``.npz`` file, or the gains files' readers (``read_gains_file``, ``GAINS_DIR``,
 ``gains_path``).  Docstrings and assertion
 messages are words, not reads."""
@@ -17,7 +18,7 @@ from functools import cache
 from pathlib import Path
 
 TESTS = Path(__file__).resolve().parent
-COMPONENTS = {"data", "docs", "trained"}
+COMPONENTS = {"data", "docs", "trained", "retired"}
 READERS = {"read_gains_file", "GAINS_DIR", "gains_path"}
 
 

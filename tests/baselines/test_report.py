@@ -157,7 +157,7 @@ def test_episode_pages_resimulate_the_records(report_dir: Path) -> None:
     # every kind re-simulates: compiled laws on the runner, the user's Python controller
     # and the residual agent on the engine's vector loop (baselines.engine.loop.trace_vector)
     assert {e["policy"] for e in done} == {"ANFITSM-TDE", "CTC", "SMC", "PD (user, Python)",
-                                           "CTC + PPO (ppo_ctc_s0)"}
+                                           "ANFITSM-TDE + PPO (ppo_anfitsm_s0)"}
     assert ("CTC", "v1-test-0002") in {(e["policy"], e["scenario"]) for e in eps}
     for e in done:
         # the torch agent too: its page re-runs the record's own batch of episodes (its

@@ -11,7 +11,7 @@ import pytest
 from baselines.rl.gap import gap_rows, markdown
 from baselines.rl.leaderboard import score_run
 
-RUN = Path(__file__).resolve().parents[2] / "baselines/rl/trained/ppo_ctc_s0"
+RUN = Path(__file__).resolve().parents[2] / "baselines/rl/trained/ppo_anfitsm_s0"
 pytestmark = pytest.mark.stored
 """Reads stored files: also run in the perturbed-math lane (baselines.engine.portability)."""
 
@@ -31,4 +31,4 @@ def test_each_level_scores_the_agent_and_its_base_on_that_plant() -> None:
     assert worn["base_median"].estimate != ideal["base_median"].estimate
     assert worn["median"].estimate != ideal["median"].estimate
     md = markdown(rows)
-    assert md.count("| ppo_ctc_s0 | ideal |") == 2 and "| worn |" in md
+    assert md.count("| ppo_anfitsm_s0 | ideal |") == 2 and "| worn |" in md

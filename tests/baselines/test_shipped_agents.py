@@ -1,5 +1,7 @@
 """The agents shipped in baselines/rl/trained load and score with the leaderboard's one command
-(a run directory each: the slimmed model, its run.json and its validation curve)."""
+(a run directory each: the slimmed model, its run.json and its validation curve); trained/
+holds only agents whose measured numbers beat their base and are admissible, the others sit
+in baselines/rl/retired and load the same way."""
 
 from __future__ import annotations
 
@@ -17,6 +19,10 @@ from controllers import registry
 
 TRAINED = Path(__file__).resolve().parents[2] / "baselines" / "rl" / "trained"
 RUNS = sorted(p for p in TRAINED.iterdir() if p.is_dir()) if TRAINED.is_dir() else []
+RETIRED = Path(__file__).resolve().parents[2] / "baselines" / "rl" / "retired"
+RETIRED_RUNS = sorted(p for p in RETIRED.iterdir() if p.is_dir()) if RETIRED.is_dir() else []
+"""Kept, not shipped (retired/README.md): still loadable, so still checked as runs."""
+KEPT = RUNS + RETIRED_RUNS
 pytestmark = pytest.mark.stored
 """Reads stored files: also run in the perturbed-math lane (baselines.engine.portability)."""
 
@@ -25,7 +31,7 @@ def test_there_are_shipped_agents() -> None:
     assert RUNS, f"no agents in {TRAINED}"
 
 
-@pytest.mark.parametrize("run", RUNS, ids=lambda p: p.name)
+@pytest.mark.parametrize("run", KEPT, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_a_shipped_agent_is_a_complete_run(run: Path) -> None:
     meta = json.loads((run / "run.json").read_text())
     assert meta["timesteps_done"] >= meta["timesteps"] > 0
@@ -39,7 +45,7 @@ def test_a_shipped_agent_is_a_complete_run(run: Path) -> None:
     assert header.startswith("timesteps,mean_itae_charged")
 
 
-@pytest.mark.parametrize("run", RUNS, ids=lambda p: p.name)
+@pytest.mark.parametrize("run", KEPT, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_a_shipped_agent_pins_every_gain_of_its_base(run: Path) -> None:
     """The base (or the cloned expert) is pinned whole: a later tuning of any gain of the
     registry's law, loop gains included, leaves the agent's base as it was trained."""
@@ -51,20 +57,24 @@ def test_a_shipped_agent_pins_every_gain_of_its_base(run: Path) -> None:
 
 
 def test_the_leaderboard_scores_a_shipped_agent(tmp_path: Path) -> None:
-    run = next(r for r in RUNS if json.loads((r / "run.json").read_text())["base"] == "ctc")
+    run = RUNS[0]
+    meta = json.loads((run / "run.json").read_text())
+    base, kw = meta["base"], meta["env_kwargs"]
+    torque = kw.get("injection", "torque") == "torque"
+    reach = kw["residual_scale"] * (30.0 if torque else 1.0)  # |r| <= α (τ_max = 30 N m)
     assert leaderboard.main(["--agents", str(run), "--n", "3", "--out", str(tmp_path),
                              "--fault-free-per-path", "1"]) == 0
     recs = json.loads((tmp_path / "records.json").read_text())
     assert len(recs) == 6 and {r["run"] for r in recs} == {str(run)}
     assert all(r["itae"] is not None and math.isfinite(r["itae"]) for r in recs)
-    alone = [r["residual_rms"] for r in recs if r["policy"] == "ctc alone"]
-    agent = [r["residual_rms"] for r in recs if r["policy"] != "ctc alone"]
-    assert alone == [0.0] * 3 and all(0.0 < v <= 9.0 for v in agent)  # |r| <= α τ_max = 9 N m
-    assert {r["residual_unit"] for r in recs} == {"N m"}
+    alone = [r["residual_rms"] for r in recs if r["policy"] == f"{base} alone"]
+    agent = [r["residual_rms"] for r in recs if r["policy"] != f"{base} alone"]
+    assert alone == [0.0] * 3 and all(0.0 < v <= reach for v in agent)
+    assert {r["residual_unit"] for r in recs} == {"N m" if torque else "rad/s^2"}
     # the engine's records: the command moves (chatter) for the agent and its base alike
     assert all(r["chatter"] is not None and r["chatter"] > 0.0 for r in recs)
     md = (tmp_path / "leaderboard.md").read_text()
-    assert f"## {run.name}" in md and "ctc alone (baseline)" in md
+    assert f"## {run.name}" in md and f"{base} alone (baseline)" in md
     assert (tmp_path / "learning_curves.png").stat().st_size > 0
     # the chattering rule: agent and base judged on fault-free episodes, the flag ranked
     assert all(r["chatter"] >= 0 for r in recs) and "chatter_budget" in recs[0]
@@ -75,9 +85,11 @@ def test_the_leaderboard_scores_a_shipped_agent(tmp_path: Path) -> None:
     assert ("Inadmissible" in md) == (not flag) and "## Ranking" in md
 
 
-def test_shipped_ctc_agents_are_deployed_behind_the_filter() -> None:
-    """The recipe's smoothness term (residual.yml: deploy_env_kwargs) reaches the scoring."""
-    ctc = [r for r in RUNS if json.loads((r / "run.json").read_text())["base"] == "ctc"
+def test_ctc_agents_are_deployed_behind_the_filter() -> None:
+    """The recipe's smoothness term (residual.yml: deploy_env_kwargs) reaches the scoring.
+    Read from the retired folder: the filter is the CTC recipe's, and no CTC agent ships
+    until one is trained on an admissible CTC base (retired/README.md)."""
+    ctc = [r for r in KEPT if json.loads((r / "run.json").read_text())["base"] == "ctc"
            and json.loads((r / "run.json").read_text())["algo"] == "ppo"]
     assert ctc
     for run in ctc:
@@ -99,13 +111,73 @@ def test_ranking_puts_inadmissible_agents_apart() -> None:
     assert "| 1 | smooth |" in ranked and "chatty" not in ranked and "chatty" in apart
 
 
-def test_the_index_lists_every_shipped_run_and_each_verifies() -> None:
+@pytest.mark.parametrize("folder", [TRAINED, RETIRED], ids=lambda p: p.name)
+def test_the_index_lists_every_run_and_each_verifies(folder: Path) -> None:
     from baselines.engine.integrity import build_index, verify_run
 
+    runs = [r for r in KEPT if r.parent == folder]
+    index = json.loads((folder / "index.json").read_text())
+    assert sorted(index["runs"]) == [r.name for r in runs]
+    # current: re-indexing (its numbers kept) would change nothing
+    assert index == build_index(folder, previous=index)
+    assert all(verify_run(r) for r in runs)
+
+
+def test_trained_holds_only_agents_that_beat_their_base_and_are_admissible() -> None:
+    """The shelf's rule, on the numbers the index carries (one documented full run: its
+    measured_at): every shipped agent's paired ratio to its base has CI upper < 1 and it is
+    admissible; nothing but those agents and the index is in trained/."""
     index = json.loads((TRAINED / "index.json").read_text())
-    assert sorted(index["runs"]) == [r.name for r in RUNS]
-    assert index == build_index(TRAINED)  # current: re-shipping would change nothing
-    assert all(verify_run(r) for r in RUNS)
+    assert {"doc", "command", "commit"} <= set(index["measured_at"])
+    for run in RUNS:
+        m = index["runs"][run.name]["measured"]
+        low, high = m["ratio_ci"]
+        assert low <= m["ratio"] <= high < 1.0, (run.name, m)
+        assert m["admissible"] is True and m["worst_over_budget"] <= 1.0, (run.name, m)
+        assert m["ships"] is True and m["base"], run.name
+    assert sorted(p.name for p in TRAINED.iterdir()) == sorted(["index.json",
+                                                                *(r.name for r in RUNS)])
+
+
+def test_retired_agents_fail_the_rule_and_are_documented() -> None:
+    """Every retired agent's numbers fail the shelf's rule (else it would ship), its index
+    entry says why, and the folder's README names it."""
+    from baselines.rl import shelf
+
+    index = json.loads((RETIRED / "index.json").read_text())
+    readme = (RETIRED / "README.md").read_text()
+    assert RETIRED_RUNS
+    for run in RETIRED_RUNS:
+        m = index["runs"][run.name]["measured"]
+        assert not (m["ratio_ci"][1] < 1.0 and m["admissible"]), (run.name, m)
+        assert m["ships"] is False and m["why"], run.name
+        assert f"| {run.name} |" in readme, run.name
+    # the indexes carry shelf.MEASURED as it is (python -m baselines.rl.shelf wrote them)
+    for folder in (TRAINED, RETIRED):
+        got = json.loads((folder / "index.json").read_text())["runs"]
+        assert {k: v["measured"] for k, v in got.items()} == \
+            {k: shelf.MEASURED[k].to_json() for k in got}
+    assert shelf.misplaced() == []
+
+
+def test_reindexing_keeps_the_measured_numbers(tmp_path: Path) -> None:
+    """Shipping into the folder re-indexes it (ship.py): the checksums are rewritten, the
+    numbers recorded for the runs still there are kept, a removed run's go with it."""
+    import shutil
+
+    from baselines.engine.integrity import write_index
+
+    folder = tmp_path / "trained"
+    for r in RUNS[:2]:
+        shutil.copytree(r, folder / r.name)
+    shutil.copy(TRAINED / "index.json", folder / "index.json")
+    write_index(folder)
+    got = json.loads((folder / "index.json").read_text())
+    want = json.loads((TRAINED / "index.json").read_text())
+    assert sorted(got["runs"]) == [r.name for r in RUNS[:2]]
+    assert got["measured_at"] == want["measured_at"]
+    for r in RUNS[:2]:
+        assert got["runs"][r.name] == want["runs"][r.name]
 
 
 def test_a_damaged_or_unlisted_shipped_run_is_refused_and_a_users_own_run_loads(
@@ -116,8 +188,8 @@ def test_a_damaged_or_unlisted_shipped_run_is_refused_and_a_users_own_run_loads(
     from baselines.engine.integrity import IntegrityError, verify_run
 
     shipped = tmp_path / "trained"
-    run = shipped / "ppo_ctc_s0"
-    shutil.copytree(TRAINED / "ppo_ctc_s0", run)
+    run = shipped / "ppo_anfitsm_s0"
+    shutil.copytree(TRAINED / "ppo_anfitsm_s0", run)
     shutil.copy(TRAINED / "index.json", shipped / "index.json")
     assert verify_run(run)
     blob = bytearray((run / "model.zip").read_bytes())
@@ -127,18 +199,20 @@ def test_a_damaged_or_unlisted_shipped_run_is_refused_and_a_users_own_run_loads(
         resolve_policy(str(run))
     with pytest.raises(IntegrityError, match="model.zip"):
         load_policy(run)
-    shutil.copytree(TRAINED / "ppo_ctc_s8", shipped / "unlisted")
+    shutil.copytree(TRAINED / "ppo_anfitsm_s8", shipped / "unlisted")
     with pytest.raises(IntegrityError, match="does not list it"):
         verify_run(shipped / "unlisted")
     own = tmp_path / "my_run"  # no index beside it: a user's own run, loaded as it is
-    shutil.copytree(TRAINED / "ppo_ctc_s16", own)
+    shutil.copytree(TRAINED / "ppo_anfitsm_s16", own)
     assert not verify_run(own)
     assert resolve_policy(str(own)).kind == "residual"
 
 
 def _one_run_per_base() -> list[Path]:
+    """One run per base, the retired folder's too (its CTC base must still be the one its
+    agents were trained on, for docs/rl.md's tables to reproduce)."""
     seen: dict[str, Path] = {}
-    for r in RUNS:
+    for r in KEPT:
         meta = json.loads((r / "run.json").read_text())
         if meta["base"] != "none" and meta.get("base_itae"):
             seen.setdefault(meta["base"], r)

@@ -98,9 +98,9 @@ def test_record_itae_star_is_the_environment_return(name: str, episodes: list) -
 def test_sb3_agent_equals_evaluate_policy(episodes: list) -> None:
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    run = TRAINED / "ppo_ctc_s0"
+    run = TRAINED / "ppo_anfitsm_s0"
     pol = resolve_policy(str(run))
-    assert pol.kind == "residual" and pol.base == "ctc"
+    assert pol.kind == "residual" and pol.base == "anfitsm"
     eps = episodes[:3]
     recs = run_vector(pol, eps, SHORT)
     for ep, rec in zip(eps, recs, strict=True):
@@ -167,7 +167,7 @@ def test_bad_policies_get_clear_errors(tmp_path: Path) -> None:
 def test_observation_space_mismatch_is_named() -> None:
     from stable_baselines3 import PPO
 
-    model = PPO.load(TRAINED / "ppo_ctc_s0" / "model.zip", device="cpu")
+    model = PPO.load(TRAINED / "ppo_anfitsm_s0" / "model.zip", device="cpu")
     with pytest.raises(PolicyError, match="observation space"):
         resolve_policy(model)  # a residual agent without its run directory
 

@@ -1,0 +1,170 @@
+"""What is shipped and what is not: the measured numbers of every agent the project keeps,
+the rule that decides where it sits, and the indexes that carry both.
+
+    python -m baselines.rl.shelf            # rewrite trained/index.json and retired/index.json
+    python -m baselines.rl.shelf --check    # only check that each agent sits where its numbers say
+
+``baselines/rl/trained/`` holds only agents that work: on the full test split each one beats
+its base (the paired ratio's 95 % CI upper bound < 1) and is admissible by the chattering
+rule every analytic law is held to.  Every other kept agent sits in
+``baselines/rl/retired/`` (its README says why), loadable and checksummed like a shipped one
+(``baselines.engine.integrity``).  The numbers are not re-measured here: they are those of one
+documented full run (``MEASURED_AT``), copied into each folder's ``index.json`` under
+``measured`` so that a user sees them beside the checksums.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from baselines.engine.integrity import read_index, write_index
+
+HERE = Path(__file__).resolve().parent
+TRAINED = HERE / "trained"
+RETIRED = HERE / "retired"
+
+MEASURED_AT = {
+    "doc": "docs/rl.md, 'The leaderboard on the full test split (every shipped agent)'",
+    "command": "python -m baselines.rl.leaderboard --agents baselines/rl/trained/*/ "
+               "baselines/rl/retired/*/ --all-paths --n 0 --out results/rl_full",
+    "commit": "45a6fe6",
+    "episodes": "ratio: the 362 recoverable test episodes of the three reference paths "
+                "(suite v1); chatter: the 54 fault-free test episodes",
+    "ratio": "median ITAE* of the agent over its base alone's (the pinned base), paired "
+             "bootstrap 95 % CI",
+    "admissible": "the analytic laws' chattering rule (baselines/tuning/procedure.py "
+                  "chatter_budget): worst fault-free episode's chatter / budget <= 1",
+}
+"""Where the numbers below were measured (at the agents' current deployment: the CTC PPO
+agents behind the 0.2 s residual filter)."""
+
+ANFITSM_PINNED = ("ANFITSM-TDE, pinned gains gamma 2.03e5, vartheta 734 (the registry's since: "
+                  "2.41e5, 1260)")
+CTC_RETIRED = ("CTC, pinned omega_n = 35.7 (commit 41507fa; retired: inadmissible alone, its "
+               "worst fault-free episode 1.84x the chatter budget; the registry's CTC is "
+               "re-tuned)")
+
+
+@dataclass(frozen=True)
+class Measured:
+    """One agent's headline numbers on the full test split (``MEASURED_AT``)."""
+
+    base: str
+    ratio: float
+    ratio_ci: tuple[float, float]
+    wins: int
+    losses: int
+    lost_base: int
+    lost_agent: int
+    worst_over_budget: float
+    base_worst_over_budget: float
+    admissible: bool
+    why: str = ""
+    """For an agent that is not shipped: why, in one sentence."""
+
+    @property
+    def beats_base(self) -> bool:
+        return self.ratio_ci[1] < 1.0
+
+    @property
+    def ships(self) -> bool:
+        """The shelf's rule: better than its base beyond the CI, and admissible."""
+        return self.beats_base and self.admissible
+
+    def to_json(self) -> dict:
+        return {**asdict(self), "ratio_ci": list(self.ratio_ci),
+                "beats_base": self.beats_base, "ships": self.ships}
+
+
+_PPO_CTC_WHY = ("inadmissible because its base is: the residual filter keeps it at its base's "
+                "chatter, and the base is retired")
+MEASURED: dict[str, Measured] = {
+    "ppo_anfitsm_s0": Measured(ANFITSM_PINNED, 0.217, (0.192, 0.244), 319, 43, 1, 0,
+                               0.593, 0.592, True),
+    "ppo_anfitsm_s8": Measured(ANFITSM_PINNED, 0.243, (0.215, 0.267), 325, 37, 1, 0,
+                               0.593, 0.592, True),
+    "ppo_anfitsm_s16": Measured(ANFITSM_PINNED, 0.240, (0.212, 0.264), 327, 35, 1, 0,
+                                0.593, 0.592, True),
+    "ppo_ctc_s0": Measured(CTC_RETIRED, 0.189, (0.157, 0.219), 356, 6, 63, 13,
+                           1.83, 1.84, False, _PPO_CTC_WHY),
+    "ppo_ctc_s8": Measured(CTC_RETIRED, 0.147, (0.125, 0.171), 360, 2, 63, 19,
+                           1.84, 1.84, False, _PPO_CTC_WHY),
+    "ppo_ctc_s16": Measured(CTC_RETIRED, 0.0845, (0.0665, 0.128), 362, 0, 63, 22,
+                            1.85, 1.84, False, _PPO_CTC_WHY),
+    "sac_ctc_s0": Measured(CTC_RETIRED, 0.463, (0.390, 0.533), 264, 98, 63, 19,
+                           24.9, 1.84, False,
+                           "chatters 24.9x the budget (no filter in the SAC recipe), on a "
+                           "retired base"),
+    "sac_ctc_s8": Measured(CTC_RETIRED, 0.977, (0.808, 1.15), 180, 182, 63, 23,
+                           28.4, 1.84, False,
+                           "not better than its base (CI upper 1.15) and chatters 28.4x the "
+                           "budget, on a retired base"),
+    "sac_ctc_s16": Measured(CTC_RETIRED, 0.250, (0.210, 0.287), 311, 51, 63, 6,
+                            28.0, 1.84, False,
+                            "chatters 28.0x the budget (no filter in the SAC recipe), on a "
+                            "retired base"),
+    "bc_ctc_s0": Measured("CTC as the cloned expert, " + CTC_RETIRED, 11.5, (9.38, 13.7),
+                          1, 361, 63, 335, 6.51, 1.84, False,
+                          "behaviour cloning: 11.5x its expert's median, 335 of 362 episodes "
+                          "lost, and inadmissible"),
+}
+"""docs/rl.md's full-test-split leaderboard, row by row (``MEASURED_AT``); ratios to the
+agent's base alone, or for behaviour cloning to its expert."""
+
+
+def runs_in(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if (p / "run.json").is_file()) \
+        if folder.is_dir() else []
+
+
+def misplaced() -> list[str]:
+    """Agents not where their numbers put them (or without numbers); empty when all is well."""
+    out = []
+    for folder, shipped in ((TRAINED, True), (RETIRED, False)):
+        for name in runs_in(folder):
+            m = MEASURED.get(name)
+            if m is None:
+                out.append(f"{folder.name}/{name}: no measured numbers in baselines.rl.shelf")
+            elif m.ships != shipped:
+                out.append(f"{folder.name}/{name}: ships={m.ships} by its numbers")
+    return out
+
+
+def write_indexes() -> list[Path]:
+    """Rewrite both folders' indexes: the checksums, and each run's ``measured`` numbers."""
+    paths = []
+    for folder in (TRAINED, RETIRED):
+        names = runs_in(folder)
+        path = write_index(folder, {n: {"measured": MEASURED[n].to_json()} for n in names})
+        index = read_index(folder) or {}
+        index["measured_at"] = MEASURED_AT
+        index["shelf"] = ("agents that beat their base (paired ratio CI upper < 1) and are "
+                          "admissible, on the full test split" if folder == TRAINED else
+                          "agents kept for the record, not shipped: see README.md")
+        path.write_text(json.dumps(index, indent=1, sort_keys=True) + "\n")
+        paths.append(path)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The CLI (module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true",
+                    help="only check that every agent sits where its numbers say")
+    args = ap.parse_args(argv)
+    bad = misplaced()
+    if bad:
+        print("error: " + "; ".join(bad), file=sys.stderr)
+        return 1
+    if not args.check:
+        for p in write_indexes():
+            print(f"wrote {p}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
