@@ -1,7 +1,7 @@
 """Why an off-policy agent trails: its critic against the returns it predicts, its
 exploration and its action scale, measured on the training distribution.
 
-    python -m baselines.rl.diagnose --agents baselines/rl/trained/sac_ctc_s0 ... [--n 8]
+    python -m baselines.rl.diagnose --agents baselines/rl/retired/sac_ctc_s0 ... [--n 8]
 
 For each SAC/TD3 run (PPO: its value function V(s) in place of Q(s, a), for comparison):
 the deterministic agent on ``--n`` episodes of the suite's train

@@ -28,16 +28,19 @@ TRAINED = HERE / "trained"
 RETIRED = HERE / "retired"
 
 MEASURED_AT = {
-    "doc": "docs/rl.md, 'The leaderboard on the full test split (every shipped agent)'",
+    "doc": "docs/rl.md, 'The leaderboard on the full test split' (summed up in 'What is "
+           "shipped and what is not')",
     "command": "python -m baselines.rl.leaderboard --agents baselines/rl/trained/*/ "
                "baselines/rl/retired/*/ --all-paths --n 0 --out results/rl_full",
-    "commit": "45a6fe6",
+    "commit": "45a6fe6 (the docs commit of that run; every agent then sat in trained/)",
     "episodes": "ratio: the 362 recoverable test episodes of the three reference paths "
                 "(suite v1); chatter: the 54 fault-free test episodes",
     "ratio": "median ITAE* of the agent over its base alone's (the pinned base), paired "
              "bootstrap 95 % CI",
-    "admissible": "the analytic laws' chattering rule (baselines/tuning/procedure.py "
-                  "chatter_budget): worst fault-free episode's chatter / budget <= 1",
+    "admissible": "the leaderboard's flag: the analytic laws' chattering rule "
+                  "(baselines/tuning/procedure.py, chatter_budget) on the fault-free episodes",
+    "worst_over_budget": "the worst fault-free episode's chatter over its budget (the agent's; "
+                         "base_worst_over_budget: its base alone's)",
 }
 """Where the numbers below were measured (at the agents' current deployment: the CTC PPO
 agents behind the 0.2 s residual filter)."""

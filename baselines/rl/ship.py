@@ -1,6 +1,6 @@
 """Copy a ``train.py`` run into the repository as a shipped agent, slimmed for evaluation.
 
-    python -m baselines.rl.ship runs/ppo_ctc_s0 baselines/rl/trained/ppo_ctc_s0
+    python -m baselines.rl.ship runs/ppo_anfitsm_s0 baselines/rl/trained/ppo_anfitsm_s0
 
 Writes ``model.zip`` (the final model with its optimizers' state cleared: Adam keeps two
 moment buffers per weight, two thirds of a PPO file; actions are unchanged, and training
@@ -11,7 +11,9 @@ the run's directory name; a config file given by an absolute path keeps only its
 ``residual_filter=0.2``; for a run trained before its config had the key), with
 ``deploy_added_at_ship: true``; shipping a shipped agent onto itself only rewrites its
 run.json.  The result is a run directory like any other:
-``python -m baselines.rl.leaderboard --agents baselines/rl/trained/*`` scores it.
+``python -m baselines.rl.leaderboard --agents baselines/rl/trained/*/`` scores it.  Ship into
+``trained/`` only an agent that beats its base and is admissible, then record its numbers in
+``baselines.rl.shelf`` (``python -m baselines.rl.shelf --check`` refuses one without).
 """
 
 from __future__ import annotations
