@@ -85,6 +85,7 @@ def _fake_run(folder: Path, quick: bool = False) -> Path:
     return folder
 
 
+@pytest.mark.stored  # names the docs' reference file (the marker check reads names)
 def test_a_runs_tables_replace_the_docs_blocks_and_nothing_else(tmp_path: Path) -> None:
     run_dir = _fake_run(tmp_path / "run")
     docs = tmp_path / "docs"
