@@ -126,9 +126,10 @@ def tuning_table(rep: dict[str, Any]) -> str:
     for name in kept:
         lines.append(file_row(name))
     if kept:
-        lines += ["", "†: not re-tuned by this run; the row is its gains file's (its search "
-                  "space and budget are this procedure's; the rules it was chosen under are "
-                  "in the file's procedure, its runs' histories are not in this report)."]
+        lines += ["", "†: not re-tuned by this run; the row is its gains file's, from an "
+                  "earlier tuning (the gains it searched are the file's, the rules it was "
+                  "chosen under are in the file's procedure; its runs' histories are not in "
+                  "this report)."]
     if rep.get("refused"):
         lines += ["", "Refused (fail on validation, not stored): "
                   + "; ".join(rep["refused"].values())]
