@@ -589,8 +589,19 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="The paper's comparison (Figs. 5-12, Eq. 45).")
     ap.add_argument("--out", type=Path, default=Path("results/paper"))
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--docs", type=Path, default=None, metavar="FILE",
+                    help="also write results.md's tables into FILE's generated block "
+                    "'paper' (docs/controllers.md)")
     args = ap.parse_args(argv)
     s = run(args.out, progress=not args.no_progress)
+    if args.docs is not None:
+        from baselines.engine.docblocks import write_blocks
+
+        md = (args.out / "results.md").read_text()
+        body = "## " + md.split("\n## ", 1)[1]  # from its first section: title, intro ours
+        # one heading level down: the block sits under the docs page's own section
+        body = "\n".join("#" + ln if ln.startswith("#") else ln for ln in body.splitlines())
+        write_blocks(args.docs, {"paper": body.strip("\n")}, "baselines.paper")
     for v in s["verdicts"]:
         print(f"[{v['verdict']}] {v['claim']}")
     print(f"wrote {args.out}/results.md, results.json and {len(s['figures'])} figures "

@@ -356,7 +356,7 @@ def _main_cpu(ap: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     (args.out / "cpu_spread.json").write_text(json.dumps(res, indent=1, default=float))
     print(cpu_table(res))
     if args.docs is not None:
-        from baselines.tuning.report import replace_block
+        from baselines.engine.docblocks import replace_block
 
         args.docs.write_text(replace_block(args.docs.read_text(), "cpu-spread", cpu_table(res),
                                            "baselines.tuning.margin --cpu"))

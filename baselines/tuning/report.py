@@ -15,6 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.ticker import NullFormatter  # noqa: E402
 
+from baselines.engine.docblocks import replace_block  # noqa: E402
 from baselines.stats import Interval, format_interval  # noqa: E402
 from baselines.tuning import scans as S  # noqa: E402
 from baselines.tuning.evaluation import edge_gains  # noqa: E402
@@ -261,17 +262,6 @@ def parameter_table() -> str:
                             CTCParams(),
                             ISMCParams(), PIDCTCParams(), PIDParams(), FDIParams(),
                             TuningParams())
-
-
-def replace_block(text: str, tag: str, body: str, source: str = "baselines.tuning") -> str:
-    """``text`` with its generated block ``tag`` (written by ``source``) replaced by ``body``
-    (appended if absent)."""
-    begin, end = f"<!-- BEGIN {tag} ({source}) -->", f"<!-- END {tag} -->"
-    block = f"{begin}\n{body}\n{end}"
-    if begin in text and end in text:
-        pre, rest = text.split(begin, 1)
-        return pre + block + rest.split(end, 1)[1]
-    return text + ("\n" if text else "") + block + "\n"
 
 
 def write_outputs(rep: dict[str, Any], out: Path, docs: Path | None, scans: bool,

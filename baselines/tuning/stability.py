@@ -148,7 +148,7 @@ def markdown(rows: Sequence[dict[str, Any]], variants: Sequence[Variant], n: int
         lines.append(f"| {r['verdict']} | {r['variant']} | {lab(r['a'])} | {f(r['ratio'])} "
                      f"[{f(r['low'])}, {f(r['high'])}] "
                      f"| {call}{' **flipped**' if r['flipped'] else ''} |")
-    lines += ["", "| variant | what changed | laws re-tuned | CPU cost | command |",
+    lines += ["", "| variant | what changed | laws with its own gains | CPU cost | command |",
               "|---|---|---|---:|---|"]
     for v in variants:
         cost = "—" if v.cpu_s is None else f"{v.cpu_s / 3600:.2f} CPU-h"
@@ -185,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "stability.md").write_text(md + "\n")
     print(md)
     if args.docs is not None:
-        from baselines.tuning.report import replace_block
+        from baselines.engine.docblocks import replace_block
 
         args.docs.write_text(replace_block(args.docs.read_text(), "verdict-stability", md,
                                            "baselines.tuning.stability"))
