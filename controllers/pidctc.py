@@ -44,8 +44,10 @@ class PIDCTC(IntegralModelController):
 
 register(ControllerSpec(
     name="pidctc", label="PID-CTC", build=params_builder(PIDCTC, PIDCTCParams), color="tab:olive",
-    tuning={"omega_n": [2.0, 200.0], "omega_i": [0.1, 200.0], "zeta": [0.3, 3.0]},  # ζ as CTC
-    stored=stored_fields(PIDCTCParams, ("omega_n", "omega_i", "zeta")),
+    # ζ is not free yet (its whole-vector re-tune was stopped unconverged, docs/controllers.md):
+    # ζ = 1 until a tuning of (ω_n, ω_i, ζ) with the box ζ ∈ [0.3, 3] of CTC is stored
+    tuning={"omega_n": [2.0, 200.0], "omega_i": [0.1, 200.0]},
+    stored=stored_fields(PIDCTCParams, ("omega_n", "omega_i")),
     line_style=(0, (4, 2))))
 
 __all__ = ["PIDCTC", "pidctc_gains"]

@@ -329,5 +329,6 @@ def test_the_held_out_tables_show_what_the_verdicts_measured() -> None:
     assert row.split(" | ")[1].startswith(f"{gm:.4g} / ")
     scans = {"jin": S.scan_law("jin", tp, quick=True)}
     table = tuning_report.scans_table(scans)
-    assert table.count("| Jin TDC | rho |") == len(S.scan_values("jin", stored["rho"]))
+    first = next(iter(registry.spec("jin").box()))  # the scanned gain: the first declared
+    assert table.count(f"| Jin TDC | {first} |") == len(S.scan_values("jin", stored[first]))
     assert "(stored)" in table
