@@ -14,16 +14,17 @@ from baselines import paper, plots
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
-    """The paper job on ANFITSM-TDE and CTC (CTC is lost under Eq. 44)."""
+    """The paper job on ANFITSM-TDE and PID-CTC (PID-CTC is lost under Eq. 44; CTC, at its
+    whole-vector gains, is not)."""
     out = tmp_path_factory.mktemp("paper")
-    return out, paper.run(out, names=("anfitsm", "ctc"), progress=False)
+    return out, paper.run(out, names=("anfitsm", "pidctc"), progress=False)
 
 
 def test_tables_show_lost_at(report) -> None:
     out, summary = report
     lost = {(n, s): r["lost_at"] for n, rs in summary["results"].items()
             for s, r in rs.items() if r["lost_at"] is not None}
-    assert ("ctc", "paper") in lost
+    assert ("pidctc", "paper") in lost  # PID-CTC is lost under Eq. 44 (CTC, re-tuned, is not)
     md = (out / "results.md").read_text()
     n_checked = 0
     for section in md.split("\n## ")[1:]:
@@ -35,10 +36,10 @@ def test_tables_show_lost_at(report) -> None:
         if scen is None:
             continue
         for line in section.splitlines():
-            if not line.startswith("| CTC") and not line.startswith("| ANFITSM"):
-                continue
             cells = [c.strip() for c in line.strip("|").split("|")]
-            name = "ctc" if cells[0] == "CTC" else "anfitsm"
+            if cells[0] not in ("PID-CTC", "ANFITSM-TDE"):
+                continue
+            name = "pidctc" if cells[0] == "PID-CTC" else "anfitsm"
             la = lost.get((name, scen))
             crit_cells = cells[1:5] if title.startswith("Per joint") else cells[1:8]
             for c in crit_cells:
@@ -50,7 +51,7 @@ def test_tables_show_lost_at(report) -> None:
     assert n_checked >= 7
     # the JSON keeps the partial integral for whoever needs it, flagged by lost_at
     doc = json.loads((out / "results.json").read_text())
-    assert doc["results"]["ctc"]["paper"]["lost_at"] == lost[("ctc", "paper")]
+    assert doc["results"]["pidctc"]["paper"]["lost_at"] == lost[("pidctc", "paper")]
 
 
 def test_fig12_draws_no_bar_for_a_lost_run(tmp_path: Path) -> None:

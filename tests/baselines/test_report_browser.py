@@ -157,9 +157,10 @@ def test_sorting_orders_a_column(browser: webdriver.Chrome, report_dir: Path) ->
     assert first == sorted(first)  # ranked by median by default
     head.click()
     assert column() == sorted(first, reverse=True)
-    browser.find_element(By.CSS_SELECTOR, "#leaderboard th[data-col=lost]").click()
-    lost = [int(v["lost"]) for v in _rows(browser).values()]
-    assert lost == sorted(lost) and len(set(lost)) > 1
+    # a second column (the win rate: distinct values whatever is lost; the baseline has none)
+    browser.find_element(By.CSS_SELECTOR, "#leaderboard th[data-col=win]").click()
+    win = [float(v["win"]) for v in _rows(browser).values() if v["win"] not in (None, "")]
+    assert win == sorted(win) and len(set(win)) > 1
 
 
 PLOTTED = ("g.trace path, g.trace .point, g.hm image, g.boxlayer path, g.heatmaplayer image, "

@@ -26,12 +26,13 @@ VARIANTS = {
     "anfitsm_printed": {"signs": "printed"},
     "anfitsm_slow": {"gamma": 300.0, "rho_max": float("inf"), "leak": 0.5},
 }
-RECORDED = {  # the shipped gains when the traces were recorded from the numpy laws
-    "anfitsm": {"vartheta": 8e5, "gamma": 1e6, "rho_max": 5.0},
-    "hsia": {},
-    "jin": {"rho": 5.0},
+LOOP_AT_RECORDING = {"m_bar": 0.003, "mu": 10.0, "c1": 7.0, "c2": 6.0}  # Table II's
+RECORDED = {  # the shipped gains when the traces were recorded from the numpy laws, whole
+    "anfitsm": {**LOOP_AT_RECORDING, "vartheta": 8e5, "gamma": 1e6, "rho_max": 5.0},
+    "hsia": dict(LOOP_AT_RECORDING),
+    "jin": {**LOOP_AT_RECORDING, "rho": 5.0},
     "smc": {"lam": 20.0, "k": 30.0, "boundary": 2.0},
-    "ctc": {"omega_n": 20.0},
+    "ctc": {"omega_n": 20.0, "zeta": 1.0},
 }
 """The traces are the numpy implementations' (they predate the compiled laws), so they are
 replayed with the gains of that time; the laws added since (integral SMC, PID-CTC, PID) had
