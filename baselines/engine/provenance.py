@@ -57,8 +57,12 @@ def cpu() -> dict[str, str]:
         pass
     libc = " ".join(platform.libc_ver())
     pk = packages()
-    text = "|".join([model, flags, libc, platform.machine(), *(f"{k}={pk[k]}" for k in
-                                                              ("numpy", "scipy", "numba"))])
+    from baselines.engine.portability import PERTURBATION_VARS
+
+    # the math libraries' dispatch overrides count too: a perturbed run is another machine
+    env = [f"{v}={os.environ.get(v, '')}" for v in PERTURBATION_VARS]
+    text = "|".join([model, flags, libc, platform.machine(), *env,
+                     *(f"{k}={pk[k]}" for k in ("numpy", "scipy", "numba"))])
     return {"model": model, "libc": libc,
             "fingerprint": hashlib.sha256(text.encode()).hexdigest()[:16]}
 
