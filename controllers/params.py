@@ -406,8 +406,9 @@ class TuningParams:
         "of the global stage per optimiser seed, every tuned controller", "")
     polish_evaluations: int = param(
         90, "chosen: Nelder-Mead evaluations from the global stage's best point per "
-        "optimiser seed: 180 evaluations per seed, 540-1080 per controller (51 episodes "
-        "each: the 33 and the 18 chatter-only ones; 21-45 min of a core per law here)", "")
+        "optimiser seed, at least (polish_per_gain): 180 evaluations per seed for a 2-3-gain "
+        "law, 342 for ANFITSM-TDE's 6 (51 episodes each: the 33 and the 18 chatter-only "
+        "ones)", "")
     seeds: tuple = param(
         (1, 2, 3), "chosen: three optimiser seeds per controller; the best of their optima "
         "is stored, their spread is the convergence evidence", "")
@@ -417,7 +418,7 @@ class TuningParams:
         "evidence)", "")
     max_seeds: int = param(
         6, "chosen: further seeds (4, 5, ...) are run until converge_seeds agree, at most "
-        "this many in all (a seed costs 180 evaluations)", "")
+        "this many in all (a seed costs its law's budget, 180-342 evaluations)", "")
     converge_rtol: float = param(
         0.02, "chosen: seeds whose best objectives are within 2 % of the best count as having "
         "found the same optimum (2 % on the geometric mean is 2 % per episode on average; "

@@ -21,7 +21,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from baselines.engine.docblocks import replace_block
+from baselines.engine.docblocks import write_blocks
 
 SOURCE = "baselines.benchmark"
 """The command named in every generated block's marker."""
@@ -111,17 +111,8 @@ def publish(run: Path, docs: Path) -> list[Path]:
     ref = docs / REFERENCE
     ref.parent.mkdir(parents=True, exist_ok=True)
     ref.write_text(json.dumps(reference(run), indent=1) + "\n")
-    changed = [ref]
-    for name, bl in every.items():
-        path = docs / name
-        text = path.read_text() if path.is_file() else ""
-        new = text
-        for tag, body in bl.items():
-            new = replace_block(new, tag, body, SOURCE)
-        if new != text:
-            path.write_text(new)
-            changed.append(path)
-    return changed
+    return [ref] + [docs / name for name, bl in every.items()
+                    if write_blocks(docs / name, bl, SOURCE)]
 
 
 def reference_rows(doc: dict[str, Any]) -> dict[str, dict[str, Any]]:
