@@ -1,7 +1,11 @@
 """A sanity check of the whole-gain search (not a selection): Jin's stored point is at least as
 good, episode by episode, as every admissible point of the coarse grid of its loop gains that
 showed the frozen loop gains decided the verdict: M~ scale x (mu, c1, c2) scale in
-{1, 1.5, 2}^2 around Table II, rho as stored before the loop gains were free (9.99)."""
+{1, 1.5, 2}^2 around Table II, rho as stored before the loop gains were free (9.99).
+
+Not marked ``stored``: both sides are computed here, on this CPU (the stored gains are an
+input, no stored figure is compared); the stored gains' own figures are compared across CPUs
+in test_tuning.py."""
 
 from __future__ import annotations
 
@@ -28,7 +32,6 @@ def grid() -> list[dict[str, float]]:
 
 
 @pytest.mark.slow
-@pytest.mark.stored
 def test_jins_stored_point_is_as_good_as_every_admissible_grid_point() -> None:
     tp = TuningParams()
     val = split_episodes("validation")
