@@ -7,6 +7,6 @@ cd "$(dirname "$0")/.."
 PY="${PYTHON:-python}"
 CACHE="${NUMBA_BOUNDSCHECK_CACHE:-${TMPDIR:-/tmp}/numba-cache-boundscheck}"
 mkdir -p "$CACHE"
-NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR="$CACHE" "$PY" -m pytest -q -p no:cacheprovider \
+NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR="$CACHE" "$PY" -m pytest -q -p no:cacheprovider -n 2 --dist loadfile \
     tests/robot/test_kinematics.py tests/robot/test_dynamics.py tests/robot/test_validation.py \
     tests/sim/test_fidelity.py "$@"
