@@ -37,7 +37,7 @@ from schonflies_env.task import observation as O
 
 SB3_ALGOS = ("ppo", "sac", "td3", "a2c", "ddpg")
 """SB3 algorithms tried, in order, for a ``.zip`` without a ``run.json`` beside it."""
-CONTRIB_ALGOS = ("recurrentppo",)
+CONTRIB_ALGOS = ("recurrentppo", "tqc")
 """sb3-contrib algorithms a ``run.json`` may name (``train.py``'s RecurrentPPO)."""
 MODEL_STEMS = {"final": "model", "best": "best_model"}
 """A run directory's saved models: the last one, and the best on validation."""
@@ -165,6 +165,7 @@ def _algo_classes() -> dict[str, Any]:
     import sb3_contrib
 
     classes["recurrentppo"] = sb3_contrib.RecurrentPPO
+    classes["tqc"] = sb3_contrib.TQC
     return classes
 
 

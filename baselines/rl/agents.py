@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from sb3_contrib import RecurrentPPO
+from sb3_contrib import TQC, RecurrentPPO
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
@@ -68,10 +68,19 @@ class ResidualTD3(_PolicyWarmup, TD3):
     """TD3 with the policy warm-up of :class:`_PolicyWarmup`."""
 
 
-ALGOS: dict[str, type[BaseAlgorithm]] = {"sac": ResidualSAC, "td3": ResidualTD3, "ppo": PPO,
+class ResidualTQC(_PolicyWarmup, TQC):
+    """TQC (sb3-contrib: SAC with a distributional critic whose top quantiles are dropped
+    from the target, against SAC's overestimation) with the policy warm-up of
+    :class:`_PolicyWarmup`."""
+
+
+ALGOS: dict[str, type[BaseAlgorithm]] = {"sac": ResidualSAC, "td3": ResidualTD3,
+                                         "tqc": ResidualTQC, "ppo": PPO,
                                          "recurrentppo": RecurrentPPO}
 """The algorithms ``train.py`` trains and :mod:`baselines.score` loads (RecurrentPPO:
-sb3-contrib's PPO with an LSTM policy, ``MlpLstmPolicy``)."""
+sb3-contrib's PPO with an LSTM policy, ``MlpLstmPolicy``; TQC: sb3-contrib's)."""
+OFF_POLICY = ("sac", "td3", "tqc")
+"""The algorithms with a replay buffer (checkpointed beside the model)."""
 
 ERROR_SCALE = 1e-3
 """chosen: e_0 = 1 mrad, the knee of the log-compressed joint error feature: ANFITSM-TDE
@@ -214,6 +223,7 @@ def summary(results: Sequence[EpisodeRecord]) -> dict[str, float]:
 
 __all__ = [
     "ALGOS",
+    "OFF_POLICY",
     "BaseAlone",
     "FrameStacked",
     "env_policy",

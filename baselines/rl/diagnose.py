@@ -55,7 +55,10 @@ class _Critic:
             o = th.as_tensor(observation, dtype=th.float32)
             if hasattr(model, "critic"):
                 qs = model.critic(o, th.as_tensor(a, dtype=th.float32))
-                self.q.append(th.min(th.cat(qs, dim=1), dim=1).values.numpy())
+                if isinstance(qs, th.Tensor):  # TQC: (batch, critics, quantiles), Q = mean
+                    self.q.append(qs.mean(dim=(1, 2)).numpy())
+                else:  # SAC, TD3: one Q per critic, the smaller is the target's
+                    self.q.append(th.min(th.cat(qs, dim=1), dim=1).values.numpy())
             else:  # PPO: the value function of the (deterministic) policy
                 self.q.append(model.policy.predict_values(o).numpy()[:, 0])
                 self.sig.append(np.full(len(o), float(model.policy.log_std.exp().mean())))

@@ -51,7 +51,14 @@ from stable_baselines3.common.logger import Logger, make_output_format
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStack, VecMonitor
 
 from baselines.rl import sweep
-from baselines.rl.agents import ALGOS, BaseAlone, FrameStacked, env_kwargs_from_config, make_env
+from baselines.rl.agents import (
+    ALGOS,
+    OFF_POLICY,
+    BaseAlone,
+    FrameStacked,
+    env_kwargs_from_config,
+    make_env,
+)
 from baselines.suites.heldout import check_training_seed, validation_suite
 from controllers import registry
 from schonflies_env import ENV_ID
@@ -270,9 +277,10 @@ def residual_init(model: BaseAlgorithm, algo: str, log_std: float | None) -> Non
     """Make the untrained agent's deterministic action exactly zero, so that it equals
     its base controller: the actor's last layer is zeroed (weights and bias).  For SAC
     the state-dependent log σ layer is zeroed too, with bias ``log_std`` (the initial
-    exploration noise, before tanh); PPO's σ is set by ``policy_kwargs.log_std_init``."""
+    exploration noise, before tanh); TQC's actor is SAC's; PPO's σ is set by
+    ``policy_kwargs.log_std_init``."""
     with th.no_grad():
-        if algo == "sac":
+        if algo in ("sac", "tqc"):
             actor = model.actor
             actor.mu.weight.zero_()
             actor.mu.bias.zero_()
@@ -451,7 +459,7 @@ def load_checkpoint(algo: str, ckpt_dir: Path, env: VecEnv) -> BaseAlgorithm:
     """The newest checkpoint whose model (and, off-policy, replay buffer) load; a file
     cut short by a kill is skipped in favour of the one before."""
     errors = []
-    off_policy = algo in ("sac", "td3")
+    off_policy = algo in OFF_POLICY
     for steps, zp, buf in checkpoints(ckpt_dir):
         if off_policy and buf is None:
             errors.append(f"{zp.name}: no replay buffer")

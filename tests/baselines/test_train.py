@@ -151,7 +151,7 @@ def test_bad_input_is_refused(tmp_path: Path) -> None:
     assert p.returncode != 0 and "no run" in p.stderr
 
 
-@pytest.mark.parametrize("algo", ["td3", "ppo"])
+@pytest.mark.parametrize("algo", ["td3", "tqc", "ppo"])
 def test_other_algorithms_run(tmp_path: Path, algo: str) -> None:
     sec = config_section(algo, SHORT_TRAJECTORY)
     sec.update(n_envs=2, eval_freq=10_000, eval_scenarios=1, checkpoint_freq=10_000)

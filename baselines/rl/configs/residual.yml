@@ -101,6 +101,44 @@ sac:  # the SAC recipe of the headline comparison (docs/rl.md: SAC vs PPO, 3 set
   eval_scenarios: 8
   checkpoint_freq: 120000
 
+tqc:  # sb3-contrib's TQC on the SAC recipe, with n-step returns (docs/rl.md: off-policy)
+  n_timesteps: !!float 3e5
+  policy: MlpPolicy
+  n_envs: 4
+  learning_rate: !!float 3e-5  # SAC's (1e-4 degraded the base there)
+  buffer_size: 300000
+  batch_size: 256
+  gamma: 0.98
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  learning_starts: 20000
+  n_steps: 5            # chosen: 5-step returns carry a 10 ms error's cost back 5 agent steps
+  ent_coef: 0.001
+  top_quantiles_to_drop_per_net: 2  # TQC's default: the overestimation control
+  policy_kwargs:
+    net_arch: [128, 128]
+    n_quantiles: 25
+    features_extractor_class: baselines.rl.agents:ResidualFeatures
+  residual_init:
+    zero_action: true
+    log_std: -1.5
+  reward_normalisation: base_itae
+  suite_path: paper
+  env_kwargs:
+    scenario: suite-train-recoverable
+    agent_period: 10
+    residual_scale: 0.3
+    reward_scale: 100.0
+  per_base:
+    anfitsm:
+      env_kwargs:
+        injection: acceleration
+        residual_scale: 10.0
+  eval_freq: 20000
+  eval_scenarios: 8
+  checkpoint_freq: 100000
+
 td3:
   n_timesteps: !!float 4e5
   policy: MlpPolicy
