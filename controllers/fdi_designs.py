@@ -3,8 +3,9 @@ that tell the drive train's friction from a fault, each selectable by name.
 
 A design turns one episode's filtered residual r_f (:class:`controllers.fdi.TDEResidual`)
 and measured joint rates into a per-actuator score s_i(t) >= 0 (0 before the warm-up);
-actuator i alarms when s_i > Z_i, with Z_i = max(margin · max s_i over fault-free
-calibration runs, floor) (Eq. 43's rule, :mod:`controllers.fdi_thresholds`).
+actuator i alarms when s_i > Z_i, with Z_i = max(m · max s_i over fault-free
+calibration runs, floor), m = ``FDIDesignParams.calibration_margin`` (Eq. 43's rule,
+:mod:`controllers.fdi_thresholds`).
 
 * ``eq42`` — the paper's detector: s = |r_f| (Eqs. 42-43 as printed; the baseline).
 * ``friction`` — s = |r_f + f̂(Θ̇)|_filtered: a per-joint Coulomb + viscous friction

@@ -34,8 +34,12 @@ SCHEMA = 1
 REQUIRED = ("schema", "design", "values", "plant", "source", "suite_version", "suite_sha256",
             "split", "episodes", "controller", "gains_sha256", "fdi_params", "design_params",
             "sample_time", "rule", "date", "command")
-RULE = ("Z_i = max(margin * max over the episodes and t >= warmup of the design's score "
-        "s_i, floor) (Eq. 43)")
+RULE = ("Z_i = max(FDIDesignParams.calibration_margin * max over the episodes and "
+        "t >= warmup of the design's score s_i, floor) (Eq. 43's rule; the margin chosen on "
+        "the validation split, baselines.benchmark.fdi_margin)")
+COMMON = ("calibration_margin",)
+"""The :class:`FDIDesignParams` fields :func:`calibrate` reads for every design: a file is
+compared on them whatever its design (besides the design's own ``uses``)."""
 
 
 class ThresholdsError(ParameterError):
@@ -78,7 +82,7 @@ def calibrate(design_name: str, runs: Sequence[ResidualRun], episodes: Sequence[
             "bound a new run's at 5 %)")
     model = d.fit(runs, p, dp)
     peak = scores_peak(d, runs, model, p, dp)
-    thr = np.maximum(p.margin * peak, d.floor(p, dp))
+    thr = np.maximum(dp.calibration_margin * peak, d.floor(p, dp))
     if not np.all(np.isfinite(thr)):
         raise ThresholdsError(f"calibration gave non-finite thresholds {thr.tolist()}")
     return check_thresholds({
@@ -143,7 +147,8 @@ def check_match(doc: dict[str, Any], where: str = "thresholds file", **expected:
     :param expected: any of ``suite_version``, ``suite_sha256``, ``plant``, ``controller``,
         ``gains_sha256``, ``design``, ``sample_time``, ``fdi_params`` (an
         :class:`FDIParams`) and ``design_params`` (an :class:`FDIDesignParams`: the fields
-        the file's design uses are compared); None skips a field.
+        every calibration uses, :data:`COMMON`, and those the file's design uses are
+        compared); None skips a field.
     :raises ThresholdsError: naming the first field that differs, the file's value and the
         expected one.
     """
@@ -154,7 +159,7 @@ def check_match(doc: dict[str, Any], where: str = "thresholds file", **expected:
         if key == "fdi_params":
             want = asdict(want)
         elif key == "design_params":
-            uses = design(doc["design"]).uses
+            uses = (*COMMON, *design(doc["design"]).uses)
             got = {k: (got or {}).get(k) for k in uses}
             want = {k: getattr(want, k) for k in uses}
         elif key == "suite_sha256" and doc.get("source") != "suite":
@@ -170,7 +175,8 @@ def check_match(doc: dict[str, Any], where: str = "thresholds file", **expected:
 
 class Detector:
     """A calibrated detector: a design with its thresholds document; ``score(run)`` and
-    ``alarms(run)`` = score > Z on one :class:`ResidualRun`."""
+    ``alarms(run)`` = score > Z on one :class:`ResidualRun` (a score exactly at Z does not
+    alarm); ``margin`` the factor its thresholds were calibrated with."""
 
     def __init__(self, doc: dict[str, Any], params: FDIParams | None = None,
                  design_params: FDIDesignParams | None = None) -> None:
@@ -180,6 +186,7 @@ class Detector:
         self.design_params = design_params or FDIDesignParams()
         check_match(doc, fdi_params=self.params, design_params=self.design_params)
         self.thresholds = np.asarray(doc["values"]["thresholds"], dtype=np.float64)
+        self.margin = float(self.design_params.calibration_margin)
 
     @classmethod
     def from_file(cls, path: str | Path, **expected: Any) -> Detector:
@@ -198,6 +205,6 @@ class Detector:
         return self.score(run) > self.thresholds
 
 
-__all__ = ["RULE", "SCHEMA", "Detector", "ThresholdsError", "calibrate", "check_match",
+__all__ = ["COMMON", "RULE", "SCHEMA", "Detector", "ThresholdsError", "calibrate", "check_match",
            "check_thresholds", "gains_sha256", "read_thresholds", "scores_peak",
            "write_thresholds"]

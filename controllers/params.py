@@ -267,6 +267,12 @@ class FDIDesignParams:
     """The residual designs beside Eq. 42 and their calibration (:mod:`controllers.fdi_designs`,
     :mod:`controllers.fdi_thresholds`, docs/fdi-calibration.md)."""
 
+    calibration_margin: float = param(
+        1.5,
+        "chosen: threshold = calibration_margin x the largest fault-free calibration score "
+        "(every design; FDIParams.margin, the paper detector's, is not this)",
+        "",
+    )
     friction_width: float = param(
         0.02,
         "chosen: the width eps of the smooth sign tanh(theta_dot / eps) in the identified "
@@ -312,8 +318,8 @@ class FDIDesignParams:
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("friction_width", "cusum_drift", "cusum_design_arl",
-                               "sigma_floor"), allow_zero=("cusum_drift",))
+        _check_positive(self, ("calibration_margin", "friction_width", "cusum_drift",
+                               "cusum_design_arl", "sigma_floor"), allow_zero=("cusum_drift",))
         for name in ("cusum_stride", "min_episodes"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:

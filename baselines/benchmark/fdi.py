@@ -208,10 +208,11 @@ def _detectability(faulty: list[dict[str, Any]], faulty_eps: Sequence[SuiteEpiso
 def analyse(calib: list[dict[str, Any]], clean: list[dict[str, Any]],
             faulty: list[dict[str, Any]], faulty_eps: Sequence[SuiteEpisode],
             params: FDIParams | None = None, peak: np.ndarray | None = None,
-            floor: float | None = None) -> dict[str, Any]:
-    """Every FDI score from the per-episode peaks (see the module docstring); ``peak``
-    and ``floor``: a thresholds file's calibration peak and its design's floor (default:
-    the peak over ``calib``, ``FDIParams.floor``)."""
+            floor: float | None = None, margin: float | None = None) -> dict[str, Any]:
+    """Every FDI score from the per-episode peaks (see the module docstring); ``peak``,
+    ``floor`` and ``margin``: a thresholds file's calibration peak, its design's floor and
+    the factor it was calibrated with, the operating point (default: the peak over
+    ``calib``, ``FDIParams.floor``, ``FDIParams.margin``)."""
     p = params or FDIParams()
     peak = np.max([c["whole"] for c in calib], axis=0) if peak is None else np.asarray(peak)
     low = p.floor if floor is None else floor
@@ -244,8 +245,9 @@ def analyse(calib: list[dict[str, Any]], clean: list[dict[str, Any]],
     auc["overall"] = float(sps.mannwhitneyu(pos, neg, alternative="greater").statistic
                            / (len(pos) * len(neg)))
 
-    zop = z(p.margin)
-    op = {"factor": p.margin, "thresholds": zop.tolist(), "calibration_peak": peak.tolist(),
+    factor = p.margin if margin is None else float(margin)
+    zop = z(factor)
+    op = {"factor": factor, "thresholds": zop.tolist(), "calibration_peak": peak.tolist(),
           "false_alarm_runs": _rate(int((W > zop).any(axis=1).sum()), len(W)),
           "false_alarm_per_actuator": [_rate(int((W[:, a] > zop[a]).sum()), len(W))
                                        for a in range(4)],
@@ -447,14 +449,15 @@ def score(detector: Detector | None, clean_eps: Sequence[SuiteEpisode],
     p = FDIParams()
     if detector is None:
         peak = np.max([c["whole"] for c in calib], axis=0)
-        zop, floor = np.maximum(p.margin * peak, p.floor), None
+        zop, floor, margin = np.maximum(p.margin * peak, p.floor), None, None
     else:
         peak = np.asarray(detector.doc["values"]["peak"])
         zop = detector.thresholds
         floor = detector.design.floor(p, detector.design_params)
+        margin = detector.margin
     clean = residual_peaks(clean_eps, progress, zop, p, fidelity, detector)
     faulty = residual_peaks(faulty_eps, progress, zop, p, fidelity, detector)
-    return analyse(calib or [], clean, faulty, faulty_eps, p, peak, floor)
+    return analyse(calib or [], clean, faulty, faulty_eps, p, peak, floor, margin)
 
 
 def run(suite: Suite, out: Path, quick: bool = False, progress: bool = True,

@@ -57,7 +57,7 @@ def evaluate(detector: Detector, clean_eps: Sequence[SuiteEpisode],
     faulty = residual_peaks(faulty_eps, progress, zop, p, fidelity, detector)
     peak = np.asarray(detector.doc["values"]["peak"])
     floor = detector.design.floor(p, detector.design_params)
-    a = analyse([], clean, faulty, faulty_eps, p, peak, floor)
+    a = analyse([], clean, faulty, faulty_eps, p, peak, floor, detector.margin)
     return Scored(a, np.array([c["whole"] for c in clean]),
                   np.array([d["post"] for d in faulty]),
                   np.array([d["faulty"] for d in faulty], dtype=bool), peak, floor)

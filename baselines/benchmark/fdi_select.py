@@ -1,6 +1,7 @@
 """Choose the FDI's decision statistic by measurement, on the validation split only.
 
     python -m baselines.benchmark.fdi_select [--quick] [--levels ideal worn] [--out DIR]
+    python -m baselines.benchmark.fdi_select --designs eq42 --out DIR   # the margin only
 
 Each design of :mod:`controllers.fdi_designs` is calibrated on a level's *train*
 fault-free episodes (:func:`baselines.benchmark.calibrate.calibrate_level`) and scored on
@@ -8,7 +9,11 @@ that level's *validation* episodes (fault-free, uncertainty and noise for the fa
 single-fault and combo episodes for detection): the same episodes for every design, so
 each design is paired with the Eq. 42 baseline.  The rule (:data:`RULE`): the design with
 the best worst-level detection at a 5 % false-alarm rate; ties (within 0.01) by the mean
-AUC.  The test split is never read.  Writes ``fdi_select.json`` and ``fdi_select.md``.
+AUC.  Then the chosen design's calibration margin (``FDIDesignParams.calibration_margin``)
+by :mod:`baselines.benchmark.fdi_margin`'s rule, from the same validation fault-free runs
+(``--designs eq42`` measures the baseline only: the margin without the comparison).  The
+test split is never read.  Writes ``fdi_select.json`` and ``fdi_select.md`` (with a
+``margin`` section).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.benchmark import fdi_margin
 from baselines.benchmark.calibrate import calibrate_level
 from baselines.benchmark.fdi_scores import evaluate, num, paired, pct, summary
 from baselines.suites.benchmark import FAULT_FREE_FAMILIES, Suite, SuiteEpisode, load_suite
@@ -66,18 +72,20 @@ def measure(levels: Sequence[str], designs: Sequence[str], quick: bool = False,
     clean, faulty = selection_episodes(suite, quick)
     rows: dict[str, dict[str, Any]] = {d: {} for d in designs}
     pairs: dict[str, dict[str, Any]] = {d: {} for d in designs if d != "eq42"}
+    scored: dict[str, dict[str, Any]] = {d: {} for d in designs}
     for lv in levels:
-        scored = {}
         for d in designs:
             doc = calibrate_level(lv, d, quick=quick, suite=suite)
-            scored[d] = evaluate(Detector(doc), clean, faulty, lv, progress)
-            rows[d][lv] = summary(scored[d])
-        if "eq42" in scored:
+            scored[d][lv] = evaluate(Detector(doc), clean, faulty, lv, progress)
+            rows[d][lv] = summary(scored[d][lv])
+        if "eq42" in designs:
             for d in pairs:
-                pairs[d][lv] = paired(scored["eq42"], scored[d])
+                pairs[d][lv] = paired(scored["eq42"][lv], scored[d][lv])
+    chosen = choose(rows)
+    margin = fdi_margin.section(scored[chosen], chosen, [e.id for e in clean])
     return {"split": SPLIT, "quick": quick, "levels": list(levels), "designs": list(designs),
             "n_clean": len(clean), "n_faulty": len(faulty), "rows": rows,
-            "paired_vs_eq42": pairs, "rule": RULE, "chosen": choose(rows)}
+            "paired_vs_eq42": pairs, "rule": RULE, "chosen": chosen, "margin": margin}
 
 
 def markdown(doc: dict[str, Any]) -> str:
@@ -96,7 +104,7 @@ def markdown(doc: dict[str, Any]) -> str:
                          f"{pct(r['detection_pairs'])} | {num(r['auc'])} | "
                          f"{pct(r['detection_at_matched_fa'])} | {num(p.get('delta_auc'))} | "
                          f"{num(p.get('delta_detection_at_matched_fa'))} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n\n" + fdi_margin.markdown(doc["margin"])
 
 
 def main(argv: list[str] | None = None) -> int:

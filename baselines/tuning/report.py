@@ -23,6 +23,7 @@ from controllers import gains as G  # noqa: E402
 from controllers import registry  # noqa: E402
 from controllers.params import (  # noqa: E402
     CTCParams,
+    FDIDesignParams,
     FDIParams,
     HsiaParams,
     ISMCParams,
@@ -261,7 +262,7 @@ def parameter_table() -> str:
     return provenance_table(TDEControlParams(), HsiaParams(), JinParams(), SMCParams(),
                             CTCParams(),
                             ISMCParams(), PIDCTCParams(), PIDParams(), FDIParams(),
-                            TuningParams())
+                            FDIDesignParams(), TuningParams())
 
 
 def write_outputs(rep: dict[str, Any], out: Path, docs: Path | None, scans: bool,

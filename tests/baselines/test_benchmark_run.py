@@ -154,6 +154,22 @@ def test_fdi_thresholds_come_from_calibration_only() -> None:
     assert a["isolation"]["exact_match"]["k"] == 1 and a["isolation"]["f1"] == 1.0
 
 
+def test_a_thresholds_files_margin_is_the_operating_point() -> None:
+    """With a file's peak, floor and calibration margin the operating point is that margin
+    (its thresholds); without, FDIParams.margin (the paper detector's 1.5)."""
+    calib = [_peak([1, 1, 1, 1]), _peak([2, 1, 1, 1])]
+    ep = dataclasses.make_dataclass("E", ["family", "kind", "level"])("single", "bias", 1.0)
+    faulty = [_peak([5, 0, 0, 0], [2.3, math.nan, math.nan, math.nan],
+                    (True, False, False, False))]
+    paper = fdi_bench.analyse(calib, [_peak([0.5] * 4)], faulty, [ep])
+    assert paper["operating_point"]["factor"] == 1.5
+    assert paper["operating_point"]["detection_pairs"]["k"] == 0  # 2.3 < 3.0
+    op = fdi_bench.analyse([], [_peak([0.5] * 4)], faulty, [ep], peak=np.array([2.0, 1, 1, 1]),
+                           floor=0.2, margin=1.1)["operating_point"]
+    assert op["factor"] == 1.1 and op["thresholds"] == pytest.approx([2.2, 1.1, 1.1, 1.1])
+    assert op["detection_pairs"]["k"] == 1
+
+
 def test_smallest_detectable_level_needs_every_larger_level() -> None:
     def c(k: int, n: int) -> list[dict]:
         return [{"n": n, "detected": k, "p": k / n if n else None}] * 4

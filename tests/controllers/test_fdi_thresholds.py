@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from controllers.fdi_designs import ResidualRun
+from controllers.fdi_designs import design as get_design
 from controllers.fdi_thresholds import (
     Detector,
     ThresholdsError,
@@ -86,6 +87,37 @@ def test_other_fdi_or_design_parameters_are_refused() -> None:
         check_match(doc, design_params=FDIDesignParams(friction_width=0.05))
     # a parameter the design does not use is no mismatch
     check_match(doc, design_params=FDIDesignParams(cusum_drift=1.0))
+
+
+@pytest.mark.parametrize("design", ["eq42", "friction", "cusum"])
+def test_thresholds_are_the_calibration_margin_times_the_peak(design: str) -> None:
+    """Z = max(FDIDesignParams.calibration_margin x peak, floor), whatever FDIParams.margin
+    (the paper detector's, not a thresholds file's); the file records the margin."""
+    dp = FDIDesignParams(calibration_margin=1.23)
+    doc = _doc(design=design, design_params=dp, params=FDIParams(margin=3.0))
+    floor = get_design(design).floor(FDIParams(), dp)
+    np.testing.assert_allclose(doc["values"]["thresholds"],
+                               np.maximum(1.23 * np.asarray(doc["values"]["peak"]), floor))
+    assert doc["design_params"]["calibration_margin"] == 1.23
+    assert "calibration_margin" in doc["rule"]
+    assert Detector(doc, FDIParams(margin=3.0), dp).margin == 1.23
+
+
+@pytest.mark.parametrize("design", ["eq42", "friction", "cusum"])
+def test_a_file_of_another_calibration_margin_is_refused(design: str) -> None:
+    """Every design reads the margin, so it is compared whatever the design's ``uses``; a
+    file without it (made before the field) is refused too."""
+    doc = _doc(design=design)
+    m = FDIDesignParams().calibration_margin
+    with pytest.raises(ThresholdsError, match="design_params.*calibration_margin"):
+        check_match(doc, design_params=FDIDesignParams(calibration_margin=m + 0.5))
+    with pytest.raises(ThresholdsError, match="calibration_margin"):
+        Detector(doc, design_params=FDIDesignParams(calibration_margin=m + 0.5))
+    old = json.loads(json.dumps(doc))
+    del old["design_params"]["calibration_margin"]
+    with pytest.raises(ThresholdsError, match="calibration_margin"):
+        Detector(old)
+    assert Detector(doc).margin == m
 
 
 def test_a_users_traces_are_of_no_suite() -> None:

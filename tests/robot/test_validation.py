@@ -12,7 +12,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from controllers.params import CTCParams, FDIParams, JinParams, SMCParams, TDEControlParams
+from controllers.params import (
+    CTCParams,
+    FDIDesignParams,
+    FDIParams,
+    JinParams,
+    SMCParams,
+    TDEControlParams,
+)
 from schonflies_env.robot import dynamics as dyn
 from schonflies_env.robot import kinematics as kin
 from schonflies_env.robot import validation as V
@@ -43,7 +50,7 @@ ANY_VALUE = st.one_of(NOT_REAL, st.floats(), st.integers(-10**30, 10**30),
 # parameter classes
 # --------------------------------------------------------------------------------------
 PARAM_CLASSES = (RobotParams, SimConfig, TrajectoryConfig, TDEControlParams, JinParams,
-                 SMCParams, CTCParams, FDIParams)
+                 SMCParams, CTCParams, FDIParams, FDIDesignParams)
 
 
 @pytest.mark.parametrize("cls", PARAM_CLASSES, ids=lambda c: c.__name__)
