@@ -242,7 +242,8 @@ class FDIParams:
     margin: float = param(
         1.5,
         "chosen: threshold = 1.5 x the largest filtered fault-free residual "
-        "(docs/paper.md §FDI thresholds)",
+        "(docs/paper.md §FDI thresholds); the built-in Eq. 42 detector's, a thresholds "
+        "file's is FDIDesignParams.calibration_margin",
         "",
     )
     floor: float = param(
@@ -268,9 +269,12 @@ class FDIDesignParams:
     :mod:`controllers.fdi_thresholds`, docs/fdi-calibration.md)."""
 
     calibration_margin: float = param(
-        1.5,
-        "chosen: threshold = calibration_margin x the largest fault-free calibration score "
-        "(every design; FDIParams.margin, the paper detector's, is not this)",
+        1.37,
+        "chosen on the validation split by python -m baselines.benchmark.fdi_select --designs "
+        "eq42: largest fault-free validation ratio max_i s_i / peak_i over the 3 levels "
+        "(27 runs each, peak from the level's train split), 1.366, rounded up; "
+        "P(a new run exceeds the largest of 27) = 1/28 = 3.6 % < 5 % "
+        "(baselines.benchmark.fdi_margin); every design's thresholds file, not FDIParams.margin",
         "",
     )
     friction_width: float = param(
