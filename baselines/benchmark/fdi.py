@@ -8,7 +8,8 @@ it (Section 6.2, Fig. 11).  Three disjoint sets of suite episodes (:func:`fdi_ep
   path): the thresholds are Z_i = max(factor · P_i, floor) with P_i the largest filtered
   residual |r_f,i| after the warm-up over all of them (Eq. 43 as
   :func:`controllers.fdi.calibrate_thresholds`, one threshold set for the robot, the noisiest
-  level included); the operating point is ``FDIParams().margin`` (1.5);
+  level included); the operating point is ``FDIParams().margin`` (1.5; with a thresholds
+  file, the margin it was calibrated with, ``FDIDesignParams.calibration_margin``);
 * **held-out fault-free** — the *test* split's fault-free, uncertainty and noise episodes:
   the false-alarm rate (fraction of runs with any alarm after the warm-up; per actuator:
   with an alarm on that actuator);
