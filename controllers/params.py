@@ -242,7 +242,8 @@ class FDIParams:
     margin: float = param(
         1.5,
         "chosen: threshold = 1.5 x the largest filtered fault-free residual "
-        "(docs/paper.md §FDI thresholds)",
+        "(docs/paper.md §FDI thresholds); the built-in Eq. 42 detector's, a thresholds "
+        "file's is FDIDesignParams.calibration_margin",
         "",
     )
     floor: float = param(
@@ -267,6 +268,15 @@ class FDIDesignParams:
     """The residual designs beside Eq. 42 and their calibration (:mod:`controllers.fdi_designs`,
     :mod:`controllers.fdi_thresholds`, docs/fdi-calibration.md)."""
 
+    calibration_margin: float = param(
+        1.37,
+        "chosen on the validation split by python -m baselines.benchmark.fdi_select --designs "
+        "eq42: largest fault-free validation ratio max_i s_i / peak_i over the 3 levels "
+        "(27 runs each, peak from the level's train split), 1.366, rounded up; "
+        "P(a new run exceeds the largest of 27) = 1/28 = 3.6 % < 5 % "
+        "(baselines.benchmark.fdi_margin); every design's thresholds file, not FDIParams.margin",
+        "",
+    )
     friction_width: float = param(
         0.02,
         "chosen: the width eps of the smooth sign tanh(theta_dot / eps) in the identified "
@@ -312,8 +322,8 @@ class FDIDesignParams:
     )
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("friction_width", "cusum_drift", "cusum_design_arl",
-                               "sigma_floor"), allow_zero=("cusum_drift",))
+        _check_positive(self, ("calibration_margin", "friction_width", "cusum_drift",
+                               "cusum_design_arl", "sigma_floor"), allow_zero=("cusum_drift",))
         for name in ("cusum_stride", "min_episodes"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
