@@ -23,10 +23,11 @@ inside :func:`box_plot`.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
 import zlib
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -236,6 +237,23 @@ def _bootstrap(data: tuple[np.ndarray, ...], statistic: Callable[..., np.ndarray
             method = "percentile (BCa undefined)"
     return Interval(estimate, _snap(_finite(low), estimate), _snap(_finite(high), estimate),
                     method)
+
+
+@contextlib.contextmanager
+def seeded_global_random(seed: int) -> Iterator[None]:
+    """numpy's global random state seeded for rliable's bootstrap and restored after it.
+
+    rliable 1.2 hands its ``random_state`` to arch 7, whose bootstrap ignores it (measured:
+    two calls with ``RandomState(0)`` differ) and draws from numpy's global state, so that is
+    the one to seed for a reproducible aggregate (the report's and the RL table's)."""
+    saved = np.random.get_state()  # noqa: NPY002 (the legacy global state is what arch reads)
+    np.random.seed(seed)  # noqa: NPY002
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)  # arch: random_state deprecated
+            yield
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
 
 
 def _snap(bound: float | None, estimate: float | None) -> float | None:

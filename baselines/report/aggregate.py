@@ -14,32 +14,14 @@ of the episode sample.  Every bootstrap is seeded (``ReportParams.seed``).
 
 from __future__ import annotations
 
-import contextlib
-import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from baselines.report.params import ReportParams
 from baselines.report.tables import scenario_key
-
-
-@contextlib.contextmanager
-def _seeded(seed: int) -> Iterator[None]:
-    """numpy's global random state seeded for rliable's bootstrap and restored after it.
-
-    rliable 1.2 hands its ``random_state`` to arch 7, whose bootstrap ignores it (measured:
-    two calls with ``RandomState(0)`` differ) and draws from numpy's global state, so that is
-    the one to seed for a reproducible report."""
-    saved = np.random.get_state()  # noqa: NPY002 (the legacy global state is what arch reads)
-    np.random.seed(seed)  # noqa: NPY002
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)  # arch: random_state deprecated
-            yield
-    finally:
-        np.random.set_state(saved)  # noqa: NPY002
+from baselines.stats import seeded_global_random
 
 
 def score_matrices(records: Sequence[dict[str, Any]], policies: Sequence[str],
@@ -92,7 +74,7 @@ def interval_estimates(scores: dict[str, np.ndarray], params: ReportParams
     out: dict[str, dict[str, Any]] = {}
     if not scores or next(iter(scores.values())).shape[1] < 2:
         return out
-    with _seeded(params.seed):
+    with seeded_global_random(params.seed):
         point, ci = rly.get_interval_estimates(scores, func, task_bootstrap=True,
                                                reps=int(params.rliable_reps))
     for p in scores:
