@@ -41,6 +41,8 @@ VERBS: dict[str, tuple[str, str]] = {
                 "dataset"),
     "leaderboard": ("baselines.rl.leaderboard", "residual agents against their base on the "
                     "held-out test split"),
+    "rl-table": ("baselines.rl.table", "the RL benchmark table (RL Zoo's style) from "
+                 "leaderboard outputs and their runs"),
     "ship": ("baselines.rl.ship", "copy a training run into the repository as a shipped agent"),
     "sweep": ("baselines.rl.sweep:compare_main", "whether two seed sweeps trained the same "
               "weights (a sweep: train --seeds)"),

@@ -2,7 +2,7 @@
 
 * each layer imports only the layers below it (robot < sim < task < envs; controllers sit
   on robot/sim/task; baselines on everything), at module level or inside functions; inside
-  baselines, its sub-layers likewise (suites < engine < stats/rollout/plots <
+  baselines, its sub-layers likewise (suites < engine < stats/rollout/plots < runstats <
   tuning/report/rl/paper < benchmark/score < fidelity_track < the command);
 * no import cycle between modules;
 * no module reaches into another module's private names or another object's private
@@ -95,11 +95,12 @@ EXPERIMENT_FLOORS: dict[str, int] = {
     "baselines.suites": 0,      # the episodes: the versioned suite, the held-out scenarios
     "baselines.engine": 1,      # policies -> records (the compiled fast path, the rules)
     "baselines.stats": 2, "baselines.rollout": 2, "baselines.plots": 2,
-    "baselines.tuning": 3, "baselines.report": 3, "baselines.rl": 3, "baselines.paper": 3,
-    "baselines.pareto": 3, "baselines.animate": 3,
-    "baselines.benchmark": 4, "baselines.score": 4,
-    "baselines.fidelity_track": 5,
-    "baselines.cli": 6, "baselines.__main__": 7,  # the command, over every tool
+    "baselines.runstats": 3,    # statistics over trained runs, shared by rl and report
+    "baselines.tuning": 4, "baselines.report": 4, "baselines.rl": 4, "baselines.paper": 4,
+    "baselines.pareto": 4, "baselines.animate": 4,
+    "baselines.benchmark": 5, "baselines.score": 5,
+    "baselines.fidelity_track": 6,
+    "baselines.cli": 7, "baselines.__main__": 8,  # the command, over every tool
 }
 """The experiments floor's sub-layers (docs/architecture.md): a module imports from its own
 package and from packages on lower floors only, never from a sibling on its own floor."""
