@@ -2,7 +2,7 @@
 
 * each layer imports only the layers below it (robot < sim < task < envs; controllers sit
   on robot/sim/task; baselines on everything), at module level or inside functions; inside
-  baselines, its sub-layers likewise (suites < engine < stats/rollout/plots < runstats <
+  baselines, its sub-layers likewise (suites < engine < stats/rollout/plots <
   tuning/report/rl/paper < benchmark/score < fidelity_track < the command);
 * no import cycle between modules;
 * no module reaches into another module's private names or another object's private
@@ -95,7 +95,6 @@ EXPERIMENT_FLOORS: dict[str, int] = {
     "baselines.suites": 0,      # the episodes: the versioned suite, the held-out scenarios
     "baselines.engine": 1,      # policies -> records (the compiled fast path, the rules)
     "baselines.stats": 2, "baselines.rollout": 2, "baselines.plots": 2,
-    "baselines.runstats": 3,    # statistics over trained runs, shared by rl and report
     "baselines.tuning": 4, "baselines.report": 4, "baselines.rl": 4, "baselines.paper": 4,
     "baselines.pareto": 4, "baselines.animate": 4,
     "baselines.benchmark": 5, "baselines.score": 5,

@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from baselines.report.params import ReportParams
-from baselines.report.tables import scenario_key
 from baselines.stats import seeded_global_random
+from baselines.stats.runs import scenario_key
 
 
 def score_matrices(records: Sequence[dict[str, Any]], policies: Sequence[str],

@@ -4,7 +4,7 @@ An agent is a policy of meta.json with a ``run_dir`` (a ``train.py`` run directo
 ``evaluations.csv`` (timesteps, mean charged ITAE on the validation scenarios, written by
 ``baselines.rl.train``) and ``run.json`` (algorithm, base, seed, training cost).  Runs of
 one algorithm on one base are drawn together: every seed's curve, their median and their
-range as a band.  Each agent's row (:func:`baselines.runstats.run_rows`, the rows of
+range as a band.  Each agent's row (:func:`baselines.stats.runs.run_rows`, the rows of
 ``python -m baselines.rl.table`` too): the paired median ratio ITAE*(agent) / ITAE*(base)
 on the recoverable episodes both have with its CI, the training cost per million steps,
 the admissibility flag and whether it beats its base.
@@ -16,9 +16,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines import runstats
 from baselines.report.params import ReportParams
-from baselines.runstats import RATIO_STREAM, band, base_label, read_run
+from baselines.stats import runs as runstats
+from baselines.stats.runs import RATIO_STREAM, band, base_label, read_run
 
 __all__ = ["RATIO_STREAM", "band", "base_label", "curves", "ratios", "read_run"]
 
@@ -39,7 +39,7 @@ def curves(meta: dict[str, Any], root: Path) -> dict[str, list[dict[str, Any]]]:
 
 
 def agent_runs(groups: dict[str, list[dict[str, Any]]]) -> list[runstats.AgentRun]:
-    """The page's agents as the RL table's :class:`~baselines.runstats.AgentRun` (each
+    """The page's agents as the RL table's :class:`~baselines.stats.runs.AgentRun` (each
     compared with its base controller as this run's records name it)."""
     return [runstats.AgentRun(policy=run["policy"], base=base_label(run["base"]),
                               algo=run["algo"], base_label=base_label(run["base"]),
@@ -50,7 +50,7 @@ def agent_runs(groups: dict[str, list[dict[str, Any]]]) -> list[runstats.AgentRu
 
 def ratios(records: Sequence[dict[str, Any]], groups: dict[str, list[dict[str, Any]]],
            params: ReportParams) -> list[dict[str, Any]]:
-    """Per agent: its row of the RL table (:func:`baselines.runstats.run_rows`: the paired
+    """Per agent: its row of the RL table (:func:`baselines.stats.runs.run_rows`: the paired
     median ratio to its base on the recoverable track [95 % CI], cost, flags)."""
     return runstats.run_rows(agent_runs(groups), records, seed=params.seed,
                              n_resamples=params.n_resamples)

@@ -20,6 +20,7 @@ import numpy as np
 
 from baselines import stats
 from baselines.report.params import ReportParams
+from baselines.stats.runs import scenario_key
 
 FACETS = ("family", "kind", "actuator", "path", "fidelity")
 """Filter dimensions besides the track, in the order of a view's key."""
@@ -29,11 +30,6 @@ COLUMNS = ("policy", "key", "scenario", "track", "family", "kind", "actuators", 
 """Columns of the embedded records (one list per record, in this order)."""
 MEDIAN_STREAM = 0
 """baselines.stats.summarise's random stream of the median CI (docs/benchmark.md)."""
-
-
-def scenario_key(r: dict[str, Any]) -> str:
-    """What pairs two policies' records: the episode at one fidelity level."""
-    return r["scenario"] if r["fidelity"] == "ideal" else f"{r['scenario']}@{r['fidelity']}"
 
 
 def facet_values(r: dict[str, Any], facet: str) -> list[str]:
@@ -162,4 +158,4 @@ def filter_options(records: Sequence[dict[str, Any]]) -> dict[str, list[str]]:
 
 
 __all__ = ["COLUMNS", "FACETS", "embedded", "facet_values", "filter_options", "intervals",
-           "scenario_key", "view_key"]
+           "view_key"]

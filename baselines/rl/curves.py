@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.runstats import band
+from baselines.stats.runs import band
 
 
 def plot_curves(runs: Sequence[Path], path: Path,
@@ -59,7 +59,7 @@ def plot_curves(runs: Sequence[Path], path: Path,
 
 
 def relative_curve(run: Mapping[str, Any]) -> list[float]:
-    """A run's validation curve relative to its base (:func:`baselines.runstats.read_run`):
+    """A run's validation curve relative to its base (:func:`baselines.stats.runs.read_run`):
     ``ratio_to_base`` (median ITAE* / the base's median, the leaderboard's statistic) when
     its ``evaluations.csv`` has it, else the mean ITAE* over step 0's (the untrained agent,
     i.e. the base; older runs)."""
@@ -72,7 +72,7 @@ def plot_seed_curves(groups: Mapping[str, Sequence[Mapping[str, Any]]], path: Pa
     """One panel per (algorithm, base) group: every seed's validation curve relative to
     the base thin, the median over seeds thick (at the timesteps every seed has), 1 = the
     base (below: the residual helps).  ``groups``: label -> runs of
-    :func:`baselines.runstats.read_run`."""
+    :func:`baselines.stats.runs.read_run`."""
     import matplotlib
 
     matplotlib.use("Agg")

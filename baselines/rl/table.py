@@ -18,12 +18,12 @@ the median thick, :func:`baselines.rl.curves.plot_seed_curves`), and with ``--do
 Markdown between the markers ``<!-- BEGIN rl-table (baselines.rl.table) -->`` and
 ``<!-- END rl-table -->`` of that file (:func:`baselines.engine.docblocks.write_blocks`).
 
-* Per run (:func:`baselines.runstats.run_rows`): algorithm, base, seed, environment steps
+* Per run (:func:`baselines.stats.runs.run_rows`): algorithm, base, seed, environment steps
   (a behaviour-cloning run: samples), CPU seconds per million steps (the training
   process's CPU time; wall seconds beside it), the paired median ratio ITAE*(agent) /
   ITAE*(its base alone) on the recoverable episodes with its 95 % bootstrap CI, the
   admissibility flag and "beats its base" (the CI's upper bound below 1).
-* Per (algorithm, base) over the seeds (:func:`baselines.runstats.group_rows`): the IQM
+* Per (algorithm, base) over the seeds (:func:`baselines.stats.runs.group_rows`): the IQM
   of the normalised score ITAE*(base) / ITAE*(agent) (runs = seeds, tasks = episodes)
   with rliable's stratified bootstrap 95 % CI, and the probability of improvement over
   PPO on the same base.
@@ -41,9 +41,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from baselines import runstats
 from baselines.engine.docblocks import write_blocks
-from baselines.runstats import AgentRun
+from baselines.stats import runs as runstats
+from baselines.stats.runs import AgentRun
 
 SOURCE = "baselines.rl.table"
 """The command named in the docs block's marker."""

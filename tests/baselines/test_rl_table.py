@@ -1,4 +1,4 @@
-"""The RL benchmark table (``python -m baselines.rl.table``, rows by baselines.runstats).
+"""The RL benchmark table (``python -m baselines.rl.table``, rows by baselines.stats.runs).
 
 Synthetic leaderboard outputs (records.json written as baselines.rl.leaderboard writes it:
 an EpisodeRecord's dict, the residual's fields and the ``run``) with known ratios check the
@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines import runstats
 from baselines.engine.records import EpisodeRecord
 from baselines.report import rl as report_rl
 from baselines.report.params import ReportParams
 from baselines.rl import table
+from baselines.stats import runs as runstats
 
 BASE = "anfitsm"
 N_EPISODES = 30
