@@ -135,6 +135,9 @@ tqc:  # sb3-contrib's TQC on the SAC recipe, with n-step returns (docs/rl.md: of
       env_kwargs:
         injection: acceleration
         residual_scale: 10.0
+    ctc:
+      deploy_env_kwargs:
+        residual_filter: 0.2   # PPO's smoothness term on CTC: one rule for every algorithm
   eval_freq: 20000
   eval_scenarios: 8
   checkpoint_freq: 100000
