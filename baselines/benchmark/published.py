@@ -9,6 +9,9 @@ benchmark run's own outputs, between generated markers, never typed by hand.
 A run's ``leaderboard.md``, ``robustness.md`` and ``fdi.md`` are cut into their sections and
 each published table replaces its block (``<!-- BEGIN tag (baselines.benchmark) -->`` …
 ``<!-- END tag -->``); the block's first line says which run it is (date, commit, CPU).
+A run over several levels also has ``fdi_plants.json``: its table goes into the
+``fdi-plants`` blocks of fdi-calibration.md and fidelity.md
+(:func:`baselines.benchmark.fdi_plants.publish`), not into the robustness block.
 A ``--quick`` run is refused: the docs publish the full test split.  The same run's
 ``leaderboard.json`` is what :func:`reference_rows` reads for the test that the shipped code
 and gains reproduce the published rows (tests/baselines/test_published.py).
@@ -21,10 +24,13 @@ import json
 from pathlib import Path
 from typing import Any
 
+from baselines.benchmark import fdi_plants
 from baselines.engine.docblocks import write_blocks
 
 SOURCE = "baselines.benchmark"
 """The command named in every generated block's marker."""
+FDI_PLANTS = "## FDI per plant"
+"""The title of robustness.md's FDI section (published as fdi_plants' own block)."""
 
 
 def sections(md: str) -> dict[str, str]:
@@ -83,7 +89,8 @@ def blocks(run: Path) -> dict[str, dict[str, str]]:
     out = {"benchmark.md": bench}
     rob = run / "robustness.md"
     if rob.is_file():
-        body = rob.read_text().split("\n", 1)[1].strip("\n")  # without its title
+        body = rob.read_text().split("\n", 1)[1]  # without its title
+        body = body.split(f"\n{FDI_PLANTS}", 1)[0].strip("\n")  # that one is its own block
         out["fidelity.md"] = {"robustness": head + body}
     return out
 
@@ -111,8 +118,13 @@ def publish(run: Path, docs: Path) -> list[Path]:
     ref = docs / REFERENCE
     ref.parent.mkdir(parents=True, exist_ok=True)
     ref.write_text(json.dumps(reference(run), indent=1) + "\n")
-    return [ref] + [docs / name for name, bl in every.items()
-                    if write_blocks(docs / name, bl, SOURCE)]
+    changed = [ref] + [docs / name for name, bl in every.items()
+                       if write_blocks(docs / name, bl, SOURCE)]
+    plants = run / "fdi_plants.json"
+    if plants.is_file():  # a run over several levels: the FDI per plant's own blocks
+        changed += [p for p in fdi_plants.publish(json.loads(plants.read_text()), docs)
+                    if p not in changed]
+    return changed
 
 
 def reference_rows(doc: dict[str, Any]) -> dict[str, dict[str, Any]]:

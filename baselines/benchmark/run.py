@@ -17,7 +17,11 @@ return).  Writes into ``--out``:
 * ``episodes.md`` — every episode's cell (a lost run reads "lost at t s");
 * ``box_recoverable.png`` (lost runs drawn apart, never as values), ``box_<kind>.png``,
   ``unrecoverable.png``;
-* the FDI benchmark (:mod:`baselines.benchmark.fdi`): ``fdi.md``, ``fdi.json``, ``fdi_*.png``.
+* the FDI benchmark (:mod:`baselines.benchmark.fdi`): ``fdi.md``, ``fdi.json``, ``fdi_*.png``;
+* with more than one fidelity level (``--fidelity``; a full run's default): ``robustness.md``,
+  and (unless ``--no-fdi``) the FDI per plant (:mod:`baselines.benchmark.fdi_plants`, quick
+  subsets with ``--quick``): ``fdi_plants.json`` / ``.md``, its table appended to
+  ``robustness.md``.
 
 ``--quick`` (CI): the paper path only, every 6th recoverable and every 4th unrecoverable
 test episode, 999 bootstrap resamples, the suite file loaded without regenerating it.
@@ -38,6 +42,7 @@ import numpy as np
 
 from baselines import stats
 from baselines.benchmark import fdi as fdi_bench
+from baselines.benchmark import fdi_plants
 from baselines.benchmark.robustness import json_row as fidelity_json_row
 from baselines.benchmark.robustness import markdown as fidelity_markdown
 from baselines.benchmark.robustness import summarise_levels
@@ -317,6 +322,18 @@ def robustness(records: Sequence[EpisodeRecord], levels: Sequence[str], out: Pat
     return {"levels": list(levels), "rows": [fidelity_json_row(r) for r in rows]}
 
 
+def fdi_per_plant(suite: Any, levels: Sequence[str], out: Path, quick: bool,
+                  progress: bool) -> dict[str, Any]:
+    """The FDI per plant (:func:`baselines.benchmark.fdi_plants.measure`: each level's own
+    calibration and the ideal one transferred) on the run's levels: ``fdi_plants.json`` and
+    ``.md``, and its table appended to ``robustness.md``."""
+    doc = fdi_plants.measure(levels, quick=quick, progress=progress, suite=suite)
+    fdi_plants.write(doc, out)
+    rob = out / "robustness.md"
+    rob.write_text(rob.read_text().rstrip("\n") + "\n\n" + fdi_plants.markdown(doc, "##"))
+    return doc
+
+
 def run(out: Path, quick: bool = False, names: Sequence[Any] | None = None,
         progress: bool = True, fdi: bool = True, baseline: str | None = None,
         executor: Any = None, fidelity: Sequence[str] | None = None,
@@ -356,6 +373,8 @@ def run(out: Path, quick: bool = False, names: Sequence[Any] | None = None,
             if lv in (fdi_thresholds or {}):
                 fdi_bench.run(suite, out, quick=quick, progress=progress, fidelity=lv,
                               thresholds=fdi_thresholds[lv])
+        if len(levels) > 1:
+            fdi_per_plant(suite, levels, out, quick, progress)
     doc["meta"]["total_s"] = round(time.perf_counter() - t0, 1)
     return doc
 

@@ -153,16 +153,19 @@ def fdi_page(site: Site) -> None:
 
 
 def fdi_plants(root: Path) -> dict[str, Any] | None:
-    """``fdi_plants.json`` of the results folder (python -m baselines.benchmark.fdi_plants:
-    each level with its own calibration and with the ideal one), or None."""
+    """``fdi_plants.json`` of the results folder (python -m baselines.benchmark.fdi_plants, or
+    a benchmark run over several levels: each level with its own calibration and with the
+    ideal one; its ``table``, the rows the docs' table is rendered from), or None."""
     path = root / "fdi_plants.json"
     if not path.is_file():
         return None
     doc = json.loads(path.read_text())
-    rows = [{"level": lv, "calibration": cal, **r} for lv, by in doc["rows"].items()
-            for cal in ("own", "ideal") if isinstance(r := by.get(cal), dict)]
+    rows = doc.get("table")  # fdi_plants.table_rows, stored by the run (the docs' rows)
+    if rows is None:  # a file written before the table was stored: the same flattening
+        rows = [{"level": lv, "calibration": cal, **r} for lv, by in doc["rows"].items()
+                for cal in ("own", "ideal") if isinstance(r := by.get(cal), dict)]
     return {"design": doc["design"], "n_clean": doc["n_clean"], "n_faulty": doc["n_faulty"],
-            "rows": rows}
+            "quick": bool(doc.get("quick")), "rows": rows}
 
 
 def rl_page(site: Site) -> bool:
