@@ -324,3 +324,26 @@ def test_unknown_episode_is_an_error(results_dir: Path, tmp_path: Path) -> None:
         build_report(results_dir, tmp_path / "r", extra_episodes=["nobody:v1-test-0002"],
                      progress=False)
     assert not (tmp_path / "r").exists()
+
+
+def test_the_fdi_page_shows_the_per_plant_table(results_dir: Path, tmp_path: Path) -> None:
+    """With the run's fdi_plants.json (a benchmark run over several levels, or fdi_plants
+    --out), the FDI page has one table row per stored row (fdi_plants.table_rows), in order;
+    without it, no such table."""
+    import re
+
+    from test_fdi_plants import synthetic
+
+    src = _copy(results_dir, tmp_path)
+    doc = synthetic()
+    (src / "fdi_plants.json").write_text(json.dumps(doc))
+    page = (build_report(src, tmp_path / "r", episode_pages_on=False, progress=False).parent
+            / "fdi.html").read_text()
+    table = page.split("Per plant fidelity level")[1].split("</table>")[0]
+    rows = re.findall(r"<tr><td>(\w+)</td><td>(\w+)</td>", table)
+    assert rows == [(r["level"], r["calibration"]) for r in doc["table"]]
+    assert "10.0 % [5.0, 15.0] (1/10)" in table and "54.8" in table
+    assert "0.801 [0.791, 0.811]" in table
+    bare = (build_report(results_dir, tmp_path / "b", episode_pages_on=False,
+                         progress=False).parent / "fdi.html").read_text()
+    assert "Per plant fidelity level" not in bare
