@@ -19,8 +19,9 @@ return).  Writes into ``--out``:
   ``unrecoverable.png``;
 * the FDI benchmark (:mod:`baselines.benchmark.fdi`): ``fdi.md``, ``fdi.json``, ``fdi_*.png``;
 * with more than one fidelity level (``--fidelity``; a full run's default): ``robustness.md``,
-  and (unless ``--no-fdi``) the FDI per plant (:mod:`baselines.benchmark.fdi_plants`, quick
-  subsets with ``--quick``): ``fdi_plants.json`` / ``.md``, its table appended to
+  and (unless ``--no-fdi``) the FDI per plant (:mod:`baselines.benchmark.fdi_plants`; with
+  ``--quick`` its quick subsets on the first and the last level only,
+  :func:`quick_plants`): ``fdi_plants.json`` / ``.md``, its table appended to
   ``robustness.md``.
 
 ``--quick`` (CI): the paper path only, every 6th recoverable and every 4th unrecoverable
@@ -322,6 +323,13 @@ def robustness(records: Sequence[EpisodeRecord], levels: Sequence[str], out: Pat
     return {"levels": list(levels), "rows": [fidelity_json_row(r) for r in rows]}
 
 
+def quick_plants(levels: Sequence[str]) -> list[str]:
+    """The levels of a --quick run's FDI per plant: the first (ideal when it runs) and the
+    last (the most degraded of a default run), to keep CI's run short: each level more costs
+    a calibration and two scorings (~8 s on the reference machine)."""
+    return list(dict.fromkeys([levels[0], levels[-1]]))
+
+
 def fdi_per_plant(suite: Any, levels: Sequence[str], out: Path, quick: bool,
                   progress: bool) -> dict[str, Any]:
     """The FDI per plant (:func:`baselines.benchmark.fdi_plants.measure`: each level's own
@@ -374,7 +382,8 @@ def run(out: Path, quick: bool = False, names: Sequence[Any] | None = None,
                 fdi_bench.run(suite, out, quick=quick, progress=progress, fidelity=lv,
                               thresholds=fdi_thresholds[lv])
         if len(levels) > 1:
-            fdi_per_plant(suite, levels, out, quick, progress)
+            fdi_per_plant(suite, quick_plants(levels) if quick else levels, out, quick,
+                          progress)
     doc["meta"]["total_s"] = round(time.perf_counter() - t0, 1)
     return doc
 

@@ -93,8 +93,8 @@ def test_the_benchmark_appends_the_table_to_robustness_md(tmp_path: Path,
                                                           monkeypatch: pytest.MonkeyPatch
                                                           ) -> None:
     """run() over two levels with FDI on: fdi_plants.measure on the run's levels and
-    --quick, its json in the folder, its table in robustness.md (the measurement itself
-    is stubbed: its quick run is timed in the docs; one level: not run at all)."""
+    --quick (quick: the first and the last level), its json in the folder, its table in
+    robustness.md (the measurement itself is stubbed; one level or --no-fdi: not run)."""
     calls: list[tuple[list[str], bool]] = []
 
     def measure(levels: list[str], quick: bool = False, **_: Any) -> dict[str, Any]:
@@ -122,6 +122,15 @@ def test_the_benchmark_appends_the_table_to_robustness_md(tmp_path: Path,
     assert fdi_plants.markdown_table(synthetic(True)) in rob
     # the published robustness block stays the policies' table: the FDI has its own block
     assert published.FDI_PLANTS in rob
+    three = tmp_path / "three"
+    three.mkdir()
+    bench_run.run(three, quick=True, names=["ctc"], progress=False,
+                  fidelity=["ideal", "industrial", "worn"])
+    assert calls[-1] == (["ideal", "worn"], True)  # --quick: the first and the last level
+    bench_run.run(three, quick=False, names=["ctc"], progress=False,
+                  fidelity=["ideal", "industrial", "worn"])
+    assert calls[-1] == (["ideal", "industrial", "worn"], False)
+    del calls[1:]
     one = tmp_path / "one"
     one.mkdir()
     bench_run.run(one, quick=True, names=["ctc"], progress=False, fidelity=["ideal"])
