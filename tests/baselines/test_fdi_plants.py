@@ -58,7 +58,7 @@ def test_the_table_has_a_row_per_level_and_calibration() -> None:
 
 
 def test_docs_blocks_are_written_between_markers_and_idempotent(tmp_path: Path) -> None:
-    run_dir, docs = tmp_path / "run", tmp_path / "docs"
+    run_dir, docs = tmp_path / "run", tmp_path / "out_docs"
     run_dir.mkdir()
     docs.mkdir()
     (run_dir / "fdi_plants.json").write_text(json.dumps(synthetic()))
