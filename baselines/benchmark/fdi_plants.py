@@ -11,8 +11,9 @@ fault-free runs: the test split's fault-free, uncertainty and noise episodes plu
 fresh_draw`, seeds :data:`SEED0`+; >= 100 runs per level).  False alarms, detection,
 delay, exact isolation (Wilson / bootstrap CIs), AUC and detection at a 5 % false-alarm
 rate (bootstrap CIs).  Writes ``fdi_plants.json`` and ``fdi_plants.md`` (the report's FDI
-page shows them; a full benchmark run with more than one level writes them too and appends
-the table to its ``robustness.md``).
+page shows them; a benchmark run over more than one level, FDI on, writes them too and
+appends the table to its ``robustness.md``: ``python -m baselines.benchmark --docs docs``
+then publishes the same blocks).
 
 ``--docs DIR``: the table (:func:`markdown_table`, the one rendering of the rows) is written
 between ``<!-- BEGIN fdi-plants (baselines.benchmark.fdi_plants) -->`` and
