@@ -161,9 +161,8 @@ def fdi_plants(root: Path) -> dict[str, Any] | None:
         return None
     doc = json.loads(path.read_text())
     rows = doc.get("table")  # fdi_plants.table_rows, stored by the run (the docs' rows)
-    if rows is None:  # a file written before the table was stored: the same flattening
-        rows = [{"level": lv, "calibration": cal, **r} for lv, by in doc["rows"].items()
-                for cal in ("own", "ideal") if isinstance(r := by.get(cal), dict)]
+    if rows is None:  # written before the rows were stored: rerun fdi_plants --from RUN
+        return None
     return {"design": doc["design"], "n_clean": doc["n_clean"], "n_faulty": doc["n_faulty"],
             "quick": bool(doc.get("quick")), "rows": rows}
 
