@@ -1,13 +1,17 @@
 """Animate one episode of a registered controller with the FDI's flags:
 
     python -m baselines.animate --controller anfitsm --scenario paper --out paper.gif
+    python -m baselines.animate --thresholds thresholds.json ...   # a calibrated detector
 
 This layer builds the controller and the TDE-residual FDI, Eqs. 42-43, that the env layer
 does not know, and runs the episodes on the engine's one Python episode loop
 (:func:`baselines.engine.loop.run_vector`, a vector env of one playing exactly what the
 single env ``--env-id`` would), its meters keeping the FDI's residuals and drawing the
 frames (the env layer's renderer and encoder:
-:func:`schonflies_env.envs.animate.write_video`).
+:func:`schonflies_env.envs.animate.write_video`).  The thresholds are Eq. 43's on the
+episode's own fault-free twin, or with ``--thresholds`` those of a thresholds file
+(``schonflies calibrate``; design ``eq42``, refused unless made for this controller with
+its gains, this plant and these FDI parameters).
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ from baselines.engine.loop import run_vector
 from baselines.engine.policies import Policy
 from baselines.suites.benchmark import SuiteEpisode
 from controllers.fdi import TDEResidual, calibrate_thresholds
+from controllers.fdi_thresholds import check_match, gains_sha256, read_thresholds
+from controllers.params import FDIDesignParams, FDIParams
 from controllers.registry import make_controller
 from schonflies_env.envs.animate import RENDER_FPS, frame_every, video_path, write_video
 from schonflies_env.sim.scenario import Scenario
@@ -161,6 +167,23 @@ def calibrated_fdi(env: gym.Env, controller: str, scenario: Scenario,
     return OnlineFDI(TDEResidual(nominal=core.nominal, sim=core.sim), z)
 
 
+def file_fdi(env: gym.Env, controller: str, path: str) -> OnlineFDI:
+    """An :class:`OnlineFDI` with the thresholds of a thresholds file: the ``eq42`` design
+    (|r_f| against Z, the residual this animation draws), made for ``controller`` with its
+    gains, the env's plant and the default FDI parameters.
+
+    :raises controllers.fdi_thresholds.ThresholdsError: another design or use (a ValueError).
+    """
+    core = env.unwrapped.core  # type: ignore[attr-defined]
+    doc = read_thresholds(path)
+    check_match(doc, path, design="eq42", controller=controller,
+                gains_sha256=gains_sha256(make_controller(controller)),
+                plant=core.config.fidelity if isinstance(core.config.fidelity, str) else None,
+                fdi_params=FDIParams(), design_params=FDIDesignParams())
+    return OnlineFDI(TDEResidual(nominal=core.nominal, sim=core.sim),
+                     np.asarray(doc["values"]["thresholds"], float))
+
+
 def record(env: gym.Env, controller: str, path: str, seed: int, every: int | None = None,
            fps: float = RENDER_FPS, speed: float = 1.0,
            alarm: OnlineFDI | None = None) -> dict[str, Any]:
@@ -197,6 +220,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="simulated seconds per video second (0.25 = 4x slow motion)")
     ap.add_argument("--every", type=int, default=None, help="steps per frame (overrides --speed)")
     ap.add_argument("--no-fdi", action="store_true", help="show the fault ground truth only")
+    ap.add_argument("--thresholds", default=None, metavar="FILE",
+                    help="the FDI's thresholds from a thresholds file (schonflies calibrate, "
+                    "design eq42) instead of the episode's fault-free twin")
     args = ap.parse_args(argv)
     start = time.perf_counter()
     import schonflies_env  # noqa: F401  (registers the ids)
@@ -208,7 +234,9 @@ def main(argv: list[str] | None = None) -> int:
         env = make_env(args.scenario)
         video_path(args.out)  # a wrong suffix fails before anything runs
         alarm = None
-        if not args.no_fdi:
+        if args.thresholds and not args.no_fdi:
+            alarm = file_fdi(env, args.controller, args.thresholds)
+        elif not args.no_fdi:
             env.reset(seed=args.seed)  # the scenario the episode draws (a reset steps nothing)
             alarm = calibrated_fdi(env, args.controller, env.unwrapped.scenario, args.seed)
         out = record(env, args.controller, args.out, args.seed, every=args.every,

@@ -103,6 +103,27 @@ def test_a_file_of_another_plant_or_suite_is_refused(suite: Suite, tmp_path: Pat
         fdi.load_detector(path, other, "worn")
 
 
+def test_the_animation_reads_a_thresholds_file_made_for_its_use(suite: Suite,
+                                                                tmp_path: Path) -> None:
+    """``animate --thresholds``: the file's Z, refused for another plant or controller."""
+    import gymnasium as gym
+
+    from baselines import animate
+
+    doc = calibrate_level("ideal", quick=True, suite=suite)
+    path = str(write_thresholds(tmp_path / "ideal.json", doc))
+    env = gym.make("SchonfliesFTC-v0", scenario="paper")
+    got = animate.file_fdi(env, CONTROLLER, path)
+    assert got.thresholds.tolist() == doc["values"]["thresholds"]
+    with pytest.raises(ThresholdsError, match="controller = 'anfitsm', but it is used with "
+                                              "controller = 'ctc'"):
+        animate.file_fdi(env, "ctc", path)
+    worn = gym.make("SchonfliesFTC-v0", scenario="paper", fidelity="worn")
+    with pytest.raises(ThresholdsError, match="plant = 'ideal', but it is used with plant = "
+                                              "'worn'"):
+        animate.file_fdi(worn, CONTROLLER, path)
+
+
 def test_eq42_outputs_unchanged_with_the_default_thresholds(suite: Suite,
                                                             tmp_path: Path) -> None:
     """On the same episodes: the benchmark's per-episode peaks and alarms by the default
