@@ -179,6 +179,15 @@ def test_other_algorithms_run(tmp_path: Path, algo: str) -> None:
         b, _ = slim.predict(obs, deterministic=True)
         assert np.array_equal(a, b)
         obs, *_ = env.step(a)
+    # --which best: the validation's best checkpoint (here the initial evaluation's)
+    best = ship(out, tmp_path / "best", which="best")
+    meta = json.loads((tmp_path / "best" / "run.json").read_text())
+    assert meta["shipped_model"]["file"] == "best_model.zip"
+    assert meta["shipped_model"]["timesteps"] == 0  # the only evaluation: the initial one
+    ref = ALGOS[algo].load(out / "best_model.zip", device="cpu")
+    got = ALGOS[algo].load(best, device="cpu")
+    assert np.array_equal(ref.predict(obs, deterministic=True)[0],
+                          got.predict(obs, deterministic=True)[0])
     meta = json.loads((out / "run.json").read_text())
     assert json.loads((tmp_path / "shipped" / "run.json").read_text()) == {
         **meta, "config_file": Path(meta["config_file"]).name, "shipped_from": "run"}
