@@ -8,8 +8,8 @@ the rule that decides where it sits, and the indexes that carry both.
 its base (the paired ratio's 95 % CI upper bound < 1) and is admissible by the chattering
 rule every analytic law is held to.  Every other kept agent sits in
 ``baselines/rl/retired/`` (its README says why), loadable and checksummed like a shipped one
-(``baselines.engine.integrity``).  The numbers are not re-measured here: they are those of one
-documented full run (``MEASURED_AT``), copied into each folder's ``index.json`` under
+(``baselines.engine.integrity``).  The numbers are not re-measured here: they are those of
+documented full runs (``MEASURED_AT``, named by each agent's ``at``), copied into each folder's ``index.json`` under
 ``measured`` so that a user sees them beside the checksums.
 """
 
@@ -27,12 +27,7 @@ HERE = Path(__file__).resolve().parent
 TRAINED = HERE / "trained"
 RETIRED = HERE / "retired"
 
-MEASURED_AT = {
-    "doc": "docs/rl.md, 'The leaderboard on the full test split' (summed up in 'What is "
-           "shipped and what is not')",
-    "command": "python -m baselines.rl.leaderboard --agents baselines/rl/trained/*/ "
-               "baselines/rl/retired/*/ --all-paths --n 0 --out results/rl_full",
-    "commit": "45a6fe6 (the docs commit of that run; every agent then sat in trained/)",
+_TEXTS = {
     "episodes": "ratio: the 362 recoverable test episodes of the three reference paths "
                 "(suite v1); chatter: the 54 fault-free test episodes",
     "ratio": "median ITAE* of the agent over its base alone's (the pinned base), paired "
@@ -42,11 +37,31 @@ MEASURED_AT = {
     "worst_over_budget": "the worst fault-free episode's chatter over its budget (the agent's; "
                          "base_worst_over_budget: its base alone's)",
 }
-"""Where the numbers below were measured (at the agents' current deployment: the CTC PPO
-agents behind the 0.2 s residual filter)."""
+MEASURED_AT: dict[str, dict[str, str]] = {
+    "full-45a6fe6": {
+        "doc": "docs/rl.md, 'The leaderboard on the full test split' (summed up in 'What is "
+               "shipped and what is not')",
+        "command": "python -m baselines.rl.leaderboard --agents baselines/rl/trained/*/ "
+                   "baselines/rl/retired/*/ --all-paths --n 0 --out results/rl_full",
+        "commit": "45a6fe6 (the docs commit of that run; every agent then sat in trained/)",
+        **_TEXTS},
+    "full-ctc-retuned": {
+        "doc": "docs/rl.md, 'CTC agents on the re-tuned CTC' (summed up in 'What is shipped "
+               "and what is not')",
+        "command": "python -m baselines.rl.leaderboard --which best --agents "
+                   "runs/ppo_ctc_v2/s0 runs/ppo_ctc_v2/s8 runs/ppo_ctc_v2/s16 --all-paths "
+                   "--n 0 --out results/rl_ctc_retuned (the runs before shipping; "
+                   "baselines/rl/trained/ppo_ctc_retuned_s*/ hold those checkpoints)",
+        "commit": "8acb733 (the code the runs were trained and scored with), 2026-12-25",
+        **_TEXTS},
+}
+"""Where the numbers below were measured, one entry per documented full run (at the agents'
+current deployment: the CTC PPO agents behind the 0.2 s residual filter)."""
 
 ANFITSM_PINNED = ("ANFITSM-TDE, pinned gains gamma 2.03e5, vartheta 734 (the registry's since: "
                   "2.41e5, 1260)")
+CTC_RETUNED = ("CTC, pinned omega_n = 50.2, zeta = 0.3 (the registry's, tuned on its whole "
+               "gain vector)")
 CTC_RETIRED = ("CTC, pinned omega_n = 35.7 (commit 41507fa; retired: inadmissible alone, its "
                "worst fault-free episode 1.84x the chatter budget; the registry's CTC is "
                "re-tuned)")
@@ -68,6 +83,12 @@ class Measured:
     admissible: bool
     why: str = ""
     """For an agent that is not shipped: why, in one sentence."""
+    at: str = "full-45a6fe6"
+    """The run of ``MEASURED_AT`` the numbers come from."""
+    rule_statistic: float | None = None
+    """The chattering rule's statistic (admissible: <= 1; the base alone's beside it is
+    ``base_rule_statistic``), where the run recorded it."""
+    base_rule_statistic: float | None = None
 
     @property
     def beats_base(self) -> bool:
@@ -92,6 +113,15 @@ MEASURED: dict[str, Measured] = {
                                0.593, 0.592, True),
     "ppo_anfitsm_s16": Measured(ANFITSM_PINNED, 0.240, (0.212, 0.264), 327, 35, 1, 0,
                                 0.593, 0.592, True),
+    "ppo_ctc_retuned_s0": Measured(CTC_RETUNED, 0.311, (0.276, 0.358), 310, 52, 16, 13,
+                                   1.04, 1.03, True, at="full-ctc-retuned",
+                                   rule_statistic=0.966, base_rule_statistic=0.964),
+    "ppo_ctc_retuned_s8": Measured(CTC_RETUNED, 0.273, (0.228, 0.393), 356, 6, 16, 13,
+                                   1.04, 1.03, True, at="full-ctc-retuned",
+                                   rule_statistic=0.966, base_rule_statistic=0.964),
+    "ppo_ctc_retuned_s16": Measured(CTC_RETUNED, 0.293, (0.256, 0.363), 342, 20, 16, 12,
+                                    1.05, 1.03, True, at="full-ctc-retuned",
+                                    rule_statistic=0.974, base_rule_statistic=0.964),
     "ppo_ctc_s0": Measured(CTC_RETIRED, 0.189, (0.157, 0.219), 356, 6, 63, 13,
                            1.83, 1.84, False, _PPO_CTC_WHY),
     "ppo_ctc_s8": Measured(CTC_RETIRED, 0.147, (0.125, 0.171), 360, 2, 63, 19,

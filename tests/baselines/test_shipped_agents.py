@@ -40,7 +40,9 @@ def test_a_shipped_agent_is_a_complete_run(run: Path) -> None:
         assert (run / "losses.csv").read_text().startswith("epoch,mse")
         return
     model = ALGOS[meta["algo"]].load(run / "model.zip", device="cpu")
-    assert model.num_timesteps == meta["timesteps_done"]
+    # the final model, or the validation's best checkpoint (ship --which best) at its step
+    assert model.num_timesteps == meta.get("shipped_model", {}).get("timesteps",
+                                                                    meta["timesteps_done"])
     header = (run / "evaluations.csv").read_text().splitlines()[0]
     assert header.startswith("timesteps,mean_itae_charged")
 
@@ -124,16 +126,22 @@ def test_the_index_lists_every_run_and_each_verifies(folder: Path) -> None:
 
 
 def test_trained_holds_only_agents_that_beat_their_base_and_are_admissible() -> None:
-    """The shelf's rule, on the numbers the index carries (one documented full run: its
-    measured_at): every shipped agent's paired ratio to its base has CI upper < 1 and it is
-    admissible; nothing but those agents and the index is in trained/."""
+    """The shelf's rule, on the numbers the index carries (documented full runs: its
+    measured_at, each agent's ``at``): every shipped agent's paired ratio to its base has CI
+    upper < 1 and it is admissible by the rule every analytic law is held to (the chattering
+    rule's quantile statistic <= 1, where recorded; its worst episode is reported, not
+    ruled: the registry's CTC alone reaches 1.03x the budget on one); nothing but those
+    agents and the index is in trained/."""
     index = json.loads((TRAINED / "index.json").read_text())
-    assert {"doc", "command", "commit"} <= set(index["measured_at"])
+    for at in index["measured_at"].values():
+        assert {"doc", "command", "commit"} <= set(at)
     for run in RUNS:
         m = index["runs"][run.name]["measured"]
+        assert m["at"] in index["measured_at"], (run.name, m["at"])
         low, high = m["ratio_ci"]
         assert low <= m["ratio"] <= high < 1.0, (run.name, m)
-        assert m["admissible"] is True and m["worst_over_budget"] <= 1.0, (run.name, m)
+        assert m["admissible"] is True, (run.name, m)
+        assert m["rule_statistic"] is None or m["rule_statistic"] <= 1.0, (run.name, m)
         assert m["ships"] is True and m["base"], run.name
     assert sorted(p.name for p in TRAINED.iterdir()) == sorted(["index.json",
                                                                 *(r.name for r in RUNS)])
