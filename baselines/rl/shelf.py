@@ -3,14 +3,18 @@ the rule that decides where it sits, and the indexes that carry both.
 
     python -m baselines.rl.shelf            # rewrite trained/index.json and retired/index.json
     python -m baselines.rl.shelf --check    # only check that each agent sits where its numbers say
+    python -m baselines.rl.shelf --measure-quick   # the shipped agents on the quick subset
 
 ``baselines/rl/trained/`` holds only agents that work: on the full test split each one beats
 its base (the paired ratio's 95 % CI upper bound < 1) and is admissible by the chattering
 rule every analytic law is held to.  Every other kept agent sits in
 ``baselines/rl/retired/`` (its README says why), loadable and checksummed like a shipped one
 (``baselines.engine.integrity``).  The numbers are not re-measured here: they are those of
-documented full runs (``MEASURED_AT``, named by each agent's ``at``), copied into each folder's ``index.json`` under
-``measured`` so that a user sees them beside the checksums.
+documented full runs (``MEASURED_AT``, named by each agent's ``at``), copied into each
+folder's ``index.json`` under ``measured`` so that a user sees them beside the checksums.
+Each shipped agent also carries ``quick_ratio``: its median per-episode ratio to its base on
+the quick subset (:data:`QUICK_ARGS`), which a test re-measures on the machine it runs on and
+compares within the cross-machine tolerance (``baselines.engine.portability.TOLERANCE``).
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ import json
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
+
+import numpy as np
 
 from baselines.engine.integrity import read_index, write_index
 
@@ -89,6 +95,9 @@ class Measured:
     """The chattering rule's statistic (admissible: <= 1; the base alone's beside it is
     ``base_rule_statistic``), where the run recorded it."""
     base_rule_statistic: float | None = None
+    quick_ratio: float | None = None
+    """Median per-episode ITAE*(agent) / ITAE*(base) on the quick subset (:data:`QUICK_ARGS`,
+    :func:`quick_ratios`), measured with ``--measure-quick`` on the machine of ``at``."""
 
     @property
     def beats_base(self) -> bool:
@@ -108,20 +117,26 @@ _PPO_CTC_WHY = ("inadmissible because its base is: the residual filter keeps it 
                 "chatter, and the base is retired")
 MEASURED: dict[str, Measured] = {
     "ppo_anfitsm_s0": Measured(ANFITSM_PINNED, 0.217, (0.192, 0.244), 319, 43, 1, 0,
-                               0.593, 0.592, True),
+                               0.593, 0.592, True,
+                               quick_ratio=0.281065),
     "ppo_anfitsm_s8": Measured(ANFITSM_PINNED, 0.243, (0.215, 0.267), 325, 37, 1, 0,
-                               0.593, 0.592, True),
+                               0.593, 0.592, True,
+                               quick_ratio=0.286269),
     "ppo_anfitsm_s16": Measured(ANFITSM_PINNED, 0.240, (0.212, 0.264), 327, 35, 1, 0,
-                                0.593, 0.592, True),
+                                0.593, 0.592, True,
+                                quick_ratio=0.267695),
     "ppo_ctc_retuned_s0": Measured(CTC_RETUNED, 0.311, (0.276, 0.358), 310, 52, 16, 13,
                                    1.04, 1.03, True, at="full-ctc-retuned",
-                                   rule_statistic=0.966, base_rule_statistic=0.964),
+                                   rule_statistic=0.966, base_rule_statistic=0.964,
+                                   quick_ratio=0.813749),
     "ppo_ctc_retuned_s8": Measured(CTC_RETUNED, 0.273, (0.228, 0.393), 356, 6, 16, 13,
                                    1.04, 1.03, True, at="full-ctc-retuned",
-                                   rule_statistic=0.966, base_rule_statistic=0.964),
+                                   rule_statistic=0.966, base_rule_statistic=0.964,
+                                   quick_ratio=0.189593),
     "ppo_ctc_retuned_s16": Measured(CTC_RETUNED, 0.293, (0.256, 0.363), 342, 20, 16, 12,
                                     1.05, 1.03, True, at="full-ctc-retuned",
-                                    rule_statistic=0.974, base_rule_statistic=0.964),
+                                    rule_statistic=0.974, base_rule_statistic=0.964,
+                                    quick_ratio=0.708552),
     "ppo_ctc_s0": Measured(CTC_RETIRED, 0.189, (0.157, 0.219), 356, 6, 63, 13,
                            1.83, 1.84, False, _PPO_CTC_WHY),
     "ppo_ctc_s8": Measured(CTC_RETIRED, 0.147, (0.125, 0.171), 360, 2, 63, 19,
@@ -147,6 +162,39 @@ MEASURED: dict[str, Measured] = {
 }
 """docs/rl.md's full-test-split leaderboard, row by row (``MEASURED_AT``); ratios to the
 agent's base alone, or for behaviour cloning to its expert."""
+
+
+QUICK_ARGS = ("--n", "1", "--all-paths", "--no-admissibility")
+"""chosen: the quick subset of the leaderboard: one test episode per path (3), the ratio only
+(a check that the shipped files still score as recorded, not a measurement)."""
+
+
+def quick_ratios(records: list[dict]) -> dict[str, float]:
+    """Run name -> the median over the episodes both finished of ITAE*(agent) / ITAE*(its
+    base alone), from a leaderboard's ``records.json``."""
+    by: dict[str, dict[str, dict[str, float]]] = {}
+    for r in records:
+        if r.get("failed") or r.get("itae_star") is None or r.get("track") != "recoverable":
+            continue
+        side = "base" if r["policy"].endswith(" alone") else "agent"
+        by.setdefault(Path(r["run"]).name, {}).setdefault(side, {})[r["scenario"]] = \
+            float(r["itae_star"])
+    out = {}
+    for name, sides in by.items():
+        keys = sorted(set(sides.get("agent", {})) & set(sides.get("base", {})))
+        if keys:
+            out[name] = float(np.median([sides["agent"][k] / sides["base"][k] for k in keys]))
+    return out
+
+
+def measure_quick(runs: list[Path], out: Path) -> dict[str, float]:
+    """The leaderboard on the quick subset for ``runs`` (into ``out``), and its ratios."""
+    from baselines.rl import leaderboard
+
+    argv = ["--agents", *map(str, runs), *QUICK_ARGS, "--out", str(out)]
+    if leaderboard.main(argv) != 0:
+        raise RuntimeError(f"the leaderboard failed on {argv}")
+    return quick_ratios(json.loads((out / "records.json").read_text()))
 
 
 def runs_in(folder: Path) -> list[str]:
@@ -188,7 +236,18 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true",
                     help="only check that every agent sits where its numbers say")
+    ap.add_argument("--measure-quick", action="store_true",
+                    help="score the shipped agents on the quick subset and print their "
+                         "quick_ratio (to record in MEASURED)")
     args = ap.parse_args(argv)
+    if args.measure_quick:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            got = measure_quick([TRAINED / n for n in runs_in(TRAINED)], Path(tmp))
+        for name, q in sorted(got.items()):
+            print(f"{name}: quick_ratio {q:.6g}")
+        return 0
     bad = misplaced()
     if bad:
         print("error: " + "; ".join(bad), file=sys.stderr)

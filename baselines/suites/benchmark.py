@@ -366,15 +366,24 @@ def suite_sha256(path: str | Path = SUITE_FILE) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+_VERIFIED: set[str] = set()
+"""SHA-256 of the suite files this process has verified: the check is a function of the
+file's bytes (and of this code), so a file is rebuilt and compared once per process."""
+
+
 def load_suite(path: str | Path = SUITE_FILE, check: bool = True) -> Suite:
     """The suite from its JSON file; with ``check`` (default) verified against
-    :func:`build_suite` first (a few seconds)."""
+    :func:`build_suite` first (a few seconds, once per process and file content)."""
+    import hashlib
+
     p = Path(path)
     if not p.is_file():
         raise ScenarioError(f"suite file {p} does not exist")
-    data = json.loads(p.read_text())
-    if check:
+    raw = p.read_bytes()
+    data = json.loads(raw)
+    if check and (digest := hashlib.sha256(raw).hexdigest()) not in _VERIFIED:
         check_suite(data)
+        _VERIFIED.add(digest)
     if data.get("version") != SUITE_VERSION:
         raise ScenarioError(f"suite file is version {data.get('version')!r}, this code reads "
                             f"{SUITE_VERSION}")

@@ -147,6 +147,29 @@ def test_trained_holds_only_agents_that_beat_their_base_and_are_admissible() -> 
                                                                 *(r.name for r in RUNS)])
 
 
+@pytest.mark.slow
+@pytest.mark.stored
+def test_the_quick_subset_scores_every_shipped_agent_as_its_index_says(tmp_path: Path) -> None:
+    """Every agent of trained/ on the leaderboard's quick subset (baselines.rl.shelf
+    QUICK_ARGS), here: its median per-episode ratio to its base equals the index's
+    ``quick_ratio`` within the cross-machine tolerance.  Each episode's ITAE* may move by
+    t = TOLERANCE["episode_itae_star"] on another CPU, so a ratio by (1 + t) / (1 - t), and a
+    median of ratios that each stay within that factor stays within it too."""
+    from baselines.engine.portability import TOLERANCE
+    from baselines.rl import shelf
+
+    index = json.loads((TRAINED / "index.json").read_text())["runs"]
+    got = shelf.measure_quick(RUNS, tmp_path)
+    t = TOLERANCE["episode_itae_star"]
+    factor = (1.0 + t) / (1.0 - t)
+    assert sorted(got) == sorted(r.name for r in RUNS)
+    for run in RUNS:
+        want = index[run.name]["measured"]["quick_ratio"]
+        assert want is not None, f"{run.name}: no quick_ratio (python -m baselines.rl.shelf " \
+                                 "--measure-quick)"
+        assert want / factor <= got[run.name] <= want * factor, (run.name, got[run.name], want)
+
+
 def test_retired_agents_fail_the_rule_and_are_documented() -> None:
     """Every retired agent's numbers fail the shelf's rule (else it would ship), its index
     entry says why, and the folder's README names it."""
