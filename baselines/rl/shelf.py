@@ -51,19 +51,19 @@ MEASURED_AT: dict[str, dict[str, str]] = {
                    "baselines/rl/retired/*/ --all-paths --n 0 --out results/rl_full",
         "commit": "45a6fe6 (the docs commit of that run; every agent then sat in trained/)",
         **_TEXTS},
-    "full-ctc-retuned": {
-        "doc": "docs/rl.md, 'CTC agents on the re-tuned CTC' (summed up in 'What is shipped "
-               "and what is not')",
-        "command": "python -m baselines.rl.leaderboard --which best --agents "
-                   "runs/ppo_ctc_v2/s0 runs/ppo_ctc_v2/s8 runs/ppo_ctc_v2/s16 --all-paths "
-                   "--n 0 --out results/rl_ctc_retuned (the runs before shipping; "
-                   "baselines/rl/trained/ppo_ctc_retuned_s*/ hold those checkpoints)",
-        "commit": "8acb733 (the code the runs were trained and scored with), 2026-12-25",
+    "full-trained-2026-12-25": {
+        "doc": "docs/rl.md, 'What is shipped and what is not' (and 'Retrained on the "
+               "whole-vector gains')",
+        "command": "python -m baselines.rl.leaderboard --agents baselines/rl/trained/*/ "
+                   "--all-paths --n 0 --out results/rl_trained",
+        "commit": "3184a02 (every shipped agent in trained/), 2026-12-25, AMD EPYC",
         **_TEXTS},
 }
 """Where the numbers below were measured, one entry per documented full run (at the agents'
 current deployment: the CTC PPO agents behind the 0.2 s residual filter)."""
 
+TRAINED_RUN = "full-trained-2026-12-25"
+"""The run the shipped agents' numbers come from (``MEASURED_AT``)."""
 ANFITSM_PINNED = ("ANFITSM-TDE, pinned gains gamma 2.03e5, vartheta 734 (the registry's since: "
                   "2.41e5, 1260)")
 CTC_RETUNED = ("CTC, pinned omega_n = 50.2, zeta = 0.3 (the registry's, tuned on its whole "
@@ -116,27 +116,24 @@ class Measured:
 _PPO_CTC_WHY = ("inadmissible because its base is: the residual filter keeps it at its base's "
                 "chatter, and the base is retired")
 MEASURED: dict[str, Measured] = {
-    "ppo_anfitsm_s0": Measured(ANFITSM_PINNED, 0.217, (0.192, 0.244), 319, 43, 1, 0,
-                               0.593, 0.592, True,
-                               quick_ratio=0.281065),
+    "ppo_anfitsm_s0": Measured(ANFITSM_PINNED, 0.217, (0.192, 0.244), 322, 40, 1, 0,
+                               0.593, 0.592, True, at=TRAINED_RUN, rule_statistic=0.589,
+                               base_rule_statistic=0.588, quick_ratio=0.281065),
     "ppo_anfitsm_s8": Measured(ANFITSM_PINNED, 0.243, (0.215, 0.267), 325, 37, 1, 0,
-                               0.593, 0.592, True,
-                               quick_ratio=0.286269),
-    "ppo_anfitsm_s16": Measured(ANFITSM_PINNED, 0.240, (0.212, 0.264), 327, 35, 1, 0,
-                                0.593, 0.592, True,
-                                quick_ratio=0.267695),
-    "ppo_ctc_retuned_s0": Measured(CTC_RETUNED, 0.311, (0.276, 0.358), 310, 52, 16, 13,
-                                   1.04, 1.03, True, at="full-ctc-retuned",
-                                   rule_statistic=0.966, base_rule_statistic=0.964,
-                                   quick_ratio=0.813749),
-    "ppo_ctc_retuned_s8": Measured(CTC_RETUNED, 0.273, (0.228, 0.393), 356, 6, 16, 13,
-                                   1.04, 1.03, True, at="full-ctc-retuned",
-                                   rule_statistic=0.966, base_rule_statistic=0.964,
-                                   quick_ratio=0.189593),
-    "ppo_ctc_retuned_s16": Measured(CTC_RETUNED, 0.293, (0.256, 0.363), 342, 20, 16, 12,
-                                    1.05, 1.03, True, at="full-ctc-retuned",
-                                    rule_statistic=0.974, base_rule_statistic=0.964,
-                                    quick_ratio=0.708552),
+                               0.593, 0.592, True, at=TRAINED_RUN, rule_statistic=0.589,
+                               base_rule_statistic=0.588, quick_ratio=0.286269),
+    "ppo_anfitsm_s16": Measured(ANFITSM_PINNED, 0.240, (0.212, 0.264), 328, 34, 1, 0,
+                                0.593, 0.592, True, at=TRAINED_RUN, rule_statistic=0.589,
+                                base_rule_statistic=0.588, quick_ratio=0.267695),
+    "ppo_ctc_retuned_s0": Measured(CTC_RETUNED, 0.311, (0.275, 0.359), 310, 52, 16, 13,
+                                   1.04, 1.03, True, at=TRAINED_RUN, rule_statistic=0.966,
+                                   base_rule_statistic=0.964, quick_ratio=0.813749),
+    "ppo_ctc_retuned_s8": Measured(CTC_RETUNED, 0.273, (0.228, 0.394), 356, 6, 16, 13,
+                                   1.04, 1.03, True, at=TRAINED_RUN, rule_statistic=0.966,
+                                   base_rule_statistic=0.964, quick_ratio=0.189593),
+    "ppo_ctc_retuned_s16": Measured(CTC_RETUNED, 0.293, (0.256, 0.361), 342, 20, 16, 12,
+                                    1.05, 1.03, True, at=TRAINED_RUN, rule_statistic=0.974,
+                                    base_rule_statistic=0.964, quick_ratio=0.708552),
     "ppo_ctc_s0": Measured(CTC_RETIRED, 0.189, (0.157, 0.219), 356, 6, 63, 13,
                            1.83, 1.84, False, _PPO_CTC_WHY),
     "ppo_ctc_s8": Measured(CTC_RETIRED, 0.147, (0.125, 0.171), 360, 2, 63, 19,
