@@ -134,7 +134,9 @@ def agents_of(folder: Path, records: list[dict[str, Any]], adm: dict[str, Any],
         flag = (adm.get(run.name) or {}).get("agent", {}).get("admissible")
         out.append(AgentRun(policy=others[0], base=base, algo=str(meta["algo"]),
                             base_label=runstats.base_label(str(meta["base"])),
-                            seed=meta.get("seed"), steps=cost["steps"], cpu_s=cost["cpu_s"],
+                            seed=meta.get("seed"), steps=cost["steps"],
+                            model_steps=(meta.get("shipped_model") or {}).get("timesteps"),
+                            cpu_s=cost["cpu_s"],
                             wall_s=cost["wall_s"], admissible=flag, run=key))
         recs += mine
         where[others[0]] = str(run)

@@ -56,6 +56,8 @@ class AgentRun:
     :param base_label: the base controller's display name (groups runs with their seeds).
     :param seed: training seed.
     :param steps: environment steps trained (a cloning run: samples seen).
+    :param model_steps: the steps of the model scored when it is not the final one (a
+        validation-selected checkpoint, ``run.json``'s ``shipped_model``); None: the final.
     :param cpu_s: process CPU seconds over the training segments (None: not recorded).
     :param wall_s: wall seconds over the training segments (None: not recorded).
     :param admissible: the chattering rule's flag (None: not judged).
@@ -69,6 +71,7 @@ class AgentRun:
     base_label: str
     seed: int | None = None
     steps: int | None = None
+    model_steps: int | None = None
     cpu_s: float | None = None
     wall_s: float | None = None
     admissible: bool | None = None
@@ -140,7 +143,8 @@ def run_rows(agents: Sequence[AgentRun], records: Sequence[Mapping[str, Any]], *
         keys, x, b = paired_itae(records, a)
         row: dict[str, Any] = {
             "policy": a.policy, "algo": a.algo, "base": a.base, "base_label": a.base_label,
-            "seed": a.seed, "steps": a.steps, "cpu_s_per_M": per_million(a.cpu_s, a.steps),
+            "seed": a.seed, "steps": a.steps, "model_steps": a.model_steps,
+            "cpu_s_per_M": per_million(a.cpu_s, a.steps),
             "wall_s_per_M": per_million(a.wall_s, a.steps), "n": len(keys), "ratio": None,
             "admissible": a.admissible, "beats": None}
         if len(keys) >= 2:
@@ -250,6 +254,8 @@ def run_table_markdown(rows: Sequence[Mapping[str, Any]]) -> str:
     lines = []
     for r in rows:
         steps = "–" if r["steps"] is None else f"{r['steps']:,}"
+        if r.get("model_steps") is not None:  # a validation-selected checkpoint
+            steps += f" (scored: {r['model_steps']:,})"
         cost = (f"{_cell(r['cpu_s_per_M'], 4)} ({_cell(r['wall_s_per_M'], 4)})"
                 if r["cpu_s_per_M"] is not None or r["wall_s_per_M"] is not None else "–")
         lines.append(f"| {r['algo'].upper()} | {r['base_label']} | "
