@@ -88,9 +88,9 @@ def test_the_leaderboard_scores_a_shipped_agent(tmp_path: Path) -> None:
 
 
 def test_ctc_agents_are_deployed_behind_the_filter() -> None:
-    """The recipe's smoothness term (residual.yml: deploy_env_kwargs) reaches the scoring.
-    Read from the retired folder: the filter is the CTC recipe's, and no CTC agent ships
-    until one is trained on an admissible CTC base (retired/README.md)."""
+    """The recipe's smoothness term (residual.yml: deploy_env_kwargs) reaches the scoring,
+    for every kept PPO agent on CTC: the shipped ones on the registry's CTC and the retired
+    ones on the former gains (retired/README.md)."""
     ctc = [r for r in KEPT if json.loads((r / "run.json").read_text())["base"] == "ctc"
            and json.loads((r / "run.json").read_text())["algo"] == "ppo"]
     assert ctc
