@@ -31,8 +31,7 @@ from baselines.engine.loop import run_vector
 from baselines.engine.policies import Policy
 from baselines.suites.benchmark import SuiteEpisode
 from controllers.fdi import TDEResidual, calibrate_thresholds
-from controllers.fdi_thresholds import check_match, gains_sha256, read_thresholds
-from controllers.params import FDIDesignParams, FDIParams
+from controllers.fdi_thresholds import Detector, gains_sha256
 from controllers.registry import make_controller
 from schonflies_env.envs.animate import RENDER_FPS, frame_every, video_path, write_video
 from schonflies_env.sim.scenario import Scenario
@@ -175,13 +174,11 @@ def file_fdi(env: gym.Env, controller: str, path: str) -> OnlineFDI:
     :raises controllers.fdi_thresholds.ThresholdsError: another design or use (a ValueError).
     """
     core = env.unwrapped.core  # type: ignore[attr-defined]
-    doc = read_thresholds(path)
-    check_match(doc, path, design="eq42", controller=controller,
-                gains_sha256=gains_sha256(make_controller(controller)),
-                plant=core.config.fidelity if isinstance(core.config.fidelity, str) else None,
-                fdi_params=FDIParams(), design_params=FDIDesignParams())
-    return OnlineFDI(TDEResidual(nominal=core.nominal, sim=core.sim),
-                     np.asarray(doc["values"]["thresholds"], float))
+    fid = core.config.fidelity
+    det = Detector.from_file(path, design="eq42", controller=controller,
+                             gains_sha256=gains_sha256(make_controller(controller)),
+                             plant=fid if isinstance(fid, str) else None)
+    return OnlineFDI(TDEResidual(nominal=core.nominal, sim=core.sim), det.thresholds)
 
 
 def record(env: gym.Env, controller: str, path: str, seed: int, every: int | None = None,

@@ -28,12 +28,13 @@ from typing import Any
 import numpy as np
 
 from baselines import stats
-from baselines.benchmark.fdi_scores import Scored, pct
+from baselines.benchmark.fdi_scores import Scored, clean_ratios, flags, pct
+from controllers.params import FDIParams
 
 DECIMALS = 2
 """chosen: m* is rounded up to 0.01 (a factor the thresholds file states legibly; rounding
 up keeps every validation run below its threshold)."""
-COMPARED = 1.5
+COMPARED = FDIParams().margin
 """The former margin (``FDIParams.margin``, the paper detector's), reported beside m*."""
 RULE = ("m* = the largest ratio max_i s_r,i / P_i over every level's fault-free validation "
         "runs r (P_i: the level's train-split calibration peak), rounded up to 0.01: "
@@ -41,10 +42,8 @@ RULE = ("m* = the largest ratio max_i s_r,i / P_i over every level's fault-free 
         "< 5 %; the largest over the levels is one margin for every plant")
 
 
-def ratios(s: Scored) -> np.ndarray:
-    """(Nc,) q_r = max_i clean[r, i] / peak_i: the factor at which run r is at its
-    threshold (the floor aside)."""
-    return (np.asarray(s.clean, dtype=np.float64) / np.asarray(s.peak)[None, :]).max(axis=1)
+ratios = clean_ratios
+"""(Nc,) q_r = max_i clean[r, i] / peak_i (:func:`baselines.benchmark.fdi_scores.clean_ratios`)."""
 
 
 def round_up(x: float, decimals: int = DECIMALS) -> float:
@@ -64,16 +63,14 @@ def choose(scored: Mapping[str, Scored], decimals: int = DECIMALS) -> float:
 def rates(s: Scored, margin: float) -> dict[str, Any]:
     """False alarms (runs with any s > Z) and detection (faulty actuator-runs whose
     post-onset peak > Z) at thresholds Z = max(margin · peak, floor), Wilson 95 % CIs."""
-    z = np.maximum(margin * np.asarray(s.peak), s.floor)
-    fa = int((np.asarray(s.clean) > z[None, :]).any(axis=1).sum())
-    rows, acts = np.nonzero(s.faulty)
-    det = int((np.asarray(s.post)[rows, acts] > z[acts]).sum())
+    fa_at, det_at = flags(s, np.array([margin]))  # the benchmark's own sweep, at one factor
+    fa, det = int(fa_at[0].sum()), int(det_at[0].sum())
 
     def rate(k: int, n: int) -> dict[str, Any]:
         return asdict(stats.wilson_ci(k, n)) | {"k": k, "n": n}
 
     return {"margin": float(margin), "false_alarm_runs": rate(fa, len(s.clean)),
-            "detection_pairs": rate(det, len(rows))}
+            "detection_pairs": rate(det, det_at.shape[1])}
 
 
 def section(scored: Mapping[str, Scored], design: str,

@@ -63,14 +63,20 @@ def evaluate(detector: Detector, clean_eps: Sequence[SuiteEpisode],
                   np.array([d["faulty"] for d in faulty], dtype=bool), peak, floor)
 
 
-def _flags(s: Scored) -> tuple[np.ndarray, np.ndarray]:
+def flags(s: Scored, factors: np.ndarray = FACTORS) -> tuple[np.ndarray, np.ndarray]:
     """(factors, Nc) any-alarm of each clean run, (factors, pairs) detection of each faulty
-    actuator-run, as the threshold factor sweeps."""
-    z = np.maximum(FACTORS[:, None] * s.peak[None, :], s.floor)  # (nf, 4)
+    actuator-run, at the thresholds Z = max(factor · peak, floor) of each factor."""
+    z = np.maximum(np.asarray(factors, dtype=np.float64)[:, None] * s.peak[None, :], s.floor)
     fa = (s.clean[None, :, :] > z[:, None, :]).any(axis=2)
     rows, acts = np.nonzero(s.faulty)
     det = s.post[rows, acts][None, :] > z[:, acts]
     return fa, det
+
+
+def clean_ratios(s: Scored) -> np.ndarray:
+    """(Nc,) max_i clean[r, i] / peak_i: the threshold factor at which fault-free run r is
+    at its threshold (the floor aside), the AUC's negatives and the margin rule's ratios."""
+    return (np.asarray(s.clean, dtype=np.float64) / np.asarray(s.peak)[None, :]).max(axis=1)
 
 
 def _auc(pos: np.ndarray, neg: np.ndarray) -> float:
@@ -85,7 +91,7 @@ def _auc(pos: np.ndarray, neg: np.ndarray) -> float:
 def _pos_neg(s: Scored, ci: np.ndarray, fi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     post, f = s.post[fi], s.faulty[fi]
     pos = np.concatenate([post[f[:, a], a] / s.peak[a] for a in range(4)])
-    neg = (s.clean[ci] / s.peak).max(axis=1)
+    neg = clean_ratios(s)[ci]
     return pos, neg
 
 
@@ -96,7 +102,7 @@ def _matched(fa: np.ndarray, det: np.ndarray, target: float) -> float:
 
 
 def _pairs_of(s: Scored, fi: np.ndarray) -> np.ndarray:
-    """Columns of _flags' detection array that belong to the faulty runs ``fi`` (with
+    """Columns of flags' detection array that belong to the faulty runs ``fi`` (with
     repeats)."""
     start = np.concatenate([[0], np.cumsum(s.faulty.sum(axis=1))])
     return np.concatenate([np.arange(start[i], start[i + 1]) for i in fi]) if len(fi) \
@@ -105,7 +111,7 @@ def _pairs_of(s: Scored, fi: np.ndarray) -> np.ndarray:
 
 def statistics(s: Scored, target: float = MATCHED_FA) -> dict[str, Any]:
     """AUC (overall) and detection at the matched false-alarm rate, with bootstrap CIs."""
-    fa, det = _flags(s)
+    fa, det = flags(s)
     nc, nf = len(s.clean), len(s.post)
     all_c, all_f = np.arange(nc), np.arange(nf)
     auc = _auc(*_pos_neg(s, all_c, all_f))
@@ -128,8 +134,8 @@ def paired(a: Scored, b: Scored, target: float = MATCHED_FA) -> dict[str, Any]:
     bootstrap CIs with one resample of the episodes for both."""
     if a.clean.shape != b.clean.shape or a.faulty.tolist() != b.faulty.tolist():
         raise ValueError("a paired comparison needs the same episodes")
-    fa_a, det_a = _flags(a)
-    fa_b, det_b = _flags(b)
+    fa_a, det_a = flags(a)
+    fa_b, det_b = flags(b)
     nc, nf = len(a.clean), len(a.post)
 
     def diff(ci: np.ndarray, fi: np.ndarray) -> tuple[float, float]:

@@ -104,6 +104,11 @@ def _score_baseline(meta: dict[str, Any], env_kwargs: dict[str, Any],
     return _BASELINE_CACHE[key]
 
 
+def baseline_name(meta: dict[str, Any]) -> str:
+    """The records' name of what an agent is compared with (:func:`baseline_of`)."""
+    return f"{meta['expert']} (expert)" if meta["algo"] == "bc" else f"{meta['base']} alone"
+
+
 def baseline_of(meta: dict[str, Any]) -> tuple[str, Any]:
     """(name, policy) an agent is compared with: its base alone (the zero residual on the
     agent's own environment) or, for a behaviour-cloning run, the law it cloned."""
@@ -111,9 +116,9 @@ def baseline_of(meta: dict[str, Any]) -> tuple[str, Any]:
         from controllers.registry import make_controller
 
         # the expert as it was cloned: its gains pinned in the run (``expert_gains``)
-        return f"{meta['expert']} (expert)", make_controller(meta["expert"],
-                                                             **meta.get("expert_gains", {}))
-    return f"{meta['base']} alone", BaseAlone()
+        return baseline_name(meta), make_controller(meta["expert"],
+                                                    **meta.get("expert_gains", {}))
+    return baseline_name(meta), BaseAlone()
 
 
 def admissibility_of_run(run: Path, which: str = "final", per_path: int | None = None

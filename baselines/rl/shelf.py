@@ -166,21 +166,25 @@ QUICK_ARGS = ("--n", "1", "--all-paths", "--no-admissibility")
 (a check that the shipped files still score as recorded, not a measurement)."""
 
 
-def quick_ratios(records: list[dict]) -> dict[str, float]:
-    """Run name -> the median over the episodes both finished of ITAE*(agent) / ITAE*(its
-    base alone), from a leaderboard's ``records.json``."""
-    by: dict[str, dict[str, dict[str, float]]] = {}
-    for r in records:
-        if r.get("failed") or r.get("itae_star") is None or r.get("track") != "recoverable":
-            continue
-        side = "base" if r["policy"].endswith(" alone") else "agent"
-        by.setdefault(Path(r["run"]).name, {}).setdefault(side, {})[r["scenario"]] = \
-            float(r["itae_star"])
+def quick_ratios(records: list[dict], runs: list[Path]) -> dict[str, float]:
+    """Run name -> the median over the recoverable episodes both finished of ITAE*(agent) /
+    ITAE*(its base alone), from a leaderboard's ``records.json`` (the pairing of the RL
+    table, :func:`baselines.stats.runs.paired_itae`)."""
+    from baselines.rl.leaderboard import baseline_name
+    from baselines.stats.runs import AgentRun, paired_itae
+
     out = {}
-    for name, sides in by.items():
-        keys = sorted(set(sides.get("agent", {})) & set(sides.get("base", {})))
-        if keys:
-            out[name] = float(np.median([sides["agent"][k] / sides["base"][k] for k in keys]))
+    for run in runs:
+        meta = json.loads((run / "run.json").read_text())
+        base = baseline_name(meta)
+        agent = {r["policy"] for r in records if r["run"] == str(run)} - {base}
+        if len(agent) != 1:
+            raise ValueError(f"{run}: expected one agent beside {base!r}, got {sorted(agent)}")
+        _, a, b = paired_itae(records, AgentRun(policy=agent.pop(), base=base,
+                                                algo=str(meta["algo"]), base_label=base,
+                                                run=str(run)))
+        if a.size:
+            out[run.name] = float(np.median(a / b))
     return out
 
 
@@ -191,7 +195,7 @@ def measure_quick(runs: list[Path], out: Path) -> dict[str, float]:
     argv = ["--agents", *map(str, runs), *QUICK_ARGS, "--out", str(out)]
     if leaderboard.main(argv) != 0:
         raise RuntimeError(f"the leaderboard failed on {argv}")
-    return quick_ratios(json.loads((out / "records.json").read_text()))
+    return quick_ratios(json.loads((out / "records.json").read_text()), runs)
 
 
 def runs_in(folder: Path) -> list[str]:

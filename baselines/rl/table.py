@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.engine.docblocks import write_blocks
+from baselines.rl.leaderboard import baseline_name
 from baselines.stats import runs as runstats
 from baselines.stats.runs import AgentRun
 
@@ -82,14 +83,6 @@ def read_meta(run: Path) -> dict[str, Any]:
     if not path.is_file():
         raise TableInputError(f"{run}: no run.json (not a train.py run directory)")
     return json.loads(path.read_text())
-
-
-def baseline_name(meta: dict[str, Any]) -> str:
-    """The records' name of what the leaderboard compared a run with
-    (:func:`baselines.rl.leaderboard.baseline_of`'s name, without building the policy)."""
-    if meta["algo"] == "bc":
-        return f"{meta['expert']} (expert)"
-    return f"{meta['base']} alone"
 
 
 def match_runs(records: Sequence[dict[str, Any]], runs: Sequence[Path] | None
