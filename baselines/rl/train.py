@@ -48,16 +48,23 @@ import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.logger import Logger, make_output_format
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecFrameStack, VecMonitor
+from stable_baselines3.common.vec_env import VecEnv, VecFrameStack, VecMonitor
 
 from baselines.rl import sweep
 from baselines.rl.agents import (
     ALGOS,
     OFF_POLICY,
-    BaseAlone,
     FrameStacked,
     env_kwargs_from_config,
     make_env,
+)
+from baselines.rl.rewards import (
+    ITAE_FLOOR,
+    NORMALISATIONS,
+    PlantWeights,
+    ScenarioRewardScale,
+    WeightOf,
+    base_itae,
 )
 from baselines.suites.heldout import check_training_seed, validation_suite
 from controllers import registry
@@ -77,10 +84,6 @@ SUITE_TRAIN = "suite-train-recoverable"
 train split on one path (``suite_path``, default ``paper``); validation then runs that
 path's recoverable validation split (baselines/suites/benchmark.py: disjoint seeds)."""
 TRAIN_SCENARIOS = ("random", SUITE_TRAIN)
-NORMALISATIONS = ("none", "base_itae")
-ITAE_FLOOR = 1e-4
-"""chosen: the smallest base ITAE* a scenario's weight divides by (ANFITSM-TDE's fault-free
-ITAE is ~1.5e-3): a near-perfect base does not give one scenario a runaway weight."""
 _ACTIVATIONS = {"relu": th.nn.ReLU, "tanh": th.nn.Tanh, "elu": th.nn.ELU,
                 "leaky_relu": th.nn.LeakyReLU}
 
@@ -200,57 +203,13 @@ def suite_entries(episodes: list[Any], n: int) -> list[Any]:
     return [episodes[i] for i in idx]
 
 
-def base_itae(base: str, env_kwargs: dict[str, Any], episodes: list[Any]) -> np.ndarray:
-    """ITAE* (termination charge included) of the base alone on every suite episode, on the
-    residual environment with a zero residual (bit for bit the base's own episodes),
-    through the evaluation engine (on the training reference of ``env_kwargs``)."""
-    from baselines.engine.evaluate import evaluate
-    from baselines.engine.policies import Policy
-
-    kw = env_kwargs_from_config(env_kwargs)
-    traj = kw.pop("trajectory")
-    env = {k: v for k, v in kw.items() if k not in ("scenario", "reward_scale", "base")}
-    pol = Policy(f"{base} alone", base, "residual", BaseAlone(), {**env, "base": base})
-    recs = evaluate(list(episodes), [pol], task=False, progress=False, trajectory=traj)
-    return np.array([r.itae_star for r in recs])
-
-
-class ScenarioRewardScale(VecEnvWrapper):
-    """Rewards of each sub-environment scaled by its current scenario's weight
-    (``weights[scenario.name]``): with w = c_n / ITAE*_base(scenario) an episode's return
-    is -c_n ITAE*/ITAE*_base, so every scenario weighs alike whatever the base's error on
-    it.  The scenario of each sub-environment is read at reset and after every episode
-    end (``get_attr("scenario")``: the new episode's)."""
-
-    def __init__(self, venv: VecEnv, weights: dict[str, float]) -> None:
-        super().__init__(venv)
-        self.weights = dict(weights)
-        self._w = np.ones(venv.num_envs)
-
-    def _refresh(self, idx: np.ndarray | None = None) -> None:
-        rows = range(self.num_envs) if idx is None else idx
-        scs = self.venv.get_attr("scenario", list(rows))
-        for i, sc in zip(rows, scs, strict=True):
-            self._w[i] = self.weights[sc.name]
-
-    def reset(self) -> np.ndarray:
-        obs = self.venv.reset()
-        self._refresh()
-        return obs
-
-    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
-        obs, rew, dones, infos = self.venv.step_wait()
-        rew = rew * self._w
-        if dones.any():
-            self._refresh(np.flatnonzero(dones))
-        return obs, rew, dones, infos
-
-
 def make_train_env(base: str, env_kwargs: dict[str, Any], n_envs: int, seed: int,
-                   weights: dict[str, float] | None = None, frame_stack: int = 1) -> VecEnv:
+                   weights: dict[str, float] | WeightOf | None = None,
+                   frame_stack: int = 1) -> VecEnv:
     """n_envs training environments; sub-environment i is seeded with seed + i at its
     first reset and continues its stream after (baselines/suites/heldout.py: disjoint seeds);
-    with ``weights``, rewards scaled per scenario (:class:`ScenarioRewardScale`); with
+    with ``weights`` (by scenario name, or a function of the started scenarios), rewards
+    scaled per episode (:class:`baselines.rl.rewards.ScenarioRewardScale`); with
     ``frame_stack`` = n > 1 the agent observes its last n observations (VecFrameStack;
     scored through :class:`baselines.rl.agents.FrameStacked`)."""
     kw = env_kwargs_from_config(env_kwargs)
@@ -654,6 +613,9 @@ def _episodes(args: argparse.Namespace, sec: dict[str, Any], meta: dict[str, Any
     if norm != "none" and scenario != SUITE_TRAIN:
         raise UsageError(f"reward_normalisation {norm!r} needs scenario {SUITE_TRAIN!r} (a "
                          "fixed list of scenarios to weigh)")
+    if norm == "base_itae_plant" and sec.get("train_fidelity") is None:
+        raise UsageError("reward_normalisation 'base_itae_plant' weighs each episode on its "
+                         "drawn plant: it needs train_fidelity (without it, use 'base_itae')")
     with _setup("deploy_env_kwargs"):
         deploy = sec.get("deploy_env_kwargs") or {}
         if not isinstance(deploy, dict):
@@ -677,7 +639,8 @@ def _episodes(args: argparse.Namespace, sec: dict[str, Any], meta: dict[str, Any
                                 fidelity=sec.get("train_fidelity"))
         train_kwargs.update(scenario=pool, trajectory=traj)
         eval_kwargs.update(scenario="paper", trajectory=traj)
-        if norm == "base_itae":
+        if norm in ("base_itae", "base_itae_plant"):
+            # the ideal-plant weights: the step-0 record of the base (and the Q-fit diagnostic)
             t0 = time.perf_counter()
             with _setup("environment arguments (env_kwargs)"):
                 itae = base_itae(args.base, {**env_kwargs, "trajectory": traj,
@@ -688,8 +651,15 @@ def _episodes(args: argparse.Namespace, sec: dict[str, Any], meta: dict[str, Any
                        for e, v in zip(train_eps, itae, strict=True)}
             meta["base_itae"] = {e.id: float(v) for e, v in zip(train_eps, itae, strict=True)}
             print(f"base ITAE* on {len(train_eps)} training scenarios: median "
-                  f"{np.median(itae):.4g} ({time.perf_counter() - t0:.1f} s); rewards x "
-                  f"1/ITAE*_base (an episode of the base returns -{c:g})", flush=True)
+                  f"{np.median(itae):.4g} ({time.perf_counter() - t0:.1f} s)"
+                  + ("" if norm != "base_itae" else f"; rewards x 1/ITAE*_base (an episode "
+                     f"of the base returns -{c:g})"), flush=True)
+        if norm == "base_itae_plant":  # the drawn plant's weights replace the fixed ones
+            weights = PlantWeights(args.base, {**env_kwargs, "trajectory": traj,
+                                               "scenario": "paper"}, train_eps)
+            print("rewards x 1/ITAE*_base of each episode on its own drawn plant (the base "
+                  f"alone, computed as the episode starts; an episode of the base returns "
+                  f"-{float(env_kwargs.get('reward_scale', 1.0)):g})", flush=True)
     return train_kwargs, eval_kwargs, entries, weights
 
 

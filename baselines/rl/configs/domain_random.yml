@@ -1,7 +1,11 @@
 # Residual RL across the sim-to-sim gap (docs/fidelity.md "Residual RL across the gap"): the
-# headline PPO recipe of residual.yml on the best base (ANFITSM-TDE), trained with the drive
-# train drawn per episode (domain randomisation), validated and scored like every agent.
-#   python train.py --config baselines/rl/configs/domain_random.yml --base anfitsm --seeds 0 8 16
+# headline PPO recipe of residual.yml, trained with the drive train drawn per episode (domain
+# randomisation), validated and scored like every agent.
+#   python train.py --config baselines/rl/configs/domain_random.yml --base ctc --seeds 0 8 16
+# reward_normalisation base_itae_plant (baselines/rl/rewards.py): every episode's rewards are
+# weighed by 1/ITAE* of the base alone on that episode's own drawn plant, so a worn episode
+# (base ITAE* ~15x the ideal plant's) weighs as much as an ideal one; with the ideal plant's
+# weights (base_itae) the worn episodes dominated the return and the agents lost to their base.
 # train_fidelity: a mixture (one component chosen uniformly per episode, then its ranges
 # drawn; schonflies_env.sim.families.ScenarioPool): the ideal plant, a geared drive around
 # the industrial level and one around the worn level (schonflies_env/sim/fidelity.py LEVELS).
@@ -28,7 +32,7 @@ ppo:
     features_extractor_class: baselines.rl.agents:ResidualFeatures
   residual_init:
     zero_action: true
-  reward_normalisation: base_itae   # weights from the ideal plant's base episodes
+  reward_normalisation: base_itae_plant   # each episode against its base on its plant
   suite_path: paper
   env_kwargs:
     scenario: suite-train-recoverable
@@ -40,6 +44,9 @@ ppo:
       env_kwargs:
         injection: acceleration
         residual_scale: 10.0
+    ctc:
+      deploy_env_kwargs:
+        residual_filter: 0.2   # residual.yml's CTC agents: the same deployed smoothness term
   train_fidelity:
     - ideal
     - level: industrial             # Coulomb 0.5, static 0.61, 1 period of command delay

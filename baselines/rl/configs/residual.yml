@@ -9,7 +9,8 @@
 #   residual_init                    zero_action: the untrained agent == its base;
 #                                    log_std: SAC's initial pre-tanh log sigma
 #   action_noise_std                 TD3's Gaussian exploration noise (on a_RL)
-#   reward_normalisation             none | base_itae: rewards x 1/ITAE*_base(scenario) of the
+#   reward_normalisation             none | base_itae | base_itae_plant (baselines/rl/rewards.py):
+#                                    rewards x 1/ITAE*_base(scenario) of the
 #                                    training scenario (needs env_kwargs.scenario:
 #                                    suite-train-recoverable; the env's reward stays -ITAE)
 #   suite_path                       path of the suite's episodes (paper, high-psi, low-psi)
