@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import json
 import math
 import time
@@ -39,8 +40,9 @@ from baselines.engine.policies import FrameStacked, Policy, deployed_env_kwargs,
 from baselines.engine.records import EpisodeRecord
 from baselines.rl.agents import env_policy, make_env
 from baselines.rl.curves import plot_curves
+from baselines.stats import median_paired_ratio_ci
 from baselines.suites.benchmark import SuiteEpisode
-from baselines.suites.heldout import HELDOUT_SEED0, describe, heldout_suite
+from baselines.suites.heldout import HELD_OUT_FROM, HELDOUT_SEED0, describe, heldout_suite
 from controllers import registry
 from controllers.registry import make_controller
 from schonflies_env.task.trajectory import TrajectoryConfig
@@ -117,11 +119,27 @@ def load_agent(run_dir: Path, which: str = "final") -> Scored:
     return Scored(f"{run_dir.name}:{which}", "agent", base, pol, traj, env_kwargs, meta)
 
 
-def controller_policy(name: str, env_kwargs: dict[str, Any]) -> Scored:
-    """A registered controller acting alone, on the agents' shared environment arguments."""
+def base_key(agent: Scored) -> str:
+    """The key of the controller an agent acts on: its registered name if the run's pinned
+    ``base_gains`` are the registry's, else the name and a digest of the pinned gains (an
+    agent is compared with the base it was trained on, not with a retuned one)."""
+    gains = (agent.env_kwargs or {}).get("base_gains") or {}
+    if agent.base not in registry.names() or not gains \
+            or gains == registry.gain_vector(agent.base):
+        return str(agent.base)
+    blob = json.dumps(gains, sort_keys=True).encode()
+    return f"{agent.base}@{hashlib.sha256(blob).hexdigest()[:8]}"
+
+
+def controller_policy(name: str, env_kwargs: dict[str, Any],
+                      gains: dict[str, Any] | None = None, key: str | None = None) -> Scored:
+    """A registered controller acting alone, on the agents' shared environment arguments
+    (with ``gains``: an agent's pinned base gains over the registry's)."""
     kw = {k: v for k, v in env_kwargs.items() if k in SHARED_KEYS}
-    pol, traj = _on_env(make_controller(name), "none", kw, registry.label(name))
-    return Scored(name, "controller", name, pol, traj, kw)
+    label = registry.label(name) + (" (pinned gains)" if gains else "")
+    pol, traj = _on_env(make_controller(name, **(gains or {})), "none", kw, label)
+    return Scored(key or name, "controller", name, pol, traj,
+                  {**kw, **({"base_gains": dict(gains)} if gains else {})})
 
 
 def _shared(policies: Sequence[Scored]) -> dict[str, Any]:
@@ -167,7 +185,8 @@ def summary_rows(policies: Sequence[Scored]) -> list[dict[str, Any]]:
     for p in policies:
         c = np.array([r.itae_star for r in p.results])
         fin = [r.itae for r in p.results if not r.lost]
-        row = {"policy": p.label, "mean ITAE*": float(c.mean()),
+        row = {"policy": p.label if p.role == "controller" else f"{p.label} [{p.key}]",
+               "mean ITAE*": float(c.mean()),
                "median ITAE*": float(np.median(c)),
                "mean ITAE (finished)": float(np.mean(fin)) if fin else math.nan,
                "lost": f"{sum(r.lost for r in p.results)}/{len(p.results)}"}
@@ -178,6 +197,8 @@ def summary_rows(policies: Sequence[Scored]) -> list[dict[str, Any]]:
             row["vs base: better/worse"] = \
                 f"{int((c < bc - tol).sum())}/{int((c > bc + tol).sum())}"
             row["median ratio to base"] = float(np.median(c / bc))
+            ci = median_paired_ratio_ci(c, bc)
+            row["95 % CI (bootstrap over scenarios)"] = f"[{ci.low:.3g}, {ci.high:.3g}]"
         rows.append(row)
     return rows
 
@@ -344,6 +365,13 @@ def main(argv: list[str] | None = None) -> int:
         names = list(dict.fromkeys(a.base for a in agents if a.base in registry.names())) \
             or list(registry.names())
     ctrls = [controller_policy(n, shared) for n in names]
+    for a in agents:  # an agent on pinned base gains is paired with that very base
+        a.base = base_key(a)
+        if a.base not in {c.key for c in ctrls}:
+            ctrls.append(controller_policy(a.meta["base"], shared,
+                                           a.env_kwargs["base_gains"], a.base))
+    ctrls = [c for c in ctrls if args.controllers is not None
+             or any(a.base == c.key for a in agents) or not agents]
     policies: list[Scored] = []
     for c in ctrls:  # each base followed by its agents
         policies.append(c)
@@ -351,9 +379,10 @@ def main(argv: list[str] | None = None) -> int:
     policies += [a for a in agents if a not in policies]
     suite = heldout_suite(args.n_scenarios, paper=not args.no_paper)
     for a in agents:
-        if (a.meta.get("env_kwargs") or {}).get("scenario", "random") != "random":
-            raise ValueError(f"{a.key} was not trained on scenario='random': the suite "
-                             "would not be held out")
+        trained = (a.meta.get("env_kwargs") or {}).get("scenario", "random")
+        if trained not in HELD_OUT_FROM:
+            raise ValueError(f"{a.key} was trained on scenario={trained!r}, not one of "
+                             f"{HELD_OUT_FROM}: the suite would not be held out")
     print(f"scoring {len(policies)} policies on {len(suite)} held-out scenarios", flush=True)
     score(policies, suite)
     write_outputs(policies, suite, args.out)

@@ -27,8 +27,14 @@ How disjointness is guaranteed:
   practice (and ``tests/baselines/test_score.py`` checks the first episodes of the training
   streams of seeds 0-3 against the whole suite).
 * The paper scenario (Eq. 44 on all four actuators) is in the held-out suite but can
-  never be a training episode: ``random_scenario`` draws the taxonomy's other kinds only,
-  and ``train.py`` accepts only ``scenario="random"`` for training.
+  never be a training episode: ``random_scenario`` draws the taxonomy's other kinds only.
+* ``train.py`` trains on ``scenario="random"`` or on the benchmark suite's recoverable train
+  split (``"suite-train-recoverable"``, validated on the suite's validation split).  The
+  suite draws its splits from generator seeds ``SPLIT_SEED0`` = 2,000,000+ (train),
+  3,000,000+ (validation), 4,000,000+ (test), each below a million entries, so none is a
+  held-out seed; its paper-family episodes sit in the test split only
+  (``tests/baselines/test_score.py`` checks both).  Either way the held-out suite is unseen
+  (:data:`HELD_OUT_FROM`).
 """
 
 from __future__ import annotations
@@ -46,6 +52,8 @@ VALIDATION_SEED0 = 500_000
 VALIDATION_MAX = 100_000
 HELDOUT_SEED0 = 1_000_000
 """First generator seed of the held-out test scenarios."""
+HELD_OUT_FROM = ("random", "suite-train-recoverable")
+"""The training scenario specs this module's held-out suite is unseen by (see above)."""
 DEFAULT_HELDOUT = 20
 """chosen: 20 random held-out scenarios (+ the paper's): ~1 s per episode and policy."""
 DEFAULT_VALIDATION = 4
@@ -126,6 +134,7 @@ __all__ = [
     "DEFAULT_HELDOUT",
     "DEFAULT_VALIDATION",
     "HELDOUT_SEED0",
+    "HELD_OUT_FROM",
     "TRAIN_SEED_END",
     "VALIDATION_SEED0",
     "describe",

@@ -14,6 +14,7 @@ from baselines import score as S
 from baselines.rl import train
 from baselines.rl.agents import env_kwargs_from_config
 from baselines.suites.heldout import (
+    HELD_OUT_FROM,
     HELDOUT_SEED0,
     TRAIN_SEED_END,
     VALIDATION_SEED0,
@@ -51,6 +52,23 @@ def test_heldout_disjoint_from_training_and_validation() -> None:
         assert not train & test and not train & val
     # No training scenario is of the paper's fault kind.
     assert all(f.kind != "paper" for s in training_scenarios(0, 200) for f in s.faults)
+
+
+def test_heldout_unseen_by_suite_trained_agents() -> None:
+    """The suite's splits draw from seeds no held-out scenario uses, and the paper's fault
+    (the held-out suite's last scenario) is in the suite's test split only."""
+    from baselines.rl.train import TRAIN_SCENARIOS
+    from baselines.suites.benchmark import load_suite
+
+    assert set(HELD_OUT_FROM) == set(TRAIN_SCENARIOS)
+    suite = load_suite()
+    held = {e.seed for e in heldout_suite(50)}
+    assert not held & {e.seed for e in suite.episodes}
+    train = suite.select(split="train")
+    assert all(f.kind != "paper" for e in train for f in e.scenario.faults)
+    assert {e.split for e in suite.episodes if e.family == "paper"} == {"test"}
+    keys = {_key(e.scenario) for e in heldout_suite(50)}
+    assert not keys & {_key(e.scenario) for e in suite.select(split="train")}
 
 
 def test_training_envs_draw_what_training_scenarios_says() -> None:
@@ -126,7 +144,7 @@ def test_score_refuses_agents_trained_elsewhere(tmp_path: Path) -> None:
     meta = json.loads((run / "run.json").read_text())
     meta["env_kwargs"]["scenario"] = "paper"
     (run / "run.json").write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match="random"):
+    with pytest.raises(ValueError, match="would not be held out"):
         S.main(["--agents", str(run), "--n-scenarios", "1", "--out", str(tmp_path / "o")])
     with pytest.raises(ValueError, match="not a train.py run"):
         S.load_agent(tmp_path)
