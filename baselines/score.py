@@ -207,18 +207,18 @@ def write_outputs(policies: Sequence[Scored], suite: Sequence[SuiteEpisode], out
     out.mkdir(parents=True, exist_ok=True)
     with (out / "heldout.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["policy", "kind", "base", "scenario", "seed", "ITAE", "ITASE", "IASE",
-                    "lost", "t_end", "ITAE_charged"])
+        w.writerow(["policy", "key", "kind", "base", "scenario", "seed", "ITAE", "ITASE",
+                    "IASE", "lost", "t_end", "ITAE_charged"])
         for p in policies:
             for r in p.results:
-                w.writerow([p.label, p.role, p.base, r.scenario, r.seed, f"{r.itae:.8g}",
+                w.writerow([p.label, p.key, p.role, p.base, r.scenario, r.seed, f"{r.itae:.8g}",
                             f"{r.itase:.8g}", f"{r.iase:.8g}", r.lost, f"{r.lost_at or 0.0:.4f}",
                             f"{r.itae_star:.8g}"])
     summ = summary_rows(policies)
     doc = {
         "suite": [{"label": e.id, "seed": e.seed, "faults": describe(e),
                    "scenario": e.scenario.to_dict()} for e in suite],
-        "policies": [{"label": p.label, "kind": p.role, "base": p.base,
+        "policies": [{"label": p.label, "key": p.key, "kind": p.role, "base": p.base,
                       "env_kwargs": {k: repr(v) if not isinstance(v, (int, float, str))
                                      else v for k, v in p.env_kwargs.items()},
                       "run": {k: p.meta.get(k) for k in ("algo", "seed", "timesteps",
@@ -260,7 +260,8 @@ def markdown(policies: Sequence[Scored], suite: Sequence[SuiteEpisode],
             cells.append(f"{v:.4g}" if isinstance(v, float) else str(v))
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "Per scenario (ITAE*; a lost episode shows when it was lost):", ""]
-    head = ["scenario", "seed", "faults"] + [p.label for p in policies]
+    head = ["scenario", "seed", "faults"] + [
+        p.label if p.role == "controller" else f"{p.label} [{p.key}]" for p in policies]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
     for i, e in enumerate(suite):

@@ -7,8 +7,10 @@ the rule that decides where it sits, and the indexes that carry both.
 
 ``baselines/rl/trained/`` holds only agents that work: on the full test split each one beats
 its base (the paired ratio's 95 % CI upper bound < 1) and is admissible by the chattering
-rule every analytic law is held to.  Every other kept agent sits in
-``baselines/rl/retired/`` (its README says why), loadable and checksummed like a shipped one
+rule every analytic law is held to, and it beats its base on random scenarios it never saw
+(``HELDOUT_AT``: the held-out suite of ``baselines.score``, CI upper bound < 1).  Every
+other kept agent sits in ``baselines/rl/retired/`` (its README says why), loadable and
+checksummed like a shipped one
 (``baselines.engine.integrity``).  The numbers are not re-measured here: they are those of
 documented full runs (``MEASURED_AT``, named by each agent's ``at``), copied into each
 folder's ``index.json`` under ``measured`` so that a user sees them beside the checksums.
@@ -61,6 +63,18 @@ MEASURED_AT: dict[str, dict[str, str]] = {
 }
 """Where the numbers below were measured, one entry per documented full run (at the agents'
 current deployment: the CTC PPO agents behind the 0.2 s residual filter)."""
+HELDOUT_AT = "heldout-trained-2026-12-25"
+MEASURED_AT[HELDOUT_AT] = {
+    "doc": "docs/rl.md, 'What is shipped and what is not' (held-out random scenarios)",
+    "command": "python -m baselines.score --agents baselines/rl/trained/*/ --n-scenarios 100 "
+               "--out results/heldout_trained",
+    "commit": "a08b4ef, 2026-12-25, AMD EPYC",
+    "episodes": "101 random scenarios no agent saw (generator seeds 1000000-1000099 of "
+                "baselines/suites/heldout.py, and the paper scenario)",
+    "heldout_ratio": "median over the scenarios of ITAE*(agent) / ITAE*(its pinned base "
+                     "alone), bootstrap 95 % CI over the scenarios (heldout_ci); "
+                     "heldout_better_worse: scenarios where the agent is better / worse",
+}
 
 TRAINED_RUN = "full-trained-2026-12-25"
 """The run the shipped agents' numbers come from (``MEASURED_AT``)."""
@@ -98,19 +112,34 @@ class Measured:
     quick_ratio: float | None = None
     """Median per-episode ITAE*(agent) / ITAE*(base) on the quick subset (:data:`QUICK_ARGS`,
     :func:`quick_ratios`), measured with ``--measure-quick`` on the machine of ``at``."""
+    heldout_ratio: float | None = None
+    """On random scenarios it never saw (``MEASURED_AT[HELDOUT_AT]``): the median
+    per-scenario ratio to its base, its CI ``heldout_ci`` and ``heldout_better_worse``."""
+    heldout_ci: tuple[float, float] | None = None
+    heldout_better_worse: tuple[int, int] | None = None
 
     @property
     def beats_base(self) -> bool:
         return self.ratio_ci[1] < 1.0
 
     @property
+    def beats_base_unseen(self) -> bool:
+        """Better than its base on the held-out random scenarios beyond the CI."""
+        return self.heldout_ci is not None and self.heldout_ci[1] < 1.0
+
+    @property
     def ships(self) -> bool:
-        """The shelf's rule: better than its base beyond the CI, and admissible."""
-        return self.beats_base and self.admissible
+        """The shelf's rule: better than its base beyond the CI on the test split and on
+        unseen random scenarios, and admissible."""
+        return self.beats_base and self.beats_base_unseen and self.admissible
 
     def to_json(self) -> dict:
         return {**asdict(self), "ratio_ci": list(self.ratio_ci),
-                "beats_base": self.beats_base, "ships": self.ships}
+                "heldout_ci": None if self.heldout_ci is None else list(self.heldout_ci),
+                "heldout_better_worse": None if self.heldout_better_worse is None
+                else list(self.heldout_better_worse),
+                "beats_base": self.beats_base, "beats_base_unseen": self.beats_base_unseen,
+                "ships": self.ships}
 
 
 _PPO_CTC_WHY = ("inadmissible because its base is: the residual filter keeps it at its base's "
@@ -118,22 +147,34 @@ _PPO_CTC_WHY = ("inadmissible because its base is: the residual filter keeps it 
 MEASURED: dict[str, Measured] = {
     "ppo_anfitsm_s0": Measured(ANFITSM_PINNED, 0.217, (0.192, 0.244), 322, 40, 1, 0,
                                0.593, 0.592, True, at=TRAINED_RUN, rule_statistic=0.589,
-                               base_rule_statistic=0.588, quick_ratio=0.281065),
+                               base_rule_statistic=0.588, quick_ratio=0.281065,
+                               heldout_ratio=0.25, heldout_ci=(0.22, 0.276),
+                               heldout_better_worse=(97, 4)),
     "ppo_anfitsm_s8": Measured(ANFITSM_PINNED, 0.243, (0.215, 0.267), 325, 37, 1, 0,
                                0.593, 0.592, True, at=TRAINED_RUN, rule_statistic=0.589,
-                               base_rule_statistic=0.588, quick_ratio=0.286269),
+                               base_rule_statistic=0.588, quick_ratio=0.286269,
+                               heldout_ratio=0.252, heldout_ci=(0.221, 0.278),
+                               heldout_better_worse=(99, 2)),
     "ppo_anfitsm_s16": Measured(ANFITSM_PINNED, 0.240, (0.212, 0.264), 328, 34, 1, 0,
                                 0.593, 0.592, True, at=TRAINED_RUN, rule_statistic=0.589,
-                                base_rule_statistic=0.588, quick_ratio=0.267695),
+                                base_rule_statistic=0.588, quick_ratio=0.267695,
+                                heldout_ratio=0.26, heldout_ci=(0.239, 0.287),
+                                heldout_better_worse=(98, 3)),
     "ppo_ctc_retuned_s0": Measured(CTC_RETUNED, 0.311, (0.275, 0.359), 310, 52, 16, 13,
                                    1.04, 1.03, True, at=TRAINED_RUN, rule_statistic=0.966,
-                                   base_rule_statistic=0.964, quick_ratio=0.813749),
+                                   base_rule_statistic=0.964, quick_ratio=0.813749,
+                                   heldout_ratio=0.713, heldout_ci=(0.531, 0.946),
+                                   heldout_better_worse=(79, 22)),
     "ppo_ctc_retuned_s8": Measured(CTC_RETUNED, 0.273, (0.228, 0.394), 356, 6, 16, 13,
                                    1.04, 1.03, True, at=TRAINED_RUN, rule_statistic=0.966,
-                                   base_rule_statistic=0.964, quick_ratio=0.189593),
+                                   base_rule_statistic=0.964, quick_ratio=0.189593,
+                                   heldout_ratio=0.313, heldout_ci=(0.261, 0.4),
+                                   heldout_better_worse=(99, 2)),
     "ppo_ctc_retuned_s16": Measured(CTC_RETUNED, 0.293, (0.256, 0.361), 342, 20, 16, 12,
                                     1.05, 1.03, True, at=TRAINED_RUN, rule_statistic=0.974,
-                                    base_rule_statistic=0.964, quick_ratio=0.708552),
+                                    base_rule_statistic=0.964, quick_ratio=0.708552,
+                                    heldout_ratio=0.48, heldout_ci=(0.415, 0.656),
+                                    heldout_better_worse=(89, 12)),
     "ppo_ctc_s0": Measured(CTC_RETIRED, 0.189, (0.157, 0.219), 356, 6, 63, 13,
                            1.83, 1.84, False, _PPO_CTC_WHY),
     "ppo_ctc_s8": Measured(CTC_RETIRED, 0.147, (0.125, 0.171), 360, 2, 63, 19,
@@ -225,7 +266,8 @@ def write_indexes() -> list[Path]:
         index = read_index(folder) or {}
         index["measured_at"] = MEASURED_AT
         index["shelf"] = ("agents that beat their base (paired ratio CI upper < 1) and are "
-                          "admissible, on the full test split" if folder == TRAINED else
+                          "admissible on the full test split, and beat it on unseen random "
+                          "scenarios (CI upper < 1)" if folder == TRAINED else
                           "agents kept for the record, not shipped: see README.md")
         path.write_text(json.dumps(index, indent=1, sort_keys=True) + "\n")
         paths.append(path)

@@ -95,7 +95,7 @@ def test_training_seed_ranges() -> None:
             check_training_seed(seed, n)
 
 
-def _fake_run(tmp_path: Path, base: str) -> Path:
+def _fake_run(tmp_path: Path, base: str, base_gains: dict | None = None) -> Path:
     """A train.py run directory holding an untrained agent (zero residual)."""
     out = tmp_path / f"sac_{base}"
     out.mkdir()
@@ -103,6 +103,8 @@ def _fake_run(tmp_path: Path, base: str) -> Path:
     sec["policy_kwargs"]["net_arch"] = [8, 8]
     sec["env_kwargs"]["trajectory"] = SHORT
     sec["env_kwargs"]["scenario"] = "random"  # this held-out suite's training scenarios
+    if base_gains is not None:
+        sec["env_kwargs"]["base_gains"] = base_gains
     env = train.make_train_env(base, sec["env_kwargs"], 1, 0)
     model = train.build_model("sac", sec, env, 0, out)
     model.save(out / "model.zip")
@@ -137,6 +139,25 @@ def test_score_pairs_agents_with_their_base(tmp_path: Path) -> None:
     doc = json.loads((out / "heldout.json").read_text())
     assert [e["seed"] for e in doc["suite"]] == [HELDOUT_SEED0, HELDOUT_SEED0 + 1,
                                                 HELDOUT_SEED0 - 1]
+
+
+def test_an_agent_on_pinned_gains_is_paired_with_that_base(tmp_path: Path) -> None:
+    """A run whose base gains differ from the registry's is compared with those gains: its
+    zero residual is bit for bit the pinned base, not the registry's CTC beside it."""
+    run = _fake_run(tmp_path, "ctc", base_gains={"omega_n": 30.0, "zeta": 0.7})
+    out = tmp_path / "heldout"
+    assert S.main(["--agents", str(run), "--controllers", "ctc", "--n-scenarios", "1",
+                   "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "heldout.csv").open()))
+    by: dict[str, list] = {}
+    for r in rows:
+        by.setdefault(r["key"], []).append(r)
+    pinned = [k for k in by if k.startswith("ctc@")]
+    assert len(pinned) == 1 and {r["base"] for r in by[f"{run.name}:final"]} == {pinned[0]}
+    for a, b in zip(by[f"{run.name}:final"], by[pinned[0]], strict=True):
+        assert a["ITAE_charged"] == b["ITAE_charged"]
+    assert [r["ITAE_charged"] for r in by["ctc"]] != [r["ITAE_charged"] for r in by[pinned[0]]]
+    assert "0/0" in (out / "heldout.md").read_text()
 
 
 def test_score_refuses_agents_trained_elsewhere(tmp_path: Path) -> None:
