@@ -11,7 +11,12 @@ both on that level's plant (``fidelity`` over the agent's deployment kwargs; the
 and the base's model stay rigid).  Statistics: :func:`baselines.stats.summarise` against
 the base (median ITAE* with its bootstrap CI, the paired median ratio with CI, wins/losses).
 The agent's training plant is read from its run (``train_fidelity``: domain-randomised).
-Written: ``gap.md`` (one table), ``gap.json``.
+
+``--against`` pairs agents with agents: run i of ``--agents`` against run i of
+``--against`` (e.g. a domain-randomised agent against the ideal-trained agent of the same
+seed), on each level the paired ratio median ITAE*(agent) / median ITAE*(other) over the
+same episodes with its paired bootstrap CI, and wins/losses (:func:`paired_rows`).
+Written: ``gap.md`` (the tables), ``gap.json``.
 """
 
 from __future__ import annotations
@@ -22,8 +27,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from baselines.rl.leaderboard import score_run
-from baselines.stats import Interval, format_interval, summarise
+from baselines.stats import (
+    Interval,
+    format_interval,
+    paired_median_ratio_ci,
+    summarise,
+    win_counts,
+)
 from schonflies_env.sim.fidelity import LEVEL_NAMES
 
 
@@ -34,13 +47,17 @@ def trained_on(run: Path) -> str:
 
 
 def gap_rows(runs: list[Path], levels: list[str], n: int | None,
-             which: str = "final") -> list[dict[str, Any]]:
+             which: str = "final", keep: dict[tuple[str, str], dict[str, Any]] | None = None
+             ) -> list[dict[str, Any]]:
     """One row per (agent, level): the agent's and its base's median ITAE* with CIs, the
-    paired median ratio agent / base with CI, wins and losses, lost counts."""
+    paired median ratio agent / base with CI, wins and losses, lost counts.  ``keep``: filled
+    with each (run, level)'s agent records by episode (what :func:`paired_rows` pairs)."""
     rows = []
     for run in runs:
         for lv in levels:
             base_name, recs, _ = score_run(run, which, n, deploy={"fidelity": lv})
+            if keep is not None:
+                keep[(str(run), lv)] = {r.scenario: r for r in recs if r.policy != base_name}
             s = summarise(recs, base_name)
             agent = next(p for p in s.policies if p.comparison is not None)
             base = next(p for p in s.policies if p.policy == base_name)
@@ -52,6 +69,39 @@ def gap_rows(runs: list[Path], levels: list[str], n: int | None,
             print(f"{run.name} @ {lv}: ratio {format_interval(c.median_ratio)}, "
                   f"W/L {c.wins}/{c.losses}", flush=True)
     return rows
+
+
+def paired_rows(pairs: list[tuple[Path, Path]], levels: list[str],
+                kept: dict[tuple[str, str], dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (agent, other agent, level): median ITAE*(agent) / median ITAE*(other)
+    over the episodes both were scored on, with the paired bootstrap CI
+    (:func:`baselines.stats.paired_median_ratio_ci`), and wins/losses."""
+    rows = []
+    for a, b in pairs:
+        for lv in levels:
+            ra, rb = kept[(str(a), lv)], kept[(str(b), lv)]
+            ids = sorted(set(ra) & set(rb))
+            x = np.array([ra[i].itae_star for i in ids])
+            y = np.array([rb[i].itae_star for i in ids])
+            w, _, lo = win_counts(x, y)
+            rows.append({"agent": a.name, "run": str(a), "against": b.name,
+                         "against_run": str(b), "level": lv, "n": len(ids),
+                         "ratio": paired_median_ratio_ci(x, y), "wins": w, "losses": lo,
+                         "lost": sum(ra[i].lost for i in ids),
+                         "lost_against": sum(rb[i].lost for i in ids)})
+            print(f"{a.name} vs {b.name} @ {lv}: ratio {format_interval(rows[-1]['ratio'])}, "
+                  f"W/L {w}/{lo}", flush=True)
+    return rows
+
+
+def paired_markdown(rows: list[dict[str, Any]]) -> str:
+    lines = ["| agent | against | level | episodes | lost: other → agent | ratio agent / other "
+             "[95 % CI, paired] | W/L |", "|---|---|---|---:|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['agent']} | {r['against']} | {r['level']} | {r['n']} | "
+                     f"{r['lost_against']} → {r['lost']} | {format_interval(r['ratio'])} | "
+                     f"{r['wins']}/{r['losses']} |")
+    return "\n".join(lines)
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
@@ -78,17 +128,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--levels", nargs="+", default=list(LEVEL_NAMES), choices=LEVEL_NAMES)
     ap.add_argument("--n", type=int, default=60, help="test episodes (evenly spread subset)")
     ap.add_argument("--which", choices=("final", "best"), default="final")
+    ap.add_argument("--against", nargs="+", type=Path, default=[],
+                    help="run directories, one per --agents entry: each agent is also "
+                         "compared with this one, episode by episode, on every level")
     ap.add_argument("--out", type=Path, default=Path("results") / "rl_gap")
     args = ap.parse_args(argv)
-    for run in args.agents:
+    for run in [*args.agents, *args.against]:
         if not (run / "run.json").is_file():
             ap.error(f"{run} is not a train.py run directory (no run.json)")
-    rows = gap_rows(args.agents, args.levels, args.n, args.which)
-    md = markdown(rows)
+    if args.against and len(args.against) != len(args.agents):
+        ap.error(f"--against needs one run per --agents entry ({len(args.agents)}), got "
+                 f"{len(args.against)}")
+    kept: dict[tuple[str, str], dict[str, Any]] = {}
+    runs = list(dict.fromkeys([*args.agents, *args.against]))
+    rows = gap_rows(runs, args.levels, args.n, args.which, keep=kept)
+    paired = paired_rows(list(zip(args.agents, args.against, strict=False)), args.levels, kept)
+    md = markdown(rows) + ("\n\n" + paired_markdown(paired) if paired else "")
     print(md)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "gap.md").write_text(md + "\n")
-    (args.out / "gap.json").write_text(json.dumps([_json(r) for r in rows], indent=1) + "\n")
+    doc = {"rows": [_json(r) for r in rows],
+           "paired": [{**r, "ratio": {"estimate": r["ratio"].estimate, "low": r["ratio"].low,
+                                      "high": r["ratio"].high}} for r in paired]}
+    (args.out / "gap.json").write_text(json.dumps(doc, indent=1) + "\n")
     return 0
 
 

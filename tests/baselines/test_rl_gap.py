@@ -32,3 +32,27 @@ def test_each_level_scores_the_agent_and_its_base_on_that_plant() -> None:
     assert worn["median"].estimate != ideal["median"].estimate
     md = markdown(rows)
     assert md.count("| ppo_anfitsm_s0 | ideal |") == 2 and "| worn |" in md
+
+
+def test_an_agent_against_another_is_paired_episode_by_episode(tmp_path: Path) -> None:
+    """--against: the ratio is median ITAE*(agent) / median ITAE*(other) over the same
+    episodes, on the level's plant, as each agent's own leaderboard scoring gives them."""
+    import json
+
+    from baselines.rl.gap import main
+
+    other = RUN.with_name("ppo_anfitsm_s8")
+    assert main(["--agents", str(RUN), "--against", str(other), "--levels", "worn", "--n", "2",
+                 "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "gap.json").read_text())
+    (row,) = doc["paired"]
+    mine, theirs = ({r.scenario: r.itae_star for r in score_run(run, "final", 2,
+                                                              deploy={"fidelity": "worn"})[1]
+                     if "+" in r.policy} for run in (RUN, other))
+    assert sorted(mine) == sorted(theirs) and row["n"] == 2 and row["level"] == "worn"
+    want = np.median(list(mine.values())) / np.median([theirs[k] for k in mine])
+    assert row["ratio"]["estimate"] == pytest.approx(want, rel=1e-12)
+    assert row["wins"] + row["losses"] <= 2
+    assert "| ppo_anfitsm_s0 | ppo_anfitsm_s8 | worn | 2 |" in (tmp_path / "gap.md").read_text()
+    with pytest.raises(SystemExit):
+        main(["--agents", str(RUN), "--against", str(RUN), str(RUN), "--out", str(tmp_path)])
