@@ -124,9 +124,10 @@ def agents_of(folder: Path, records: list[dict[str, Any]], adm: dict[str, Any],
             raise TableInputError(f"{folder}: run {name} has policies {others} besides its "
                                   f"base {base!r} (one agent expected)")
         cost = runstats.training_cost(meta)
+        pinned = (meta.get("env_kwargs") or {}).get("base_gains")  # two gain sets: two groups
         flag = (adm.get(run.name) or {}).get("agent", {}).get("admissible")
         out.append(AgentRun(policy=others[0], base=base, algo=str(meta["algo"]),
-                            base_label=runstats.base_label(str(meta["base"])),
+                            base_label=runstats.base_label(str(meta["base"]), pinned),
                             seed=meta.get("seed"), steps=cost["steps"],
                             model_steps=(meta.get("shipped_model") or {}).get("timesteps"),
                             cpu_s=cost["cpu_s"],

@@ -78,11 +78,23 @@ class AgentRun:
     run: str | None = None
 
 
-def base_label(base: str) -> str:
-    """The display name of a registered base controller (the records' name of it)."""
+def base_label(base: str, gains: Mapping[str, Any] | None = None) -> str:
+    """The display name of a registered base controller (the records' name of it); with a
+    run's pinned ``gains`` that differ from the registry's, the differing ones (at most
+    three) follow it, so that runs on two gain sets of one law are two groups."""
     from controllers import registry
 
-    return registry.label(base) if base in registry.names() else base
+    if base not in registry.names():
+        return base
+    label = registry.label(base)
+    if not gains:
+        return label
+    now = registry.gain_vector(base)
+    diff = [k for k in sorted(gains) if now.get(k) != gains[k]]
+    if not diff:
+        return label
+    shown = ", ".join(f"{k} {gains[k]:.3g}" for k in diff[:3])
+    return f"{label} (pinned {shown}{', ...' if len(diff) > 3 else ''})"
 
 
 def training_cost(meta: Mapping[str, Any]) -> dict[str, float | int | None]:

@@ -226,3 +226,13 @@ def test_end_to_end_on_the_real_leaderboard(tmp_path: Path) -> None:
     cpu = sum(s["cpu_s"] for s in meta["segments"])
     assert row["cpu_s_per_M"] == pytest.approx(cpu * 1e6 / meta["timesteps_done"])
     assert (tmp_path / "out" / "rl_curves.png").stat().st_size > 0
+
+
+def test_two_gain_sets_of_one_law_are_two_groups() -> None:
+    from controllers import registry
+
+    now = registry.gain_vector("ctc")
+    assert runstats.base_label("ctc", now) == runstats.base_label("ctc") == registry.label("ctc")
+    old = {**now, "omega_n": 35.7}
+    assert runstats.base_label("ctc", old) == f"{registry.label('ctc')} (pinned omega_n 35.7)"
+    assert runstats.base_label("none") == "none"
