@@ -126,7 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--agents", nargs="+", type=Path, required=True, help="run directories")
     ap.add_argument("--levels", nargs="+", default=list(LEVEL_NAMES), choices=LEVEL_NAMES)
-    ap.add_argument("--n", type=int, default=60, help="test episodes (evenly spread subset)")
+    ap.add_argument("--n", type=int, default=60,
+                    help="test episodes (evenly spread subset; 0: all of the path's)")
     ap.add_argument("--which", choices=("final", "best"), default="final")
     ap.add_argument("--against", nargs="+", type=Path, default=[],
                     help="run directories, one per --agents entry: each agent is also "
@@ -141,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
                  f"{len(args.against)}")
     kept: dict[tuple[str, str], dict[str, Any]] = {}
     runs = list(dict.fromkeys([*args.agents, *args.against]))
-    rows = gap_rows(runs, args.levels, args.n, args.which, keep=kept)
+    rows = gap_rows(runs, args.levels, args.n or None, args.which, keep=kept)
     paired = paired_rows(list(zip(args.agents, args.against, strict=False)), args.levels, kept)
     md = markdown(rows) + ("\n\n" + paired_markdown(paired) if paired else "")
     print(md)
