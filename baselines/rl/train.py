@@ -66,7 +66,7 @@ from baselines.rl.rewards import (
     WeightOf,
     base_itae,
 )
-from baselines.suites.heldout import check_training_seed, validation_suite
+from baselines.suites.heldout import VALIDATION_SEED0, check_training_seed, validation_suite
 from controllers import registry
 from schonflies_env import ENV_ID
 from schonflies_env.envs.sb3 import SchonfliesSB3VecEnv
@@ -637,6 +637,12 @@ def _episodes(args: argparse.Namespace, sec: dict[str, Any], meta: dict[str, Any
         with _setup("train_fidelity"):  # domain randomisation of the drive train
             pool = ScenarioPool(tuple(e.scenario for e in train_eps), name=SUITE_TRAIN,
                                 fidelity=sec.get("train_fidelity"))
+        if pool.fidelity is not None:
+            # validate on the plants trained on: each validation episode on one fixed draw
+            # of the mixture (seeded from the validation range, never a training stream)
+            rng = np.random.default_rng(VALIDATION_SEED0)
+            entries = [dataclasses.replace(e, scenario=pool.on_drawn_plant(e.scenario, rng))
+                       for e in entries]
         train_kwargs.update(scenario=pool, trajectory=traj)
         eval_kwargs.update(scenario="paper", trajectory=traj)
         if norm in ("base_itae", "base_itae_plant"):

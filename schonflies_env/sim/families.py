@@ -454,12 +454,17 @@ class ScenarioPool:
 
     def draw(self, rng: np.random.Generator) -> Scenario:
         """One of the scenarios, uniformly from ``rng`` (then its plant, with ``fidelity``)."""
-        sc = self.scenarios[int(rng.integers(len(self.scenarios)))]
+        return self.on_drawn_plant(self.scenarios[int(rng.integers(len(self.scenarios)))], rng)
+
+    def on_drawn_plant(self, scenario: Scenario, rng: np.random.Generator) -> Scenario:
+        """``scenario`` on a plant drawn from ``fidelity`` (the mixture's component, then
+        its ranges); as it is without ``fidelity``.  What :meth:`draw` does after choosing
+        the scenario, e.g. for validation episodes on the training plants' distribution."""
         if self.fidelity is None:
-            return sc
+            return scenario
         mix = self.fidelity
         spec = mix[int(rng.integers(len(mix)))] if len(mix) > 1 else mix[0]
-        return dataclasses.replace(sc, fidelity=draw_fidelity(spec, rng))
+        return dataclasses.replace(scenario, fidelity=draw_fidelity(spec, rng))
 
 
 __all__ = ["DEFAULT_FAMILY", "TAXONOMY_KINDS", "ScenarioFamily", "ScenarioPool",

@@ -9,6 +9,8 @@
 # train_fidelity: a mixture (one component chosen uniformly per episode, then its ranges
 # drawn; schonflies_env.sim.families.ScenarioPool): the ideal plant, a geared drive around
 # the industrial level and one around the worn level (schonflies_env/sim/fidelity.py LEVELS).
+# Validation (model selection: best_model.zip) runs on the same distribution: each validation
+# episode on one fixed draw of the mixture (train.py), not on the ideal plant alone.
 # Chosen: ranges that contain each scored level's friction and delays rather than the levels
 # themselves, so the agent is not trained on exactly the plants it is scored on; the widths
 # keep RK4 non-stiff for each range's largest static friction (STIFFNESS_MAX, 120 / rad/s of
@@ -67,5 +69,5 @@ ppo:
       command_delay: [1, 3]
       measurement_delay: [0, 2]
   eval_freq: 100000
-  eval_scenarios: 8
+  eval_scenarios: 12   # chosen: validation on drawn plants of all three kinds (~4 each)
   checkpoint_freq: 200000
