@@ -79,6 +79,11 @@ class Scored:
     def label(self) -> str:
         return self.policy.name
 
+    @property
+    def column(self) -> str:
+        """Its name in the tables: an agent's label with its run (seeds share a label)."""
+        return self.label if self.role == "controller" else f"{self.label} [{self.key}]"
+
 
 def _on_env(predictor: Any, base: str, env_kwargs: dict[str, Any], label: str
             ) -> tuple[Policy, TrajectoryConfig]:
@@ -124,8 +129,7 @@ def base_key(agent: Scored) -> str:
     ``base_gains`` are the registry's, else the name and a digest of the pinned gains (an
     agent is compared with the base it was trained on, not with a retuned one)."""
     gains = (agent.env_kwargs or {}).get("base_gains") or {}
-    if agent.base not in registry.names() or not gains \
-            or gains == registry.gain_vector(agent.base):
+    if agent.base not in registry.names() or not registry.pinned_differences(agent.base, gains):
         return str(agent.base)
     blob = json.dumps(gains, sort_keys=True).encode()
     return f"{agent.base}@{hashlib.sha256(blob).hexdigest()[:8]}"
@@ -185,8 +189,7 @@ def summary_rows(policies: Sequence[Scored]) -> list[dict[str, Any]]:
     for p in policies:
         c = np.array([r.itae_star for r in p.results])
         fin = [r.itae for r in p.results if not r.lost]
-        row = {"policy": p.label if p.role == "controller" else f"{p.label} [{p.key}]",
-               "mean ITAE*": float(c.mean()),
+        row = {"policy": p.column, "mean ITAE*": float(c.mean()),
                "median ITAE*": float(np.median(c)),
                "mean ITAE (finished)": float(np.mean(fin)) if fin else math.nan,
                "lost": f"{sum(r.lost for r in p.results)}/{len(p.results)}"}
@@ -196,8 +199,8 @@ def summary_rows(policies: Sequence[Scored]) -> list[dict[str, Any]]:
             tol = REL_TOL * bc  # rounding of the scaled return is not a difference
             row["vs base: better/worse"] = \
                 f"{int((c < bc - tol).sum())}/{int((c > bc + tol).sum())}"
-            row["median ratio to base"] = float(np.median(c / bc))
-            ci = median_paired_ratio_ci(c, bc)
+            ci = median_paired_ratio_ci(c, bc)  # its estimate: the median of c / bc
+            row["median ratio to base"] = float(ci.estimate)
             row["95 % CI (bootstrap over scenarios)"] = f"[{ci.low:.3g}, {ci.high:.3g}]"
         rows.append(row)
     return rows
@@ -260,8 +263,7 @@ def markdown(policies: Sequence[Scored], suite: Sequence[SuiteEpisode],
             cells.append(f"{v:.4g}" if isinstance(v, float) else str(v))
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "Per scenario (ITAE*; a lost episode shows when it was lost):", ""]
-    head = ["scenario", "seed", "faults"] + [
-        p.label if p.role == "controller" else f"{p.label} [{p.key}]" for p in policies]
+    head = ["scenario", "seed", "faults"] + [p.column for p in policies]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
     for i, e in enumerate(suite):
@@ -362,17 +364,15 @@ def main(argv: list[str] | None = None) -> int:
     agents = [load_agent(d, w) for d in args.agents for w in args.which]
     shared = _shared(agents)
     names = args.controllers
-    if names is None:
-        names = list(dict.fromkeys(a.base for a in agents if a.base in registry.names())) \
-            or list(registry.names())
-    ctrls = [controller_policy(n, shared) for n in names]
     for a in agents:  # an agent on pinned base gains is paired with that very base
         a.base = base_key(a)
-        if a.base not in {c.key for c in ctrls}:
-            ctrls.append(controller_policy(a.meta["base"], shared,
-                                           a.env_kwargs["base_gains"], a.base))
-    ctrls = [c for c in ctrls if args.controllers is not None
-             or any(a.base == c.key for a in agents) or not agents]
+    if names is None:  # the agents' bases on the registry's gains, else every controller
+        names = list(dict.fromkeys(a.base for a in agents if a.base in registry.names())) \
+            or ([] if agents else list(registry.names()))
+    ctrls = [controller_policy(n, shared) for n in names]
+    pinned = {a.base: a for a in agents if a.base != a.meta["base"]}  # keyed by base_key
+    ctrls += [controller_policy(a.meta["base"], shared, a.env_kwargs["base_gains"], key)
+              for key, a in pinned.items()]
     policies: list[Scored] = []
     for c in ctrls:  # each base followed by its agents
         policies.append(c)

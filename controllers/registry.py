@@ -194,6 +194,15 @@ def gain_vector(name: str, **overrides: Any) -> dict[str, float]:
             if isinstance(v := getattr(p, f.name), (int, float)) and not isinstance(v, bool)}
 
 
+def pinned_differences(name: str, gains: Mapping[str, Any] | None) -> list[str]:
+    """The names, sorted, of the gains in a pinned vector (:func:`gain_vector` as a run
+    recorded it) whose values differ from controller ``name``'s now; [] for none given."""
+    if not gains:
+        return []
+    now = gain_vector(name)
+    return [k for k in sorted(gains) if now.get(k) != gains[k]]
+
+
 def params_builder(cls: type, params_cls: type,
                    options: tuple[str, ...] = ("initial_pose",)) -> Builder:
     """The usual ``build`` of a controller ``cls(nominal, sim, params, **options)``: the
@@ -235,5 +244,5 @@ def split_overrides(cls: type, overrides: Mapping[str, Any],
 
 __all__ = ["ENTRY_POINT_GROUP", "ControllerSpec", "gain_vector", "label", "load_plugins",
            "make_controller",
-           "names", "params_builder", "register", "spec", "split_overrides", "stored_fields",
-           "unregister"]
+           "names", "params_builder", "pinned_differences", "register", "spec",
+           "split_overrides", "stored_fields", "unregister"]

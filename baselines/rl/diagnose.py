@@ -26,6 +26,7 @@ import numpy as np
 import torch as th
 
 from baselines.rl.agents import ALGOS, env_kwargs_from_config
+from baselines.rl.rewards import weights_of
 
 if TYPE_CHECKING:
     from baselines.engine.loop import AgentStep
@@ -93,7 +94,7 @@ def critic_vs_returns(run: Path, n: int = 8) -> dict[str, Any]:
     kw = env_kwargs_from_config({k: v for k, v in (sec.get("env_kwargs") or {}).items()
                                  if k not in ("scenario", "trajectory")})
     fidelity = kw.pop("fidelity", None)
-    w = np.array([1.0 / max(meta["base_itae"][e.id], 1e-4) for e in eps])
+    w = weights_of(np.array([meta["base_itae"][e.id] for e in eps]))  # as in training
     agent = _Critic(model, w)
     envs: list[Any] = []
     run_vector(Policy(run.name, str(run), "residual", agent, {**kw, "base": meta["base"]}),

@@ -47,6 +47,11 @@ def base_itae(base: str, env_kwargs: dict[str, Any], episodes: list[Any]) -> np.
     return np.array([r.itae_star for r in recs])
 
 
+def weights_of(itae: np.ndarray) -> np.ndarray:
+    """w = 1 / ITAE*_base, the base's ITAE* floored at :data:`ITAE_FLOOR`."""
+    return 1.0 / np.maximum(np.asarray(itae, dtype=float), ITAE_FLOOR)
+
+
 def by_name(weights: Mapping[str, float]) -> WeightOf:
     """The fixed weights of ``base_itae``, looked up by scenario name."""
     table = dict(weights)
@@ -69,15 +74,13 @@ class PlantWeights:
     def __init__(self, base: str, env_kwargs: dict[str, Any], episodes: Sequence[Any]) -> None:
         self.base, self.env_kwargs = base, dict(env_kwargs)
         self._episodes = {e.scenario.name: e for e in episodes}
-        self.computed = 0
 
     def __call__(self, scenarios: Sequence[Any]) -> np.ndarray:
         missing = [s.name for s in scenarios if s.name not in self._episodes]
         if missing:
             raise KeyError(f"scenario {missing[0]!r} is not one of the pool's episodes")
         eps = [dataclasses.replace(self._episodes[s.name], scenario=s) for s in scenarios]
-        self.computed += len(eps)
-        return 1.0 / np.maximum(base_itae(self.base, self.env_kwargs, eps), ITAE_FLOOR)
+        return weights_of(base_itae(self.base, self.env_kwargs, eps))
 
 
 class ScenarioRewardScale(VecEnvWrapper):
@@ -108,4 +111,4 @@ class ScenarioRewardScale(VecEnvWrapper):
 
 
 __all__ = ["ITAE_FLOOR", "NORMALISATIONS", "PlantWeights", "ScenarioRewardScale", "WeightOf",
-           "base_itae", "by_name"]
+           "base_itae", "by_name", "weights_of"]

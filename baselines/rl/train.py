@@ -59,12 +59,12 @@ from baselines.rl.agents import (
     make_env,
 )
 from baselines.rl.rewards import (
-    ITAE_FLOOR,
     NORMALISATIONS,
     PlantWeights,
     ScenarioRewardScale,
     WeightOf,
     base_itae,
+    weights_of,
 )
 from baselines.suites.heldout import VALIDATION_SEED0, check_training_seed, validation_suite
 from controllers import registry
@@ -645,26 +645,22 @@ def _episodes(args: argparse.Namespace, sec: dict[str, Any], meta: dict[str, Any
                        for e in entries]
         train_kwargs.update(scenario=pool, trajectory=traj)
         eval_kwargs.update(scenario="paper", trajectory=traj)
-        if norm in ("base_itae", "base_itae_plant"):
-            # the ideal-plant weights: the step-0 record of the base (and the Q-fit diagnostic)
+        if norm != "none":
+            # each scenario's base on its own plant: the fixed weights, and run.json's record
+            # (what the Q-fit diagnostic weighs by) also when the plant is drawn
             t0 = time.perf_counter()
+            base_kw = {**env_kwargs, "trajectory": traj, "scenario": "paper"}
             with _setup("environment arguments (env_kwargs)"):
-                itae = base_itae(args.base, {**env_kwargs, "trajectory": traj,
-                                             "scenario": "paper"},
-                                 train_eps)
-            c = float(env_kwargs.get("reward_scale", 1.0))
-            weights = {e.scenario.name: 1.0 / max(float(v), ITAE_FLOOR)
-                       for e, v in zip(train_eps, itae, strict=True)}
+                itae = base_itae(args.base, base_kw, train_eps)
             meta["base_itae"] = {e.id: float(v) for e, v in zip(train_eps, itae, strict=True)}
+            weights = (PlantWeights(args.base, base_kw, train_eps) if norm == "base_itae_plant"
+                       else dict(zip((e.scenario.name for e in train_eps),
+                                     weights_of(itae).tolist(), strict=True)))
+            where = "on each drawn plant, as the episode starts" if norm == "base_itae_plant" \
+                else "of the scenario"
             print(f"base ITAE* on {len(train_eps)} training scenarios: median "
-                  f"{np.median(itae):.4g} ({time.perf_counter() - t0:.1f} s)"
-                  + ("" if norm != "base_itae" else f"; rewards x 1/ITAE*_base (an episode "
-                     f"of the base returns -{c:g})"), flush=True)
-        if norm == "base_itae_plant":  # the drawn plant's weights replace the fixed ones
-            weights = PlantWeights(args.base, {**env_kwargs, "trajectory": traj,
-                                               "scenario": "paper"}, train_eps)
-            print("rewards x 1/ITAE*_base of each episode on its own drawn plant (the base "
-                  f"alone, computed as the episode starts; an episode of the base returns "
+                  f"{np.median(itae):.4g} ({time.perf_counter() - t0:.1f} s); rewards x "
+                  f"1/ITAE*_base {where} (an episode of the base returns "
                   f"-{float(env_kwargs.get('reward_scale', 1.0)):g})", flush=True)
     return train_kwargs, eval_kwargs, entries, weights
 

@@ -87,10 +87,7 @@ def base_label(base: str, gains: Mapping[str, Any] | None = None) -> str:
     if base not in registry.names():
         return base
     label = registry.label(base)
-    if not gains:
-        return label
-    now = registry.gain_vector(base)
-    diff = [k for k in sorted(gains) if now.get(k) != gains[k]]
+    diff = registry.pinned_differences(base, gains)
     if not diff:
         return label
     shown = ", ".join(f"{k} {gains[k]:.3g}" for k in diff[:3])

@@ -142,6 +142,9 @@ def test_trained_holds_only_agents_that_beat_their_base_and_are_admissible() -> 
         assert low <= m["ratio"] <= high < 1.0, (run.name, m)
         assert m["admissible"] is True, (run.name, m)
         assert m["rule_statistic"] is None or m["rule_statistic"] <= 1.0, (run.name, m)
+        low, high = m["heldout_ci"]  # unseen random scenarios (baselines.score)
+        assert low <= m["heldout_ratio"] <= high < 1.0, (run.name, m)
+        assert m["heldout_better_worse"][0] > m["heldout_better_worse"][1], (run.name, m)
         assert m["ships"] is True and m["base"], run.name
     assert sorted(p.name for p in TRAINED.iterdir()) == sorted(["index.json",
                                                                 *(r.name for r in RUNS)])
